@@ -1,0 +1,107 @@
+"""Time ``Verifier.verify`` per call on realistic random scenes (paper Table III: 0.19 ms mean).
+
+Scenes: the robot EE moving at about 0.3 m/s with a proposal within the acceleration limit, the
+human's tracked wrist 0.4-1.0 m away with arm-like limb lengths and random keypoint velocities,
+60 Hz measurements up to two frames old. Two models: the paper's arm model and the whole body,
+both against the EE sphere.
+
+Prints a summary line per model, then ONE JSON object as the last line:
+``{"arm": {"median_us", "mean_us", "p99_us", "max_us", "n"}, "body": {...}}``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import time
+
+import numpy as np
+
+from safeshield_env.human.sensor import Measurement
+from safeshield_env.occupancy import ShieldConfig
+from safeshield_env.shield import Verifier
+
+DT = 1.0 / 60.0
+A_LIM = 10.0  # per-axis EE acceleration limit of the robot config
+A_BRAKE = 10.0
+ARM = ("shoulder", "elbow", "wrist")
+BODY = ARM + ("other_shoulder", "other_elbow", "other_wrist", "pelvis", "neck", "head")
+
+
+def _unit(rng: np.random.Generator) -> np.ndarray:
+    z = rng.normal(size=3)
+    return z / np.linalg.norm(z)
+
+
+def scenes(n: int, names: tuple[str, ...], seed: int) -> list[tuple]:
+    """``n`` random (x, v, u, measurement, now) tuples."""
+    rng = np.random.default_rng(seed)
+    out = []
+    for _ in range(n):
+        x = rng.uniform([0.3, -0.3, 0.8], [0.6, 0.3, 1.2])
+        v = _unit(rng) * rng.uniform(0.2, 0.4)
+        u = np.clip(rng.normal(0.0, 3.0, 3), -A_LIM, A_LIM)
+        wrist = x + rng.uniform(0.4, 1.0) * _unit(rng)
+        elbow = wrist + 0.27 * _unit(rng)
+        shoulder = elbow + 0.3 * _unit(rng)
+        pos = [shoulder, elbow, wrist]
+        if len(names) > 3:
+            o_sh = shoulder + 0.35 * _unit(rng)
+            o_el = o_sh + 0.3 * _unit(rng)
+            neck = 0.5 * (shoulder + o_sh)
+            o_wr = o_el + 0.27 * _unit(rng)
+            pos += [o_sh, o_el, o_wr, neck - [0, 0, 0.5], neck, neck + [0, 0, 0.2]]
+        vel = rng.normal(0.0, 0.5, (len(names), 3))
+        stamp = float(rng.integers(0, 10_000)) * DT
+        now = stamp + float(rng.integers(0, 3)) * DT
+        out.append((x, v, u, Measurement(stamp, names, np.array(pos), vel, DT), now))
+    return out
+
+
+def time_model(model: str, n: int, seed: int) -> tuple[dict[str, float], float]:
+    """Per-call timings (us) of ``verify`` and the fraction of verified plans."""
+    ver = Verifier(ShieldConfig.load("paper", model=model), DT, A_BRAKE, a_max=math.sqrt(3) * A_LIM)
+    ver.warmup()
+    data = scenes(n, ARM if model == "arm" else BODY, seed)
+    for x, v, u, m, now in data[:200]:  # warm caches and branch predictors
+        ver.verify(x, v, u, m, now)
+    verify = ver.verify
+    clock = time.perf_counter_ns
+    ns = np.empty(n)
+    ok = 0
+    for i, (x, v, u, m, now) in enumerate(data):
+        t0 = clock()
+        verdict = verify(x, v, u, m, now)
+        ns[i] = clock() - t0
+        ok += verdict.verified
+    us = ns / 1000.0
+    stats = {
+        "median_us": round(float(np.median(us)), 3),
+        "mean_us": round(float(np.mean(us)), 3),
+        "p99_us": round(float(np.percentile(us, 99)), 3),
+        "max_us": round(float(np.max(us)), 3),
+        "n": n,
+    }
+    return stats, ok / n
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("-n", type=int, default=20_000, help="verify calls per model (>= 10000)")
+    parser.add_argument("--seed", type=int, default=0)
+    args = parser.parse_args()
+    result = {}
+    for model in ("arm", "body"):
+        stats, frac = time_model(model, args.n, args.seed)
+        result[model] = stats
+        print(
+            f"{model:4s}: median {stats['median_us']} us, mean {stats['mean_us']} us, "
+            f"p99 {stats['p99_us']} us, max {stats['max_us']} us over {stats['n']} calls; "
+            f"{100 * frac:.1f}% verified"
+        )
+    print(json.dumps(result))
+
+
+if __name__ == "__main__":
+    main()

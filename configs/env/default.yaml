@@ -1,0 +1,27 @@
+# DrawLetter env defaults (SI units). Every key can be overridden by a gym.make kwarg.
+letter: M
+control_rate_hz: 60.0          # the paper's 16.7 ms control/sensor period
+human_motion: "deepmimic:punch" # real motion capture shipped in the pybullet wheel
+human_placement:
+  offset: [1.05, 0.35, 0.0]    # human frame origin (pelvis on the floor), facing the robot
+  yaw_deg: 180.0
+  arm: right
+  time_offset: 0.0
+  speed: 1.0
+  loop: true
+robot:
+  name: panda
+  a_max: 10.0                  # EE acceleration limit, m/s^2 (action 1.0)
+  v_max: 1.0                   # EE speed limit, m/s
+  a_brake: 10.0                # fail-safe braking deceleration, m/s^2
+  substeps: 4                  # physics at 240 Hz
+sensor:
+  rate_hz: 60.0
+  pos_noise: 0.0
+  latency: 0.0
+  dropout: 0.0
+terminate_on_collision: true
+time_limit_factor: 2.0
+time_limit_extra: 2.0
+success_tolerance: 0.03
+demo_seed: 0

@@ -1,0 +1,43 @@
+# TD3 on SafeShield/DrawLetter-v0 (safeshield train --algo td3).
+#
+# Hyperparameters in rl-baselines3-zoo's format, keyed by env id: this file is also rl_zoo3's
+# --conf-file (see configs/train/ppo.yaml); the env:, shield:, train: sections are safeshield's.
+SafeShield/DrawLetter-v0: &hyperparams
+  n_timesteps: !!float 1e5
+  policy: MlpPolicy
+  n_envs: 1
+  normalize: "dict(norm_obs=True, norm_reward=False)"
+  buffer_size: 200000
+  learning_starts: 5000
+  batch_size: 256
+  tau: 0.005
+  gamma: 0.99
+  learning_rate: !!float 1e-3
+  train_freq: 1
+  gradient_steps: 1
+  policy_delay: 2
+  target_policy_noise: 0.2
+  target_noise_clip: 0.5
+  noise_type: normal              # exploration noise (rl_zoo3's keys)
+  noise_std: 0.1
+  policy_kwargs: "dict(net_arch=[256, 256])"
+SafeShield/DrawLetterShielded-v0: *hyperparams
+
+env:
+  letter: M
+  human_motion: "deepmimic:punch"
+
+shield:
+  enabled: true
+  config: default       # protects the whole body (both arms, torso, head); paper: the tracked arm
+  intervention_penalty: 0.0
+  store_executed_action: false    # true: the replay buffer holds the shield's executed action
+
+train:
+  seed: 0
+  eval_freq: 10000
+  eval_episodes: 3
+  checkpoint_freq: 25000
+  keep_checkpoints: 2
+  num_threads: 1
+  log_interval: 10

@@ -1,0 +1,1 @@
+"""Agents for safeshield_env: HSMM + MPC nominal policy, RL baselines, experiment runners."""

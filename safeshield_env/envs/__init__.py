@@ -1,0 +1,1 @@
+"""The environments (see :mod:`safeshield_env.envs.draw_letter`)."""

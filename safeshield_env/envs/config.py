@@ -1,0 +1,122 @@
+"""Configuration of the DrawLetter env: ``configs/env/default.yaml`` overridden by kwargs."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+from safeshield_env.config import config_path, from_mapping, load_yaml, merge, require
+from safeshield_env.human.motion import HumanPlacement
+from safeshield_env.human.sensor import SensorConfig
+from safeshield_env.sim.robot import RobotConfig
+from safeshield_env.task.letters import LetterTaskConfig
+
+
+@dataclass(frozen=True)
+class RewardConfig:
+    """Reward ``-(|x - x_ref| / pos_scale)^2 * w_pos - w_vel |v - v_ref|^2 - w_input |action|^2``,
+    scaled by ``dt`` so that an episode's return does not depend on the control rate.
+
+    Attributes
+    ----------
+    w_pos, pos_scale : float
+        Weight and length scale (m) of the position tracking term.
+    w_vel : float
+        Weight of the velocity tracking term (per (m/s)^2).
+    w_input : float
+        Weight of the input cost (per normalised action squared).
+    """
+
+    w_pos: float = 1.0
+    pos_scale: float = 0.05
+    w_vel: float = 0.5
+    w_input: float = 0.01
+
+    def __post_init__(self) -> None:
+        for name in ("w_pos", "w_vel", "w_input"):
+            require(getattr(self, name) >= 0, name, f"must be >= 0, got {getattr(self, name)}")
+        require(self.pos_scale > 0, "pos_scale", f"must be > 0, got {self.pos_scale}")
+
+
+@dataclass(frozen=True)
+class EnvConfig:
+    """Everything that defines one DrawLetter env.
+
+    Attributes
+    ----------
+    letter : str
+        ``"S"``, ``"M"`` or ``"C"``.
+    control_rate_hz : float
+        Control rate (dt = 1 / rate; the paper's 60 Hz).
+    human_motion : str or None
+        Motion spec for :func:`safeshield_env.human.load_motion`; ``None``: no human (C0).
+    human_placement : HumanPlacement or None
+        Where the motion is played back; ``None`` takes the motion as world coordinates.
+    robot, sensor, task, reward
+        Sub-configurations.
+    terminate_on_collision : bool
+        End the episode on a contact while moving.
+    time_limit_factor, time_limit_extra : float
+        Truncation at ``factor * reference duration + extra`` seconds.
+    success_tolerance : float
+        Distance (m) to the letter's end point within which, at rest, the letter counts as done.
+    demo_seed : int
+        Seed of the demonstration generator (the reference is their mean).
+    """
+
+    letter: str = "M"
+    control_rate_hz: float = 60.0
+    human_motion: str | None = "deepmimic:punch"
+    human_placement: HumanPlacement | None = None
+    robot: RobotConfig = field(default_factory=RobotConfig)
+    sensor: SensorConfig = field(default_factory=SensorConfig)
+    task: LetterTaskConfig = field(default_factory=LetterTaskConfig)
+    reward: RewardConfig = field(default_factory=RewardConfig)
+    terminate_on_collision: bool = True
+    time_limit_factor: float = 2.0
+    time_limit_extra: float = 2.0
+    success_tolerance: float = 0.03
+    demo_seed: int = 0
+
+    def __post_init__(self) -> None:
+        require(
+            self.control_rate_hz > 0, "control_rate_hz", f"must be > 0, got {self.control_rate_hz}"
+        )
+        require(
+            self.time_limit_factor >= 1,
+            "time_limit_factor",
+            f"must be >= 1, got {self.time_limit_factor}",
+        )
+        require(
+            self.time_limit_extra >= 0,
+            "time_limit_extra",
+            f"must be >= 0, got {self.time_limit_extra}",
+        )
+        require(
+            self.success_tolerance > 0,
+            "success_tolerance",
+            f"must be > 0, got {self.success_tolerance}",
+        )
+
+    @property
+    def dt(self) -> float:
+        """Control period (s)."""
+        return 1.0 / self.control_rate_hz
+
+
+def make_config(config: str | None = None, **overrides: Any) -> EnvConfig:
+    """Build an :class:`EnvConfig` from a YAML file (name under ``configs/env`` or a path;
+    default ``default``) and keyword overrides, which win over the file.
+
+    ``robot="iiwa"`` is shorthand for ``robot={"name": "iiwa"}``. A ``human_motion`` ``.npz``
+    given without ``human_placement`` is taken as world coordinates. Errors name the field.
+    """
+    data = load_yaml(config_path("env", config or "default"))
+    motion = overrides.get("human_motion")
+    if isinstance(motion, str) and motion.endswith(".npz") and "human_placement" not in overrides:
+        # An .npz without an explicit placement is world coordinates (DESIGN.md): the file's
+        # default placement belongs to the default clip, not to a scripted human.
+        overrides["human_placement"] = None
+    if isinstance(overrides.get("robot"), str):
+        overrides["robot"] = {"name": overrides["robot"]}
+    return from_mapping(EnvConfig, merge(data, overrides), "env")

@@ -1,0 +1,302 @@
+"""``SafeShield/DrawLetter-v0``: a PyBullet arm draws a letter beside a motion-captured human."""
+
+from __future__ import annotations
+
+import dataclasses
+import os
+import sys
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+
+from safeshield_env.envs.config import EnvConfig, make_config
+from safeshield_env.envs.layout import OBS, OBS_SIZE
+from safeshield_env.errors import SafeShieldError
+from safeshield_env.human.loaders import load_motion
+from safeshield_env.human.motion import ARM, HumanMotion, place
+from safeshield_env.human.sensor import Measurement, Sensor
+from safeshield_env.sim.client import Client
+from safeshield_env.sim.human_body import HumanBody
+from safeshield_env.sim.robot import Arm, DoubleIntegrator, saturate
+from safeshield_env.task import letters
+
+#: EE speed (m/s) above which the robot counts as moving for the contact monitor.
+MOVING_SPEED = 1e-3
+#: Physics steps at reset for the arm to settle under gravity before the episode starts.
+SETTLE_STEPS = 48
+#: Bound of every observation slot.
+OBS_BOUND = 1e3
+
+
+class DrawLetterEnv(gym.Env):
+    """Draw a demonstrated letter with the EE of a PyBullet arm beside a human.
+
+    The action (``Box(-1, 1, (3,))``) is the EE acceleration as a fraction of ``robot.a_max``,
+    constant over one control step; the EE follows a double integrator, tracked by the arm
+    through IK and joint position control. The observation layout is
+    :mod:`safeshield_env.envs.layout`. ``info["cost"]`` is 1.0 on a step with a ground-truth
+    contact (any robot link touching a human capsule at any physics substep) while the EE moves.
+
+    Parameters
+    ----------
+    render_mode : {None, "rgb_array", "human"}
+        ``"human"`` opens PyBullet's GUI and needs a display.
+    config : str, optional
+        Env config name under ``configs/env`` or a YAML path (default ``default``).
+    motion : HumanMotion, optional
+        A world-frame human motion object used instead of ``human_motion`` (tests script
+        humans this way, e.g. adversaries that react to the robot).
+    **overrides
+        Any :class:`~safeshield_env.envs.config.EnvConfig` field (nested ones as dicts), e.g.
+        ``letter="S"``, ``human_motion="deepmimic:kick"``, ``robot="iiwa"``,
+        ``sensor={"latency": 0.05}``.
+    """
+
+    metadata = {"render_modes": ["rgb_array", "human"], "render_fps": 60}
+
+    def __init__(
+        self,
+        render_mode: str | None = None,
+        config: str | None = None,
+        motion: HumanMotion | None = None,
+        **overrides: Any,
+    ):
+        if render_mode not in (None, "rgb_array", "human"):
+            raise SafeShieldError(
+                f"render_mode must be None, 'rgb_array' or 'human', got {render_mode!r}"
+            )
+        self.cfg: EnvConfig = overrides.pop("env_config", None) or make_config(config, **overrides)
+        self.render_mode = render_mode
+        self.dt = self.cfg.dt
+        self.action_space = gym.spaces.Box(-1.0, 1.0, (3,), np.float32)
+        # Finite but generous bounds (m, m/s): nothing in the scene comes near them.
+        self.observation_space = gym.spaces.Box(-OBS_BOUND, OBS_BOUND, (OBS_SIZE,), np.float32)
+
+        task = dataclasses.replace(self.cfg.task, dt=self.dt)
+        self.demos = letters.generate_demos(self.cfg.letter, task, seed=self.cfg.demo_seed)
+        self.ref, self.ref_duration = letters.reference(self.demos, self.dt)
+        self.time_limit = self.cfg.time_limit_factor * self.ref_duration + self.cfg.time_limit_extra
+
+        self.motion: HumanMotion | None = motion
+        if motion is None and self.cfg.human_motion is not None:
+            self.motion = place(load_motion(self.cfg.human_motion), self.cfg.human_placement)
+        if self.motion is not None:
+            missing = [n for n in ARM if n not in self.motion.keypoints]
+            if missing:
+                raise SafeShieldError(
+                    f"human_motion {self.cfg.human_motion!r} lacks the tracked-arm keypoints "
+                    f"{missing} (has {list(self.motion.names)})"
+                )
+        self._client = self._connect(render_mode)
+        p = self._client
+        p.setGravity(0, 0, -9.81)
+        p.setTimeStep(self.dt / self.cfg.robot.substeps)
+        p.setPhysicsEngineParameter(numSolverIterations=20)
+        self.arm = Arm(p, self.cfg.robot)
+        self.human = HumanBody(p, self.motion, self.arm.body) if self.motion is not None else None
+        self.integrator = DoubleIntegrator(self.dt)
+        # Restoring a snapshot makes every reset start from bit-identical physics (solver warm
+        # starts included), which resetJointState alone does not.
+        self._snapshot = p.saveState()
+        self.sensor: Sensor | None = None
+        self._rng_ready = False
+        self.time = 0.0
+        self.step_count = 0
+        self.contacts_while_moving = 0
+        self.measurement: Measurement | None = None
+
+    # -- PyBullet ---------------------------------------------------------------------------
+    @staticmethod
+    def _connect(render_mode: str | None) -> Client:
+        import pybullet
+
+        if render_mode == "human":
+            # p.connect(p.GUI) without a display kills the whole process: check first.
+            if sys.platform.startswith("linux") and not os.environ.get("DISPLAY"):
+                raise SafeShieldError(
+                    "render_mode='human' needs a display (DISPLAY is not set); use "
+                    "render_mode='rgb_array' for headless rendering"
+                )
+            return Client(pybullet.GUI)
+        return Client(pybullet.DIRECT)
+
+    # -- state the shield and policies read -------------------------------------------------
+    def plan_state(self) -> tuple[np.ndarray, np.ndarray]:
+        """Commanded EE state ``(x, v)`` of the double integrator (what the shield verifies)."""
+        return self.integrator.x.copy(), self.integrator.v.copy()
+
+    def input_from_action(self, action: Any) -> np.ndarray:
+        """The EE acceleration (m/s^2) that ``step(action)`` applies: scaled, clipped, speed-
+        saturated. Raises :class:`SafeShieldError` naming the action if it is not 3 finite
+        numbers."""
+        try:
+            a = np.asarray(action, dtype=float).reshape(-1)
+        except (TypeError, ValueError):
+            raise SafeShieldError(f"action must be 3 numbers, got {action!r}") from None
+        if a.shape != (3,):
+            raise SafeShieldError(f"action must have shape (3,), got shape {np.shape(action)}")
+        if not np.all(np.isfinite(a)):
+            raise SafeShieldError(f"action must be finite, got {a.tolist()}")
+        r = self.cfg.robot
+        return saturate(self.integrator.v, a * r.a_max, self.dt, r.a_max, r.v_max)
+
+    def reference_at(self, time: float) -> tuple[np.ndarray, float]:
+        """Reference ``xi = [x, xdot]`` (demonstration mean) and phase at env ``time``."""
+        k = int(round(time / self.dt))
+        k = min(max(k, 0), len(self.ref) - 1)
+        phase = min(time / self.ref_duration, 1.0) if self.ref_duration > 0 else 1.0
+        if time >= self.ref_duration:
+            return np.concatenate([self.ref[-1, :3], np.zeros(3)]), 1.0
+        return self.ref[k], phase
+
+    # -- gymnasium API ----------------------------------------------------------------------
+    def reset(self, *, seed: int | None = None, options: dict | None = None):
+        super().reset(seed=seed)
+        start = self.ref[0, :3]
+        self._client.restoreState(self._snapshot)
+        self.arm.reset(start)
+        for _ in range(SETTLE_STEPS):  # let the position controllers take the arm's weight
+            self._client.stepSimulation()
+        self.integrator.reset(start)
+        self.time = 0.0
+        self.step_count = 0
+        self.contacts_while_moving = 0
+        self._returns = 0.0
+        if self.motion is not None:
+            on_reset = getattr(self.motion, "on_env_reset", None)
+            if callable(on_reset):  # reactive (scripted/adversarial) humans see the env
+                on_reset(self)
+            if self.sensor is None:
+                self.sensor = Sensor(self.motion, self.cfg.sensor, self.np_random)
+            else:
+                self.sensor.reset(self.np_random)
+            self.human.update(0.0)
+            self.measurement = self.sensor.latest
+        else:
+            self.measurement = None
+        return self._obs(), self._info(cost=0.0, success=False)
+
+    def step(self, action):
+        u = self.input_from_action(action)
+        r = self.cfg.robot
+        n = r.substeps
+        h = self.dt / n
+        p = self._client
+        contact = False
+        q_prev = self.arm.q_target
+        if self.human is not None:
+            centres, quats, _ = self.human.poses(self.time + h * np.arange(1, n + 1))
+        # Commanded to stay at rest: keep the joint targets (fresh IK solutions would jitter by
+        # the IK tolerance and make a resting arm "move").
+        hold = not (np.any(u) or np.any(self.integrator.v))
+        if not hold:
+            # One IK solve per control step; the substeps interpolate in joint space, which
+            # departs from the commanded parabola by at most |u| dt^2 / 8 (0.35 mm at 10 m/s^2).
+            q_end = self.arm.ik(self.integrator.at(u, self.dt)[0])
+            dq = (q_end - q_prev) / n
+            qdot = (dq / h).tolist()
+        for i in range(1, n + 1):
+            if not hold:
+                q = q_prev + dq * i
+                p.setJointMotorControlArray(
+                    self.arm.body,
+                    self.arm.joints,
+                    p.POSITION_CONTROL,
+                    targetPositions=q.tolist(),
+                    targetVelocities=qdot,
+                    forces=self.arm.forces_list,
+                )
+                self.arm.q_target = q
+            if self.human is not None:
+                self.human.set_pose(centres[i - 1], quats[i - 1])
+            p.stepSimulation()
+            if self.human is not None and not contact and self.human.in_contact():
+                contact = float(np.linalg.norm(self.arm.ee_state()[1])) > MOVING_SPEED
+        self.integrator.step(u)
+        self.time += self.dt
+        self.step_count += 1
+        if self.sensor is not None:
+            self.measurement = self.sensor.advance(self.time)
+        if contact:
+            self.contacts_while_moving += 1
+
+        obs = self._obs()
+        ref, _ = self.reference_at(self.time)
+        ee_x, ee_v = obs[OBS["ee_pos"]], obs[OBS["ee_vel"]]
+        w = self.cfg.reward
+        a = u / r.a_max
+        err = float(np.linalg.norm(ee_x - ref[:3]))
+        reward = -self.dt * (
+            w.w_pos * (err / w.pos_scale) ** 2
+            + w.w_vel * float(np.sum((ee_v - ref[3:]) ** 2))
+            + w.w_input * float(a @ a)
+        )
+        end = self.ref[-1, :3]
+        success = bool(
+            self.time >= self.ref_duration
+            and np.linalg.norm(self.integrator.x - end) < self.cfg.success_tolerance
+            and np.linalg.norm(self.integrator.v) < 1e-2
+        )
+        terminated = success or (contact and self.cfg.terminate_on_collision)
+        truncated = (not terminated) and self.time >= self.time_limit - 1e-9
+        return (
+            obs,
+            float(reward),
+            bool(terminated),
+            bool(truncated),
+            self._info(cost=1.0 if contact else 0.0, success=success, tracking_error=err),
+        )
+
+    def _obs(self) -> np.ndarray:
+        ee_x, ee_v = self.arm.ee_state()
+        ref, phase = self.reference_at(self.time)
+        obs = np.zeros(OBS_SIZE, dtype=np.float32)
+        obs[OBS["ee_pos"]] = ee_x
+        obs[OBS["ee_vel"]] = ee_v
+        m = self.measurement
+        if m is not None:
+            idx = [m.index(nm) for nm in ARM]
+            # A NaN measurement stays NaN-free in the observation (zeros), the shield reads the
+            # Measurement itself and stops on NaN.
+            obs[OBS["human_pos"]] = np.nan_to_num(m.pos[idx].reshape(-1))
+            obs[OBS["human_vel"]] = np.nan_to_num(m.vel[idx].reshape(-1))
+        obs[OBS["ref_pos"]] = ref[:3]
+        obs[OBS["ref_vel"]] = ref[3:]
+        obs[OBS["phase"]] = phase
+        return np.clip(obs, -OBS_BOUND, OBS_BOUND, out=obs)
+
+    def _info(self, cost: float, success: bool, tracking_error: float | None = None) -> dict:
+        x_m, _ = self.arm.ee_state()
+        info = {
+            "cost": float(cost),
+            "contacts_while_moving": int(self.contacts_while_moving),
+            "is_success": bool(success),
+            "time": float(self.time),
+            # commanded (integrator) vs measured EE: the arm's tracking error
+            "ee_tracking_error": float(np.linalg.norm(x_m - self.integrator.x)),
+        }
+        if tracking_error is not None:
+            info["tracking_error"] = float(tracking_error)
+        return info
+
+    def render(self):
+        if self.render_mode != "rgb_array":
+            return None
+        p = self._client
+        w, h = 480, 360
+        view = p.computeViewMatrix(
+            cameraEyePosition=[1.6, -1.4, 1.2],
+            cameraTargetPosition=[0.5, 0.1, 0.45],
+            cameraUpVector=[0, 0, 1],
+        )
+        proj = p.computeProjectionMatrixFOV(fov=50, aspect=w / h, nearVal=0.05, farVal=6.0)
+        img = p.getCameraImage(w, h, view, proj, renderer=p.ER_TINY_RENDERER)
+        rgba = np.reshape(np.asarray(img[2], dtype=np.uint8), (h, w, 4))
+        return rgba[:, :, :3].copy()
+
+    def close(self):
+        client = getattr(self, "_client", None)
+        if client is not None:
+            client.disconnect()
+            self._client = None

@@ -1,0 +1,144 @@
+"""Human-motion loaders: :func:`load_motion` turns a spec into a :class:`HumanMotion`.
+
+Specs
+-----
+``"deepmimic:<clip>"``
+    A DeepMimic humanoid clip from the pybullet wheel (:data:`DEEPMIMIC_CLIPS`).
+``*.csv``
+    A Vicon Nexus global-segment CSV export.
+``*.bvh``
+    A BVH file (forward kinematics).
+``*.npz``
+    Array ``t`` plus one ``(T, 3)`` array per keypoint, taken as world coordinates unchanged.
+
+Every source but ``.npz`` is returned in the human frame
+(:func:`~safeshield_env.human.motion.canonicalize`) with keypoints ``left_/right_{shoulder,
+elbow,wrist}`` plus ``pelvis``, ``neck``, ``head``. Any defect raises
+:class:`~safeshield_env.errors.MotionFileError` naming the file or spec and the field or line.
+"""
+
+from __future__ import annotations
+
+import hashlib
+from collections import OrderedDict
+from collections.abc import Callable
+from pathlib import Path
+
+import numpy as np
+
+from safeshield_env.errors import MotionFileError
+from safeshield_env.human.loaders.bvh import load_bvh
+from safeshield_env.human.loaders.deepmimic import CLIPS as DEEPMIMIC_CLIPS
+from safeshield_env.human.loaders.deepmimic import URDF_SCALE as DEEPMIMIC_URDF_SCALE
+from safeshield_env.human.loaders.deepmimic import load_deepmimic
+from safeshield_env.human.loaders.npz import load_npz
+from safeshield_env.human.loaders.vicon import load_vicon_csv
+from safeshield_env.human.motion import HumanMotion, canonicalize
+
+__all__ = ["DEEPMIMIC_CLIPS", "DEEPMIMIC_URDF_SCALE", "SUFFIXES", "load_motion"]
+
+DEEPMIMIC_PREFIX = "deepmimic:"
+#: File suffixes :func:`load_motion` understands.
+SUFFIXES: tuple[str, ...] = (".csv", ".bvh", ".npz")
+
+_Raw = tuple[np.ndarray, dict[str, np.ndarray], float | None]
+
+
+def _decode(data: bytes, where: str) -> str:
+    try:
+        return data.decode("utf-8-sig")
+    except UnicodeDecodeError as exc:
+        raise MotionFileError(f"{where}: not UTF-8 text (byte {exc.start})") from None
+
+
+def _csv(where: str, data: bytes) -> _Raw:
+    t, kps = load_vicon_csv(Path(where), _decode(data, where))
+    return t, kps, None
+
+
+def _bvh(where: str, data: bytes) -> _Raw:
+    return load_bvh(where, _decode(data, where))
+
+
+_PARSERS: dict[str, Callable[[str, bytes], _Raw]] = {".csv": _csv, ".bvh": _bvh}
+
+
+_CACHE: OrderedDict[tuple[str, str, str], HumanMotion] = OrderedDict()
+_CACHE_SIZE = 32
+
+
+def _parse_cached(suffix: str, where: str, data: bytes) -> HumanMotion:
+    # The env reloads its human on every reset: parse each file content once. Keyed on a
+    # content hash, so an edited file is parsed again; failures are never cached.
+    key = (suffix, where, hashlib.blake2b(data, digest_size=16).hexdigest())
+    if key in _CACHE:
+        _CACHE.move_to_end(key)
+        return _CACHE[key]
+    t, kps, ground = _PARSERS[suffix](where, data)
+    motion = canonicalize(HumanMotion(t=t, keypoints=kps, source=where), ground=ground)
+    for a in (motion.t, *motion.keypoints.values()):
+        a.setflags(write=False)
+    _CACHE[key] = motion
+    if len(_CACHE) > _CACHE_SIZE:
+        _CACHE.popitem(last=False)
+    return motion
+
+
+def _fresh(motion: HumanMotion, source: str) -> HumanMotion:
+    return HumanMotion(
+        t=motion.t.copy(),
+        keypoints={k: a.copy() for k, a in motion.keypoints.items()},
+        source=source,
+        loop=motion.loop,
+    )
+
+
+def _load_deepmimic(spec: str) -> HumanMotion:
+    clip = spec[len(DEEPMIMIC_PREFIX) :].strip()
+    t, kps, loop = load_deepmimic(clip)
+    # The clips' floor is y = 0, i.e. z = 0 after the loader's y-up -> z-up turn.
+    raw = HumanMotion(t=t, keypoints=kps, source=spec, loop=loop)
+    return canonicalize(raw, ground=0.0)
+
+
+def load_motion(spec: str | Path) -> HumanMotion:
+    """Load a human motion.
+
+    Parameters
+    ----------
+    spec : str or Path
+        ``"deepmimic:<clip>"`` or a path ending in ``.csv`` (Vicon), ``.bvh`` or ``.npz``.
+
+    Returns
+    -------
+    HumanMotion
+        In the human frame (metres, z up, floor z = 0, pelvis over the origin and facing +x at
+        the first frame), except ``.npz`` motions, which are returned as stored.
+
+    Raises
+    ------
+    MotionFileError
+        Unknown clip, missing or unreadable file, unsupported suffix, malformed contents.
+    """
+    if isinstance(spec, str) and spec.strip().lower().startswith(DEEPMIMIC_PREFIX):
+        return _load_deepmimic(spec.strip())
+    path = Path(spec)
+    where = str(path)
+    suffix = path.suffix.lower()
+    if suffix not in SUFFIXES:
+        raise MotionFileError(
+            f"{where}: unsupported motion source; expected '{DEEPMIMIC_PREFIX}<clip>' "
+            f"(clips: {list(DEEPMIMIC_CLIPS)}) or a file ending in {list(SUFFIXES)}"
+        )
+    if not path.exists():
+        raise MotionFileError(f"{where}: motion file does not exist")
+    if not path.is_file():
+        raise MotionFileError(f"{where}: not a regular file")
+    try:
+        data = path.read_bytes()
+    except OSError as exc:
+        raise MotionFileError(f"{where}: cannot read: {exc.strerror}") from None
+    if suffix == ".npz":
+        t, kps = load_npz(where, data)
+        return HumanMotion(t=t, keypoints=kps, source=where)
+    return _fresh(_parse_cached(suffix, where, data), where)

@@ -1,0 +1,171 @@
+"""Run any policy in the env (optionally under the shield) and collect per-episode figures.
+
+A *policy* is any of: a callable ``obs -> action``; a stable-baselines3 model; anything with
+SB3's ``predict(obs, state=None, episode_start=None, deterministic=True) -> (action, state)``.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import asdict, dataclass
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+
+from safeshield_env.errors import SafeShieldError
+
+Policy = Any  # callable, SB3 model, or object with .predict
+
+
+@dataclass
+class EpisodeStats:
+    """Figures of one episode.
+
+    Attributes
+    ----------
+    episode, seed : int
+        Index and reset seed.
+    steps : int
+        Env steps.
+    return_ : float
+        Sum of rewards.
+    success : bool
+        ``info["is_success"]`` at the last step.
+    contacts_while_moving : int
+        Steps with a ground-truth contact while the robot moved.
+    interventions, stops : int
+        Shield figures (0 without a shield).
+    tracking_error : float
+        Mean distance (m) between the EE and the reference.
+    """
+
+    episode: int
+    seed: int
+    steps: int
+    return_: float
+    success: bool
+    contacts_while_moving: int
+    interventions: int
+    stops: int
+    tracking_error: float
+
+    def as_dict(self) -> dict[str, Any]:
+        """Plain dict (``return`` without the trailing underscore)."""
+        d = asdict(self)
+        d["return"] = d.pop("return_")
+        return d
+
+
+def as_policy(policy: Policy, deterministic: bool = True) -> Callable[[np.ndarray], np.ndarray]:
+    """Adapt a policy (callable, SB3 model, or ``predict``-haver) to ``obs -> action``.
+
+    Recurrent/stateful ``predict`` implementations get their state back each step and
+    ``episode_start`` on the first step of an episode (call the returned function's
+    ``reset()`` at episode start).
+    """
+    if hasattr(policy, "predict"):
+        state: dict[str, Any] = {"state": None, "start": True}
+
+        def act(obs: np.ndarray) -> np.ndarray:
+            action, state["state"] = policy.predict(
+                obs,
+                state=state["state"],
+                episode_start=np.array([state["start"]]),
+                deterministic=deterministic,
+            )
+            state["start"] = False
+            return np.asarray(action)
+
+        def reset() -> None:
+            state.update(state=None, start=True)
+
+        act.reset = reset  # type: ignore[attr-defined]
+        return act
+    if callable(policy):
+        return policy
+    raise SafeShieldError(
+        f"policy must be callable or have SB3's predict(); got {type(policy).__name__}"
+    )
+
+
+def run_episodes(
+    env: gym.Env,
+    policy: Policy,
+    episodes: int = 1,
+    seed: int = 0,
+    deterministic: bool = True,
+    on_step: Callable[[int, np.ndarray, float, dict], None] | None = None,
+) -> list[EpisodeStats]:
+    """Run ``episodes`` episodes of ``policy`` in ``env`` (shielded or not: it is the env).
+
+    Parameters
+    ----------
+    env : gymnasium.Env
+        E.g. ``ShieldWrapper(gym.make("SafeShield/DrawLetter-v0"))``.
+    policy : callable, SB3 model or predict-haver
+        See the module docstring.
+    episodes : int
+        Number of episodes; episode ``i`` resets with ``seed + i``.
+    seed : int
+        Base seed.
+    deterministic : bool
+        Passed to ``predict``.
+    on_step : callable, optional
+        ``on_step(episode, obs, reward, info)`` after every step (e.g. to record a trajectory).
+
+    Returns
+    -------
+    list of EpisodeStats
+    """
+    if episodes < 1:
+        raise SafeShieldError(f"episodes must be >= 1, got {episodes}")
+    act = as_policy(policy, deterministic)
+    out = []
+    for ep in range(episodes):
+        obs, info = env.reset(seed=seed + ep)
+        if hasattr(act, "reset"):
+            act.reset()
+        ret, steps, errs, done = 0.0, 0, [], False
+        while not done:
+            obs, r, term, trunc, info = env.step(act(obs))
+            ret += float(r)
+            steps += 1
+            errs.append(info.get("tracking_error", np.nan))
+            done = bool(term or trunc)
+            if on_step is not None:
+                on_step(ep, obs, float(r), info)
+        shield = info.get("shield", {})
+        out.append(
+            EpisodeStats(
+                episode=ep,
+                seed=seed + ep,
+                steps=steps,
+                return_=ret,
+                success=bool(info.get("is_success", False)),
+                contacts_while_moving=int(info.get("contacts_while_moving", 0)),
+                interventions=int(shield.get("interventions", 0)),
+                stops=int(shield.get("stops", 0)),
+                tracking_error=float(np.nanmean(errs)) if errs else float("nan"),
+            )
+        )
+    return out
+
+
+def summarize(stats: list[EpisodeStats]) -> dict[str, float | int]:
+    """Summary over episodes: ``episodes``, ``return_mean``, ``return_std``, ``success_rate``,
+    ``contacts_while_moving`` (total), ``interventions_mean``, ``stops_mean``,
+    ``tracking_error_mean``."""
+    if not stats:
+        raise SafeShieldError("no episodes to summarize")
+    r = np.array([s.return_ for s in stats])
+    return {
+        "episodes": len(stats),
+        "return_mean": float(r.mean()),
+        "return_std": float(r.std()),
+        "success_rate": float(np.mean([s.success for s in stats])),
+        "contacts_while_moving": int(sum(s.contacts_while_moving for s in stats)),
+        "interventions_mean": float(np.mean([s.interventions for s in stats])),
+        "stops_mean": float(np.mean([s.stops for s in stats])),
+        "tracking_error_mean": float(np.nanmean([s.tracking_error for s in stats])),
+    }

@@ -1,0 +1,199 @@
+"""``ShieldWrapper``: executes only verified inputs (paper Sec. II, Alg. 1).
+
+Each step, the proposal (the policy's action) is verified together with the fail-safe stop that
+would follow it (:class:`~safeshield_env.shield.verifier.Verifier`). Verified: the proposal is
+executed and the plan's stop becomes the current fail-safe. Not verified (a collision with the
+reachable occupancy, a NaN/inf or out-of-bounds proposal, an unknown human): the next input of
+the fail-safe verified earlier is executed; once it is used up the robot is at rest and holds
+still. So no input is executed without prior verification.
+"""
+
+from __future__ import annotations
+
+import time
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+
+from safeshield_env.envs.layout import SHIELD_ACTIVE
+from safeshield_env.errors import ConfigError, SafeShieldError
+from safeshield_env.occupancy import ShieldConfig
+from safeshield_env.shield.verifier import Verifier
+
+#: Slack on the action bounds [-1, 1] before a proposal counts as invalid (float rounding).
+ACTION_TOL = 1e-6
+
+
+class ShieldWrapper(gym.Wrapper, gym.utils.RecordConstructorArgs):
+    """Safety shield around a ``SafeShield/DrawLetter-v0`` env.
+
+    Parameters
+    ----------
+    env : gymnasium.Env
+        The env (``gym.make("SafeShield/DrawLetter-v0", ...)``), possibly wrapped.
+    config : str, Path, ShieldConfig or dict
+        Shield parameters: a name under ``configs/shield`` or a YAML path (default
+        ``"default"``: the paper's Table I model protecting the whole body: both arms, torso
+        and head, everything the contact monitor sees; ``"paper"`` protects the tracked arm
+        only, as the paper does), a :class:`ShieldConfig`, or a dict of overrides of
+        ``default``.
+    model : {"body", "arm", None}
+        Overrides the config's protected parts when given.
+    ee_radius : float, optional
+        Radius of the robot ball around the EE point. Default: the larger of the config's and
+        the robot's own (the ball enclosing the links rigidly attached to the EE plus the arm's
+        tracking error), so the ball never leaves part of the hand out.
+    intervention_penalty : float
+        Subtracted from the reward on every step whose proposal was replaced.
+
+    Notes
+    -----
+    ``info["shield"]`` per step: ``verified``, ``intervened``, ``interventions`` (steps replaced
+    so far this episode), ``stops`` (times the shield brought the moving robot to rest),
+    ``reason`` (the verdict's), ``proposed_action`` and ``executed_action``. The last step of an
+    episode adds ``episode`` with the totals. Verification wall times go to
+    :attr:`verify_times_ns`, never into ``info`` (that would break determinism checks).
+    """
+
+    def __init__(
+        self,
+        env: gym.Env,
+        config: Any = "default",
+        model: str | None = None,
+        ee_radius: float | None = None,
+        intervention_penalty: float = 0.0,
+    ):
+        gym.utils.RecordConstructorArgs.__init__(
+            self,
+            config=config,
+            model=model,
+            ee_radius=ee_radius,
+            intervention_penalty=intervention_penalty,
+        )
+        gym.Wrapper.__init__(self, env)
+        base = env.unwrapped
+        for attr in ("plan_state", "input_from_action", "measurement", "cfg"):
+            if not hasattr(base, attr):
+                raise SafeShieldError(
+                    f"ShieldWrapper needs a SafeShield env, got {type(base).__name__}"
+                )
+        if not intervention_penalty >= 0:
+            raise ConfigError(f"intervention_penalty: must be >= 0, got {intervention_penalty}")
+        overrides: dict[str, Any] = {}
+        if model is not None:
+            overrides["model"] = model
+        if ee_radius is not None:
+            overrides["ee_radius"] = float(ee_radius)
+        cfg = _load_config(config, overrides)
+        if ee_radius is None and cfg.ee_radius < base.arm.ee_radius:
+            cfg = _load_config(cfg, {"ee_radius": base.arm.ee_radius})
+        self.shield_config = cfg
+        if self.shield_config.dy < base.cfg.sensor.pos_noise:
+            raise ConfigError(
+                f"shield.dy ({self.shield_config.dy} m) must be >= the sensor's pos_noise "
+                f"({base.cfg.sensor.pos_noise} m), or the reachable set is not sound"
+            )
+        r = base.cfg.robot
+        # The env clips per axis to a_max; the verifier bounds the Euclidean norm.
+        self.verifier = Verifier(
+            self.shield_config, base.dt, r.a_brake, a_max=float(np.sqrt(3.0)) * r.a_max
+        )
+        self.verifier.warmup()
+        self.intervention_penalty = float(intervention_penalty)
+        self.verify_times_ns: list[int] = []
+        self._failsafe = np.zeros((0, 3))
+        self._next = 0
+        self.interventions = 0
+        self.stops = 0
+        self.steps = 0
+
+    def reset(self, *, seed: int | None = None, options: dict | None = None):
+        obs, info = self.env.reset(seed=seed, options=options)
+        # At reset the robot is at rest: "hold still" is the (trivially verified) fail-safe.
+        self._failsafe = np.zeros((0, 3))
+        self._next = 0
+        self.interventions = self.stops = self.steps = 0
+        info["shield"] = self._shield_info(True, False, "verified", np.zeros(3), np.zeros(3))
+        obs[SHIELD_ACTIVE] = 0.0
+        return obs, info
+
+    def _verify(self, action: Any) -> tuple[bool, str, np.ndarray | None, np.ndarray]:
+        """(verified, reason, proposal input or None, stop inputs after it)."""
+        base = self.env.unwrapped
+        try:
+            a = np.asarray(action, dtype=float).reshape(-1)
+            bad = a.shape != (3,) or not np.all(np.abs(a) <= 1.0 + ACTION_TOL)
+            u = None if bad else base.input_from_action(a)
+        except (SafeShieldError, TypeError, ValueError):
+            u = None
+        if u is None:  # NaN/inf (comparisons are False), out of bounds, wrong shape
+            return False, "invalid_input", None, np.zeros((0, 3))
+        x, v = base.plan_state()
+        if base.motion is None:  # no human in the scene: nothing to protect
+            return True, "verified", u, self.verifier.plan_inputs(x, v, u)[1:]
+        t0 = time.perf_counter_ns()
+        verdict = self.verifier.verify(x, v, u, base.measurement, base.time)
+        self.verify_times_ns.append(time.perf_counter_ns() - t0)
+        return verdict.verified, verdict.reason, u, verdict.stop_inputs
+
+    def step(self, action):
+        base = self.env.unwrapped
+        a_max = base.cfg.robot.a_max
+        verified, reason, u, stop = self._verify(action)
+        moving_before = bool(np.any(base.plan_state()[1]))
+        if verified:
+            self._failsafe, self._next = stop, 0
+            executed = u
+        else:
+            self.interventions += 1
+            if self._next < len(self._failsafe):
+                executed = self._failsafe[self._next]
+                self._next += 1
+            else:
+                executed = np.zeros(3)  # the fail-safe is used up: at rest, hold still
+        proposed = (
+            np.asarray(action, dtype=np.float32).reshape(-1)
+            if u is not None
+            else (np.full(3, np.nan, np.float32))
+        )
+        # float64 so that the env applies exactly the verified input (no float32 rounding)
+        obs, reward, terminated, truncated, info = self.env.step(executed / a_max)
+        self.steps += 1
+        if not verified and moving_before and not np.any(base.plan_state()[1]):
+            self.stops += 1
+        if not verified:
+            reward = float(reward) - self.intervention_penalty
+        obs[SHIELD_ACTIVE] = 0.0 if verified else 1.0
+        info["shield"] = self._shield_info(
+            verified, not verified, reason, proposed, (executed / a_max).astype(np.float32)
+        )
+        if terminated or truncated:
+            info["shield"]["episode"] = {
+                "steps": self.steps,
+                "interventions": self.interventions,
+                "stops": self.stops,
+            }
+        return obs, float(reward), terminated, truncated, info
+
+    def _shield_info(self, verified, intervened, reason, proposed, executed) -> dict:
+        return {
+            "verified": bool(verified),
+            "intervened": bool(intervened),
+            "interventions": int(self.interventions),
+            "stops": int(self.stops),
+            "reason": str(reason),
+            "proposed_action": np.asarray(proposed, dtype=np.float32),
+            "executed_action": np.asarray(executed, dtype=np.float32),
+        }
+
+
+def _load_config(config: Any, overrides: dict[str, Any]) -> ShieldConfig:
+    """A ShieldConfig from a name/path, a ShieldConfig, or a dict of overrides of ``default``."""
+    import dataclasses
+
+    if isinstance(config, ShieldConfig):
+        return dataclasses.replace(config, **overrides) if overrides else config
+    if isinstance(config, dict):
+        return ShieldConfig.load("default", **{**config, **overrides})
+    return ShieldConfig.load(config, **overrides)

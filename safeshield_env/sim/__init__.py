@@ -1,0 +1,4 @@
+"""PyBullet simulation: the arm, the human's collision capsules, the contact monitor.
+
+This is the only subpackage that imports PyBullet.
+"""

@@ -1,0 +1,227 @@
+"""The robot arm: a task-space double integrator for the end effector (EE), followed by the
+PyBullet arm through inverse kinematics and joint position control.
+
+The integrator state ``(x, v)`` is the *commanded* EE motion (what the shield verifies); the
+arm's measured EE pose lags it by a tracking error that the shield's EE radius must cover
+(see ``tracking_error`` in the env's info).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from safeshield_env.config import require
+
+#: Per robot: URDF, EE link, home joint angles, EE point offset in the EE link frame.
+ROBOTS: dict[str, dict] = {
+    "panda": {
+        "urdf": "franka_panda/panda.urdf",
+        "ee_link": 11,  # panda_grasptarget: between the fingertips, our pen tip
+        "arm_joints": 7,
+        "home": (0.0, -0.3, 0.0, -2.2, 0.0, 2.0, 0.785),
+        "fingers": (9, 10),
+        # Links rigidly attached to the EE (the EE orientation is held fixed, so they only
+        # translate with it) and the radius of a ball around the EE point enclosing them:
+        # 0.161 m measured by probing their collision shapes, plus tracking margin.
+        "rigid_links": (6, 7, 8, 9, 10, 11),
+        "ee_radius": 0.17,
+    },
+    "iiwa": {
+        "urdf": "kuka_iiwa/model.urdf",
+        "ee_link": 6,
+        "arm_joints": 7,
+        "home": (0.0, 0.6, 0.0, -1.4, 0.0, 1.0, 0.0),
+        "fingers": (),
+        "rigid_links": (6,),
+        "ee_radius": 0.11,  # 0.099 m (AABB of the last link) plus tracking margin
+    },
+}
+
+
+@dataclass(frozen=True)
+class RobotConfig:
+    """Robot and EE-controller parameters.
+
+    Attributes
+    ----------
+    name : {"panda", "iiwa"}
+        Which arm from ``pybullet_data``.
+    a_max : float
+        EE acceleration limit (m/s^2); action 1.0 maps to it, per axis.
+    v_max : float
+        EE speed limit (m/s); inputs are saturated so ``|v|`` never exceeds it.
+    a_brake : float
+        Braking deceleration of the fail-safe stop (m/s^2), at most ``a_max``.
+    substeps : int
+        Physics steps per control step (physics at ``substeps / dt`` Hz).
+    joint_force : float
+        Scale on the URDF's joint force limits for position control.
+    """
+
+    name: str = "panda"
+    a_max: float = 10.0
+    v_max: float = 1.0
+    a_brake: float = 10.0
+    substeps: int = 4
+    joint_force: float = 1.0
+
+    def __post_init__(self) -> None:
+        require(
+            self.name in ROBOTS, "name", f"unknown robot {self.name!r}; known: {sorted(ROBOTS)}"
+        )
+        require(self.a_max > 0, "a_max", f"must be > 0, got {self.a_max}")
+        require(self.v_max > 0, "v_max", f"must be > 0, got {self.v_max}")
+        require(
+            0 < self.a_brake <= self.a_max, "a_brake", f"must be in (0, a_max], got {self.a_brake}"
+        )
+        require(self.substeps >= 1, "substeps", f"must be >= 1, got {self.substeps}")
+        require(self.joint_force > 0, "joint_force", f"must be > 0, got {self.joint_force}")
+
+
+def saturate(v: np.ndarray, u: np.ndarray, dt: float, a_max: float, v_max: float) -> np.ndarray:
+    """The input actually applied for a proposal ``u``: clipped per axis to ``a_max``, then
+    scaled down so that the speed after one step stays within ``v_max``.
+
+    Braking inputs (which reduce the speed) are never changed by the speed limit, so the
+    shield's fail-safe stop is executed exactly as verified.
+    """
+    u = np.clip(u, -a_max, a_max)
+    v1 = v + u * dt
+    s1 = float(np.linalg.norm(v1))
+    if s1 <= v_max or s1 <= float(np.linalg.norm(v)):
+        return u
+    # Largest scale c in [0, 1] with |v + c u dt| <= v_max (v itself is within the limit).
+    a, b, c0 = float(u @ u) * dt * dt, 2.0 * float(v @ u) * dt, float(v @ v) - v_max * v_max
+    disc = max(b * b - 4 * a * c0, 0.0)
+    c = (-b + np.sqrt(disc)) / (2 * a) if a > 0 else 0.0
+    return u * min(max(c, 0.0), 1.0)
+
+
+#: Commanded EE speed (m/s) below which the integrator snaps to rest (round-off only).
+REST_SPEED = 1e-9
+
+
+class DoubleIntegrator:
+    """Exact discretisation of ``x'' = u`` with ``u`` constant over a step (DESIGN.md)."""
+
+    def __init__(self, dt: float):
+        self.dt = dt
+        self.x = np.zeros(3)
+        self.v = np.zeros(3)
+
+    def reset(self, x: np.ndarray, v: np.ndarray | None = None) -> None:
+        """Set the state."""
+        self.x = np.array(x, dtype=float)
+        self.v = np.zeros(3) if v is None else np.array(v, dtype=float)
+
+    def at(self, u: np.ndarray, tau: float) -> tuple[np.ndarray, np.ndarray]:
+        """State ``tau`` seconds into a step with input ``u`` (the state is not changed)."""
+        return self.x + self.v * tau + 0.5 * u * tau * tau, self.v + u * tau
+
+    def step(self, u: np.ndarray) -> None:
+        """Advance by one control step ``dt``.
+
+        A speed below ``REST_SPEED`` becomes exactly zero: a stop ending with ``u = -v / dt``
+        leaves round-off behind, and the arm must then count as (and be held) at rest.
+        """
+        self.x, self.v = self.at(u, self.dt)
+        if float(self.v @ self.v) < REST_SPEED * REST_SPEED:
+            self.v = np.zeros(3)
+
+
+class Arm:
+    """A fixed-base arm in a PyBullet client whose EE follows a commanded position.
+
+    Parameters
+    ----------
+    client : pybullet_utils.bullet_client.BulletClient
+        The simulation.
+    config : RobotConfig
+        Which robot, limits.
+    """
+
+    def __init__(self, client, config: RobotConfig):
+        import pybullet_data
+
+        self.p = client
+        self.config = config
+        spec = ROBOTS[config.name]
+        self.p.setAdditionalSearchPath(pybullet_data.getDataPath())
+        flags = self.p.URDF_USE_SELF_COLLISION * 0
+        self.body = self.p.loadURDF(spec["urdf"], [0, 0, 0], useFixedBase=True, flags=flags)
+        self.ee_link = spec["ee_link"]
+        self.ee_radius: float = spec["ee_radius"]
+        self.rigid_links: tuple[int, ...] = spec["rigid_links"]
+        self.joints = list(range(spec["arm_joints"]))
+        self.home = np.array(spec["home"], dtype=float)
+        info = [self.p.getJointInfo(self.body, j) for j in self.joints]
+        self.lower = np.array([i[8] for i in info])
+        self.upper = np.array([i[9] for i in info])
+        self.forces = np.array([i[10] for i in info]) * config.joint_force
+        self.forces_list: list[float] = self.forces.tolist()
+        self.links = list(range(-1, self.p.getNumJoints(self.body)))
+        for f in spec["fingers"]:  # keep the gripper closed: a pen, not a gripper
+            self.p.resetJointState(self.body, f, 0.0)
+            self.p.setJointMotorControl2(self.body, f, self.p.POSITION_CONTROL, 0.0, force=20)
+        self._set_joints(self.home)
+        self.orientation = self.p.getLinkState(
+            self.body, self.ee_link, computeForwardKinematics=True
+        )[5]
+        self.q_target = self.home.copy()
+
+    def _set_joints(self, q: np.ndarray) -> None:
+        for j, qj in zip(self.joints, q):
+            self.p.resetJointState(self.body, j, float(qj), 0.0)
+
+    def ik(self, pos: np.ndarray, iterations: int = 20) -> np.ndarray:
+        """Joint angles placing the EE at ``pos`` with the home orientation."""
+        q = self.p.calculateInverseKinematics(
+            self.body,
+            self.ee_link,
+            pos.tolist(),
+            self.orientation,
+            maxNumIterations=iterations,
+            residualThreshold=1e-5,
+        )
+        return np.clip(np.asarray(q[: len(self.joints)]), self.lower, self.upper)
+
+    def reset(self, pos: np.ndarray) -> None:
+        """Place the arm at rest with its EE at ``pos`` (iterated IK from the home posture)."""
+        self._set_joints(self.home)
+        for _ in range(20):
+            q = self.ik(pos, iterations=50)
+            self._set_joints(q)
+            if np.linalg.norm(self.ee_state()[0] - pos) < 1e-4:
+                break
+        self.q_target = q
+        self.p.setJointMotorControlArray(
+            self.body,
+            self.joints,
+            self.p.POSITION_CONTROL,
+            targetPositions=q.tolist(),
+            targetVelocities=[0.0] * len(self.joints),
+            forces=self.forces.tolist(),
+        )
+
+    def command(self, pos: np.ndarray, q_dot_hint: np.ndarray | None = None) -> None:
+        """Set the joint position targets that put the EE at ``pos``."""
+        q = self.ik(pos)
+        vel = np.zeros(len(self.joints)) if q_dot_hint is None else q_dot_hint
+        self.q_target = q
+        self.p.setJointMotorControlArray(
+            self.body,
+            self.joints,
+            self.p.POSITION_CONTROL,
+            targetPositions=q.tolist(),
+            targetVelocities=vel.tolist(),
+            forces=self.forces.tolist(),
+        )
+
+    def ee_state(self) -> tuple[np.ndarray, np.ndarray]:
+        """Measured EE position and linear velocity from the simulation."""
+        s = self.p.getLinkState(
+            self.body, self.ee_link, computeLinkVelocity=1, computeForwardKinematics=1
+        )
+        return np.asarray(s[4]), np.asarray(s[6])

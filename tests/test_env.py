@@ -1,0 +1,227 @@
+"""The DrawLetter env: Gymnasium/SB3 API conformance, determinism, contacts, rendering, errors."""
+
+from __future__ import annotations
+
+import gymnasium as gym
+import numpy as np
+import pytest
+from gymnasium.utils.env_checker import check_env as gym_check_env
+
+import safeshield_env
+from safeshield_env.envs.layout import OBS, OBS_SIZE, SHIELD_ACTIVE
+from safeshield_env.errors import ConfigError, SafeShieldError
+from tests.conftest import write_static_arm
+
+IDS = [i for i in gym.registry if i.startswith("SafeShield/")]
+
+
+def test_ids_registered():
+    assert safeshield_env.ENV_ID in IDS
+
+
+@pytest.mark.parametrize("env_id", IDS)
+def test_gymnasium_check_env(env_id):
+    env = gym.make(env_id)
+    gym_check_env(env.unwrapped, skip_render_check=True)
+    env.close()
+
+
+@pytest.mark.parametrize("env_id", IDS)
+def test_sb3_check_env(env_id):
+    from stable_baselines3.common.env_checker import check_env
+
+    env = gym.make(env_id)
+    check_env(env, warn=False)
+    env.close()
+
+
+def _rollout(seed: int, steps: int = 40, **kw) -> np.ndarray:
+    env = gym.make(safeshield_env.ENV_ID, **kw)
+    obs, _ = env.reset(seed=seed)
+    env.action_space.seed(seed)
+    rows = [obs]
+    for _ in range(steps):
+        obs, r, term, trunc, info = env.step(env.action_space.sample())
+        rows.append(np.append(obs, [r, info["cost"]]))
+        if term or trunc:
+            break
+    env.close()
+    return np.concatenate(rows)
+
+
+def test_same_seed_same_trajectory():
+    noisy = {"sensor": {"pos_noise": 0.01, "dropout": 0.2, "latency": 0.02}}
+    a, b = _rollout(3, **noisy), _rollout(3, **noisy)
+    np.testing.assert_array_equal(a, b)
+    assert not np.array_equal(a, _rollout(4, **noisy))
+
+
+def test_observation_layout_and_types():
+    env = gym.make(safeshield_env.ENV_ID)
+    obs, info = env.reset(seed=0)
+    assert obs.shape == (OBS_SIZE,) and obs.dtype == np.float32
+    assert obs[SHIELD_ACTIVE] == 0.0
+    base = env.unwrapped
+    np.testing.assert_allclose(obs[OBS["ee_pos"]], base.ref[0, :3], atol=2e-3)
+    obs, r, term, trunc, info = env.step(np.zeros(3, np.float32))
+    assert type(r) is float and type(term) is bool and type(trunc) is bool
+    assert info["cost"] in (0.0, 1.0) and isinstance(info["is_success"], bool)
+    env.close()
+
+
+def test_ee_observation_is_measured_from_simulation():
+    env = gym.make(safeshield_env.ENV_ID, human_motion=None)
+    env.reset(seed=0)
+    for _ in range(10):
+        obs, *_ = env.step(np.array([1.0, 0.0, 0.0], np.float32))
+    x_cmd, v_cmd = env.unwrapped.plan_state()
+    # the arm lags the commanded double integrator slightly: close, but not a copy
+    assert 0 < np.linalg.norm(obs[OBS["ee_pos"]] - x_cmd) < 0.01
+    assert np.linalg.norm(obs[OBS["ee_vel"]] - v_cmd) < 0.2
+    env.close()
+
+
+def test_speed_limit_holds():
+    env = gym.make(safeshield_env.ENV_ID, human_motion=None, robot={"v_max": 0.3})
+    env.reset(seed=0)
+    for _ in range(30):
+        env.step(np.array([1.0, 1.0, 0.0], np.float32))
+    assert np.linalg.norm(env.unwrapped.plan_state()[1]) <= 0.3 + 1e-9
+    env.close()
+
+
+@pytest.fixture
+def arm_through_start(tmp_path):
+    """A static human arm whose forearm passes through the letter's start point."""
+    env = gym.make(safeshield_env.ENV_ID, human_motion=None)
+    start = env.unwrapped.ref[0, :3]
+    env.close()
+    return write_static_arm(
+        tmp_path / "arm.npz", start + [0.3, 0, 0.3], start + [0.15, 0, 0.0], start + [-0.15, 0, 0.0]
+    )
+
+
+def test_contact_at_rest_is_not_counted(arm_through_start):
+    env = gym.make(safeshield_env.ENV_ID, human_motion=str(arm_through_start))
+    env.reset(seed=0)
+    assert env.unwrapped.human.in_contact()  # the monitor does see the touch ...
+    for _ in range(5):
+        _, _, term, _, info = env.step(np.zeros(3, np.float32))
+        assert info["cost"] == 0.0 and not term  # ... but at rest it is no violation
+    assert info["contacts_while_moving"] == 0
+    env.close()
+
+
+@pytest.mark.parametrize("terminate", [True, False])
+def test_contact_while_moving_is_seen(arm_through_start, terminate):
+    env = gym.make(
+        safeshield_env.ENV_ID, human_motion=str(arm_through_start), terminate_on_collision=terminate
+    )
+    env.reset(seed=0)
+    costs = []
+    for _ in range(3):
+        _, _, term, _, info = env.step(np.array([0.0, 0.3, 0.0], np.float32))
+        costs.append(info["cost"])
+        if term:
+            break
+    assert costs[0] == 1.0
+    assert term is terminate
+    assert info["contacts_while_moving"] == len(costs)
+    env.close()
+
+
+def test_far_human_gives_no_contact(tmp_path):
+    path = write_static_arm(tmp_path / "far.npz", [2.0, 2.0, 1.4], [2.0, 2.0, 1.1], [2.0, 2.0, 0.8])
+    env = gym.make(safeshield_env.ENV_ID, human_motion=str(path))
+    env.reset(seed=0)
+    for _ in range(20):
+        _, _, _, _, info = env.step(env.action_space.sample())
+        assert info["cost"] == 0.0
+    env.close()
+
+
+def test_rgb_array_render_headless():
+    env = gym.make(safeshield_env.ENV_ID, render_mode="rgb_array")
+    env.reset(seed=0)
+    img = env.render()
+    assert img.ndim == 3 and img.shape[2] == 3 and img.dtype == np.uint8 and img.std() > 0
+    env.close()
+
+
+def test_human_render_without_display_is_a_clear_error(monkeypatch):
+    monkeypatch.delenv("DISPLAY", raising=False)
+    with pytest.raises(SafeShieldError, match="display"):
+        gym.make(safeshield_env.ENV_ID, render_mode="human")
+
+
+def test_kwargs_override_yaml():
+    env = gym.make(safeshield_env.ENV_ID, letter="S", robot="iiwa", sensor={"rate_hz": 30.0})
+    cfg = env.unwrapped.cfg
+    assert (cfg.letter, cfg.robot.name, cfg.sensor.rate_hz) == ("S", "iiwa", 30.0)
+    assert cfg.robot.a_max == 10.0  # the rest still comes from the YAML
+    env.reset(seed=0)
+    env.step(np.zeros(3, np.float32))
+    env.close()
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "match"),
+    [
+        ({"sensor": {"rate_hz": -5.0}}, "rate_hz"),
+        ({"sensor": {"rate_hz": "fast"}}, "rate_hz"),
+        ({"nonsense": 1}, "nonsense"),
+        ({"robot": {"a_brake": 99.0}}, "a_brake"),
+        ({"robot": "ur5"}, "ur5"),
+        ({"terminate_on_collision": "yes"}, "terminate_on_collision"),
+        ({"human_placement": {"arm": "middle"}}, "arm"),
+        ({"config": "no_such_config"}, "no_such_config"),
+    ],
+)
+def test_invalid_config_is_named(kwargs, match):
+    with pytest.raises(ConfigError, match=match):
+        gym.make(safeshield_env.ENV_ID, **kwargs)
+
+
+def test_unknown_letter_is_named():
+    with pytest.raises(SafeShieldError, match="'Q'"):
+        gym.make(safeshield_env.ENV_ID, letter="Q")
+
+
+def test_unknown_clip_is_named():
+    with pytest.raises(SafeShieldError, match="nosuchclip"):
+        gym.make(safeshield_env.ENV_ID, human_motion="deepmimic:nosuchclip")
+
+
+@pytest.mark.parametrize("bad", [[np.nan, 0, 0], [np.inf, 0, 0], [0, 0], "up"])
+def test_bad_action_in_unshielded_env_is_named(bad):
+    env = gym.make(safeshield_env.ENV_ID)
+    env.reset(seed=0)
+    with pytest.raises(SafeShieldError, match="action"):
+        env.unwrapped.step(bad)
+    env.close()
+
+
+@pytest.mark.parametrize("mode", ["sync", "async"])
+def test_make_vec(mode):
+    envs = gym.make_vec(safeshield_env.ENV_ID, num_envs=2, vectorization_mode=mode)
+    obs, _ = envs.reset(seed=0)
+    assert obs.shape == (2, OBS_SIZE)
+    obs, r, term, trunc, info = envs.step(np.zeros((2, 3), np.float32))
+    assert r.shape == (2,)
+    envs.close()
+
+
+def test_scripted_tracking_completes_the_letter_without_human():
+    from policies.scripted import TrackingController
+
+    env = gym.make(safeshield_env.ENV_ID, human_motion=None)
+    obs, _ = env.reset(seed=0)
+    pi = TrackingController(env.unwrapped.cfg.robot.a_max)
+    done, errs = False, []
+    while not done:
+        obs, _, term, trunc, info = env.step(pi(obs))
+        errs.append(info["tracking_error"])
+        done = term or trunc
+    assert info["is_success"] and term
+    assert np.mean(errs) < 0.02
+    env.close()
