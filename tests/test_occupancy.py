@@ -245,10 +245,11 @@ def test_prop1_capsule_bounds_the_swept_sphere(s0, v0, a, t, r):
 )
 def test_fail_safe_stop_reaches_exact_rest_within_the_brake_limit(v, a_brake, dt):
     inputs = fail_safe_stop(v, a_brake, dt)
-    speed = np.linalg.norm(v)
-    if speed == 0:
+    if not np.any(v):
         assert inputs.shape == (0, 3)
         return
+    top = np.max(np.abs(v))
+    speed = top * np.linalg.norm(v / top)  # a tiny v must not underflow to "at rest"
     mags = np.linalg.norm(inputs, axis=1)
     assert np.all(mags <= a_brake * (1 + 1e-12))
     assert np.allclose(mags[:-1], a_brake)
@@ -272,3 +273,33 @@ def test_fail_safe_stop_rejects_bad_arguments():
         fail_safe_stop(np.ones(3), 0.0, 0.1)
     with pytest.raises(ValueError, match="steps"):
         fail_safe_stop(np.array([1e4, 0, 0]), 1.0, 0.01, max_steps=100)
+
+
+def test_reachable_balls_hold_the_truth_for_the_real_sensor():
+    """End to end with the sensor model (noise ball dy, backward-difference velocity, dropout,
+    latency) on a smooth motion whose accelerations stay below the bounds: every true keypoint
+    stays inside its reachable balls, so ``dv: auto`` is a sound velocity bound."""
+    from safeshield_env.human.motion import HumanMotion
+    from safeshield_env.human.sensor import Sensor, SensorConfig
+
+    t = np.linspace(0.0, 6.0, 6001)
+    rng = np.random.default_rng(4)
+    keypoints = {}
+    for name in ARM_NAMES:
+        amp, omega, phase = rng.uniform(0.05, 0.12, 3), rng.uniform(10.0, 20.0, 3), rng.random(3)
+        # |a| <= |amp omega^2| < 0.12 * 400 * sqrt(3) ~ 83 m/s^2, under the elbow's 163.
+        keypoints[name] = rng.normal(size=3) + amp * np.sin(omega * t[:, None] + 6.3 * phase)
+    motion = HumanMotion(t, keypoints)
+    dy = 0.005
+    sensor = Sensor(motion, SensorConfig(60.0, dy, latency=0.02, dropout=0.3), rng)
+    occ = HumanOccupancy(ShieldConfig.load("paper", dy=dy), "reachable")
+    taus = np.linspace(0.0, 0.1, 41)
+    checked = 0
+    for now in np.arange(0.1, 5.5, 1 / 60):
+        m = sensor.advance(float(now))
+        balls = occ.joint_balls(m, taus)  # (41, J)
+        truth = np.stack([motion.positions(m.stamp + tau, occ.joints) for tau in taus])
+        gap = np.linalg.norm(truth - balls.center, axis=-1) - balls.radius
+        assert np.all(gap <= 1e-9), float(gap.max())
+        checked += 1
+    assert checked > 300
