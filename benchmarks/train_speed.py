@@ -1,0 +1,81 @@
+"""Training throughput: env steps/s of SB3 training (collection + updates) on
+SafeShield/DrawLetter-v0 with and without the shield, for PPO and SAC with the shipped
+``configs/train/<algo>.yaml`` hyperparameters (networks, batch sizes, epochs).
+
+Only ``model.learn`` is timed (process start, env and model construction are reported apart as
+``setup_s``). SAC's warm-up (``learning_starts``) is shortened so that most timed steps include a
+gradient step, as in the bulk of a real run. The shield's overhead is
+``no_shield / shield`` (> 1: the shield slows training down).
+
+Last line: ``{"ppo": {"shield_steps_per_s", "no_shield_steps_per_s", "overhead", ...},
+"sac": {...}, "n_envs": ..., ...}``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+
+import torch
+
+from policies import rl
+from safeshield_env.config import config_path, load_yaml
+
+try:
+    import _timing
+except ImportError:  # run as a module from the repo root
+    from benchmarks import _timing
+
+
+def measure(algo: str, shield: bool, steps: int, n_envs: int, seed: int) -> dict[str, float]:
+    """Train ``algo`` for ``steps`` env steps; returns steps/s of ``learn`` and setup time."""
+    t0 = time.perf_counter()
+    data = load_yaml(config_path("train", algo))
+    hyper = dict(data[rl.ENV_ID])
+    if algo in rl.OFF_POLICY:
+        hyper["learning_starts"] = min(int(hyper.get("learning_starts", 100)), steps // 5)
+    data[rl.ENV_ID] = hyper
+    data.pop(rl.SHIELDED_ENV_ID, None)
+    cfg = rl.parse_train_config(algo, data, f"configs/train/{algo}.yaml", shield=shield,
+                                timesteps=steps, seed=seed, n_envs=n_envs)
+    torch.set_num_threads(cfg.train.num_threads)
+    venv = rl.make_vec_env(cfg)
+    try:
+        model = rl.build_model(cfg, venv)
+        setup = time.perf_counter() - t0
+        t1 = time.perf_counter()
+        model.learn(steps)
+        elapsed = time.perf_counter() - t1
+        done = model.num_timesteps
+    finally:
+        venv.close()
+    return {"steps_per_s": done / elapsed, "steps": done, "learn_s": elapsed, "setup_s": setup}
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__)
+    ap.add_argument("--algos", default="ppo,sac", help="comma-separated (default ppo,sac)")
+    ap.add_argument("--ppo-steps", type=int, default=4096)
+    ap.add_argument("--sac-steps", type=int, default=1500)
+    ap.add_argument("--n-envs", type=int, default=1,
+                    help="parallel envs (default 1: one process, comparable across machines)")
+    ap.add_argument("--seed", type=int, default=0)
+    args = ap.parse_args()
+
+    res: dict = {"n_envs": args.n_envs, "torch_threads": 1}
+    for algo in [a.strip() for a in args.algos.split(",") if a.strip()]:
+        steps = args.ppo_steps if algo == "ppo" else args.sac_steps
+        on = measure(algo, True, steps, args.n_envs, args.seed)
+        off = measure(algo, False, steps, args.n_envs, args.seed)
+        res[algo] = {
+            "shield_steps_per_s": on["steps_per_s"],
+            "no_shield_steps_per_s": off["steps_per_s"],
+            "overhead": off["steps_per_s"] / on["steps_per_s"],
+            "steps": on["steps"],
+            "setup_s": {"shield": on["setup_s"], "no_shield": off["setup_s"]},
+        }
+    _timing.emit(res)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,158 @@
+"""ShieldWrapper behaviour: pass-through, substitution, stops, bad proposals, any-policy runner."""
+
+from __future__ import annotations
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+import safeshield_env
+from safeshield_env.envs.layout import SHIELD_ACTIVE
+from safeshield_env.errors import ConfigError
+from safeshield_env.rollout import as_policy, run_episodes, summarize
+from safeshield_env.shield import ShieldWrapper
+
+
+def _static_human(tmp_path, offset) -> str:
+    """Human whose forearm ends ``offset`` from the letter's start point; trunk beside it."""
+    env = gym.make(safeshield_env.ENV_ID, human_motion=None)
+    s = env.unwrapped.ref[0, :3]
+    env.close()
+    o = np.asarray(offset, dtype=float)
+    t = np.linspace(0.0, 30.0, 7)
+    one = np.ones((t.size, 1))
+    kp = {
+        "shoulder": s + o + [0.55, 0.0, 0.35],
+        "elbow": s + o + [0.3, 0.0, 0.1],
+        "wrist": s + o,
+        "other_shoulder": s + o + [0.55, 0.4, 0.35],
+        "other_elbow": s + o + [0.55, 0.45, 0.05],
+        "other_wrist": s + o + [0.55, 0.45, -0.2],
+        "pelvis": s + o + [0.6, 0.2, -0.2],
+        "neck": s + o + [0.6, 0.2, 0.4],
+        "head": s + o + [0.6, 0.2, 0.6],
+    }
+    path = tmp_path / "human.npz"
+    np.savez(path, t=t, **{k: one * v for k, v in kp.items()})
+    return str(path)
+
+
+def _shielded(**kw):
+    return ShieldWrapper(gym.make(safeshield_env.ENV_ID, **kw))
+
+
+def test_far_human_passes_proposals_through(tmp_path):
+    env = _shielded(human_motion=_static_human(tmp_path, [3.0, 3.0, 0.0]))
+    env.reset(seed=0)
+    a = np.array([0.5, -0.2, 0.1], np.float32)
+    obs, _, _, _, info = env.step(a)
+    sh = info["shield"]
+    assert sh["verified"] and not sh["intervened"] and sh["interventions"] == 0
+    np.testing.assert_allclose(sh["executed_action"], a)
+    assert obs[SHIELD_ACTIVE] == 0.0
+    np.testing.assert_allclose(env.unwrapped.plan_state()[1], a * 10.0 / 60.0, rtol=1e-6)
+
+
+def test_near_human_stops_the_robot_with_the_verified_failsafe(tmp_path):
+    env = _shielded(human_motion=_static_human(tmp_path, [0.0, 0.0, 0.0]))
+    env.reset(seed=0)
+    # at rest beside the human: any motion is refused, the robot holds still
+    obs, _, _, _, info = env.step(np.array([1.0, 0.0, 0.0], np.float32))
+    assert info["shield"]["intervened"] and obs[SHIELD_ACTIVE] == 1.0
+    assert not np.any(env.unwrapped.plan_state()[1])
+    assert info["contacts_while_moving"] == 0
+
+
+def test_moving_robot_brakes_to_rest_when_the_human_comes_close(tmp_path):
+    # human 0.9 m ahead along +y; drive at it until the shield refuses, then it must brake
+    env = _shielded(human_motion=_static_human(tmp_path, [0.0, 0.9, 0.0]))
+    env.reset(seed=0)
+    a_brake = env.unwrapped.cfg.robot.a_brake
+    speeds, refused = [], 0
+    for _ in range(120):
+        v_before = env.unwrapped.plan_state()[1]
+        _, _, term, trunc, info = env.step(np.array([0.0, 1.0, 0.0], np.float32))
+        v_after = env.unwrapped.plan_state()[1]
+        if info["shield"]["intervened"]:
+            refused += 1
+            # substituted inputs never exceed the braking deceleration
+            assert np.linalg.norm(v_after - v_before) * 60.0 <= a_brake * (1 + 1e-9)
+        speeds.append(np.linalg.norm(v_after))
+        assert info["cost"] == 0.0
+        if term or trunc:
+            break
+    assert refused > 0
+    assert info["shield"]["stops"] >= 1
+    assert speeds[-1] == 0.0  # at rest at the end, exactly
+
+
+@pytest.mark.parametrize(
+    "bad", [[np.nan, 0, 0], [np.inf, 0, 0], [1e9, 0, 0], [0.0, 2.0, 0.0], [1, 2]]
+)
+def test_bad_proposals_get_the_failsafe_and_never_raise(tmp_path, bad):
+    env = _shielded(human_motion=_static_human(tmp_path, [3.0, 3.0, 0.0]))
+    env.reset(seed=0)
+    for _ in range(5):
+        env.step(np.array([0.0, 1.0, 0.0], np.float32))
+    v0 = np.linalg.norm(env.unwrapped.plan_state()[1])
+    _, _, _, _, info = env.step(np.array(bad, dtype=float))
+    assert info["shield"]["intervened"] and info["shield"]["reason"] == "invalid_input"
+    assert np.linalg.norm(env.unwrapped.plan_state()[1]) < v0  # braking, not the bad input
+
+
+def test_intervention_penalty_is_subtracted(tmp_path):
+    path = _static_human(tmp_path, [0.0, 0.0, 0.0])
+    rewards = []
+    for pen in (0.0, 0.5):
+        env = ShieldWrapper(
+            gym.make(safeshield_env.ENV_ID, human_motion=path), intervention_penalty=pen
+        )
+        env.reset(seed=0)
+        rewards.append(env.step(np.array([1.0, 0, 0], np.float32))[1])
+    assert rewards[1] == pytest.approx(rewards[0] - 0.5)
+
+
+def test_dy_below_sensor_noise_is_rejected():
+    with pytest.raises(ConfigError, match="pos_noise"):
+        ShieldWrapper(gym.make(safeshield_env.ENV_ID, sensor={"pos_noise": 0.02}))
+
+
+def test_arm_model_and_robot_ball(tmp_path):
+    env = ShieldWrapper(gym.make(safeshield_env.ENV_ID), config="paper")
+    assert env.shield_config.model == "arm"
+    assert env.shield_config.ee_radius >= env.unwrapped.arm.ee_radius
+    env2 = ShieldWrapper(gym.make(safeshield_env.ENV_ID), model="arm", ee_radius=0.3)
+    assert env2.shield_config.ee_radius == 0.3
+
+
+def test_shielded_id_is_the_wrapper():
+    env = gym.make(safeshield_env.SHIELDED_ENV_ID, letter="C", shield={"intervention_penalty": 0.1})
+    inner = env.env
+    while not isinstance(inner, ShieldWrapper):
+        inner = inner.env
+    assert inner.intervention_penalty == 0.1 and env.unwrapped.cfg.letter == "C"
+
+
+class _PredictOnly:
+    """SB3-style model: predict(obs, state, episode_start, deterministic)."""
+
+    def __init__(self):
+        self.starts = 0
+
+    def predict(self, obs, state=None, episode_start=None, deterministic=True):
+        if episode_start is not None and episode_start[0]:
+            self.starts += 1
+        return np.zeros(3, np.float32), state
+
+
+def test_run_any_policy_under_the_shield():
+    env = gym.make(safeshield_env.SHIELDED_ENV_ID, time_limit_factor=1.0, time_limit_extra=0.0)
+    model = _PredictOnly()
+    stats = run_episodes(env, model, episodes=2, seed=5)
+    assert model.starts == 2 and [s.seed for s in stats] == [5, 6]
+    stats += run_episodes(env, lambda obs: np.zeros(3, np.float32), episodes=1)
+    summary = summarize(stats)
+    assert summary["episodes"] == 3 and summary["contacts_while_moving"] == 0
+    assert set(stats[0].as_dict()) >= {"return", "success", "interventions", "stops"}
+    with pytest.raises(ValueError, match="policy"):
+        as_policy(42)
