@@ -16,6 +16,7 @@ from __future__ import annotations
 import argparse
 import time
 
+import numpy as np
 import torch
 
 from policies import rl
@@ -60,19 +61,27 @@ def main() -> None:
     ap.add_argument("--n-envs", type=int, default=1,
                     help="parallel envs (default 1: one process, comparable across machines)")
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--rounds", type=int, default=1,
+                    help="alternating shield/no-shield rounds; the median is reported")
     args = ap.parse_args()
 
     res: dict = {"n_envs": args.n_envs, "torch_threads": 1}
     for algo in [a.strip() for a in args.algos.split(",") if a.strip()]:
         steps = args.ppo_steps if algo == "ppo" else args.sac_steps
-        on = measure(algo, True, steps, args.n_envs, args.seed)
-        off = measure(algo, False, steps, args.n_envs, args.seed)
+        # alternate, so that a burst of load on the shared machine hits both alike
+        ons, offs = [], []
+        for _ in range(args.rounds):
+            ons.append(measure(algo, True, steps, args.n_envs, args.seed))
+            offs.append(measure(algo, False, steps, args.n_envs, args.seed))
+        on = float(np.median([m["steps_per_s"] for m in ons]))
+        off = float(np.median([m["steps_per_s"] for m in offs]))
         res[algo] = {
-            "shield_steps_per_s": on["steps_per_s"],
-            "no_shield_steps_per_s": off["steps_per_s"],
-            "overhead": off["steps_per_s"] / on["steps_per_s"],
-            "steps": on["steps"],
-            "setup_s": {"shield": on["setup_s"], "no_shield": off["setup_s"]},
+            "shield_steps_per_s": on,
+            "no_shield_steps_per_s": off,
+            "overhead": off / on,
+            "steps": ons[0]["steps"],
+            "rounds": args.rounds,
+            "setup_s": {"shield": ons[0]["setup_s"], "no_shield": offs[0]["setup_s"]},
         }
     _timing.emit(res)
 

@@ -97,10 +97,8 @@ def _hsmm_mpc(env: gym.Env) -> Any:
             f"--policy hsmm-mpc needs policies.hsmm_mpc.HSMMMPCPolicy, which is not available "
             f"({exc})"
         ) from None
-    base = env.unwrapped
-    if hasattr(HSMMMPCPolicy, "from_env"):
-        return HSMMMPCPolicy.from_env(base)
-    return HSMMMPCPolicy(letter=base.cfg.letter)
+    # the model of the env's letter, fitted on its demonstrations (cached after the first fit)
+    return HSMMMPCPolicy.from_env(env)
 
 
 def named_policy(name: str, env: gym.Env, seed: int = 0) -> Callable | Any:
@@ -164,7 +162,7 @@ def evaluate(
     ----------
     model : path, optional
         An SB3 ``.zip`` (from ``safeshield train`` or rl_zoo3). Its VecNormalize statistics are
-        loaded from beside it, and its run's env settings and shield setting are the defaults.
+        loaded from beside it, and its run's env kwargs and shield setting are the defaults.
     policy : str, optional
         One of :data:`POLICIES` (exactly one of ``model`` and ``policy``).
     shield : bool, optional
@@ -191,10 +189,10 @@ def evaluate(
 
         trained = load_trained(model)
         agent = trained.policy
-        if trained.config is not None:
-            kwargs.update(trained.config.env)
-            trained_shield = trained.config.shield.enabled
-            shield_options = trained.config.shield.wrapper_kwargs()
+        kwargs.update(trained.env_kwargs)
+        shield_options = dict(trained.shield_options)
+        if trained.shield is not None:
+            trained_shield = trained.shield
         label = f"model:{model}"
     else:
         label = str(policy)
@@ -231,7 +229,9 @@ def format_table(ev: Evaluation) -> str:
     heads = [h for _, h, _ in _COLUMNS]
     widths = [max(len(h), *(len(r[i]) for r in rows)) for i, h in enumerate(heads)]
     line = "  ".join(h.rjust(w) for h, w in zip(heads, widths, strict=True))
-    out = [f"policy {ev.policy}, shield {'on' if ev.shield else 'off'}", line, "-" * len(line)]
+    env = ", ".join(f"{k}={v}" for k, v in ev.env_kwargs.items()) or "defaults"
+    head = f"policy {ev.policy}, shield {'on' if ev.shield else 'off'}, env {env}"
+    out = [head, line, "-" * len(line)]
     out += ["  ".join(c.rjust(w) for c, w in zip(r, widths, strict=True)) for r in rows]
     s = ev.summary
     out.append("-" * len(line))

@@ -8,10 +8,11 @@ part of the dynamics: the agent *proposes* an action, the shield executes it whe
 it and otherwise the next input of its earlier-verified fail-safe stop, and the agent sees the
 observation and reward that followed. By default every algorithm learns from its own proposed
 action: the transition ``(obs, proposed, reward, next_obs)`` is what the shielded env did with
-that proposal, a valid (if less predictable) MDP, and the policy gradient of PPO stays exact.
-``shield.intervention_penalty`` (default 0, so shielded and unshielded runs share one reward)
-subtracts a penalty per substituted step, teaching the agent to propose what the shield accepts.
-The observation's ``shield_active`` slot tells the agent while a stop is running.
+that proposal, and PPO's likelihood-ratio update stays exact for the action it sampled. (The
+shielded env is only nearly Markov in the observation: the progress of a running stop is visible
+only as the ``shield_active`` slot, 1.0 while a stop runs.) ``shield.intervention_penalty``
+(default 0, so shielded and unshielded runs share one reward) subtracts a penalty per substituted
+step, teaching the agent to propose what the shield accepts.
 
 For the off-policy algorithms (SAC, TD3) ``shield.store_executed_action: true`` stores the action
 the shield actually executed in the replay buffer instead (:class:`ExecutedActionReplayBuffer`,
@@ -19,6 +20,10 @@ rescaled to [-1, 1] as SB3 stores its own actions). The critic then learns the v
 that really produced each transition; the actor is still trained through the critic on its own
 proposals. Steps without an intervention are stored unchanged. PPO refuses the option: its update
 needs the log-probability of the action it sampled.
+
+Ctrl-C saves a checkpoint before exiting; ``--resume`` continues from the latest checkpoint
+(model, replay buffer, VecNormalize statistics, training figures) with
+``reset_num_timesteps=False`` up to the same total (PPO rounds up to a whole rollout).
 
 A run folder (``--out``, default ``runs/<algo>_<shield|noshield>_s<seed>``) holds ``config.yaml``
 (the effective config; ``--resume`` reads it), ``final_model.zip`` and ``best_model.zip`` (best
@@ -35,9 +40,13 @@ so they also serve as the zoo's ``--conf-file``; importing ``safeshield_env`` re
 
     python -m rl_zoo3.train --algo ppo --env SafeShield/DrawLetter-v0 \\
         --gym-packages safeshield_env --conf-file configs/train/ppo.yaml
-    # shielded: --env SafeShield/DrawLetterShielded-v0; env options: --env-kwargs letter:"'S'"
+    # shielded: --env SafeShield/DrawLetterShielded-v0 [--env-kwargs shield:"{'config':'paper'}"]
+    # env options: --env-kwargs letter:"'S'" (the zoo does not read the env: section)
 
-``safeshield evaluate --model`` also loads a zoo model with the zoo's ``vecnormalize.pkl``.
+Without ``--conf-file`` the zoo stops with "Hyperparameters not found" (it has none for these
+ids). ``store_executed_action`` and the shield figures in TensorBoard are ``safeshield train``'s
+only. ``safeshield evaluate --model`` also loads a zoo model, with the zoo's ``vecnormalize.pkl``
+and the env kwargs of its ``args.yml``.
 """
 
 from __future__ import annotations
@@ -684,9 +693,11 @@ class ExecutedActionReplayBuffer(ReplayBuffer):
     """ReplayBuffer that stores the shield's executed action instead of the proposed one on the
     steps where the shield intervened (``shield.store_executed_action: true``)."""
 
+    #: Stored transitions whose action was replaced (for tests and diagnostics).
     substituted: int = 0
 
-    def add(self, obs, next_obs, action, reward, done, infos) -> None:  # noqa: D102
+    def add(self, obs, next_obs, action, reward, done, infos) -> None:
+        """As ``ReplayBuffer.add``, with the executed action where the shield intervened."""
         new = executed_buffer_actions(
             np.asarray(action).reshape(self.n_envs, -1), infos, self.action_space
         )
@@ -731,13 +742,33 @@ class NormalizedPolicy:
 
 @dataclass
 class TrainedModel:
-    """A loaded model: ``policy`` (with normalisation), algo, files, and its run config."""
+    """A loaded model and how it was trained.
+
+    Attributes
+    ----------
+    policy : NormalizedPolicy
+        The model with its observation normalisation.
+    algo : str
+    path, vecnormalize : Path
+        The model file and the statistics loaded (None: none saved).
+    config : TrainConfig or None
+        The safeshield run's config, if the model comes from ``safeshield train``.
+    env_kwargs : dict
+        Env kwargs of the training run (safeshield or rl_zoo3), else empty.
+    shield : bool or None
+        Whether it trained inside the shield (None: unknown).
+    shield_options : dict
+        ``ShieldWrapper`` kwargs of the training run.
+    """
 
     policy: NormalizedPolicy
     algo: str
     path: Path
     vecnormalize: Path | None
     config: TrainConfig | None
+    env_kwargs: dict[str, Any] = field(default_factory=dict)
+    shield: bool | None = None
+    shield_options: dict[str, Any] = field(default_factory=dict)
 
 
 def companion(model_path: str | Path, kind: str) -> Path:
@@ -769,8 +800,31 @@ def _run_config_for(model_path: Path) -> TrainConfig | None:
     return None
 
 
+class _ZooLoader(yaml.SafeLoader):
+    """SafeLoader that also reads the OrderedDict tag of rl_zoo3's ``args.yml``."""
+
+
+_ZooLoader.add_constructor(
+    "tag:yaml.org,2002:python/object/apply:collections.OrderedDict",
+    lambda loader, node: dict(loader.construct_sequence(node.value[0], deep=True)),
+)
+
+
+def _zoo_run_args(model_path: Path) -> dict[str, Any] | None:
+    """rl_zoo3's saved arguments (``<log>/<env id>/args.yml`` beside the model), if any."""
+    for env_id in (ENV_ID, SHIELDED_ENV_ID):
+        f = model_path.parent / env_id.replace("/", "-") / "args.yml"
+        if f.is_file():
+            try:
+                data = yaml.load(f.read_text(), Loader=_ZooLoader)  # a SafeLoader subclass
+            except yaml.YAMLError as exc:
+                raise SafeShieldError(f"{f}: cannot read rl_zoo3's arguments: {exc}") from None
+            return data if isinstance(data, dict) else None
+    return None
+
+
 def detect_algo(model_path: str | Path) -> str:
-    """The algorithm of an SB3 ``.zip``, from the module of its saved policy class."""
+    """The algorithm of an SB3 ``.zip``, from its policy class and saved attributes."""
     try:
         with zipfile.ZipFile(model_path) as z:
             data = json.loads(z.read("data"))
@@ -780,6 +834,9 @@ def detect_algo(model_path: str | Path) -> str:
     for algo in ALGOS:
         if module.startswith(f"stable_baselines3.{algo}."):
             return algo
+    # PPO's policy lives in stable_baselines3.common.policies (shared with A2C)
+    if {"clip_range", "n_epochs"} <= set(data):
+        return "ppo"
     raise SafeShieldError(
         f"{model_path}: cannot tell the algorithm (policy module {module!r}); "
         f"expected one of {sorted(ALGOS)}"
@@ -787,7 +844,8 @@ def detect_algo(model_path: str | Path) -> str:
 
 
 def load_trained(path: str | Path) -> TrainedModel:
-    """Load a model for evaluation with its VecNormalize statistics and run config.
+    """Load a model for evaluation with its VecNormalize statistics and training settings
+    (from the safeshield run's ``config.yaml`` or rl_zoo3's ``args.yml``).
 
     Raises :class:`SafeShieldError` if the file is missing or not an SB3 model, or if its run
     was normalised and the statistics are missing (the policy would see wrong inputs).
@@ -796,7 +854,21 @@ def load_trained(path: str | Path) -> TrainedModel:
     if not p.is_file():
         raise SafeShieldError(f"--model: no such file {p}")
     cfg = _run_config_for(p)
-    algo = cfg.algo if cfg is not None else detect_algo(p)
+    zoo = _zoo_run_args(p) if cfg is None else None
+    env_kwargs: dict[str, Any] = {}
+    shield: bool | None = None
+    shield_options: dict[str, Any] = {}
+    if cfg is not None:
+        algo, env_kwargs, shield = cfg.algo, dict(cfg.env), cfg.shield.enabled
+        shield_options = cfg.shield.wrapper_kwargs()
+    elif zoo is not None and str(zoo.get("algo")) in ALGOS:
+        algo = str(zoo["algo"])
+        env_kwargs = dict(zoo.get("env_kwargs") or {})
+        # the shielded id takes the wrapper's options as its `shield` kwarg
+        shield_options = dict(env_kwargs.pop("shield", None) or {})
+        shield = zoo.get("env") == SHIELDED_ENV_ID
+    else:
+        algo = detect_algo(p)
     model = ALGOS[algo].load(str(p), device="cpu")
     vn_path = find_vecnormalize(p)
     if vn_path is None and cfg is not None and cfg.normalize_kwargs is not None:
@@ -809,7 +881,8 @@ def load_trained(path: str | Path) -> TrainedModel:
         dummy = DummyVecEnv([lambda: _SpacesOnly(model.observation_space, model.action_space)])
         vn = VecNormalize.load(str(vn_path), dummy)
         vn.training, vn.norm_reward = False, False
-    return TrainedModel(NormalizedPolicy(model, vn), algo, p, vn_path, cfg)
+    return TrainedModel(NormalizedPolicy(model, vn), algo, p, vn_path, cfg, env_kwargs, shield,
+                        shield_options)
 
 
 class _SpacesOnly(gym.Env):
@@ -1105,10 +1178,9 @@ class TrainResult:
     ----------
     run_dir : Path
     model_path : Path
-        ``final_model.zip``, or the Ctrl-C checkpoint.
+        ``final_model.zip`` (Ctrl-C raises KeyboardInterrupt after its checkpoint instead).
     num_timesteps : int
         Env steps done in total (all segments).
-    interrupted : bool
     training : dict
         :meth:`TrainingStats.summary`.
     last_eval : dict or None
@@ -1118,7 +1190,6 @@ class TrainResult:
     run_dir: Path
     model_path: Path
     num_timesteps: int
-    interrupted: bool
     training: dict[str, Any]
     last_eval: dict[str, Any] | None
 
@@ -1269,7 +1340,6 @@ def train(
     )
     evaluator: PeriodicEval | None = None
     model: BaseAlgorithm | None = None
-    interrupted = False
     t0, wall0 = time.perf_counter(), stats.wall_time_s
     try:
         if ckpt is None:
@@ -1309,7 +1379,6 @@ def train(
                     progress_bar=progress_bar,
                 )
         except KeyboardInterrupt:
-            interrupted = True
             path = saver.save(model)
             print(
                 f"safeshield train: interrupted at {model.num_timesteps} steps; saved {path}; "
@@ -1336,7 +1405,6 @@ def train(
             run_dir,
             final,
             int(model.num_timesteps),
-            interrupted,
             stats.summary(),
             history[-1] if history else None,
         )

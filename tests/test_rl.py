@@ -91,22 +91,27 @@ class RecordBufferWrites(BaseCallback):
 def ppo_run(tmp_path_factory) -> rl.TrainResult:
     """Shielded PPO, 2 envs in subprocesses, VecNormalize, periodic eval and checkpoints."""
     d = tmp_path_factory.mktemp("ppo")
-    cfg = write_config(d / "ppo.yaml", "ppo", {"n_timesteps": 1024, "n_envs": 2, "n_steps": 256,
+    cfg = write_config(d / "ppo.yaml", "ppo", {"n_timesteps": 2048, "n_envs": 2, "n_steps": 512,
                                                "normalize": True},
-                       train={"eval_freq": 512, "eval_episodes": 1, "checkpoint_freq": 512})
+                       train={"eval_freq": 1024, "eval_episodes": 1, "checkpoint_freq": 1024})
     return rl.train("ppo", cfg, out=d / "run")
 
 
 def test_ppo_shielded_run_writes_loadable_model(ppo_run):
     run = ppo_run.run_dir
-    assert ppo_run.num_timesteps == 1024 and not ppo_run.interrupted
+    assert ppo_run.num_timesteps == 2048
     for f in ("config.yaml", "final_model.zip", "final_model_vecnormalize.pkl", "best_model.zip",
               "best_model_vecnormalize.pkl", "evaluations.json", "train_summary.json"):
         assert (run / f).is_file(), f
     assert [h["timesteps"] for h in json.loads((run / "evaluations.json").read_text())] == [
-        512, 1024]
-    assert [c.steps for c in rl.list_checkpoints(run / "checkpoints")] == [512, 1024]
-    assert list((run / "tb").glob("events.out.tfevents.*")), "no TensorBoard events"
+        1024, 2048]
+    assert [c.steps for c in rl.list_checkpoints(run / "checkpoints")] == [1024, 2048]
+    from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
+
+    tags = set(EventAccumulator(str(run / "tb")).Reload().Tags()["scalars"])
+    assert {"shield/interventions", "shield/stops", "safety/contacts_while_moving",
+            "safety/contacts_while_moving_total", "rollout/success", "eval/return_mean",
+            "eval/contacts_while_moving", "eval/interventions_mean"} <= tags
     header = (run / "monitor" / "0.monitor.csv").read_text().splitlines()[1]
     assert header.split(",")[3:] == list(rl.EPISODE_KEYS)
 
@@ -153,6 +158,26 @@ def test_evaluate_errors_are_one_line(capsys, tmp_path):
     bad.write_text("not a zip")
     assert cli_main(["evaluate", "--model", str(bad)]) == 2
     assert "not a stable-baselines3 model" in capsys.readouterr().err
+
+
+def test_rl_zoo3_model_folder_is_understood(ppo_run, tmp_path):
+    # rl_zoo3's layout: <log>/<env>.zip, <log>/<env>/vecnormalize.pkl, <log>/<env>/args.yml
+    # (an OrderedDict dumped with yaml.dump); no safeshield config.yaml.
+    import shutil
+    from collections import OrderedDict
+
+    src = ppo_run.run_dir
+    assert rl.detect_algo(src / "final_model.zip") == "ppo"
+    sub = tmp_path / "SafeShield-DrawLetter-v0"
+    sub.mkdir()
+    shutil.copy(src / "final_model.zip", tmp_path / "SafeShield-DrawLetter-v0.zip")
+    shutil.copy(src / "final_model_vecnormalize.pkl", sub / "vecnormalize.pkl")
+    args = OrderedDict(algo="ppo", env=ENV_ID, env_kwargs={"letter": "S"})
+    (sub / "args.yml").write_text(yaml.dump(args))
+    trained = rl.load_trained(tmp_path / "SafeShield-DrawLetter-v0.zip")
+    assert trained.config is None and trained.algo == "ppo"
+    assert trained.vecnormalize == sub / "vecnormalize.pkl"
+    assert trained.env_kwargs == {"letter": "S"} and trained.shield is False
 
 
 def test_model_without_its_vecnormalize_is_refused(ppo_run, tmp_path):
@@ -227,6 +252,16 @@ def test_sac_shielded_executed_actions_and_resume_with_replay_buffer(tmp_path):
         intervened += iv
     assert intervened > 0, "the random warm-up actions never met the shield: test is void"
     assert buf.substituted > 0
+
+
+def test_td3_tiny_run_with_zoo_action_noise(tmp_path):
+    cfg = write_config(tmp_path / "td3.yaml", "td3",
+                       {"n_timesteps": 300, "noise_type": "normal", "noise_std": 0.1})
+    res = rl.train("td3", cfg, out=tmp_path / "run")
+    assert res.num_timesteps == 300
+    trained = rl.load_trained(res.model_path)
+    assert trained.algo == "td3" and trained.vecnormalize is None
+    assert rl.detect_algo(res.model_path) == "td3"
 
 
 def test_default_learns_from_proposed_action(tmp_path):
@@ -304,6 +339,18 @@ def test_zoo_conventions_are_converted(tmp_path):
     import torch
 
     assert kw["policy_kwargs"]["activation_fn"] is torch.nn.Tanh
+
+
+def test_policy_kwargs_as_mapping_and_normalize_as_mapping(tmp_path):
+    import torch
+
+    hyper = {"policy_kwargs": {"net_arch": [8, 8], "activation_fn": "th.nn.ReLU"},
+             "normalize": {"norm_obs": True, "norm_reward": False}, "gamma": 0.9}
+    cfg = rl.load_train_config("sac", write_config(tmp_path / "s.yaml", "sac", hyper))
+    assert cfg.algo_kwargs()["policy_kwargs"] == {"net_arch": [8, 8],
+                                                  "activation_fn": torch.nn.ReLU}
+    # rl_zoo3's rule: VecNormalize discounts with the algorithm's gamma
+    assert cfg.normalize_kwargs == {"norm_obs": True, "norm_reward": False, "gamma": 0.9}
 
 
 def test_gym_packages_style_import_registers_ids():

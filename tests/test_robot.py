@@ -42,25 +42,27 @@ def test_double_integrator_is_exact():
 
 
 @pytest.mark.parametrize("name", sorted(ROBOTS))
-def test_ee_ball_encloses_the_links_rigid_with_the_ee(name):
-    """Probe points near the EE: every one touching a rigidly attached link lies in the ball."""
+@pytest.mark.parametrize("target", [(0.5, 0.1, 0.45), (0.4, -0.2, 0.3), (0.6, 0.2, 0.6)])
+def test_robot_ball_encloses_the_links_near_the_ee(name, target):
+    """Probe points near the EE: every one touching a link of the ball lies in the ball."""
     client = Client()
     try:
         arm = Arm(client, RobotConfig(name=name))
-        arm.reset(np.array([0.5, 0.1, 0.45]))
+        arm.reset(np.array(target))
         ee, _ = arm.ee_state()
+        centre = ee + arm.ball_offset
         probe = client.createMultiBody(
             0, client.createCollisionShape(client.GEOM_SPHERE, radius=1e-3)
         )
         rng = np.random.default_rng(0)
         hits = 0
-        half = 1.3 * arm.ee_radius  # probe a cube around the ball
-        for q in ee + rng.uniform(-half, half, (6000, 3)):
+        half = 1.3 * arm.ball_radius  # probe a cube around the ball
+        for q in centre + rng.uniform(-half, half, (6000, 3)):
             client.resetBasePositionAndOrientation(probe, q.tolist(), [0, 0, 0, 1])
             for cp in client.getClosestPoints(arm.body, probe, 0.0):
-                if cp[3] in arm.rigid_links:
+                if cp[3] in arm.ball_links:
                     hits += 1
-                    assert np.linalg.norm(q - ee) <= arm.ee_radius
+                    assert np.linalg.norm(q - centre) <= arm.ball_radius
         assert hits > 20  # the probe did find the hand
     finally:
         client.disconnect()

@@ -120,7 +120,7 @@ def test_dy_below_sensor_noise_is_rejected():
 def test_arm_model_and_robot_ball(tmp_path):
     env = ShieldWrapper(gym.make(safeshield_env.ENV_ID), config="paper")
     assert env.shield_config.model == "arm"
-    assert env.shield_config.ee_radius >= env.unwrapped.arm.ee_radius
+    assert env.shield_config.ee_radius >= env.unwrapped.arm.ball_radius
     env2 = ShieldWrapper(gym.make(safeshield_env.ENV_ID), model="arm", ee_radius=0.3)
     assert env2.shield_config.ee_radius == 0.3
 

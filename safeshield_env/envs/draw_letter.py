@@ -206,6 +206,7 @@ class DrawLetterEnv(gym.Env):
                     targetPositions=q.tolist(),
                     targetVelocities=qdot,
                     forces=self.arm.forces_list,
+                    positionGains=self.arm.position_gains,
                 )
                 self.arm.q_target = q
             if self.human is not None:

@@ -41,9 +41,10 @@ class ShieldWrapper(gym.Wrapper, gym.utils.RecordConstructorArgs):
     model : {"body", "arm", None}
         Overrides the config's protected parts when given.
     ee_radius : float, optional
-        Radius of the robot ball around the EE point. Default: the larger of the config's and
-        the robot's own (the ball enclosing the links rigidly attached to the EE plus the arm's
-        tracking error), so the ball never leaves part of the hand out.
+        Radius of the robot ball. Default: the larger of the config's ``ee_radius`` and the
+        robot's own ball (:attr:`~safeshield_env.sim.robot.Arm.ball_radius`), which encloses
+        the hand, the last link and the link before it, plus the arm's tracking error. The
+        ball's centre is the EE point plus the robot's ``ball_offset``.
     intervention_penalty : float
         Subtracted from the reward on every step whose proposal was replaced.
 
@@ -86,8 +87,9 @@ class ShieldWrapper(gym.Wrapper, gym.utils.RecordConstructorArgs):
         if ee_radius is not None:
             overrides["ee_radius"] = float(ee_radius)
         cfg = _load_config(config, overrides)
-        if ee_radius is None and cfg.ee_radius < base.arm.ee_radius:
-            cfg = _load_config(cfg, {"ee_radius": base.arm.ee_radius})
+        if ee_radius is None and cfg.ee_radius < base.arm.ball_radius:
+            cfg = _load_config(cfg, {"ee_radius": base.arm.ball_radius})
+        self.ball_offset = base.arm.ball_offset.copy()
         self.shield_config = cfg
         if self.shield_config.dy < base.cfg.sensor.pos_noise:
             raise ConfigError(
@@ -130,6 +132,7 @@ class ShieldWrapper(gym.Wrapper, gym.utils.RecordConstructorArgs):
         if u is None:  # NaN/inf (comparisons are False), out of bounds, wrong shape
             return False, "invalid_input", None, np.zeros((0, 3))
         x, v = base.plan_state()
+        x = x + self.ball_offset  # the ball translates with the EE (fixed orientation)
         if base.motion is None:  # no human in the scene: nothing to protect
             return True, "verified", u, self.verifier.plan_inputs(x, v, u)[1:]
         t0 = time.perf_counter_ns()

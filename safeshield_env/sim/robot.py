@@ -22,11 +22,15 @@ ROBOTS: dict[str, dict] = {
         "arm_joints": 7,
         "home": (0.0, -0.3, 0.0, -2.2, 0.0, 2.0, 0.785),
         "fingers": (9, 10),
-        # Links rigidly attached to the EE (the EE orientation is held fixed, so they only
-        # translate with it) and the radius of a ball around the EE point enclosing them:
-        # 0.161 m measured by probing their collision shapes, plus tracking margin.
-        "rigid_links": (6, 7, 8, 9, 10, 11),
-        "ee_radius": 0.17,
+        # The robot ball of the shield: the EE orientation is held fixed, so the links after
+        # joint 7 only translate with the EE and the link before it (panda_link6) turns about
+        # joint 7's axis, which is fixed relative to the EE. A ball with a fixed offset from the
+        # EE point therefore encloses all of them: probing their collision shapes at 11 poses
+        # across the workspace gives centre (-0.034, -0.004, 0.143) m, radius 0.147 m; 0.17 m
+        # adds margin for the probe density and the arm's tracking error (< 6 mm measured).
+        "ball_links": (5, 6, 7, 8, 9, 10, 11),
+        "ball_offset": (-0.034, -0.004, 0.143),
+        "ball_radius": 0.17,
     },
     "iiwa": {
         "urdf": "kuka_iiwa/model.urdf",
@@ -34,8 +38,10 @@ ROBOTS: dict[str, dict] = {
         "arm_joints": 7,
         "home": (0.0, 0.6, 0.0, -1.4, 0.0, 1.0, 0.0),
         "fingers": (),
-        "rigid_links": (6,),
-        "ee_radius": 0.11,  # 0.099 m (AABB of the last link) plus tracking margin
+        # as for the Panda: links 6 and 7 probed, centre (-0.004, 0.009, 0.059), radius 0.108
+        "ball_links": (5, 6),
+        "ball_offset": (-0.004, 0.009, 0.059),
+        "ball_radius": 0.13,
     },
 }
 
@@ -99,6 +105,8 @@ def saturate(v: np.ndarray, u: np.ndarray, dt: float, a_max: float, v_max: float
     return u * min(max(c, 0.0), 1.0)
 
 
+#: Joint position-control gain (PyBullet's positionGain).
+POSITION_GAIN = 0.6
 #: Commanded EE speed (m/s) below which the integrator snaps to rest (round-off only).
 REST_SPEED = 1e-9
 
@@ -152,8 +160,10 @@ class Arm:
         flags = self.p.URDF_USE_SELF_COLLISION * 0
         self.body = self.p.loadURDF(spec["urdf"], [0, 0, 0], useFixedBase=True, flags=flags)
         self.ee_link = spec["ee_link"]
-        self.ee_radius: float = spec["ee_radius"]
-        self.rigid_links: tuple[int, ...] = spec["rigid_links"]
+        #: The shield's robot ball: centre ``EE point + ball_offset`` (world frame), radius.
+        self.ball_offset = np.asarray(spec["ball_offset"], dtype=float)
+        self.ball_radius: float = float(spec["ball_radius"])
+        self.ball_links: tuple[int, ...] = spec["ball_links"]
         self.joints = list(range(spec["arm_joints"]))
         self.home = np.array(spec["home"], dtype=float)
         info = [self.p.getJointInfo(self.body, j) for j in self.joints]
@@ -161,6 +171,9 @@ class Arm:
         self.upper = np.array([i[9] for i in info])
         self.forces = np.array([i[10] for i in info]) * config.joint_force
         self.forces_list: list[float] = self.forces.tolist()
+        # Stiffer than PyBullet's default (0.1) so the arm settles within ~2 control steps once
+        # the commanded EE stops, instead of creeping at > 1 mm/s for ~10 steps.
+        self.position_gains: list[float] = [POSITION_GAIN] * len(self.joints)
         self.links = list(range(-1, self.p.getNumJoints(self.body)))
         for f in spec["fingers"]:  # keep the gripper closed: a pen, not a gripper
             self.p.resetJointState(self.body, f, 0.0)
@@ -202,7 +215,8 @@ class Arm:
             self.p.POSITION_CONTROL,
             targetPositions=q.tolist(),
             targetVelocities=[0.0] * len(self.joints),
-            forces=self.forces.tolist(),
+            forces=self.forces_list,
+            positionGains=self.position_gains,
         )
 
     def command(self, pos: np.ndarray, q_dot_hint: np.ndarray | None = None) -> None:
@@ -216,7 +230,8 @@ class Arm:
             self.p.POSITION_CONTROL,
             targetPositions=q.tolist(),
             targetVelocities=vel.tolist(),
-            forces=self.forces.tolist(),
+            forces=self.forces_list,
+            positionGains=self.position_gains,
         )
 
     def ee_state(self) -> tuple[np.ndarray, np.ndarray]:

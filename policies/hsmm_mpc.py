@@ -1,0 +1,282 @@
+"""The nominal policy: HSMM forward variable + Riccati tracking MPC + via-points around the
+human's *expected* occupancy (paper Alg. 1 lines 10-11, Sec. III-A end, III-D).
+
+Each step: update the forward variable with the measured EE state (paused while the shield's
+stop is active), predict the state sequence over ``N_p`` steps, solve the MPC; then check the
+predicted EE positions at the via-point steps (paper: 10 and 20) against the expected occupancy
+of the measured arm. Where the EE ball meets it, the point is moved along the normal of the plane
+of forearm and upper arm, on the side the EE approaches from, until it lies just outside, and the
+MPC is solved again with those via-points (cost ``c_x I`` on position).
+"""
+
+from __future__ import annotations
+
+import copy
+import time
+from typing import Any
+
+import numpy as np
+
+from policies.hsmm import HSMM
+from policies.models import HSMMPolicyConfig, get_model, load_policy_config, make_mpc
+from policies.mpc import TrackingMPC
+from safeshield_env.envs.layout import OBS, SHIELD_ACTIVE
+from safeshield_env.geometry import Capsule
+from safeshield_env.human.motion import ARM
+from safeshield_env.human.sensor import Measurement
+from safeshield_env.occupancy import HumanOccupancy, ShieldConfig
+
+#: Parts of the timing breakdown (:attr:`HSMMMPCPolicy.timings`).
+PARTS = ("update", "predict", "mpc", "viapoints")
+
+
+class HSMMMPCPolicy:
+    """Minimal-intervention nominal policy with SB3's ``predict`` interface.
+
+    Parameters
+    ----------
+    model : HSMM
+        Fitted HSMM of the letter.
+    mpc : TrackingMPC
+        The tracking MPC of ``model``.
+    config : HSMMPolicyConfig
+        Horizon, via-point steps, weights.
+    a_max : float
+        The env's EE acceleration limit (action 1.0), m/s^2.
+    dt : float
+        Control period, s.
+    sensor_rate_hz : float
+        Rate of the human sensor (its velocity is differenced over ``1 / rate``).
+    occupancy : ShieldConfig
+        Human model whose *expected* accelerations give the occupancy to plan around (the arm
+        parts: the observation holds the tracked arm).
+    ee_radius : float
+        Radius of the robot's ball, m.
+    ball_offset : array (3,), optional
+        Offset of the robot ball's centre from the EE point (world frame), m.
+    via_points : bool
+        Plan around the human (condition C2) or not (C1: the shield alone keeps it safe).
+    margin : float
+        Clearance (m) by which a moved via-point lies outside the expected occupancy.
+    """
+
+    def __init__(
+        self,
+        model: HSMM,
+        mpc: TrackingMPC,
+        config: HSMMPolicyConfig,
+        a_max: float,
+        dt: float,
+        sensor_rate_hz: float = 60.0,
+        occupancy: ShieldConfig | None = None,
+        ee_radius: float = 0.17,
+        ball_offset: np.ndarray | None = None,
+        via_points: bool = True,
+        margin: float = 0.02,
+    ):
+        self.model = model
+        self.mpc = mpc
+        self.config = config
+        self.a_max = float(a_max)
+        self.dt = float(dt)
+        self.diff_dt = 1.0 / float(sensor_rate_hz)
+        occ = occupancy if occupancy is not None else ShieldConfig.load("paper")
+        self.expected = HumanOccupancy(
+            ShieldConfig.from_dict({**_asdict(occ), "model": "arm"}), "expected"
+        )
+        self.ee_radius = float(ee_radius)
+        self.ball_offset = np.zeros(3) if ball_offset is None else np.asarray(ball_offset, float)
+        self.use_via_points = bool(via_points)
+        self.margin = float(margin)
+        self.horizon = int(config.horizon)
+        self.via_steps = tuple(int(h) for h in config.via_steps)
+        self._models: dict[int, HSMM] = {}
+        self.timings: dict[str, list[int]] = {k: [] for k in PARTS}
+        self.step_times: list[int] = []
+        #: Via-points of the last step: ``{h: (original, moved)}`` positions, for plotting.
+        self.last_via_points: dict[int, tuple[np.ndarray, np.ndarray]] = {}
+        self.last_plan: np.ndarray | None = None
+
+    # -- construction ---------------------------------------------------------------------
+    @classmethod
+    def from_env(
+        cls,
+        env: Any,
+        via_points: bool = True,
+        policy_config: HSMMPolicyConfig | None = None,
+        cache_dir: str | None = None,
+        **kwargs: Any,
+    ) -> HSMMMPCPolicy:
+        """The policy for a DrawLetter env: the model of its letter, fitted on demonstrations
+        of the env's task (cached), its dt, acceleration limit, sensor rate and EE ball."""
+        import dataclasses
+
+        base = env.unwrapped
+        cfg = base.cfg
+        pcfg = policy_config if policy_config is not None else load_policy_config(cfg.letter)
+        task = dataclasses.replace(cfg.task, dt=base.dt)
+        model = get_model(cfg.letter, pcfg, task=task, cache_dir=cache_dir)
+        mpc = make_mpc(model, pcfg, dt=base.dt)
+        return cls(
+            model,
+            mpc,
+            pcfg,
+            a_max=cfg.robot.a_max,
+            dt=base.dt,
+            sensor_rate_hz=cfg.sensor.rate_hz,
+            ee_radius=base.arm.ball_radius,
+            ball_offset=base.arm.ball_offset,
+            via_points=via_points,
+            **kwargs,
+        )
+
+    # -- single-env interface -------------------------------------------------------------
+    def reset(self) -> None:
+        """Start a new episode (single-env use of :meth:`__call__`)."""
+        self._models.pop(0, None)
+
+    def __call__(self, obs: np.ndarray) -> np.ndarray:
+        """Normalised action for one observation (state kept inside; see :meth:`reset`)."""
+        return self._act(self._model_for(0), np.asarray(obs, dtype=float))
+
+    def _model_for(self, i: int) -> HSMM:
+        m = self._models.get(i)
+        if m is None:
+            m = copy.deepcopy(self.model)
+            m.reset()
+            self._models[i] = m
+        return m
+
+    # -- SB3 interface --------------------------------------------------------------------
+    def predict(
+        self,
+        observation: np.ndarray,
+        state: tuple | None = None,
+        episode_start: np.ndarray | None = None,
+        deterministic: bool = True,
+    ) -> tuple[np.ndarray, tuple]:
+        """SB3-style ``predict``: batched or single observations, per-env forward variables.
+
+        ``state`` is the tuple of per-env forward variables returned by the previous call
+        (``None`` at the start); ``episode_start[i]`` resets env ``i``. The policy is
+        deterministic; ``deterministic`` is accepted for compatibility.
+        """
+        obs = np.asarray(observation, dtype=float)
+        single = obs.ndim == 1
+        batch = obs[None] if single else obs
+        n = batch.shape[0]
+        starts = np.zeros(n, bool) if episode_start is None else np.asarray(episode_start, bool)
+        actions = np.empty((n, 3), np.float32)
+        alphas = []
+        for i in range(n):
+            m = self._model_for(i)
+            if starts.reshape(-1)[i] if starts.size == n else False:
+                m.reset()
+            elif state is not None and i < len(state):
+                m.set_alpha(state[i])
+            actions[i] = self._act(m, batch[i])
+            alphas.append(m.alpha)
+        return (actions[0] if single else actions), tuple(alphas)
+
+    # -- one step -------------------------------------------------------------------------
+    def _act(self, model: HSMM, obs: np.ndarray) -> np.ndarray:
+        t0 = time.perf_counter_ns()
+        xi = np.concatenate([obs[OBS["ee_pos"]], obs[OBS["ee_vel"]]])
+        model.paused = bool(obs[SHIELD_ACTIVE] > 0.5)
+        model.update(xi)
+        t1 = time.perf_counter_ns()
+        seq = model.predict(self.horizon)
+        t2 = time.perf_counter_ns()
+        u0, traj, _ = self.mpc.solve(xi, seq)
+        t3 = time.perf_counter_ns()
+        self.last_via_points = {}
+        if self.use_via_points:
+            via = self._via_points(obs, traj)
+            if via:
+                u0, traj, _ = self.mpc.solve(
+                    xi, seq, via_points={h: (p, None) for h, p in via.items()}
+                )
+        t4 = time.perf_counter_ns()
+        self.last_plan = traj
+        for name, dt_ns in zip(PARTS, (t1 - t0, t2 - t1, t3 - t2, t4 - t3)):
+            self.timings[name].append(dt_ns)
+        self.step_times.append(t4 - t0)
+        return np.clip(u0 / self.a_max, -1.0, 1.0).astype(np.float32)
+
+    def measurement_from_obs(self, obs: np.ndarray) -> Measurement | None:
+        """The tracked arm's measurement in the observation (None without a human)."""
+        pos = obs[OBS["human_pos"]].reshape(3, 3)
+        if not np.any(pos):
+            return None
+        vel = obs[OBS["human_vel"]].reshape(3, 3)
+        # The observation carries the latest sample; its age is below one sensor period.
+        return Measurement(stamp=0.0, names=ARM, pos=pos, vel=vel, diff_dt=self.diff_dt)
+
+    def expected_capsules(self, obs: np.ndarray, steps: np.ndarray) -> Capsule | None:
+        """Expected arm occupancy over the control steps ``steps`` ahead: batch (len, parts)."""
+        m = self.measurement_from_obs(obs)
+        if m is None:
+            return None
+        steps = np.asarray(steps, dtype=float)
+        return self.expected.capsules(m, (steps - 1.0) * self.dt, steps * self.dt)
+
+    def _via_points(self, obs: np.ndarray, traj: np.ndarray) -> dict[int, np.ndarray]:
+        steps = np.array(self.via_steps)
+        caps = self.expected_capsules(obs, steps)
+        if caps is None:
+            return {}
+        pts = traj[steps, :3] + self.ball_offset
+        reach = self.ee_radius + self.margin
+        hit = np.any(caps.distance_to_points(pts[:, None, :]) < reach, axis=1)
+        out: dict[int, np.ndarray] = {}
+        x_now = obs[OBS["ee_pos"]] + self.ball_offset
+        for j in np.flatnonzero(hit):
+            moved = self._push_out(pts[j], caps[j], x_now, reach)
+            if moved is not None:  # via-points are EE positions: take the offset off again
+                ee = moved - self.ball_offset
+                out[int(steps[j])] = ee
+                self.last_via_points[int(steps[j])] = (pts[j] - self.ball_offset, ee)
+        return out
+
+    @staticmethod
+    def _push_out(
+        p: np.ndarray, caps: Capsule, x_now: np.ndarray, reach: float
+    ) -> np.ndarray | None:
+        """Move ``p`` along the normal of the arm's plane, on the side of ``x_now``, until it
+        is ``reach`` clear of every capsule (parts: forearm, upper arm)."""
+        wrist, elbow = caps.b[0], caps.a[0]
+        shoulder = caps.a[1]
+        n = np.cross(elbow - shoulder, wrist - elbow)
+        nn = float(np.linalg.norm(n))
+        if nn < 1e-9:  # straight arm: use the plane containing the arm and the point
+            axis = wrist - shoulder
+            off = p - shoulder
+            n = off - axis * (off @ axis) / max(float(axis @ axis), 1e-12)
+            nn = float(np.linalg.norm(n))
+            if nn < 1e-9:
+                return None
+        n = n / nn
+        side = 1.0 if float((x_now - elbow) @ n) >= 0.0 else -1.0
+        d = side * n
+        # The distance to each capsule axis is convex along the ray: bracket, then bisect.
+        lo, hi = 0.0, 0.05
+        while not np.all(caps.distance_to_points(p + hi * d) >= reach):
+            hi *= 2.0
+            if hi > 10.0:
+                return None
+        for _ in range(30):
+            mid = 0.5 * (lo + hi)
+            if np.all(caps.distance_to_points(p + mid * d) >= reach):
+                hi = mid
+            else:
+                lo = mid
+        return p + hi * d
+
+
+def _asdict(cfg: ShieldConfig) -> dict[str, Any]:
+    import dataclasses
+
+    return dataclasses.asdict(cfg)
+
+
+__all__ = ["HSMMMPCPolicy", "PARTS"]

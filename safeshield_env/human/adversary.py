@@ -1,0 +1,656 @@
+"""Reactive adversarial humans that stay within the shield's human model (paper Sec. III-A).
+
+:class:`ChasingHuman` is a world-frame motion object for ``DrawLetterEnv(motion=...)``: it
+reads the robot's EE at every control step and attacks it, while every keypoint's acceleration
+magnitude stays at or below the reachable bound of its class (hand, elbow, shoulder, trunk, head)
+taken from a :class:`~safeshield_env.occupancy.ShieldConfig`. It is what the end-to-end
+Monte-Carlo test of the shield (``tests/test_shield_montecarlo.py``,
+``benchmarks/shield_montecarlo.py``) runs against.
+
+Exactness. The motion is integrated with an acceleration that is constant over fixed
+sub-intervals of length ``h`` (the physics substep, 1/240 s by default), so every keypoint moves
+on an exact piecewise quadratic with ``|a| <= a_max`` everywhere: the sensor's finite-difference
+velocity error is then within :func:`~safeshield_env.human.sensor.velocity_error_bound` and the
+true keypoint stays in its reachable ball, which is what the shield assumes. Before ``t = 0``
+(the sensor pre-samples there) every keypoint moves at its initial velocity, without
+acceleration.
+
+Causality. The acceleration of the sub-interval starting at ``t_i`` is decided from the latest
+robot observation taken at an env time ``<= t_i - reaction_delay``; observations are taken only
+when the env queries the motion, so the adversary never sees the robot's future. The integrated
+trajectory is cached: a time gives the same position however often and in whatever order it is
+asked for.
+
+Body. The tracked shoulder, the trunk (pelvis, neck), the head and the other arm form a rigid
+"root" that only translates (no rotation: rotations are not piecewise quadratic), with the
+smallest bound among those keypoints. The tracked elbow and wrist move on their own, each with
+its own bound; their targets come from a two-bone inverse kinematics with the nominal bone lengths,
+so the arm keeps a plausible shape (the lengths vary a little under saturation, which the human
+model allows: it has no kinematic constraints). The capsule lengths the env's
+:class:`~safeshield_env.sim.human_body.HumanBody` builds come from :attr:`ChasingHuman.keypoints`,
+a nominal pose whose forearm is :data:`FOREARM_SLACK` shorter than the controlled one, so the
+physical hand stays inside the model's 0.205 m forearm inflation even when the forearm is
+compressed by up to that much.
+
+Strategies (:data:`STRATEGIES`, one per episode, drawn from the env's ``np_random`` or fixed):
+
+``chase``
+    Bang-bang at the bound, straight at the EE's current position, braking at the bound to a
+    speed cap; the wrist leads and the body follows to keep the EE within the arm's reach.
+``lead``
+    The same, aimed at where the EE will be (lead pursuit: EE + EE velocity x time to go).
+``random``
+    Piecewise-constant wrist accelerations at the bound in random directions (biased towards the
+    EE), held for random durations; braking at the bound above the speed cap.
+``feint``
+    Sudden reversals: hover at a random stand-off, lunge at the bound, reverse at the bound
+    mid-lunge, repeat.
+``sweep``
+    The elbow goes beside the EE and the forearm sweeps sideways across it (the wrist rotates
+    about the elbow within its own bound; the elbow and the body move within theirs).
+``lunge``
+    The whole body translates rigidly at the bound, chest first, into the EE: the torso, the head
+    and the other arm can touch the robot. Only the whole-body shield model protects these parts.
+
+The first five attack with the tracked arm only (:data:`ARM_STRATEGIES`): the body keeps a
+stand-off that keeps the trunk, the head and the other arm out of the robot's reach of the EE,
+so the arm-only model ("paper") is the relevant one for them.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Sequence
+from typing import Any
+
+import numpy as np
+
+from safeshield_env.errors import SafeShieldError
+from safeshield_env.human.motion import KEYPOINTS
+from safeshield_env.occupancy import KEYPOINT_CLASS, ShieldConfig
+
+#: Every strategy, in a fixed order.
+STRATEGIES: tuple[str, ...] = ("chase", "lead", "random", "feint", "sweep", "lunge")
+#: Strategies that attack with the tracked arm only (the trunk and other arm keep off).
+ARM_STRATEGIES: tuple[str, ...] = ("chase", "lead", "random", "feint", "sweep")
+
+#: Upper arm (shoulder-elbow) and forearm (elbow-wrist) lengths the arm is controlled to, m.
+UPPER_ARM = 0.30
+FOREARM = 0.27
+#: The capsules' forearm is this much shorter than the controlled one (see the module notes).
+FOREARM_SLACK = 0.02
+#: Range of the tracked shoulder's height, m (kneeling to standing tall).
+SHOULDER_Z = (0.8, 1.5)
+#: Fraction of the bound used for braking in the arrival profile, so that targets are reached
+#: without overshoot despite the discrete sub-intervals.
+BRAKE_FRACTION = 0.8
+#: Range of the fraction of the body's bound it uses in the arm attacks (drawn per episode):
+#: below 1 the elbow (whose bound is the same) has room to follow the body and shape the arm.
+BODY_FRACTION = (0.75, 1.0)
+#: Largest wrist acceleration relative to the body's in the arm attacks (m/s^2): body plus this
+#: reaches the hand's bound when both point the same way, and the elbow can follow.
+WRIST_RELATIVE = 70.0
+#: Largest elbow acceleration relative to the body's in the forearm sweep (m/s^2).
+ELBOW_RELATIVE = 40.0
+#: Time (s) over which the forearm sweep's amplitude ramps up.
+SWEEP_RAMP = 0.2
+#: Closest the wrist is aimed to the shoulder, m (the hand does not go through the chest).
+MIN_REACH = 0.4
+#: Gains (1/s^2, 1/s) of the relative PD that keeps the arm's shape; critically damped.
+SHAPE_KP, SHAPE_KD = 1600.0, 80.0
+#: Time (s) two queries may differ by and still count as the same knot.
+TIME_EPS = 1e-9
+
+_Z = np.array([0.0, 0.0, 1.0])
+# Row order of the keypoints (the sensor's and the capsules' order).
+_IS, _IE, _IW = 0, 1, 2
+_ROOT = np.array([i for i, n in enumerate(KEYPOINTS) if n not in ("elbow", "wrist")])
+
+RobotState = Callable[[], tuple[float, np.ndarray, np.ndarray]]
+
+
+def _unit(v: np.ndarray, fallback: np.ndarray = _Z) -> np.ndarray:
+    n = float(np.linalg.norm(v))
+    return v / n if n > 1e-12 else fallback.copy()
+
+
+def _clip_norm(a: np.ndarray, bound: float) -> np.ndarray:
+    n = float(np.linalg.norm(a))
+    return a * (bound / n) if n > bound else a
+
+
+def steer(
+    x: np.ndarray,
+    v: np.ndarray,
+    target: np.ndarray,
+    v_target: np.ndarray,
+    a_max: float,
+    v_cap: float,
+    h: float,
+) -> np.ndarray:
+    """Bang-bang acceleration (``|a| <= a_max``) that brings a point to a moving target.
+
+    The desired velocity is the target's plus ``min(v_cap, sqrt(2 b a_max d))`` towards it
+    (``d`` the distance, ``b`` = :data:`BRAKE_FRACTION`): accelerate at the bound, cruise at the
+    cap, brake at the bound to arrive. The acceleration is ``a_max`` along the velocity error,
+    or exactly the error over ``h`` when that is smaller (no chatter at the goal).
+    """
+    e = target - x
+    d = float(np.linalg.norm(e))
+    speed = min(v_cap, math.sqrt(2.0 * BRAKE_FRACTION * a_max * d))
+    v_des = v_target + (e * (speed / d) if d > 1e-12 else 0.0)
+    dv = v_des - v
+    m = float(np.linalg.norm(dv))
+    if m >= a_max * h:
+        return dv * (a_max / m)
+    return dv / h
+
+
+def two_bone(
+    shoulder: np.ndarray, target: np.ndarray, pole: np.ndarray, l1: float, l2: float
+) -> tuple[np.ndarray, np.ndarray]:
+    """Elbow and wrist of an arm reaching for ``target`` (clamped to the reach), elbow towards
+    ``pole``."""
+    d_vec = target - shoulder
+    u = _unit(d_vec, -_Z)
+    d = min(max(float(np.linalg.norm(d_vec)), abs(l1 - l2) + 1e-3), 0.95 * (l1 + l2))
+    cos_a = (l1 * l1 + d * d - l2 * l2) / (2.0 * l1 * d)
+    sin_a = math.sqrt(max(0.0, 1.0 - cos_a * cos_a))
+    w = _unit(pole - (pole @ u) * u, _unit(np.cross(u, _Z), np.array([1.0, 0.0, 0.0])))
+    elbow = shoulder + l1 * (cos_a * u + sin_a * w)
+    return elbow, shoulder + d * u
+
+
+class ChasingHuman:
+    """Reactive adversarial human within the shield's acceleration bounds (see the module notes).
+
+    Parameters
+    ----------
+    shield : ShieldConfig, optional
+        Source of the reachable acceleration bounds per keypoint class (default
+        ``ShieldConfig.load("default")``).
+    strategies : str or sequence of str
+        One strategy for every episode, or several to draw one from per episode (uniformly, from
+        the env's ``np_random``). Default: all of :data:`STRATEGIES`.
+    bound_scale : float
+        Fraction in (0, 1] of each bound the adversary uses (1: at the bound).
+    speed_cap : (float, float)
+        Range (m/s) of the per-episode speed cap; speeds are capped by braking at the bound.
+    start_distance : (float, float)
+        Range (m) of the horizontal distance of the tracked shoulder from the EE at ``t = 0``.
+    reaction_delay : float
+        Age (s) the robot observation must have before it is acted upon (0: react at once).
+    substep : float, optional
+        Length (s) of the constant-acceleration sub-intervals; default the env's physics step.
+
+    Attributes
+    ----------
+    names : tuple of str
+        :data:`~safeshield_env.human.motion.KEYPOINTS`, the row order of the positions.
+    keypoints : dict of str to ndarray, shape (2, 3)
+        A nominal pose, used by the env only for the capsule lengths.
+    a_max : ndarray, shape (9,)
+        The acceleration bound per keypoint (bound_scale included), m/s^2.
+    strategies : tuple of str
+        The strategies episodes draw from; may be reassigned between episodes.
+    strategy : str or None
+        This episode's strategy (None before the first reset).
+    v_cap, standoff, body_fraction : float
+        This episode's speed cap (m/s), shoulder stand-off (m) and fraction of the body's bound.
+    """
+
+    source = "adversary:ChasingHuman"
+    loop = False
+
+    def __init__(
+        self,
+        shield: ShieldConfig | None = None,
+        strategies: str | Sequence[str] = STRATEGIES,
+        *,
+        bound_scale: float = 1.0,
+        speed_cap: tuple[float, float] = (1.5, 4.0),
+        start_distance: tuple[float, float] = (0.75, 1.3),
+        reaction_delay: float = 0.0,
+        substep: float | None = None,
+    ):
+        cfg = shield if shield is not None else ShieldConfig.load("default")
+        self.strategies: tuple[str, ...] = (
+            (strategies,) if isinstance(strategies, str) else tuple(strategies)
+        )
+        unknown = [s for s in self.strategies if s not in STRATEGIES]
+        if not self.strategies or unknown:
+            raise SafeShieldError(f"strategies must be among {list(STRATEGIES)}, got {unknown}")
+        if not 0.0 < bound_scale <= 1.0:
+            raise SafeShieldError(f"bound_scale must be in (0, 1], got {bound_scale}")
+        if not 0.0 < speed_cap[0] <= speed_cap[1]:
+            raise SafeShieldError(f"speed_cap must be 0 < lo <= hi, got {speed_cap}")
+        if not 0.0 < start_distance[0] <= start_distance[1]:
+            raise SafeShieldError(f"start_distance must be 0 < lo <= hi, got {start_distance}")
+        if not reaction_delay >= 0.0:
+            raise SafeShieldError(f"reaction_delay must be >= 0, got {reaction_delay}")
+        if substep is not None and not substep > 0.0:
+            raise SafeShieldError(f"substep must be > 0, got {substep}")
+        acc = cfg.reachable
+        self.names: tuple[str, ...] = KEYPOINTS
+        self.a_max = np.array([bound_scale * acc.of(KEYPOINT_CLASS[n]) for n in KEYPOINTS])
+        self._a_root = float(self.a_max[_ROOT].min())
+        self.speed_cap = (float(speed_cap[0]), float(speed_cap[1]))
+        self.start_distance = (float(start_distance[0]), float(start_distance[1]))
+        self.reaction_delay = float(reaction_delay)
+        self.substep = substep
+        pose = self._pose(np.array([1.5, 0.0, 1.3]), np.array([-1.0, 0.0, 0.0]), hanging=True)
+        pose[_IW] = pose[_IE] + (FOREARM - FOREARM_SLACK) * _unit(pose[_IW] - pose[_IE])
+        self.keypoints: dict[str, np.ndarray] = {
+            n: np.repeat(pose[i][None], 2, axis=0) for i, n in enumerate(KEYPOINTS)
+        }
+        self.strategy: str | None = None
+        self._ready = False
+
+    # -- reset ------------------------------------------------------------------------------
+    def on_env_reset(self, env: Any) -> None:
+        """Start a new episode for a ``DrawLetterEnv`` (called by its ``reset``).
+
+        Draws the episode's seed from ``env.np_random`` (so episodes follow the env's seed),
+        reads the robot's EE through ``env.arm.ee_state()`` at ``env.time`` from then on, and
+        keeps the start pose clear of the robot links' bounding boxes.
+        """
+        arm = env.arm
+        boxes = [
+            (np.asarray(lo), np.asarray(hi))
+            for lo, hi in (arm.p.getAABB(arm.body, link) for link in arm.links)
+        ]
+
+        def robot_state() -> tuple[float, np.ndarray, np.ndarray]:
+            x, v = arm.ee_state()
+            return float(env.time), np.asarray(x, dtype=float), np.asarray(v, dtype=float)
+
+        h = self.substep if self.substep is not None else env.dt / env.cfg.robot.substeps
+        seed = int(env.np_random.integers(2**63 - 1))
+        self.reset(np.random.default_rng(seed), robot_state, h, boxes)
+
+    def reset(
+        self,
+        rng: np.random.Generator,
+        robot_state: RobotState,
+        h: float,
+        obstacles: Sequence[tuple[np.ndarray, np.ndarray]] = (),
+    ) -> None:
+        """Start a new episode (the env-independent form of :meth:`on_env_reset`).
+
+        Parameters
+        ----------
+        rng : numpy.random.Generator
+            The episode's only random source.
+        robot_state : callable
+            ``() -> (time, ee_position, ee_velocity)``: the robot now, on the env's clock.
+        h : float
+            Length (s) of the constant-acceleration sub-intervals.
+        obstacles : sequence of (lo, hi)
+            Axis-aligned boxes (robot links) the start pose keeps clear of.
+        """
+        if not h > 0:
+            raise SafeShieldError(f"substep h must be > 0, got {h}")
+        self.rng = rng
+        self.h = float(h)
+        self._robot_state = robot_state
+        self.strategy = self.strategies[int(rng.integers(len(self.strategies)))]
+        t0, ee, ee_v = robot_state()
+        self._obs_t = [float(t0)]
+        self._obs_x = [np.array(ee, dtype=float)]
+        self._obs_v = [np.array(ee_v, dtype=float)]
+        self.v_cap = float(rng.uniform(*self.speed_cap))
+        # Stand-off of the shoulder from the EE (horizontal, vertical) while attacking with the
+        # arm: the arm (0.57 m plus the 0.19 m hand) reaches the EE, the trunk (0.13 m radius,
+        # 0.2 m beside the shoulder) stays > 0.3 m off it.
+        self.standoff = float(rng.uniform(0.42, 0.5))
+        self.rise = float(rng.uniform(0.15, 0.35))
+        self.body_fraction = float(rng.uniform(*BODY_FRACTION))
+        pose, n = self._start_pose(rng, ee, obstacles)
+        self.facing = -n
+        self._pole_side = np.cross(self.facing, _Z)  # the right (tracked) arm's outer side
+        speed = float(rng.uniform(0.0, 1.0))
+        v0 = speed * _unit(rng.normal(size=3))
+        self._X = [pose]
+        self._V = [np.repeat(v0[None], len(KEYPOINTS), axis=0)]
+        self._A: list[np.ndarray] = []
+        self._init_strategy(rng)
+        self._ready = True
+
+    def _pose(self, shoulder: np.ndarray, facing: np.ndarray, hanging: bool) -> np.ndarray:
+        """Keypoints (9, 3) of a body whose tracked (right) shoulder is at ``shoulder``."""
+        f = _unit(np.array([facing[0], facing[1], 0.0]), np.array([1.0, 0.0, 0.0]))
+        left = np.cross(_Z, f)
+        p = np.zeros((len(KEYPOINTS), 3))
+        p[_IS] = shoulder
+        neck = shoulder + 0.2 * left + 0.05 * _Z
+        p[KEYPOINTS.index("neck")] = neck
+        p[KEYPOINTS.index("pelvis")] = neck - 0.5 * _Z
+        p[KEYPOINTS.index("head")] = neck + 0.2 * _Z
+        os_ = shoulder + 0.4 * left
+        oe = os_ - 0.29 * _Z + 0.05 * f
+        p[KEYPOINTS.index("other_shoulder")] = os_
+        p[KEYPOINTS.index("other_elbow")] = oe
+        p[KEYPOINTS.index("other_wrist")] = oe - 0.25 * _Z + 0.08 * f
+        if hanging:
+            p[_IE] = shoulder - 0.29 * _Z + 0.05 * f - 0.05 * left
+            p[_IW] = p[_IE] - 0.2 * _Z + 0.18 * f
+            p[_IE] = shoulder + UPPER_ARM * _unit(p[_IE] - shoulder)
+            p[_IW] = p[_IE] + FOREARM * _unit(p[_IW] - p[_IE])
+        return p
+
+    def _start_pose(
+        self, rng: np.random.Generator, ee: np.ndarray, obstacles: Sequence
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """A random start pose clear of the obstacles, and the unit vector EE -> human."""
+        for attempt in range(200):
+            az = rng.uniform(-np.deg2rad(100.0), np.deg2rad(100.0))
+            n = np.array([math.cos(az), math.sin(az), 0.0])
+            dist = rng.uniform(*self.start_distance) + 0.002 * attempt  # widen if crowded
+            z = rng.uniform(max(SHOULDER_Z[0], 1.0), SHOULDER_Z[1] - 0.05)
+            shoulder = np.array([ee[0] + dist * n[0], ee[1] + dist * n[1], z])
+            pose = self._pose(shoulder, -n, hanging=self.strategy == "lunge")
+            if self.strategy != "lunge":  # arm raised towards the EE, as on guard
+                pole = -_Z + 0.5 * np.cross(-n, _Z)
+                pose[_IE], pose[_IW] = two_bone(shoulder, ee, pole, UPPER_ARM, FOREARM)
+            if self.strategy == "sweep":  # the forearm pointing at the EE (the sweep's start)
+                pose[_IW] = pose[_IE] + FOREARM * _unit(ee - pose[_IE])
+            if _clearance(pose, obstacles) > 0.25:
+                return pose, n
+        return pose, n
+
+    def _init_strategy(self, rng: np.random.Generator) -> None:
+        s = self.strategy
+        self._hold_until = -1.0  # random: end of the current piecewise-constant draw
+        self._a_hold = np.zeros(3)
+        self._bias = float(rng.uniform(0.5, 1.5))
+        if s == "feint":
+            self._phase = "approach"
+            self._phase_end = float(rng.uniform(0.1, 0.5))
+            self._hover = float(rng.uniform(0.1, 0.4))
+        if s == "sweep":
+            self._side = 1.0 if rng.random() < 0.5 else -1.0  # plane tilt of the sweep
+            self._amp = float(rng.uniform(0.6, 1.2))
+            # The wrist's acceleration relative to the elbow, L (amp w^2 + amp^2 w^2), <= 60 m/s^2
+            # leaves the elbow most of the hand's bound.
+            self._omega = math.sqrt(60.0 / (FOREARM * self._amp * (1.0 + self._amp)))
+        if s == "lunge":
+            self._lunge_at = float(rng.uniform(0.0, 0.4))
+
+    # -- motion interface -------------------------------------------------------------------
+    def positions(self, time: float, names: tuple[str, ...] | None = None) -> np.ndarray:
+        """Positions ``(len(names), 3)`` at env ``time`` (all keypoints when ``names`` is None)."""
+        p = self.positions_many(np.array([float(time)]))[0]
+        if names is None or tuple(names) == self.names:
+            return p
+        return p[[self.names.index(n) for n in names]]
+
+    def positions_many(self, times: np.ndarray) -> np.ndarray:
+        """Positions ``(len(times), 9, 3)`` at env ``times``, integrating further when needed."""
+        return self._evaluate(np.asarray(times, dtype=float).reshape(-1), 0)
+
+    def state(self, time: float) -> tuple[np.ndarray, np.ndarray]:
+        """True positions and velocities ``(9, 3)`` at env ``time`` (for tests and diagnostics)."""
+        t = np.array([float(time)])
+        return self._evaluate(t, 0)[0], self._evaluate(t, 1)[0]
+
+    def trajectory(self) -> dict[str, np.ndarray]:
+        """The integrated trajectory so far: knot times ``t`` (N + 1,), positions and velocities
+        ``pos``, ``vel`` (N + 1, 9, 3) at the knots, accelerations ``acc`` (N, 9, 3) per
+        sub-interval."""
+        self._check_ready()
+        n = len(self._A)
+        return {
+            "t": np.arange(n + 1) * self.h,
+            "pos": np.array(self._X),
+            "vel": np.array(self._V),
+            "acc": np.array(self._A).reshape(n, len(KEYPOINTS), 3),
+        }
+
+    # -- integration ------------------------------------------------------------------------
+    def _check_ready(self) -> None:
+        if not self._ready:
+            raise SafeShieldError("ChasingHuman: call on_env_reset(env) or reset() first")
+
+    def _evaluate(self, times: np.ndarray, order: int) -> np.ndarray:
+        self._check_ready()
+        if not np.all(np.isfinite(times)):
+            raise SafeShieldError(f"motion times must be finite, got {times}")
+        h = self.h
+        q = times / h
+        knot = np.rint(q)
+        at_knot = np.abs(q - knot) * h <= TIME_EPS
+        seg = np.where(at_knot, knot, np.floor(q)).astype(np.int64)
+        need = int(max(np.max(np.where(at_knot, seg, seg + 1)), 0))
+        self._extend(need)
+        out = np.empty((times.size, len(KEYPOINTS), 3))
+        for j, (t, k, is_knot) in enumerate(zip(times, seg, at_knot)):
+            if k < 0:  # before the start: constant velocity, no acceleration
+                tau = t  # counted from knot 0 (negative)
+                x0, v0 = self._X[0], self._V[0]
+                out[j] = x0 + v0 * tau if order == 0 else v0
+            elif is_knot:
+                out[j] = self._X[k] if order == 0 else self._V[k]
+            else:
+                tau = t - k * h
+                x0, v0, a = self._X[k], self._V[k], self._A[k]
+                out[j] = x0 + v0 * tau + 0.5 * a * tau * tau if order == 0 else v0 + a * tau
+        return out
+
+    def _observe(self) -> None:
+        t, x, v = self._robot_state()
+        if t > self._obs_t[-1] + TIME_EPS:
+            self._obs_t.append(float(t))
+            self._obs_x.append(np.array(x, dtype=float))
+            self._obs_v.append(np.array(v, dtype=float))
+
+    def _extend(self, n_knots: int) -> None:
+        """Integrate until knot ``n_knots`` exists."""
+        if len(self._X) > n_knots:
+            return
+        self._observe()
+        h = self.h
+        while len(self._X) <= n_knots:
+            i = len(self._A)
+            t_i = i * h
+            # The latest observation old enough: never one taken after t_i.
+            j = int(np.searchsorted(self._obs_t, t_i - self.reaction_delay + TIME_EPS)) - 1
+            j = max(j, 0)
+            age = t_i - self._obs_t[j]
+            ee = self._obs_x[j] + self._obs_v[j] * max(age, 0.0)  # extrapolated from the past
+            a = self._decide(t_i, self._X[i], self._V[i], ee, self._obs_v[j])
+            self._A.append(a)
+            self._X.append(self._X[i] + self._V[i] * h + 0.5 * a * h * h)
+            self._V.append(self._V[i] + a * h)
+
+    # -- decisions --------------------------------------------------------------------------
+    def _decide(
+        self, t: float, x: np.ndarray, v: np.ndarray, ee: np.ndarray, ee_v: np.ndarray
+    ) -> np.ndarray:
+        """Accelerations (9, 3) of the sub-interval starting at ``t``, each within its bound."""
+        s = self.strategy
+        if s in ("lunge", "random"):
+            a_root = self._lunge(t, x, v, ee, ee_v) if s == "lunge" else self._random(t, x, v, ee)
+            a = np.repeat(a_root[None], len(KEYPOINTS), axis=0)  # rigid, arm included
+        else:
+            a_root = self._root(t, x, v, ee, ee_v)
+            if s == "sweep":
+                a_e, a_w = self._sweep(t, x, v, a_root, ee, ee_v)
+            else:
+                a_w = self._wrist(t, x, v, a_root, ee, ee_v)
+                a_e = self._elbow(x, v, a_root, a_w)
+                if float(np.linalg.norm(a_e)) > self.a_max[_IE]:
+                    # The elbow cannot follow: slow the wrist (relative to the body) until it can,
+                    # rather than let the arm lose its shape.
+                    lo, hi = 0.0, 1.0
+                    for _ in range(8):
+                        mid = 0.5 * (lo + hi)
+                        a_mid = a_root + mid * (a_w - a_root)
+                        ok = np.linalg.norm(self._elbow(x, v, a_root, a_mid)) <= self.a_max[_IE]
+                        lo, hi = (mid, hi) if ok else (lo, mid)
+                    a_w = a_root + lo * (a_w - a_root)
+                    a_e = self._elbow(x, v, a_root, a_w)
+            a = np.empty((len(KEYPOINTS), 3))
+            a[_ROOT] = a_root
+            a[_IE], a[_IW] = a_e, a_w
+        # The bound is enforced here whatever the strategy computed.
+        for k in range(len(KEYPOINTS)):
+            a[k] = _clip_norm(a[k], self.a_max[k])
+        return a
+
+    def _shoulder_goal(self, x: np.ndarray, ee: np.ndarray, extra: float = 0.0) -> np.ndarray:
+        """Where the shoulder stands to reach the EE: the stand-off on the human's own side."""
+        side = x[_IS] - ee
+        n = _unit(np.array([side[0], side[1], 0.0]), -self.facing)
+        goal = ee + (self.standoff + extra) * n
+        goal[2] = min(max(ee[2] + self.rise, SHOULDER_Z[0]), SHOULDER_Z[1])
+        return goal
+
+    def _root(
+        self, t: float, x: np.ndarray, v: np.ndarray, ee: np.ndarray, ee_v: np.ndarray
+    ) -> np.ndarray:
+        extra = 0.0
+        if self.strategy == "feint":
+            self._feint_phase(t)
+            extra = {"approach": self._hover, "lunge": 0.0, "retreat": 0.5}[self._phase]
+        goal = self._shoulder_goal(x, ee, extra)
+        # Below the bound of the elbow, which must follow the body and still shape the arm.
+        a_lim = self.body_fraction * self._a_root
+        return steer(x[_IS], v[_IS], goal, ee_v, a_lim, self.v_cap, self.h)
+
+    def _reach(self, x: np.ndarray, target: np.ndarray) -> np.ndarray:
+        """``target`` clamped to the arm's reach (an annulus about the current shoulder)."""
+        d = target - x[_IS]
+        lo, hi = MIN_REACH, 0.9 * (UPPER_ARM + FOREARM)
+        n = float(np.linalg.norm(d))
+        if lo <= n <= hi:
+            return target
+        return x[_IS] + _unit(d, -self.facing) * min(max(n, lo), hi)
+
+    def _wrist(
+        self, t: float, x: np.ndarray, v: np.ndarray, a_root: np.ndarray, ee: np.ndarray,
+        ee_v: np.ndarray,
+    ) -> np.ndarray:  # fmt: skip
+        """The wrist leads: bang-bang at its bound at the EE (or its lead point), limited relative
+        to the body so that the elbow can follow."""
+        s, h, a_w, cap = self.strategy, self.h, float(self.a_max[_IW]), self.v_cap
+        w, vw = x[_IW], v[_IW]
+        if s == "lead":
+            to_go = min(float(np.linalg.norm(ee - w)) / max(float(np.linalg.norm(vw)), cap), 0.4)
+            goal = ee + ee_v * to_go
+        elif s == "feint":
+            away = _unit(w - ee, -self.facing)
+            goal = ee + {"approach": self._hover, "lunge": 0.0, "retreat": 0.8}[self._phase] * away
+        else:
+            goal = ee
+        reach = self._reach(x, goal)
+        a = steer(w, vw, reach, v[_IS] if reach is not goal else ee_v, a_w, cap, h)
+        return a_root + _clip_norm(a - a_root, WRIST_RELATIVE)
+
+    def _feint_phase(self, t: float) -> None:
+        """Advance the feint's phases: approach and hover, lunge, reverse, ..."""
+        if t >= self._phase_end:
+            rng = self.rng
+            nxt = {"approach": "lunge", "lunge": "retreat", "retreat": "approach"}[self._phase]
+            self._phase = nxt
+            lo, hi = {"approach": (0.1, 0.4), "lunge": (0.05, 0.3), "retreat": (0.05, 0.25)}[nxt]
+            self._phase_end = t + float(rng.uniform(lo, hi))
+            self._hover = float(rng.uniform(0.1, 0.4))
+
+    def _random(self, t: float, x: np.ndarray, v: np.ndarray, ee: np.ndarray) -> np.ndarray:
+        """Rigid body, piecewise-constant accelerations at the bound in random directions biased
+        to bring the wrist to the EE; braking at the bound above the speed cap."""
+        a_lim = self._a_root
+        if float(np.linalg.norm(v[_IS])) > self.v_cap:
+            return -a_lim * _unit(v[_IS])
+        if t >= self._hold_until:
+            g = _unit(self.rng.normal(size=3))
+            goal = ee + (x[_IS] - x[_IW])  # the shoulder where the wrist would be at the EE
+            goal[2] = min(max(goal[2], SHOULDER_Z[0]), SHOULDER_Z[1])
+            self._a_hold = a_lim * _unit(g + self._bias * _unit(goal - x[_IS]))
+            self._hold_until = t + float(self.rng.uniform(0.02, 0.12))
+        return self._a_hold.copy()
+
+    def _elbow(
+        self, x: np.ndarray, v: np.ndarray, a_root: np.ndarray, a_w: np.ndarray
+    ) -> np.ndarray:
+        """Track the two-bone elbow of the current shoulder and wrist: PD plus the feedforward
+        of the elbow's motion over the sub-interval (the shoulder and wrist accelerations known)."""
+        pole = -_Z + 0.5 * self._pole_side
+        h = self.h
+
+        def elbow_at(tau: float) -> np.ndarray:
+            s = x[_IS] + v[_IS] * tau + 0.5 * a_root * tau * tau
+            w = x[_IW] + v[_IW] * tau + 0.5 * a_w * tau * tau
+            return two_bone(s, w, pole, UPPER_ARM, FOREARM)[0]
+
+        e_m, e_0, e_p = elbow_at(-h), elbow_at(0.0), elbow_at(h)
+        e_dot = (e_p - e_m) / (2.0 * h)
+        e_ddot = (e_p - 2.0 * e_0 + e_m) / (h * h)
+        return e_ddot + SHAPE_KP * (e_0 - x[_IE]) + SHAPE_KD * (e_dot - v[_IE])
+
+    def _sweep(
+        self, t: float, x: np.ndarray, v: np.ndarray, a_root: np.ndarray, ee: np.ndarray,
+        ee_v: np.ndarray,
+    ) -> tuple[np.ndarray, np.ndarray]:  # fmt: skip
+        """Elbow beside the EE; the forearm swings about it, through the EE, side to side."""
+        toward = _unit(np.array([ee[0] - x[_IS][0], ee[1] - x[_IS][1], 0.0]), self.facing)
+        lateral = np.cross(_Z, toward)  # horizontal, across the line human -> EE
+        e_goal = self._reach_elbow(x, ee - 0.15 * toward + 0.12 * self._pole_side)
+        a_e = steer(x[_IE], v[_IE], e_goal, ee_v, float(self.a_max[_IE]), self.v_cap, self.h)
+        a_e = a_root + _clip_norm(a_e - a_root, ELBOW_RELATIVE)
+        # Forearm direction: theta(t) in the sweep plane (u1, u2), u1 pointing at the EE.
+        u1 = _unit(ee - x[_IE], toward)
+        u2 = _unit(lateral + self._side * 0.3 * _Z - (lateral @ u1) * u1, lateral)
+        # The amplitude ramps up over SWEEP_RAMP s from a forearm pointing at the EE, the pose
+        # of the start, so that the arm keeps its shape from the first sub-interval on.
+        om, ramp = self._omega, min(t / SWEEP_RAMP, 1.0)
+        amp, amp_d = self._amp * ramp, (self._amp / SWEEP_RAMP if t < SWEEP_RAMP else 0.0)
+        sn, cs = math.sin(om * t), math.cos(om * t)
+        th = amp * sn
+        th_d = amp_d * sn + amp * om * cs
+        th_dd = 2.0 * amp_d * om * cs - amp * om * om * sn
+        c, s_ = math.cos(th), math.sin(th)
+        d = FOREARM * (c * u1 + s_ * u2)
+        d_dot = FOREARM * th_d * (-s_ * u1 + c * u2)
+        d_ddot = FOREARM * (th_dd * (-s_ * u1 + c * u2) - th_d * th_d * (c * u1 + s_ * u2))
+        rel, rel_v = x[_IW] - x[_IE], v[_IW] - v[_IE]
+        a_w = a_e + d_ddot + SHAPE_KP * (d - rel) + SHAPE_KD * (d_dot - rel_v)
+        return a_e, a_w
+
+    def _reach_elbow(self, x: np.ndarray, target: np.ndarray) -> np.ndarray:
+        """``target`` clamped to within the upper arm's length of the shoulder."""
+        d = target - x[_IS]
+        n = float(np.linalg.norm(d))
+        return target if n <= UPPER_ARM else x[_IS] + d * (UPPER_ARM / n)
+
+    def _lunge(
+        self, t: float, x: np.ndarray, v: np.ndarray, ee: np.ndarray, ee_v: np.ndarray
+    ) -> np.ndarray:
+        """Rigid charge, chest first: the torso's middle goes to the EE after a short wait."""
+        if t < self._lunge_at:
+            # on guard: brake to a standstill before the charge
+            return steer(x[_IS], v[_IS], x[_IS], np.zeros(3), self._a_root, self.v_cap, self.h)
+        mid = 0.5 * (x[KEYPOINTS.index("neck")] + x[KEYPOINTS.index("pelvis")])
+        return steer(mid, v[_IS], ee, ee_v, self._a_root, self.v_cap, self.h)
+
+
+def _clearance(pose: np.ndarray, boxes: Sequence[tuple[np.ndarray, np.ndarray]]) -> float:
+    """Smallest distance from points along the body's segments to the boxes (inf: no boxes)."""
+    idx = {n: i for i, n in enumerate(KEYPOINTS)}
+    segs = [
+        ("shoulder", "elbow"), ("elbow", "wrist"), ("other_shoulder", "other_elbow"),
+        ("other_elbow", "other_wrist"), ("pelvis", "neck"), ("head", "head"),
+    ]  # fmt: skip
+    s = np.linspace(0.0, 1.0, 9)[:, None]
+    pts = []
+    for a, b in segs:
+        pa, pb = pose[idx[a]], pose[idx[b]]
+        pts.append(pa + s * (pb - pa))
+        if b == "wrist":  # the hand beyond the wrist
+            pts.append(pb + s * 0.19 * _unit(pb - pa))
+    p = np.concatenate(pts)
+    best = math.inf
+    for lo, hi in boxes:
+        d = np.linalg.norm(np.maximum(np.maximum(lo - p, p - hi), 0.0), axis=1)
+        best = min(best, float(d.min()))
+    return best
