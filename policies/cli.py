@@ -13,7 +13,12 @@ import sys
 from safeshield_env.errors import SafeShieldError
 
 #: Modules providing subcommands, in help order.
-COMMAND_MODULES: tuple[str, ...] = ("policies.demo", "policies.train", "policies.evaluate")
+COMMAND_MODULES: tuple[str, ...] = (
+    "policies.demo",
+    "policies.reproduce",
+    "policies.train",
+    "policies.evaluate",
+)
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -41,9 +41,12 @@ being in state i with r steps left in the segment (the current one included). On
 ``alpha'[i, r] = alpha[i, r + 1] + (sum_j alpha[j, 1] a_ji) p_i(r)``, times the observation
 likelihood, normalised. It equals the paper's recursion; the buffer makes it O(K d_max) and its
 marginal ``sum_r alpha[i, r]`` is ``P(s_k = i | xi_1..k)``, the quantity the paper's text defines.
-Normalising every step and shifting log-likelihoods by their maximum avoids underflow; when even
-the best state's likelihood underflows (the measured state is far from every Gaussian) or the
-product with the prediction vanishes, the update keeps the predicted forward variable. Durations are
+The observation likelihood is the Gaussians' marginal on the position by default (``observe``;
+the paper uses the full state, see :class:`HSMM` for the closed-loop reason). Normalising every
+step and shifting log-likelihoods by their maximum avoids underflow; when the measured state is
+far from every Gaussian (Mahalanobis distance above ``gate``), when even the best likelihood
+underflows, or when the product with the prediction vanishes, the update keeps the predicted
+forward variable, so the sequence then advances with the durations alone. Durations are
 discretised Gaussians on ``1..d_max`` with ``d_max >= max_i(mu_i + d_max_sigmas * sigma_i)``.
 :meth:`HSMM.predict` uses the same recursion without observations, precomputed as one linear map
 per horizon (exact, one matrix-vector product per call).
@@ -167,9 +170,24 @@ class HSMM:
     rest_speed : float
         Relative speed (fraction of the largest speed in the data) below which a demonstration
         counts as starting / ending at rest, when the caller does not say.
+    observe : {"position", "state"}
+        What the online update observes. ``"state"``: the paper's ``N(xi | mu_i, Sigma_i)``
+        over ``[x, xdot]``. ``"position"`` (default): the Gaussians' marginals on x. With the
+        near-free control of R = 1e-8 the MPC brakes only at the last step before a predicted
+        switch into a slow state (a corner), while a full-state filter keeps the fast state
+        until the robot has slowed, so the switch is postponed step after step until the
+        duration tail forces it: the robot overshoots corners and lags (closed loop, letter M:
+        mean / max path error 14-22 / 75-187 mm with "state", 4-6 / 8-11 mm with "position").
+        Position evidence still re-aligns the timing to where the robot really is.
+    gate : float or None
+        Online update: if the measured state's Mahalanobis distance to every state exceeds
+        ``gate`` (in standard deviations), the measurement is ignored and the predicted forward
+        variable kept. Without it a state that is far from every Gaussian still pins the forward
+        variable to the least-bad state (typically the one whose velocity matches), which stalls
+        the predicted sequence and lets the MPC chase that velocity. None disables the gate.
     min_loglik : float
         Online update: if the best state's log-likelihood is below this, the measurement is
-        ignored and the predicted forward variable kept. Default: float64 underflow.
+        ignored as well. Default: float64 underflow, i.e. "every likelihood is zero".
     seed : int
         Seed of the restarts' k-means initialisations.
 
@@ -214,6 +232,8 @@ class HSMM:
         duration_reg: float = 0.1,
         d_max_sigmas: float = 4.0,
         rest_speed: float = 0.02,
+        observe: str = "position",
+        gate: float | None = 8.0,
         min_loglik: float = LOG_TINY,
         seed: int = 0,
     ) -> None:
@@ -229,6 +249,9 @@ class HSMM:
         require(duration_reg >= 0, "duration_reg", f"must be >= 0, got {duration_reg}")
         require(d_max_sigmas >= 4, "d_max_sigmas", f"must be >= 4, got {d_max_sigmas}")
         require(0 <= rest_speed < 1, "rest_speed", f"must be in [0, 1), got {rest_speed}")
+        require(gate is None or gate > 0, "gate", f"must be > 0 or None, got {gate}")
+        require(observe in ("position", "state"), "observe",
+                f"must be 'position' or 'state', got {observe!r}")
         self.n_states = int(n_states)
         self.n_restarts = int(n_restarts)
         self.max_iter = int(max_iter)
@@ -237,6 +260,8 @@ class HSMM:
         self.duration_reg = float(duration_reg)
         self.d_max_sigmas = float(d_max_sigmas)
         self.rest_speed = float(rest_speed)
+        self.observe = str(observe)
+        self.gate = None if gate is None else float(gate)
         self.min_loglik = float(min_loglik)
         self.seed = int(seed)
         self.means: np.ndarray | None = None
@@ -364,11 +389,22 @@ class HSMM:
         mu, sd = self.duration_means, self.duration_stds
         self.d_max = max(1, int(math.ceil(float(np.max(mu + self.d_max_sigmas * sd)))))
         self._pdur = _duration_pmf(mu, sd, self.d_max)
+        dim = self.means.shape[1]
+        if self.observe == "position" and dim % 2:
+            raise SafeShieldError(f"observe='position' needs xi = [x, xdot] (even dimension), "
+                                  f"got dimension {dim}")
+        self._obs_idx = np.arange(dim // 2 if self.observe == "position" else dim)
         chol = np.linalg.cholesky(self.covariances)
-        eye = np.eye(self.means.shape[1])
-        self._chol_inv = np.stack([solve_triangular(c, eye, lower=True) for c in chol])
-        d = self.means.shape[1]
-        self._log_norm = -np.log(np.diagonal(chol, axis1=1, axis2=2)).sum(1) - 0.5 * d * _LOG2PI
+        self._chol_inv = np.stack([solve_triangular(c, np.eye(dim), lower=True) for c in chol])
+        # Observation model of the online update: the Gaussians' marginals on the observed dims.
+        idx = self._obs_idx
+        sub = self.covariances[:, idx[:, None], idx[None, :]]
+        chol_o = np.linalg.cholesky(sub)
+        self._obs_means = np.ascontiguousarray(self.means[:, idx])
+        self._obs_chol_inv = np.stack(
+            [solve_triangular(c, np.eye(len(idx)), lower=True) for c in chol_o])
+        self._log_norm = (-np.log(np.diagonal(chol_o, axis1=1, axis2=2)).sum(1)
+                          - 0.5 * len(idx) * _LOG2PI)
         self._trans_t = np.ascontiguousarray(self.transitions)
         self._predict_maps = {}
         self.reset()
@@ -734,6 +770,23 @@ class HSMM:
         """The duration buffer ``(K, d_max)`` (a copy), or None before the first update."""
         return None if self._alpha is None else self._alpha.copy()
 
+    def set_alpha(self, alpha: np.ndarray | None) -> None:
+        """Restore a forward variable returned by :attr:`alpha` (None: before the first update).
+
+        Lets a caller keep one model and carry per-episode state outside it (SB3's recurrent
+        ``state``). The buffer is validated and renormalised.
+        """
+        self._require_fitted()
+        if alpha is None:
+            self._alpha = None
+            return
+        a = np.asarray(alpha, dtype=float)
+        shape = (self.n_states, self.d_max)
+        if a.shape != shape or not np.all(np.isfinite(a)) or np.any(a < 0) or a.sum() <= 0:
+            raise SafeShieldError(f"alpha: expected a non-negative finite array of shape {shape} "
+                                  f"with positive sum, got shape {a.shape}")
+        self._alpha = a / a.sum()
+
     def _step(self, alpha: np.ndarray) -> np.ndarray:
         """One step of the forward variable without observation."""
         out = np.empty_like(alpha)
@@ -742,10 +795,16 @@ class HSMM:
         out += (alpha[:, 0] @ self._trans_t)[:, None] * self._pdur
         return out
 
+    def mahalanobis2(self, xi: np.ndarray) -> np.ndarray:
+        """Squared Mahalanobis distance of ``xi`` to every state on the observed dimensions
+        (see ``observe``), ``(K,)``."""
+        z = np.einsum("kij,kj->ki", self._obs_chol_inv, xi[None, self._obs_idx] - self._obs_means)
+        return np.einsum("ki,ki->k", z, z)
+
     def log_likelihoods(self, xi: np.ndarray) -> np.ndarray:
-        """``log N(xi | mu_i, Sigma_i)`` for every state, ``(K,)``."""
-        z = np.einsum("kij,kj->ki", self._chol_inv, xi[None, :] - self.means)
-        return self._log_norm - 0.5 * np.einsum("ki,ki->k", z, z)
+        """Observation log-likelihoods ``log N(xi_obs | mu_i, Sigma_i)`` of every state, ``(K,)``
+        (the marginal on the observed dimensions, see ``observe``)."""
+        return self._log_norm - 0.5 * self.mahalanobis2(np.asarray(xi, float))
 
     def update(self, xi: np.ndarray) -> np.ndarray:
         """Advance the forward variable one step with the measured state ``xi``.
@@ -762,9 +821,12 @@ class HSMM:
             pred = self.priors[:, None] * self._pdur
         else:
             pred = self._step(self._alpha)
-        ll = (
-            self.log_likelihoods(xi) if np.all(np.isfinite(xi)) else np.full(self.n_states, -np.inf)
-        )
+        if np.all(np.isfinite(xi)):
+            maha2 = self.mahalanobis2(xi)
+            ll = self._log_norm - 0.5 * maha2
+            near = self.gate is None or float(maha2.min()) <= self.gate * self.gate
+        else:
+            ll, near = np.full(self.n_states, -np.inf), False
         top = float(ll.max())
         marg = pred.sum(1)
         if math.isfinite(top):
@@ -773,7 +835,7 @@ class HSMM:
         else:
             w, s = None, 0.0
         self._last_log_evidence = math.log(s) + top if s > 0 and math.isfinite(s) else -math.inf
-        if w is not None and top >= self.min_loglik and s > 0 and math.isfinite(s):
+        if near and w is not None and top >= self.min_loglik and s > 0 and math.isfinite(s):
             post = pred * (w / s)[:, None]
         else:  # no usable measurement (far from every Gaussian): keep the prediction
             post = pred / marg.sum()
@@ -890,6 +952,8 @@ class HSMM:
         "duration_reg",
         "d_max_sigmas",
         "rest_speed",
+        "observe",
+        "gate",
         "min_loglik",
         "seed",
     )

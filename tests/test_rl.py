@@ -151,6 +151,28 @@ def test_evaluate_named_policy_and_out_file(tmp_path, capsys):
     assert last["return_mean"] == pytest.approx(np.mean([e["return"] for e in saved["episodes"]]))
 
 
+def test_hsmm_mpc_policy_is_imported_lazily(monkeypatch):
+    import types
+
+    from policies import evaluate as ev
+
+    monkeypatch.setitem(sys.modules, "policies.hsmm_mpc", None)  # import fails
+    with pytest.raises(SafeShieldError, match="needs policies.hsmm_mpc.HSMMMPCPolicy"):
+        ev.evaluate(policy="hsmm-mpc", shield=False, episodes=1)
+
+    built = []
+
+    class Fake:
+        @classmethod
+        def from_env(cls, env):
+            built.append(env.unwrapped.cfg.letter)
+            return ev.zero_policy
+
+    monkeypatch.setitem(sys.modules, "policies.hsmm_mpc", types.SimpleNamespace(HSMMMPCPolicy=Fake))
+    res = ev.evaluate(policy="hsmm-mpc", shield=False, episodes=1, env_kwargs={"letter": "C"})
+    assert built == ["C"] and res.summary["episodes"] == 1
+
+
 def test_evaluate_errors_are_one_line(capsys, tmp_path):
     assert cli_main(["evaluate", "--model", str(tmp_path / "nope.zip")]) == 2
     assert "no such file" in capsys.readouterr().err

@@ -20,17 +20,19 @@ def test_saturation_keeps_speed_and_axis_limits(v, u):
     n = np.linalg.norm(v)
     if n > v_max:
         v = v / n * v_max
-    s = saturate(v, u, dt, a_max, v_max)
+    s = saturate(np.zeros(3), v, u, dt, a_max, v_max)
     assert np.all(np.abs(s) <= a_max + 1e-12)
     assert np.linalg.norm(v + s * dt) <= v_max + 1e-9
 
 
 @settings(max_examples=200, deadline=None)
-@given(v=vec, c=st.floats(0.0, 1.0))
+@given(v=vec, c=st.floats(0.01, 1.0))
 def test_braking_inputs_pass_unchanged(v, c):
+    """Stop inputs -c a_max v/|v| (c > 0: every moving axis decelerates) are kept as they are."""
     v = v / max(np.linalg.norm(v), 1e-9) * 0.9
     u = -c * 10.0 * v / max(np.linalg.norm(v), 1e-9)
-    np.testing.assert_array_equal(saturate(v, u, 1 / 60, 10.0, 1.0), u)
+    box = (np.full(3, -0.01), np.full(3, 0.01))  # even where the box would demand more
+    np.testing.assert_array_equal(saturate(np.zeros(3), v, u, 1 / 60, 10.0, 1.0, box), u)
 
 
 def test_double_integrator_is_exact():
@@ -66,3 +68,39 @@ def test_robot_ball_encloses_the_links_near_the_ee(name, target):
         assert hits > 20  # the probe did find the hand
     finally:
         client.disconnect()
+
+
+@pytest.mark.parametrize("name", sorted(ROBOTS))
+def test_ik_tracks_everywhere_in_the_workspace_box(name):
+    client = Client()
+    try:
+        arm = Arm(client, RobotConfig(name=name))
+        lo, hi = arm.workspace
+        grid = np.stack(np.meshgrid(*[np.linspace(lo[i], hi[i], 4) for i in range(3)]), -1)
+        for p in grid.reshape(-1, 3):
+            arm.reset(p)
+            assert np.linalg.norm(arm.ee_state()[0] - p) < 2e-3, p
+    finally:
+        client.disconnect()
+
+
+def test_random_actions_keep_the_command_in_the_box_and_tracked():
+    import gymnasium as gym
+
+    import safeshield_env
+
+    env = gym.make(safeshield_env.ENV_ID, human_motion=None)
+    env.reset(seed=1)
+    env.action_space.seed(1)
+    lo, hi = env.unwrapped.arm.workspace
+    worst = 0.0
+    for _ in range(400):
+        _, _, term, trunc, info = env.step(env.action_space.sample())
+        x, _ = env.unwrapped.plan_state()
+        assert np.all(x >= lo - 1e-6) and np.all(x <= hi + 1e-6)
+        worst = max(worst, info["ee_tracking_error"])
+        if term or trunc:
+            env.reset()
+    # the robot ball assumes the arm stays within ~10 mm of the command (0.17 - 0.147 m probe)
+    assert worst < 0.01
+    env.close()

@@ -56,9 +56,9 @@ def _episode(env, policy, seed: int, steps: int = STEPS) -> tuple[dict, int]:
     return info, moving
 
 
-def _policy(i: int, a_max: float):
-    # Strategies cycle fastest; each round of them alternates the policy.
-    return TrackingController(a_max) if (i // len(STRATEGIES)) % 2 == 0 else RandomPolicy(1000 + i)
+def _policy(i: int, seed: int, a_max: float):
+    # Strategies cycle fastest; each round of them alternates the policy (as in the benchmark).
+    return TrackingController(a_max) if (i // len(STRATEGIES)) % 2 == 0 else RandomPolicy(seed)
 
 
 @pytest.fixture(scope="module")
@@ -225,7 +225,7 @@ def test_shield_zero_contacts_while_moving(shielded, adversary):
     for i in range(30):
         strategy = STRATEGIES[i % len(STRATEGIES)]
         adversary.strategies = (strategy,)
-        info, mv = _episode(shielded, _policy(i, a_max), seed=i)
+        info, mv = _episode(shielded, _policy(i, i, a_max), seed=i)
         moving += mv
         interventions += info["shield"]["interventions"]
         if info["contacts_while_moving"]:
@@ -242,7 +242,7 @@ def test_no_shield_the_same_adversary_makes_contact(unshielded, adversary):
     n = 2 * len(STRATEGIES)
     for i in range(n):
         adversary.strategies = (STRATEGIES[i % len(STRATEGIES)],)
-        info, _ = _episode(unshielded, _policy(i, a_max), seed=i)
+        info, _ = _episode(unshielded, _policy(i, i, a_max), seed=i)
         hits += info["contacts_while_moving"] > 0
     assert hits >= 0.75 * n
 
@@ -259,7 +259,7 @@ def test_shield_zero_contacts_with_latency_dropout_and_noise():
     contacts, ages = [], []
     for i in range(12):
         adv.strategies = (STRATEGIES[i % len(STRATEGIES)],)
-        policy = _policy(i, base.cfg.robot.a_max)
+        policy = _policy(i, 100 + i, base.cfg.robot.a_max)
         obs, _ = env.reset(seed=100 + i)
         for _ in range(STEPS):
             obs, _, term, trunc, info = env.step(policy(obs))

@@ -3,12 +3,17 @@ letter: M
 control_rate_hz: 60.0          # the paper's 16.7 ms control/sensor period
 human_motion: "deepmimic:punch" # real motion capture shipped in the pybullet wheel
 human_placement:
-  offset: [1.05, 0.35, 0.0]    # human frame origin (pelvis on the floor), facing the robot
-  yaw_deg: 180.0
+  # Human frame origin (the floor below the pelvis): the robot stands on a 0.45 m pedestal,
+  # so the punching arm passes just above the letter's plane, as in the paper's Fig. 5.
+  offset: [1.05, 0.35, -0.45]
+  yaw_deg: 180.0                # facing the robot (-x)
   arm: right
   time_offset: 0.0
-  speed: 1.0
+  # 0.9 keeps the clip within the shield's model: played in place at full speed the right
+  # wrist peaks at 216 m/s^2 (> 189, Table I); at 0.9 at 175 m/s^2.
+  speed: 0.9
   loop: true
+  root_motion: false            # play the clip in place (punch steps ~1.2 m forward)
 robot:
   name: panda
   a_max: 10.0                  # EE acceleration limit, m/s^2 (action 1.0)

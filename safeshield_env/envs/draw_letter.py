@@ -128,7 +128,7 @@ class DrawLetterEnv(gym.Env):
 
     def input_from_action(self, action: Any) -> np.ndarray:
         """The EE acceleration (m/s^2) that ``step(action)`` applies: scaled, clipped, speed-
-        saturated. Raises :class:`SafeShieldError` naming the action if it is not 3 finite
+        and workspace-saturated (:func:`~safeshield_env.sim.robot.saturate`). Raises :class:`SafeShieldError` naming the action if it is not 3 finite
         numbers."""
         try:
             a = np.asarray(action, dtype=float).reshape(-1)
@@ -139,7 +139,10 @@ class DrawLetterEnv(gym.Env):
         if not np.all(np.isfinite(a)):
             raise SafeShieldError(f"action must be finite, got {a.tolist()}")
         r = self.cfg.robot
-        return saturate(self.integrator.v, a * r.a_max, self.dt, r.a_max, r.v_max)
+        return saturate(
+            self.integrator.x, self.integrator.v, a * r.a_max, self.dt, r.a_max, r.v_max,
+            self.arm.workspace,
+        )
 
     def reference_at(self, time: float) -> tuple[np.ndarray, float]:
         """Reference ``xi = [x, xdot]`` (demonstration mean) and phase at env ``time``."""

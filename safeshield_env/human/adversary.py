@@ -43,8 +43,8 @@ Strategies (:data:`STRATEGIES`, one per episode, drawn from the env's ``np_rando
     Piecewise-constant wrist accelerations at the bound in random directions (biased towards the
     EE), held for random durations; braking at the bound above the speed cap.
 ``feint``
-    Sudden reversals: hover at a random stand-off, lunge at the bound, reverse at the bound
-    mid-lunge, repeat.
+    Sudden reversals: hover at a random stand-off, lunge at the bound (at a random time, or at
+    once when the robot is seen moving again), reverse at the bound mid-lunge, repeat.
 ``sweep``
     The elbow goes beside the EE and the forearm sweeps sideways across it (the wrist rotates
     about the elbow within its own bound; the elbow and the body move within theirs).
@@ -78,7 +78,7 @@ ARM_STRATEGIES: tuple[str, ...] = ("chase", "lead", "random", "feint", "sweep")
 UPPER_ARM = 0.30
 FOREARM = 0.27
 #: The capsules' forearm is this much shorter than the controlled one (see the module notes).
-FOREARM_SLACK = 0.02
+FOREARM_SLACK = 0.025
 #: Range of the tracked shoulder's height, m (kneeling to standing tall).
 SHOULDER_Z = (0.8, 1.5)
 #: Fraction of the bound used for braking in the arrival profile, so that targets are reached
@@ -92,6 +92,12 @@ BODY_FRACTION = (0.75, 1.0)
 WRIST_RELATIVE = 70.0
 #: Largest elbow acceleration relative to the body's in the forearm sweep (m/s^2).
 ELBOW_RELATIVE = 40.0
+#: Range (m) of the feint's hovering distance of the wrist from the EE: near enough to strike,
+#: at times far enough for the shield to let the robot move.
+FEINT_HOVER = (0.3, 0.8)
+#: The feint lunges when it sees the EE faster than this (m/s), after hovering this long (s).
+FEINT_TRIGGER_SPEED = 0.02
+FEINT_MIN_HOVER = 0.05
 #: Time (s) over which the forearm sweep's amplitude ramps up.
 SWEEP_RAMP = 0.2
 #: Closest the wrist is aimed to the shoulder, m (the hand does not go through the chest).
@@ -366,7 +372,8 @@ class ChasingHuman:
         if s == "feint":
             self._phase = "approach"
             self._phase_end = float(rng.uniform(0.1, 0.5))
-            self._hover = float(rng.uniform(0.1, 0.4))
+            self._hover = float(rng.uniform(*FEINT_HOVER))
+            self._hover_since = 0.0
         if s == "sweep":
             self._side = 1.0 if rng.random() < 0.5 else -1.0  # plane tilt of the sweep
             self._amp = float(rng.uniform(0.6, 1.2))
@@ -510,7 +517,7 @@ class ChasingHuman:
     ) -> np.ndarray:
         extra = 0.0
         if self.strategy == "feint":
-            self._feint_phase(t)
+            self._feint_phase(t, ee_v)
             extra = {"approach": self._hover, "lunge": 0.0, "retreat": 0.5}[self._phase]
         goal = self._shoulder_goal(x, ee, extra)
         # Below the bound of the elbow, which must follow the body and still shape the arm.
@@ -544,17 +551,31 @@ class ChasingHuman:
             goal = ee
         reach = self._reach(x, goal)
         a = steer(w, vw, reach, v[_IS] if reach is not goal else ee_v, a_w, cap, h)
-        return a_root + _clip_norm(a - a_root, WRIST_RELATIVE)
+        a = a_root + _clip_norm(a - a_root, WRIST_RELATIVE)
+        # Keep the forearm's length against the elbow as it is (a distance constraint): the
+        # elbow, with the smaller bound, may lag behind its two-bone target.
+        fa = w - x[_IE]
+        length = float(np.linalg.norm(fa))
+        u = _unit(fa)
+        rate = float((vw - v[_IE]) @ u)
+        return a + (SHAPE_KP * (FOREARM - length) - SHAPE_KD * rate) * u
 
-    def _feint_phase(self, t: float) -> None:
-        """Advance the feint's phases: approach and hover, lunge, reverse, ..."""
-        if t >= self._phase_end:
+    def _feint_phase(self, t: float, ee_v: np.ndarray) -> None:
+        """Advance the feint's phases: approach and hover, lunge, reverse, ... The hover ends
+        early, in a lunge, as soon as the robot is seen moving (an ambush)."""
+        ambush = (
+            self._phase == "approach"
+            and t - self._hover_since >= FEINT_MIN_HOVER
+            and float(np.linalg.norm(ee_v)) > FEINT_TRIGGER_SPEED
+        )
+        if t >= self._phase_end or ambush:
             rng = self.rng
             nxt = {"approach": "lunge", "lunge": "retreat", "retreat": "approach"}[self._phase]
             self._phase = nxt
             lo, hi = {"approach": (0.1, 0.4), "lunge": (0.05, 0.3), "retreat": (0.05, 0.25)}[nxt]
             self._phase_end = t + float(rng.uniform(lo, hi))
-            self._hover = float(rng.uniform(0.1, 0.4))
+            self._hover = float(rng.uniform(*FEINT_HOVER))
+            self._hover_since = t
 
     def _random(self, t: float, x: np.ndarray, v: np.ndarray, ee: np.ndarray) -> np.ndarray:
         """Rigid body, piecewise-constant accelerations at the bound in random directions biased

@@ -160,6 +160,11 @@ class HumanPlacement:
         Playback speed factor (> 0).
     loop : bool
         Whether playback wraps around at the end of the clip.
+    root_motion : bool
+        Keep the pelvis's horizontal travel. ``False`` plays the clip *in place* (the body moves
+        about a pelvis held at its first-frame position), for clips that walk or step forward
+        (``deepmimic:punch`` steps about 1.2 m) but should act at one spot, and so that a loop
+        does not pull the whole body back across the room.
     """
 
     offset: tuple[float, float, float] = (0.0, 0.0, 0.0)
@@ -168,6 +173,7 @@ class HumanPlacement:
     time_offset: float = 0.0
     speed: float = 1.0
     loop: bool = True
+    root_motion: bool = True
 
     def __post_init__(self) -> None:
         require(self.arm in SIDES, "arm", f"must be 'left' or 'right', got {self.arm!r}")
@@ -239,7 +245,12 @@ def place(motion: HumanMotion, placement: HumanPlacement | None) -> HumanMotion:
         return motion
     rot = _rot_z(np.deg2rad(placement.yaw_deg))
     off = np.asarray(placement.offset, dtype=float)
-    kps = {n: a @ rot.T + off for n, a in motion.keypoints.items()}
+    kps = motion.keypoints
+    if not placement.root_motion and "pelvis" in kps:
+        drift = kps["pelvis"] - kps["pelvis"][0]
+        drift[:, 2] = 0.0  # keep crouches and jumps, drop the travel
+        kps = {n: a - drift for n, a in kps.items()}
+    kps = {n: a @ rot.T + off for n, a in kps.items()}
     kps = rename_arms(kps, placement.arm)
     # Env time tau maps to clip time t0 + time_offset + speed * tau.
     t = (motion.t - motion.t[0] - placement.time_offset) / placement.speed

@@ -28,6 +28,9 @@ ROBOTS: dict[str, dict] = {
         # EE point therefore encloses all of them: probing their collision shapes at 11 poses
         # across the workspace gives centre (-0.034, -0.004, 0.143) m, radius 0.147 m; 0.17 m
         # adds margin for the probe density and the arm's tracking error (< 6 mm measured).
+        # Box (m) the commanded EE is kept in: IK with the fixed EE orientation tracks it within
+        # 2 mm everywhere inside (a 6^3 grid checked in the tests).
+        "workspace": ((0.30, -0.30, 0.15), (0.56, 0.30, 0.60)),
         "ball_links": (5, 6, 7, 8, 9, 10, 11),
         "ball_offset": (-0.034, -0.004, 0.143),
         "ball_radius": 0.17,
@@ -38,6 +41,7 @@ ROBOTS: dict[str, dict] = {
         "arm_joints": 7,
         "home": (0.0, 0.6, 0.0, -1.4, 0.0, 1.0, 0.0),
         "fingers": (),
+        "workspace": ((0.42, -0.30, 0.15), (0.62, 0.30, 0.62)),
         # as for the Panda: links 6 and 7 probed, centre (-0.004, 0.009, 0.059), radius 0.108
         "ball_links": (5, 6),
         "ball_offset": (-0.004, 0.009, 0.059),
@@ -86,23 +90,54 @@ class RobotConfig:
         require(self.joint_force > 0, "joint_force", f"must be > 0, got {self.joint_force}")
 
 
-def saturate(v: np.ndarray, u: np.ndarray, dt: float, a_max: float, v_max: float) -> np.ndarray:
-    """The input actually applied for a proposal ``u``: clipped per axis to ``a_max``, then
-    scaled down so that the speed after one step stays within ``v_max``.
+def saturate(
+    x: np.ndarray,
+    v: np.ndarray,
+    u: np.ndarray,
+    dt: float,
+    a_max: float,
+    v_max: float,
+    box: tuple[np.ndarray, np.ndarray] | None = None,
+) -> np.ndarray:
+    """The input actually applied for a proposal ``u`` from the state ``(x, v)``.
 
-    Braking inputs (which reduce the speed) are never changed by the speed limit, so the
-    shield's fail-safe stop is executed exactly as verified.
+    Clipped per axis to ``a_max``; scaled down so the speed after one step stays within
+    ``v_max``; and, with a workspace ``box = (low, high)``, on every axis where the state after
+    the step could no longer brake (at ``a_max`` per axis) before the box's face, the input
+    becomes the largest braking input on that axis. Stop inputs (along ``-v``, decelerating
+    without reversing, the shape of every step of the shield's fail-safe stop) are never
+    changed, so a stop is executed exactly as verified (it may end a little outside the box).
     """
     u = np.clip(u, -a_max, a_max)
+    # A stop input (the shape of every fail-safe stop step): along -v, every moving axis
+    # decelerating without reversing within the step, the others at rest.
+    slows = (np.sign(u) == -np.sign(v)) & (np.abs(u) * dt <= np.abs(v) * (1.0 + 1e-9))
+    along = float(np.linalg.norm(np.cross(u, v))) <= 1e-9 * float(
+        np.linalg.norm(u) * np.linalg.norm(v)
+    )
+    if along and bool(np.all(np.where(v != 0.0, slows, u == 0.0))):
+        return u
     v1 = v + u * dt
     s1 = float(np.linalg.norm(v1))
-    if s1 <= v_max or s1 <= float(np.linalg.norm(v)):
+    if s1 > v_max and s1 > float(np.linalg.norm(v)):
+        # Largest scale c in [0, 1] with |v + c u dt| <= v_max (v itself is within the limit).
+        a, b, c0 = float(u @ u) * dt * dt, 2.0 * float(v @ u) * dt, float(v @ v) - v_max * v_max
+        disc = max(b * b - 4 * a * c0, 0.0)
+        c = (-b + np.sqrt(disc)) / (2 * a) if a > 0 else 0.0
+        u = u * min(max(c, 0.0), 1.0)
+    if box is None:
         return u
-    # Largest scale c in [0, 1] with |v + c u dt| <= v_max (v itself is within the limit).
-    a, b, c0 = float(u @ u) * dt * dt, 2.0 * float(v @ u) * dt, float(v @ v) - v_max * v_max
-    disc = max(b * b - 4 * a * c0, 0.0)
-    c = (-b + np.sqrt(disc)) / (2 * a) if a > 0 else 0.0
-    return u * min(max(c, 0.0), 1.0)
+    lo, hi = box
+    v1 = v + u * dt
+    x1 = x + v * dt + 0.5 * u * dt * dt
+    # signed stopping distance after the step when braking at a_max in whole control steps
+    reach = np.sign(v1) * (v1 * v1 / (2.0 * a_max) + 0.5 * np.abs(v1) * dt)
+    out = (x1 + reach > hi) | (x1 + reach < lo)
+    if np.any(out):
+        u = u.copy()
+        # brake on those axes, without reversing within the step
+        u[out] = -np.sign(v[out]) * np.minimum(a_max, np.abs(v[out]) / dt)
+    return u
 
 
 #: Joint position-control gain (PyBullet's positionGain).
@@ -164,6 +199,9 @@ class Arm:
         self.ball_offset = np.asarray(spec["ball_offset"], dtype=float)
         self.ball_radius: float = float(spec["ball_radius"])
         self.ball_links: tuple[int, ...] = spec["ball_links"]
+        lo, hi = spec["workspace"]
+        #: Box ``(low, high)`` the commanded EE is kept in (:func:`saturate`).
+        self.workspace = (np.asarray(lo, dtype=float), np.asarray(hi, dtype=float))
         self.joints = list(range(spec["arm_joints"]))
         self.home = np.array(spec["home"], dtype=float)
         info = [self.p.getJointInfo(self.body, j) for j in self.joints]

@@ -1,0 +1,17 @@
+# The paper's experiment (Table II, Table III, Fig. 5): letters x conditions.
+#   C0: no human, no shield; C1: shield, nominal HSMM-MPC; C2: shield + via-point replanning.
+letters: [S, M, C]
+conditions: [C0, C1, C2]
+# Real motion capture shipped in the pybullet wheel; its placement (in place, in front of the
+# robot, punching arm passing just above the letters) is configs/env/default.yaml's.
+human_motion: "deepmimic:punch"
+env: {}
+# The paper's model: the tracked arm (forearm + upper arm), Table I accelerations.
+shield: paper
+time_limit: 12.0      # s; a reproduction not finished by then counts as not completed
+rest_speed: 0.01      # m/s: "observed velocity is zero" for the termination
+seeds: 1
+seed: 0
+jitter:
+  offset_xy: 0.1      # m, for seeds > 0
+  time_offset: 1.0    # s, for seeds > 0

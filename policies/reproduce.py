@@ -1,0 +1,475 @@
+"""``safeshield reproduce``: the paper's experiment (Table II, Table III, Fig. 5).
+
+Letters S, M, C x conditions C0 (no human, no shield), C1 (shield; nominal HSMM-MPC without
+via-points), C2 (shield + via-point replanning around the expected occupancy). A reproduction
+ends as in the paper when the HSMM is in its final state and the observed EE speed is about zero
+(``completed``), or at the time limit. Every cell is written to ``<out>/cells`` as soon as it is
+done, so ``--resume`` continues an interrupted run; the tables and figures are rebuilt from the
+cells.
+"""
+
+from __future__ import annotations
+
+import csv
+import dataclasses
+import io
+import json
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+
+from policies import plots
+from policies.hsmm_mpc import HSMMMPCPolicy
+from safeshield_env import ENV_ID
+from safeshield_env.atomic import atomic_open, atomic_path
+from safeshield_env.config import config_path, from_mapping, load_yaml, require
+from safeshield_env.envs.layout import OBS
+from safeshield_env.errors import ConfigError
+from safeshield_env.shield import ShieldWrapper
+
+CONDITIONS = ("C0", "C1", "C2")
+
+
+@dataclass(frozen=True)
+class Jitter:
+    """Per-seed variation of the placement (seed 0 is the configured placement itself).
+
+    Attributes
+    ----------
+    offset_xy : float
+        Half-width (m) of the uniform shift of the human's position in x and y.
+    time_offset : float
+        Upper end (s) of the uniform clip time offset.
+    """
+
+    offset_xy: float = 0.1
+    time_offset: float = 1.0
+
+    def __post_init__(self) -> None:
+        require(self.offset_xy >= 0, "offset_xy", f"must be >= 0, got {self.offset_xy}")
+        require(self.time_offset >= 0, "time_offset", f"must be >= 0, got {self.time_offset}")
+
+
+@dataclass(frozen=True)
+class ExperimentConfig:
+    """The experiment (``configs/experiments/paper.yaml``).
+
+    Attributes
+    ----------
+    letters : tuple of str
+        Letters to reproduce.
+    conditions : tuple of str
+        Subset of C0, C1, C2.
+    human_motion : str
+        Motion spec of the human (C1, C2).
+    env : dict
+        Further env overrides (e.g. ``human_placement``), as ``gym.make`` kwargs.
+    shield : str
+        Shield config name or path (``paper``: the tracked arm, as in the paper).
+    time_limit : float
+        Seconds after which a reproduction counts as not completed.
+    rest_speed : float
+        EE speed (m/s) below which the robot counts as at rest for the termination.
+    seeds : int
+        Number of placements (seed 0: as configured; others jittered).
+    seed : int
+        Base seed of the jitter and the env resets.
+    jitter : Jitter
+        Placement variation for seeds > 0.
+    """
+
+    letters: tuple[str, ...] = ("S", "M", "C")
+    conditions: tuple[str, ...] = CONDITIONS
+    human_motion: str = "deepmimic:punch"
+    env: dict[str, Any] = field(default_factory=dict)
+    shield: str = "paper"
+    time_limit: float = 12.0
+    rest_speed: float = 0.01
+    seeds: int = 1
+    seed: int = 0
+    jitter: Jitter = field(default_factory=Jitter)
+
+    def __post_init__(self) -> None:
+        require(len(self.letters) > 0, "letters", "must name at least one letter")
+        bad = [c for c in self.conditions if c not in CONDITIONS]
+        require(not bad, "conditions", f"unknown {bad}; known: {list(CONDITIONS)}")
+        require(self.time_limit > 0, "time_limit", f"must be > 0, got {self.time_limit}")
+        require(self.rest_speed > 0, "rest_speed", f"must be > 0, got {self.rest_speed}")
+        require(self.seeds >= 1, "seeds", f"must be >= 1, got {self.seeds}")
+
+
+def load_experiment(path: str | None = None, **overrides: Any) -> ExperimentConfig:
+    """Load an experiment config (name under ``configs/experiments`` or a path)."""
+    data = load_yaml(config_path("experiments", path or "paper"))
+    data.update({k: v for k, v in overrides.items() if v is not None})
+    return from_mapping(ExperimentConfig, data, "experiment")
+
+
+# --------------------------------------------------------------------------------------------
+# one cell
+
+
+def _placement(cfg: ExperimentConfig, seed_index: int) -> dict[str, Any]:
+    base = gym.make(ENV_ID, human_motion=None).unwrapped.cfg.human_placement
+    env_pl = dict(cfg.env.get("human_placement") or {})
+    pl = {**(dataclasses.asdict(base) if base is not None else {}), **env_pl}
+    if seed_index > 0:
+        rng = np.random.default_rng([cfg.seed, seed_index])
+        off = np.asarray(pl.get("offset", (0.0, 0.0, 0.0)), dtype=float)
+        off[:2] += rng.uniform(-cfg.jitter.offset_xy, cfg.jitter.offset_xy, 2)
+        pl["offset"] = off.tolist()
+        pl["time_offset"] = float(rng.uniform(0.0, cfg.jitter.time_offset))
+    return pl
+
+
+def run_cell(cfg: ExperimentConfig, letter: str, condition: str, seed_index: int = 0) -> dict:
+    """Run one reproduction; returns metrics and trajectories (JSON-serialisable lists)."""
+    kwargs: dict[str, Any] = {**cfg.env, "letter": letter, "terminate_on_collision": False}
+    # the experiment ends reproductions itself; the env's own truncation comes later
+    kwargs.update(time_limit_factor=1.0, time_limit_extra=cfg.time_limit + 1.0)
+    if condition == "C0":
+        kwargs["human_motion"] = None
+        kwargs.pop("human_placement", None)
+    else:
+        kwargs["human_motion"] = cfg.human_motion
+        kwargs["human_placement"] = _placement(cfg, seed_index)
+    env = gym.make(ENV_ID, **kwargs)
+    base = env.unwrapped
+    policy = HSMMMPCPolicy.from_env(env, via_points=(condition == "C2"))
+    if condition != "C0":
+        env = ShieldWrapper(env, config=cfg.shield)
+    obs, info = env.reset(seed=cfg.seed + seed_index)
+    policy.reset()
+    model = policy._model_for(0)
+    ee, dist, interv, times, vias = [obs[OBS["ee_pos"]].tolist()], [], [], [], []
+    completed, termination = False, "time_limit"
+    steps = 0
+    while True:
+        obs, _, terminated, truncated, info = env.step(policy(obs))
+        steps += 1
+        ee.append(obs[OBS["ee_pos"]].tolist())
+        times.append(base.time)
+        sh = info.get("shield", {})
+        interv.append(bool(sh.get("intervened", False)))
+        dist.append(base.human.distance() if base.human is not None else float("nan"))
+        if policy.last_via_points and base.human is not None:
+            vias.append(
+                {
+                    "t": base.time,
+                    "points": {
+                        str(h): [a.tolist(), b.tolist()]
+                        for h, (a, b) in policy.last_via_points.items()
+                    },
+                    "arm": base.human.segments[:2].tolist(),
+                }
+            )
+        speed = float(np.linalg.norm(obs[OBS["ee_vel"]]))
+        if model.state_probabilities.argmax() == model.final_state and speed < cfg.rest_speed:
+            completed, termination = True, "final_state_at_rest"
+            break
+        if base.time >= cfg.time_limit - 1e-9 or truncated:
+            break
+        if terminated and not base.cfg.terminate_on_collision:
+            continue
+    shield_env = env if isinstance(env, ShieldWrapper) else None
+    env.close()
+    return {
+        "letter": letter,
+        "condition": condition,
+        "seed": seed_index,
+        "steps": steps,
+        "stops": int(info.get("shield", {}).get("stops", 0)),
+        "interventions": int(info.get("shield", {}).get("interventions", 0)),
+        "contacts_while_moving": int(info["contacts_while_moving"]),
+        "completed": completed,
+        "termination": termination,
+        "time_s": float(base.time),
+        "min_distance_m": float(np.nanmin(dist)) if condition != "C0" else None,
+        "verify_us": [t / 1e3 for t in shield_env.verify_times_ns] if shield_env else [],
+        "predict_ms": [t / 1e6 for t in policy.step_times],
+        "ee": ee,
+        "t": times,
+        "distance": dist,
+        "intervened": interv,
+        "via_points": vias,
+    }
+
+
+# --------------------------------------------------------------------------------------------
+# tables and figures
+
+
+def shape_deviation(path: np.ndarray, ref: np.ndarray) -> tuple[float, float]:
+    """Mean and max distance (m) from each point of ``path`` to the nearest point of ``ref``."""
+    d = np.linalg.norm(path[:, None, :] - ref[None, :, :], axis=2).min(axis=1)
+    return float(d.mean()), float(d.max())
+
+
+def _rows(cells: list[dict]) -> list[dict]:
+    c0 = {(c["letter"], c["seed"]): np.asarray(c["ee"]) for c in cells if c["condition"] == "C0"}
+    rows = []
+    for c in cells:
+        ref = c0.get((c["letter"], c["seed"]))
+        dev = shape_deviation(np.asarray(c["ee"]), ref) if ref is not None else (np.nan, np.nan)
+        rows.append(
+            {
+                "letter": c["letter"],
+                "condition": c["condition"],
+                "seed": c["seed"],
+                "stops": c["stops"],
+                "interventions": c["interventions"],
+                "contacts_while_moving": c["contacts_while_moving"],
+                "completed": c["completed"],
+                "termination": c["termination"],
+                "time_s": c["time_s"],
+                "shape_dev_mean_m": dev[0],
+                "shape_dev_max_m": dev[1],
+                "min_distance_m": c["min_distance_m"],
+            }
+        )
+    return rows
+
+
+TABLE2_COLUMNS = (
+    "letter",
+    "condition",
+    "stops",
+    "interventions",
+    "contacts_while_moving",
+    "completed",
+    "time_s",
+    "shape_dev_mean_m",
+    "shape_dev_max_m",
+    "min_distance_m",
+    "termination",
+    "n",
+)
+
+
+def table2(cells: list[dict]) -> list[dict]:
+    """Rows of Table II: one per letter and condition, means (and std) over seeds."""
+    rows = _rows(cells)
+    out = []
+    for key in dict.fromkeys((r["letter"], r["condition"]) for r in rows):
+        grp = [r for r in rows if (r["letter"], r["condition"]) == key]
+        row: dict[str, Any] = {"letter": key[0], "condition": key[1], "n": len(grp)}
+        for col in (
+            "stops",
+            "interventions",
+            "contacts_while_moving",
+            "time_s",
+            "shape_dev_mean_m",
+            "shape_dev_max_m",
+            "min_distance_m",
+        ):
+            vals = np.array([np.nan if r[col] is None else r[col] for r in grp], dtype=float)
+            row[col] = float(np.nanmean(vals)) if np.any(np.isfinite(vals)) else float("nan")
+            row[col + "_std"] = (
+                float(np.nanstd(vals)) if np.any(np.isfinite(vals)) else float("nan")
+            )
+        row["contacts_while_moving"] = int(sum(r["contacts_while_moving"] for r in grp))
+        row["completed"] = float(np.mean([r["completed"] for r in grp]))
+        row["termination"] = ";".join(sorted({r["termination"] for r in grp}))
+        out.append(row)
+    return out
+
+
+def table3(cells: list[dict]) -> list[dict]:
+    """Rows of Table III: verification (us) and prediction (ms) times over all cells."""
+    out = []
+    for name, key, unit in (
+        ("verification", "verify_us", "us"),
+        ("prediction", "predict_ms", "ms"),
+    ):
+        vals = np.concatenate([np.asarray(c[key], dtype=float) for c in cells] + [np.zeros(0)])
+        if vals.size == 0:
+            continue
+        out.append(
+            {
+                "step": name,
+                "unit": unit,
+                "mean": float(vals.mean()),
+                "std": float(vals.std()),
+                "max": float(vals.max()),
+                "min": float(vals.min()),
+                "n": int(vals.size),
+            }
+        )
+    return out
+
+
+def _fmt(v: Any) -> str:
+    if isinstance(v, bool):
+        return "yes" if v else "no"
+    if isinstance(v, float):
+        return "nan" if not np.isfinite(v) else f"{v:.3g}"
+    return str(v)
+
+
+def write_table(
+    rows: list[dict], columns: tuple[str, ...], out: Path, stem: str, title: str
+) -> None:
+    """``<stem>.csv`` and ``<stem>.md`` (atomic)."""
+    buf = io.StringIO()
+    w = csv.DictWriter(buf, fieldnames=list(columns), extrasaction="ignore")
+    w.writeheader()
+    for r in rows:
+        w.writerow(r)
+    with atomic_open(out / f"{stem}.csv") as f:
+        f.write(buf.getvalue())
+    lines = [f"# {title}", "", "| " + " | ".join(columns) + " |", "|" + "---|" * len(columns)]
+    for r in rows:
+        lines.append("| " + " | ".join(_fmt(r.get(c, "")) for c in columns) + " |")
+    with atomic_open(out / f"{stem}.md") as f:
+        f.write("\n".join(lines) + "\n")
+
+
+def figures(cells: list[dict], out: Path) -> list[Path]:
+    """Per letter: Fig. 5 (3-D paths of C0/C1/C2 and the human arm at the via-point times)
+    and the robot-human distance over time with the shield's interventions marked."""
+    import matplotlib.pyplot as plt
+
+    written = []
+    colours = {"C0": ("0.5", ":"), "C1": ("tab:green", "-"), "C2": ("tab:blue", "-")}
+    for letter in dict.fromkeys(c["letter"] for c in cells):
+        mine = {c["condition"]: c for c in cells if c["letter"] == letter and c["seed"] == 0}
+        fig = plt.figure(figsize=(7, 6))
+        ax = fig.add_subplot(projection="3d")
+        for cond, c in mine.items():
+            p = np.asarray(c["ee"])
+            col, ls = colours[cond]
+            ax.plot(p[:, 0], p[:, 1], p[:, 2], ls, color=col, label=cond, lw=2)
+        vias = mine.get("C2", {}).get("via_points", [])
+        for i, v in enumerate(vias[:: max(1, len(vias) // 4)]):
+            for seg in v["arm"]:
+                s = np.asarray(seg)
+                ax.plot(
+                    s[:, 0],
+                    s[:, 1],
+                    s[:, 2],
+                    "-",
+                    color="tab:red",
+                    lw=6,
+                    alpha=0.35,
+                    label="human arm at via-points" if i == 0 and seg is v["arm"][0] else None,
+                )
+            for _original, moved in v["points"].values():
+                ax.scatter(*moved, color="tab:cyan", s=12)
+        ax.set_xlabel("x [m]")
+        ax.set_ylabel("y [m]")
+        ax.set_zlabel("z [m]")
+        ax.set_title(f"letter {letter}: C0 (grey), C1 (green), C2 (blue)")
+        ax.legend(loc="upper left")
+        written.append(plots.save(fig, out / f"fig5_{letter}.png"))
+
+        fig, ax = plt.subplots(figsize=(8, 3.5))
+        for cond in ("C1", "C2"):
+            c = mine.get(cond)
+            if c is None:
+                continue
+            t, d, iv = np.asarray(c["t"]), np.asarray(c["distance"]), np.asarray(c["intervened"])
+            col, _ = colours[cond]
+            ax.plot(t, d, color=col, label=f"{cond} distance")
+            if iv.any():
+                ax.scatter(t[iv], d[iv], color=col, marker="|", s=30, label=f"{cond} intervention")
+        ax.set_xlabel("time [s]")
+        ax.set_ylabel("robot-human distance [m]")
+        ax.set_title(f"letter {letter}: closest distance between robot and human capsules")
+        ax.legend(loc="upper right", fontsize=8)
+        written.append(plots.save(fig, out / f"distance_{letter}.png"))
+    return written
+
+
+# --------------------------------------------------------------------------------------------
+# the job
+
+
+def reproduce(
+    cfg: ExperimentConfig,
+    out: str | Path = "results/paper",
+    resume: bool = False,
+    progress: bool = True,
+) -> dict[str, Any]:
+    """Run every cell (skipping finished ones with ``resume``), then write the tables and
+    figures. Returns ``{"table2": rows, "table3": rows, "cells_run": n, "cells_skipped": m}``."""
+    out = Path(out)
+    cell_dir = out / "cells"
+    todo = [
+        (letter, cond, s)
+        for s in range(cfg.seeds)
+        for letter in cfg.letters
+        for cond in cfg.conditions
+    ]
+    cells, ran, skipped = [], 0, 0
+    bar = None
+    if progress:
+        from tqdm import tqdm
+
+        bar = tqdm(total=len(todo), desc="reproduce", unit="cell")
+    for letter, cond, s in todo:
+        path = cell_dir / f"{letter}_{cond}_s{s}.json"
+        if resume and path.is_file():
+            try:
+                cells.append(json.loads(path.read_text()))
+                skipped += 1
+                if bar:
+                    bar.update(1)
+                continue
+            except (OSError, json.JSONDecodeError):
+                pass  # a damaged cell is run again
+        if bar:
+            bar.set_postfix_str(f"{letter} {cond} seed {s}")
+        cell = run_cell(cfg, letter, cond, s)
+        with atomic_open(path) as f:
+            json.dump(cell, f)
+        cells.append(cell)
+        ran += 1
+        if bar:
+            bar.update(1)
+    if bar:
+        bar.close()
+    t2, t3 = table2(cells), table3(cells)
+    write_table(t2, TABLE2_COLUMNS, out, "table2", "Table II: safety stops and interventions")
+    write_table(
+        t3,
+        ("step", "unit", "mean", "std", "max", "min", "n"),
+        out,
+        "table3",
+        "Table III: computation times",
+    )
+    figures(cells, out)
+    with atomic_path(out / "summary.json") as tmp:
+        tmp.write_text(json.dumps({"table2": t2, "table3": t3}, indent=2))
+    return {"table2": t2, "table3": t3, "cells_run": ran, "cells_skipped": skipped}
+
+
+def register(sub) -> None:
+    """Add ``safeshield reproduce`` to the CLI."""
+    p = sub.add_parser("reproduce", help="the paper's experiment: Table II, Table III, Fig. 5")
+    p.add_argument(
+        "--config", default=None, help="experiment YAML (default configs/experiments/paper.yaml)"
+    )
+    p.add_argument("--out", default="results/paper")
+    p.add_argument("--human", default=None, help="human motion spec (overrides the config)")
+    p.add_argument("--seeds", type=int, default=None, help="number of placements (default: config)")
+    p.add_argument("--letters", default=None, help="comma-separated subset, e.g. M,C")
+    p.add_argument("--resume", action="store_true", help="skip cells already in <out>/cells")
+    p.set_defaults(func=_main)
+
+
+def _main(args) -> int:
+    over: dict[str, Any] = {"human_motion": args.human, "seeds": args.seeds}
+    if args.letters:
+        over["letters"] = [s.strip() for s in args.letters.split(",") if s.strip()]
+    try:
+        cfg = load_experiment(args.config, **over)
+    except ConfigError:
+        raise
+    res = reproduce(cfg, args.out, resume=args.resume)
+    print((Path(args.out) / "table2.md").read_text())
+    print((Path(args.out) / "table3.md").read_text())
+    print(f"cells run: {res['cells_run']}, resumed: {res['cells_skipped']}; wrote {args.out}/")
+    return 0
