@@ -69,7 +69,7 @@ class HSMMMPCPolicy:
         dt: float,
         sensor_rate_hz: float = 60.0,
         occupancy: ShieldConfig | None = None,
-        ee_radius: float = 0.17,
+        ee_radius: float = 0.19,
         ball_offset: np.ndarray | None = None,
         via_points: bool = True,
         margin: float = 0.02,

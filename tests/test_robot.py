@@ -94,13 +94,13 @@ def test_random_actions_keep_the_command_in_the_box_and_tracked():
     env.action_space.seed(1)
     lo, hi = env.unwrapped.arm.workspace
     worst = 0.0
-    for _ in range(400):
+    for _ in range(1000):
         _, _, term, trunc, info = env.step(env.action_space.sample())
         x, _ = env.unwrapped.plan_state()
         assert np.all(x >= lo - 1e-6) and np.all(x <= hi + 1e-6)
         worst = max(worst, info["ee_tracking_error"])
         if term or trunc:
             env.reset()
-    # the robot ball assumes the arm stays within ~10 mm of the command (0.17 - 0.147 m probe)
-    assert worst < 0.01
+    # the robot ball leaves 0.04 m for the arm's lag behind the command (0.19 m - 0.147 m probe)
+    assert worst < 0.04
     env.close()

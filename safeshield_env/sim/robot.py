@@ -26,14 +26,15 @@ ROBOTS: dict[str, dict] = {
         # joint 7 only translate with the EE and the link before it (panda_link6) turns about
         # joint 7's axis, which is fixed relative to the EE. A ball with a fixed offset from the
         # EE point therefore encloses all of them: probing their collision shapes at 11 poses
-        # across the workspace gives centre (-0.034, -0.004, 0.143) m, radius 0.147 m; 0.17 m
-        # adds margin for the probe density and the arm's tracking error (< 6 mm measured).
+        # across the workspace gives centre (-0.034, -0.004, 0.143) m, radius 0.147 m; 0.19 m
+        # adds margin for the arm's tracking error of the commanded EE (median 2 mm, p99 10 mm,
+        # max 38 mm measured over 3000 steps of random full-scale actions).
         # Box (m) the commanded EE is kept in: IK with the fixed EE orientation tracks it within
         # 2 mm everywhere inside (a 6^3 grid checked in the tests).
         "workspace": ((0.30, -0.30, 0.15), (0.56, 0.30, 0.60)),
         "ball_links": (5, 6, 7, 8, 9, 10, 11),
         "ball_offset": (-0.034, -0.004, 0.143),
-        "ball_radius": 0.17,
+        "ball_radius": 0.19,
     },
     "iiwa": {
         "urdf": "kuka_iiwa/model.urdf",
@@ -42,10 +43,11 @@ ROBOTS: dict[str, dict] = {
         "home": (0.0, 0.6, 0.0, -1.4, 0.0, 1.0, 0.0),
         "fingers": (),
         "workspace": ((0.42, -0.30, 0.15), (0.62, 0.30, 0.62)),
-        # as for the Panda: links 6 and 7 probed, centre (-0.004, 0.009, 0.059), radius 0.108
+        # as for the Panda: links 6 and 7 probed, centre (-0.004, 0.009, 0.059), radius 0.108,
+        # plus the same 0.04 m tracking margin
         "ball_links": (5, 6),
         "ball_offset": (-0.004, 0.009, 0.059),
-        "ball_radius": 0.13,
+        "ball_radius": 0.15,
     },
 }
 
