@@ -16,8 +16,9 @@ $(STAMP): $(BIN)/python pyproject.toml
 	$(BIN)/pip install --quiet -e '.[dev]'
 	touch $(STAMP)
 
+# The main job: the paper's experiment on the embedded defaults (Table II, III, Fig. 5).
 demo: $(STAMP)
-	$(BIN)/safeshield demo --out results/demo
+	$(BIN)/safeshield reproduce --out results/paper
 
 test: $(STAMP)
 	$(BIN)/python -m pytest

@@ -16,6 +16,10 @@ the strategies):
     The default shield with sensor latency 0.05 s, dropout 0.3 and position noise 0.004 m.
 ``unshielded``
     The same adversary without a shield (the converse: contacts must happen).
+``robot_elbow``
+    The default shield against ``elbow``: the arm chases the robot's elbow link instead of the
+    EE. The shield's robot model is a ball around the hand and the last links; this condition
+    measures what that leaves unprotected and is reported apart from the headline figures.
 
 Shielded episodes do not terminate on contact, so every contact step is counted. Each contact step
 is classified by the commanded (double-integrator) motion: ``commanded_moving`` (the plan moved
@@ -65,6 +69,8 @@ CONDITIONS: dict[str, dict[str, Any]] = {
         "seed": 200_000,
     },
     "unshielded": {"shield": None, "strategies": STRATEGIES, "sensor": {}, "seed": 300_000},
+    # Not part of the headline figures: the robot ball covers the hand and the last links only.
+    "robot_elbow": {"shield": "default", "strategies": ("elbow",), "sensor": {}, "seed": 400_000},
 }
 #: Reproducers listed per condition.
 MAX_REPRODUCERS = 10
@@ -244,6 +250,7 @@ def main() -> None:
     ap.add_argument("--arm-episodes", type=int, default=300)
     ap.add_argument("--noisy-episodes", type=int, default=200)
     ap.add_argument("--unshielded", type=int, default=200, help="episodes without the shield")
+    ap.add_argument("--elbow-episodes", type=int, default=100, help="attacks on the robot elbow")
     ap.add_argument("--steps", type=int, default=90, help="control steps per episode (60 Hz)")
     ap.add_argument("--seed", type=int, default=0, help="base seed")
     ap.add_argument(
@@ -251,6 +258,8 @@ def main() -> None:
         help="replay one episode with a per-step log on stderr (seed as in 'reproducers')",
     )  # fmt: skip
     args = ap.parse_args()
+    if args.episodes < 1 or args.steps < 1:
+        ap.error("--episodes and --steps must be >= 1")
     if args.reproduce:
         cond, strategy, seed, policy = args.reproduce.split(":")
         env, adv = make_env(cond)
@@ -268,6 +277,7 @@ def main() -> None:
     arm = optional("arm", args.arm_episodes)
     noisy = optional("noisy", args.noisy_episodes)
     free = optional("unshielded", args.unshielded)
+    elbow = optional("robot_elbow", args.elbow_episodes)
     result = {
         **{k: v for k, v in body.items() if k != "wall_s"},
         "moving_speed_threshold": MOVING_SPEED,
@@ -281,6 +291,7 @@ def main() -> None:
                 for s, v in free["by_strategy"].items()
             },
         },
+        "robot_elbow": elbow,
         "wall_s": time.perf_counter() - t0,
     }  # fmt: skip
     _timing.emit(result)

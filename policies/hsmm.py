@@ -28,8 +28,10 @@ The cost is that the HMM's geometric durations, not the Gaussian ones, shape the
 well separated states (as along a letter) the segmentation is the same.
 
 Regularisation: covariances get an inverse-Wishart-like prior, ``Sigma_k = (S_k + Psi) /
-(N_k + nu)`` with ``Psi = reg * diag(var(data)) * N / K`` (so a typical state gets about
-``reg * var`` added per dimension, relative to each dimension's scale) and ``nu = D + 2``. EM then
+(N_k + nu)`` with ``Psi = reg * diag(v) * N / K`` and ``nu = D + 2``, so a typical state gets
+about ``reg * v`` added per dimension, where ``v`` is the scale of the dimension's quantity: the
+mean data variance over the position axes for a position axis, over the velocity axes for a
+velocity axis (see :meth:`HSMM._reg_scale` for why not each axis's own variance). EM then
 maximises the penalised log-likelihood ``log p(X) + sum_k log p(Sigma_k)``, reported in
 ``history_`` and monotone; ``log_likelihood_`` is the data term. ``reg = 0`` gives plain maximum
 likelihood.
@@ -459,7 +461,7 @@ class HSMM:
         rest0, rest1 = self._rest_flags(xs, starts_at_rest, ends_at_rest)
         var = data.var(axis=0)
         var = np.maximum(var, 1e-12 * max(float(var.max()), 1e-300))
-        psi = self.reg * np.diag(var) * (n_tot / k)
+        psi = self.reg * np.diag(self._reg_scale(var)) * (n_tot / k)
         nu = float(dim + 2) if self.reg > 0 else 0.0
         scale = np.sqrt(var)
         best = None
@@ -477,6 +479,21 @@ class HSMM:
         params, self.log_likelihood_, self.history_ = best
         self._finalise(xs, params, rest0, rest1)
         return self
+
+    @staticmethod
+    def _reg_scale(var: np.ndarray) -> np.ndarray:
+        """Per-dimension variance scale of the regulariser: the mean variance of its quantity.
+
+        For ``xi = [x, xdot]`` (even D) all position axes share one scale and all velocity axes
+        another: axes of one quantity share units, and a thin direction (the depth of a letter
+        drawn in a plane) must not get a vanishing floor, or EM gains more by giving each
+        demonstration its own state along that direction than by following the path.
+        """
+        d = len(var)
+        if d % 2:
+            return var.copy()
+        h = d // 2
+        return np.concatenate([np.full(h, var[:h].mean()), np.full(h, var[h:].mean())])
 
     def _rest_flags(
         self, xs: list[np.ndarray], s0: Sequence[bool] | None, s1: Sequence[bool] | None

@@ -23,6 +23,7 @@ import numpy as np
 
 from policies import plots
 from policies.hsmm_mpc import HSMMMPCPolicy
+from policies.models import load_policy_config
 from safeshield_env import ENV_ID
 from safeshield_env.atomic import atomic_open, atomic_path
 from safeshield_env.config import config_path, from_mapping, load_yaml, require
@@ -69,6 +70,8 @@ class ExperimentConfig:
         Further env overrides (e.g. ``human_placement``), as ``gym.make`` kwargs.
     shield : str
         Shield config name or path (``paper``: the tracked arm, as in the paper).
+    policy : dict
+        Overrides of the letters' HSMM-MPC configs (``configs/policy/hsmm_<L>.yaml``).
     time_limit : float
         Seconds after which a reproduction counts as not completed.
     rest_speed : float
@@ -86,6 +89,7 @@ class ExperimentConfig:
     human_motion: str = "deepmimic:punch"
     env: dict[str, Any] = field(default_factory=dict)
     shield: str = "paper"
+    policy: dict[str, Any] = field(default_factory=dict)
     time_limit: float = 12.0
     rest_speed: float = 0.01
     seeds: int = 1
@@ -138,7 +142,8 @@ def run_cell(cfg: ExperimentConfig, letter: str, condition: str, seed_index: int
         kwargs["human_placement"] = _placement(cfg, seed_index)
     env = gym.make(ENV_ID, **kwargs)
     base = env.unwrapped
-    policy = HSMMMPCPolicy.from_env(env, via_points=(condition == "C2"))
+    pcfg = load_policy_config(letter, **cfg.policy)
+    policy = HSMMMPCPolicy.from_env(env, via_points=(condition == "C2"), policy_config=pcfg)
     if condition != "C0":
         env = ShieldWrapper(env, config=cfg.shield)
     obs, info = env.reset(seed=cfg.seed + seed_index)
@@ -338,31 +343,43 @@ def figures(cells: list[dict], out: Path) -> list[Path]:
         mine = {c["condition"]: c for c in cells if c["letter"] == letter and c["seed"] == 0}
         fig = plt.figure(figsize=(7, 6))
         ax = fig.add_subplot(projection="3d")
-        for cond, c in mine.items():
-            p = np.asarray(c["ee"])
+        paths = []
+        for cond in ("C1", "C2", "C0"):  # C0 last so its dotted line stays visible
+            if cond not in mine:
+                continue
+            p = np.asarray(mine[cond]["ee"])
+            paths.append(p)
             col, ls = colours[cond]
             ax.plot(p[:, 0], p[:, 1], p[:, 2], ls, color=col, label=cond, lw=2)
         vias = mine.get("C2", {}).get("via_points", [])
         for i, v in enumerate(vias[:: max(1, len(vias) // 4)]):
-            for seg in v["arm"]:
-                s = np.asarray(seg)
+            for k, seg in enumerate(v["arm"]):
+                s_ = np.asarray(seg)
                 ax.plot(
-                    s[:, 0],
-                    s[:, 1],
-                    s[:, 2],
+                    *s_.T,
                     "-",
                     color="tab:red",
-                    lw=6,
+                    lw=5,
                     alpha=0.35,
-                    label="human arm at via-points" if i == 0 and seg is v["arm"][0] else None,
+                    label="human arm at via-point times" if i == 0 and k == 0 else None,
                 )
-            for _original, moved in v["points"].values():
-                ax.scatter(*moved, color="tab:cyan", s=12)
+            for j, (_original, moved) in enumerate(v["points"].values()):
+                ax.scatter(
+                    *moved,
+                    color="tab:cyan",
+                    s=14,
+                    label="via-points" if i == 0 and j == 0 else None,
+                )
+        pts = np.concatenate(paths)
+        c, r = pts.mean(axis=0), 0.6 * float(np.ptp(pts, axis=0).max()) + 0.05
+        ax.set_xlim(c[0] - r, c[0] + r)
+        ax.set_ylim(c[1] - r, c[1] + r)
+        ax.set_zlim(c[2] - r, c[2] + r)
         ax.set_xlabel("x [m]")
         ax.set_ylabel("y [m]")
         ax.set_zlabel("z [m]")
-        ax.set_title(f"letter {letter}: C0 (grey), C1 (green), C2 (blue)")
-        ax.legend(loc="upper left")
+        ax.set_title(f"letter {letter}: C0 (grey, dotted), C1 (green), C2 (blue)")
+        ax.legend(loc="upper left", fontsize=8)
         written.append(plots.save(fig, out / f"fig5_{letter}.png"))
 
         fig, ax = plt.subplots(figsize=(8, 3.5))

@@ -16,6 +16,8 @@ from policies.scripted import TrackingController
 from safeshield_env.envs.draw_letter import DrawLetterEnv
 from safeshield_env.errors import SafeShieldError
 from safeshield_env.human.adversary import (
+    ARM_STRATEGIES,
+    EXTRA_STRATEGIES,
     FOREARM,
     FOREARM_SLACK,
     STRATEGIES,
@@ -76,7 +78,7 @@ def shielded(adversary):
 
 @pytest.fixture(scope="module")
 def unshielded(adversary):
-    env = DrawLetterEnv(motion=adversary)
+    env = DrawLetterEnv(motion=adversary, terminate_on_collision=False)
     yield env
     env.close()
 
@@ -92,13 +94,32 @@ def test_adversary_bounds_come_from_the_shield_config():
     np.testing.assert_allclose(half.a_max, 0.5 * ChasingHuman(BODY).a_max)
 
 
-@pytest.mark.parametrize("strategy", STRATEGIES)
+@pytest.mark.parametrize("strategy", STRATEGIES + EXTRA_STRATEGIES)
 def test_adversary_within_bounds_and_inside_the_model(unshielded, adversary, strategy):
+    """At most the bound, exact quadratics, physical capsules inside the model, above the floor;
+    in the arm attacks nothing but the tracked arm comes near the robot."""
     adversary.strategies = (strategy,)
     env = unshielded
     tracking = TrackingController(env.cfg.robot.a_max)
+    client = env._client
     for seed in (0, 1):
-        _episode(env, tracking, seed, steps=40)
+        obs, _ = env.reset(seed=seed)
+        gap = np.inf  # the trunk, head and other arm to the robot
+        aim = np.inf  # the wrist to the attacked robot link's box centre (elbow strategy)
+        for _ in range(40):
+            obs, *_ = env.step(tracking(obs))
+            for part, body in zip(env.human.parts, env.human.bodies):
+                if part.name not in ("forearm", "upper_arm"):
+                    for pt in client.getClosestPoints(env.arm.body, body, 0.2):
+                        gap = min(gap, pt[8])
+            lo, hi = client.getAABB(env.arm.body, adversary.target_link)
+            centre = 0.5 * (np.asarray(lo) + np.asarray(hi))
+            wrist = adversary.positions(env.time, ("wrist",))[0]
+            aim = min(aim, float(np.linalg.norm(wrist - centre)))
+        if strategy in ARM_STRATEGIES + EXTRA_STRATEGIES:  # an attack with the tracked arm only
+            assert gap > 0.05
+        if strategy == "elbow":
+            assert aim < 0.1
         assert adversary.strategy == strategy
         tr = adversary.trajectory()
         acc = np.linalg.norm(tr["acc"], axis=-1)  # (N, 9)

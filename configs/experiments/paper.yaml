@@ -8,6 +8,7 @@ human_motion: "deepmimic:punch"
 env: {}
 # The paper's model: the tracked arm (forearm + upper arm), Table I accelerations.
 shield: paper
+policy: {}            # overrides of configs/policy/hsmm_<L>.yaml
 time_limit: 12.0      # s; a reproduction not finished by then counts as not completed
 rest_speed: 0.01      # m/s: "observed velocity is zero" for the termination
 seeds: 1

@@ -24,9 +24,11 @@ asked for.
 Body. The tracked shoulder, the trunk (pelvis, neck), the head and the other arm form a rigid
 "root" that only translates (no rotation: rotations are not piecewise quadratic), with the
 smallest bound among those keypoints. The tracked elbow and wrist move on their own, each with
-its own bound; their targets come from a two-bone inverse kinematics with the nominal bone lengths,
-so the arm keeps a plausible shape (the lengths vary a little under saturation, which the human
-model allows: it has no kinematic constraints). The capsule lengths the env's
+its own bound: the elbow tracks a two-bone inverse kinematics of the shoulder and the wrist, and
+the wrist, whose bound is the larger, follows the elbow at the forearm's length first and uses
+what its bound leaves for its own goal. So the arm keeps a plausible shape (the lengths vary a
+little under saturation, which the human model allows: it has no kinematic constraints). The
+capsule lengths the env's
 :class:`~safeshield_env.sim.human_body.HumanBody` builds come from :attr:`ChasingHuman.keypoints`,
 a nominal pose whose forearm is :data:`FOREARM_SLACK` shorter than the controlled one, so the
 physical hand stays inside the model's 0.205 m forearm inflation even when the forearm is
@@ -40,8 +42,9 @@ Strategies (:data:`STRATEGIES`, one per episode, drawn from the env's ``np_rando
 ``lead``
     The same, aimed at where the EE will be (lead pursuit: EE + EE velocity x time to go).
 ``random``
-    Piecewise-constant wrist accelerations at the bound in random directions (biased towards the
-    EE), held for random durations; braking at the bound above the speed cap.
+    The body (arm included, rigidly) takes piecewise-constant accelerations at its bound in
+    random directions biased to bring the wrist to the EE, held for random durations; braking at
+    the bound above the speed cap; it stays on its side of the EE, at the stand-off or further.
 ``feint``
     Sudden reversals: hover at a random stand-off, lunge at the bound (at a random time, or at
     once when the robot is seen moving again), reverse at the bound mid-lunge, repeat.
@@ -52,9 +55,15 @@ Strategies (:data:`STRATEGIES`, one per episode, drawn from the env's ``np_rando
     The whole body translates rigidly at the bound, chest first, into the EE: the torso, the head
     and the other arm can touch the robot. Only the whole-body shield model protects these parts.
 
+``elbow`` (not among :data:`STRATEGIES`)
+    ``chase`` aimed at the centre of a robot link's bounding box (``target_link``, the Panda's
+    elbow by default) instead of the EE: the shield models only the ball around the hand, so
+    this probes the links it does not cover.
+
 The first five attack with the tracked arm only (:data:`ARM_STRATEGIES`): the body keeps a
-stand-off that keeps the trunk, the head and the other arm out of the robot's reach of the EE,
-so the arm-only model ("paper") is the relevant one for them.
+stand-off from the EE, and the trunk, the head and the other arm keep :data:`KEEP_OUT` off the
+robot links' bounding boxes (observed like the EE), so the arm-only model ("paper") is the
+relevant one for them.
 """
 
 from __future__ import annotations
@@ -71,6 +80,9 @@ from safeshield_env.occupancy import KEYPOINT_CLASS, ShieldConfig
 
 #: Every strategy, in a fixed order.
 STRATEGIES: tuple[str, ...] = ("chase", "lead", "random", "feint", "sweep", "lunge")
+#: Not drawn by default: ``elbow`` chases a robot link other than the EE (``target_link``),
+#: which the shield's robot ball does not cover; it measures that limitation.
+EXTRA_STRATEGIES: tuple[str, ...] = ("elbow",)
 #: Strategies that attack with the tracked arm only (the trunk and other arm keep off).
 ARM_STRATEGIES: tuple[str, ...] = ("chase", "lead", "random", "feint", "sweep")
 
@@ -98,12 +110,18 @@ FEINT_HOVER = (0.3, 0.8)
 #: The feint lunges when it sees the EE faster than this (m/s), after hovering this long (s).
 FEINT_TRIGGER_SPEED = 0.02
 FEINT_MIN_HOVER = 0.05
+#: Farthest (m, horizontal) the random walk's shoulder goes from the EE before it turns back.
+RANDOM_RANGE = 1.3
+#: Gap (m) the trunk, head and other arm keep from the robot's link boxes in the arm attacks.
+KEEP_OUT = 0.1
 #: Time (s) over which the forearm sweep's amplitude ramps up.
 SWEEP_RAMP = 0.2
 #: Closest the wrist is aimed to the shoulder, m (the hand does not go through the chest).
 MIN_REACH = 0.4
 #: Gains (1/s^2, 1/s) of the relative PD that keeps the arm's shape; critically damped.
 SHAPE_KP, SHAPE_KD = 1600.0, 80.0
+#: Gains (1/s^2, 1/s) keeping the forearm's length: stiffer, critically damped.
+LENGTH_KP, LENGTH_KD = 10000.0, 200.0
 #: Time (s) two queries may differ by and still count as the same knot.
 TIME_EPS = 1e-9
 
@@ -188,6 +206,9 @@ class ChasingHuman:
         Age (s) the robot observation must have before it is acted upon (0: react at once).
     substep : float, optional
         Length (s) of the constant-acceleration sub-intervals; default the env's physics step.
+    target_link : int
+        PyBullet link index the ``elbow`` strategy attacks (default 3: the Panda's
+        ``panda_link4``, its elbow); its box is entry ``target_link + 1`` of ``robot_boxes``.
 
     Attributes
     ----------
@@ -218,14 +239,16 @@ class ChasingHuman:
         start_distance: tuple[float, float] = (0.75, 1.3),
         reaction_delay: float = 0.0,
         substep: float | None = None,
+        target_link: int = 3,
     ):
         cfg = shield if shield is not None else ShieldConfig.load("default")
         self.strategies: tuple[str, ...] = (
             (strategies,) if isinstance(strategies, str) else tuple(strategies)
         )
-        unknown = [s for s in self.strategies if s not in STRATEGIES]
+        known = STRATEGIES + EXTRA_STRATEGIES
+        unknown = [s for s in self.strategies if s not in known]
         if not self.strategies or unknown:
-            raise SafeShieldError(f"strategies must be among {list(STRATEGIES)}, got {unknown}")
+            raise SafeShieldError(f"strategies must be among {list(known)}, got {unknown}")
         if not 0.0 < bound_scale <= 1.0:
             raise SafeShieldError(f"bound_scale must be in (0, 1], got {bound_scale}")
         if not 0.0 < speed_cap[0] <= speed_cap[1]:
@@ -243,6 +266,7 @@ class ChasingHuman:
         self.speed_cap = (float(speed_cap[0]), float(speed_cap[1]))
         self.start_distance = (float(start_distance[0]), float(start_distance[1]))
         self.reaction_delay = float(reaction_delay)
+        self.target_link = int(target_link)
         self.substep = substep
         pose = self._pose(np.array([1.5, 0.0, 1.3]), np.array([-1.0, 0.0, 0.0]), hanging=True)
         pose[_IW] = pose[_IE] + (FOREARM - FOREARM_SLACK) * _unit(pose[_IW] - pose[_IE])
@@ -257,14 +281,16 @@ class ChasingHuman:
         """Start a new episode for a ``DrawLetterEnv`` (called by its ``reset``).
 
         Draws the episode's seed from ``env.np_random`` (so episodes follow the env's seed),
-        reads the robot's EE through ``env.arm.ee_state()`` at ``env.time`` from then on, and
-        keeps the start pose clear of the robot links' bounding boxes.
+        reads the robot's EE (``env.arm.ee_state()``) and its links' bounding boxes at
+        ``env.time`` from then on, and keeps the start pose clear of the boxes.
         """
         arm = env.arm
-        boxes = [
-            (np.asarray(lo), np.asarray(hi))
-            for lo, hi in (arm.p.getAABB(arm.body, link) for link in arm.links)
-        ]
+
+        def boxes() -> list[tuple[np.ndarray, np.ndarray]]:
+            return [
+                (np.asarray(lo), np.asarray(hi))
+                for lo, hi in (arm.p.getAABB(arm.body, link) for link in arm.links)
+            ]
 
         def robot_state() -> tuple[float, np.ndarray, np.ndarray]:
             x, v = arm.ee_state()
@@ -272,7 +298,7 @@ class ChasingHuman:
 
         h = self.substep if self.substep is not None else env.dt / env.cfg.robot.substeps
         seed = int(env.np_random.integers(2**63 - 1))
-        self.reset(np.random.default_rng(seed), robot_state, h, boxes)
+        self.reset(np.random.default_rng(seed), robot_state, h, boxes(), boxes)
 
     def reset(
         self,
@@ -280,6 +306,7 @@ class ChasingHuman:
         robot_state: RobotState,
         h: float,
         obstacles: Sequence[tuple[np.ndarray, np.ndarray]] = (),
+        robot_boxes: Callable[[], list[tuple[np.ndarray, np.ndarray]]] | None = None,
     ) -> None:
         """Start a new episode (the env-independent form of :meth:`on_env_reset`).
 
@@ -293,17 +320,24 @@ class ChasingHuman:
             Length (s) of the constant-acceleration sub-intervals.
         obstacles : sequence of (lo, hi)
             Axis-aligned boxes (robot links) the start pose keeps clear of.
+        robot_boxes : callable, optional
+            ``() -> [(lo, hi), ...]``: the robot links' boxes now. Read with every robot
+            observation; in the attacks with the arm only, the trunk, the head and the other arm
+            keep :data:`KEEP_OUT` off them (braking at the bound), so that only the tracked arm
+            can touch the robot.
         """
         if not h > 0:
             raise SafeShieldError(f"substep h must be > 0, got {h}")
         self.rng = rng
         self.h = float(h)
         self._robot_state = robot_state
+        self._robot_boxes = robot_boxes
         self.strategy = self.strategies[int(rng.integers(len(self.strategies)))]
         t0, ee, ee_v = robot_state()
         self._obs_t = [float(t0)]
         self._obs_x = [np.array(ee, dtype=float)]
         self._obs_v = [np.array(ee_v, dtype=float)]
+        self._obs_boxes = [robot_boxes() if robot_boxes is not None else list(obstacles)]
         self.v_cap = float(rng.uniform(*self.speed_cap))
         # Stand-off of the shoulder from the EE (horizontal, vertical) while attacking with the
         # arm: the arm (0.57 m plus the 0.19 m hand) reaches the EE, the trunk (0.13 m radius,
@@ -449,6 +483,9 @@ class ChasingHuman:
             self._obs_t.append(float(t))
             self._obs_x.append(np.array(x, dtype=float))
             self._obs_v.append(np.array(v, dtype=float))
+            self._obs_boxes.append(
+                self._robot_boxes() if self._robot_boxes is not None else self._obs_boxes[-1]
+            )
 
     def _extend(self, n_knots: int) -> None:
         """Integrate until knot ``n_knots`` exists."""
@@ -464,6 +501,7 @@ class ChasingHuman:
             j = max(j, 0)
             age = t_i - self._obs_t[j]
             ee = self._obs_x[j] + self._obs_v[j] * max(age, 0.0)  # extrapolated from the past
+            self._boxes = self._obs_boxes[j]
             a = self._decide(t_i, self._X[i], self._V[i], ee, self._obs_v[j])
             self._A.append(a)
             self._X.append(self._X[i] + self._V[i] * h + 0.5 * a * h * h)
@@ -475,11 +513,18 @@ class ChasingHuman:
     ) -> np.ndarray:
         """Accelerations (9, 3) of the sub-interval starting at ``t``, each within its bound."""
         s = self.strategy
+        if s == "elbow" and self._boxes:
+            # Chase the centre of a robot link's box (as last observed) instead of the EE.
+            lo, hi = self._boxes[self.target_link + 1]
+            ee, ee_v = 0.5 * (lo + hi), np.zeros(3)
         if s in ("lunge", "random"):
-            a_root = self._lunge(t, x, v, ee, ee_v) if s == "lunge" else self._random(t, x, v, ee)
+            if s == "lunge":
+                a_root = self._lunge(t, x, v, ee, ee_v)
+            else:
+                a_root = self._keep_out(x, v, self._random(t, x, v, ee))
             a = np.repeat(a_root[None], len(KEYPOINTS), axis=0)  # rigid, arm included
         else:
-            a_root = self._root(t, x, v, ee, ee_v)
+            a_root = self._keep_out(x, v, self._root(t, x, v, ee, ee_v))
             if s == "sweep":
                 a_e, a_w = self._sweep(t, x, v, a_root, ee, ee_v)
             else:
@@ -496,6 +541,8 @@ class ChasingHuman:
                         lo, hi = (mid, hi) if ok else (lo, mid)
                     a_w = a_root + lo * (a_w - a_root)
                     a_e = self._elbow(x, v, a_root, a_w)
+                a_e = _clip_norm(a_e, self.a_max[_IE])
+                a_w = self._rigid_forearm(x, v, a_e, a_w - a_e)
             a = np.empty((len(KEYPOINTS), 3))
             a[_ROOT] = a_root
             a[_IE], a[_IW] = a_e, a_w
@@ -503,6 +550,18 @@ class ChasingHuman:
         for k in range(len(KEYPOINTS)):
             a[k] = _clip_norm(a[k], self.a_max[k])
         return a
+
+    def _keep_out(self, x: np.ndarray, v: np.ndarray, a_root: np.ndarray) -> np.ndarray:
+        """``a_root``, unless the trunk, head or other arm would come within :data:`KEEP_OUT` of
+        the robot's boxes (braking at the bound included): then away from them at the bound."""
+        if not self._boxes:
+            return a_root
+        gap, away = _nearest_box(x, self._boxes, arm=False)
+        closing = max(-float(v[_IS] @ away), 0.0)
+        brake = closing * closing / (2.0 * BRAKE_FRACTION * self._a_root)
+        if gap - brake >= KEEP_OUT:
+            return a_root
+        return self._a_root * away
 
     def _shoulder_goal(self, x: np.ndarray, ee: np.ndarray, extra: float = 0.0) -> np.ndarray:
         """Where the shoulder stands to reach the EE: the stand-off on the human's own side."""
@@ -551,14 +610,7 @@ class ChasingHuman:
             goal = ee
         reach = self._reach(x, goal)
         a = steer(w, vw, reach, v[_IS] if reach is not goal else ee_v, a_w, cap, h)
-        a = a_root + _clip_norm(a - a_root, WRIST_RELATIVE)
-        # Keep the forearm's length against the elbow as it is (a distance constraint): the
-        # elbow, with the smaller bound, may lag behind its two-bone target.
-        fa = w - x[_IE]
-        length = float(np.linalg.norm(fa))
-        u = _unit(fa)
-        rate = float((vw - v[_IE]) @ u)
-        return a + (SHAPE_KP * (FOREARM - length) - SHAPE_KD * rate) * u
+        return a_root + _clip_norm(a - a_root, WRIST_RELATIVE)
 
     def _feint_phase(self, t: float, ee_v: np.ndarray) -> None:
         """Advance the feint's phases: approach and hover, lunge, reverse, ... The hover ends
@@ -579,15 +631,28 @@ class ChasingHuman:
 
     def _random(self, t: float, x: np.ndarray, v: np.ndarray, ee: np.ndarray) -> np.ndarray:
         """Rigid body, piecewise-constant accelerations at the bound in random directions biased
-        to bring the wrist to the EE; braking at the bound above the speed cap."""
-        a_lim = self._a_root
+        to bring the wrist to the EE; braking at the bound above the speed cap. The body keeps to
+        its side of the EE, at the stand-off or further (an attack with the arm only): outside
+        that region it steers back at the bound."""
+        a_lim, s_ = self._a_root, x[_IS]
+        side = np.array([s_[0] - ee[0], s_[1] - ee[1], 0.0])
+        dist = float(np.linalg.norm(side))
+        along = float(side @ -self.facing)  # towards the side the human came from
+        off = (
+            dist < self.standoff or along < 0.5 * self.standoff or dist > RANDOM_RANGE
+            or not SHOULDER_Z[0] <= s_[2] <= SHOULDER_Z[1]
+        )  # fmt: skip
+        if off:
+            self._hold_until = t  # a fresh random draw once back
+            goal = self._shoulder_goal(x, ee, 0.1)
+            return steer(s_, v[_IS], goal, np.zeros(3), a_lim, self.v_cap, self.h)
         if float(np.linalg.norm(v[_IS])) > self.v_cap:
             return -a_lim * _unit(v[_IS])
         if t >= self._hold_until:
             g = _unit(self.rng.normal(size=3))
-            goal = ee + (x[_IS] - x[_IW])  # the shoulder where the wrist would be at the EE
+            goal = ee + (s_ - x[_IW])  # the shoulder where the wrist would be at the EE
             goal[2] = min(max(goal[2], SHOULDER_Z[0]), SHOULDER_Z[1])
-            self._a_hold = a_lim * _unit(g + self._bias * _unit(goal - x[_IS]))
+            self._a_hold = a_lim * _unit(g + self._bias * _unit(goal - s_))
             self._hold_until = t + float(self.rng.uniform(0.02, 0.12))
         return self._a_hold.copy()
 
@@ -635,8 +700,30 @@ class ChasingHuman:
         d_dot = FOREARM * th_d * (-s_ * u1 + c * u2)
         d_ddot = FOREARM * (th_dd * (-s_ * u1 + c * u2) - th_d * th_d * (c * u1 + s_ * u2))
         rel, rel_v = x[_IW] - x[_IE], v[_IW] - v[_IE]
-        a_w = a_e + d_ddot + SHAPE_KP * (d - rel) + SHAPE_KD * (d_dot - rel_v)
-        return a_e, a_w
+        a_e = _clip_norm(a_e, self.a_max[_IE])
+        swing = d_ddot + SHAPE_KP * (d - rel) + SHAPE_KD * (d_dot - rel_v)
+        return a_e, self._rigid_forearm(x, v, a_e, swing)
+
+    def _rigid_forearm(
+        self, x: np.ndarray, v: np.ndarray, a_e: np.ndarray, swing: np.ndarray
+    ) -> np.ndarray:
+        """Wrist acceleration: the elbow's, plus what keeps the forearm's length (first), plus
+        as much of the desired swing about the elbow as the hand's bound leaves.
+
+        The hand's bound exceeds the elbow's, so the wrist can always follow the elbow: the
+        forearm (hence the physical hand) keeps its length whatever the elbow does.
+        """
+        r, r_v = x[_IW] - x[_IE], v[_IW] - v[_IE]
+        length = float(np.linalg.norm(r))
+        u = _unit(r)
+        rate = float(r_v @ u)
+        # Radial: centripetal term of the rotation plus a stiff PD on the length.
+        tangential_sq = max(float(r_v @ r_v) - rate * rate, 0.0)
+        radial = -tangential_sq / max(length, 1e-6) + LENGTH_KP * (FOREARM - length)
+        radial -= LENGTH_KD * rate
+        a = _clip_norm(a_e + radial * u, float(self.a_max[_IW]))
+        free = swing - (swing @ u) * u  # only rotations: the length is the radial part's job
+        return a + _scale_into_ball(a, free, float(self.a_max[_IW])) * free
 
     def _reach_elbow(self, x: np.ndarray, target: np.ndarray) -> np.ndarray:
         """``target`` clamped to within the upper arm's length of the shoulder."""
@@ -655,23 +742,63 @@ class ChasingHuman:
         return steer(mid, v[_IS], ee, ee_v, self._a_root, self.v_cap, self.h)
 
 
-def _clearance(pose: np.ndarray, boxes: Sequence[tuple[np.ndarray, np.ndarray]]) -> float:
-    """Smallest distance from points along the body's segments to the boxes (inf: no boxes)."""
-    idx = {n: i for i, n in enumerate(KEYPOINTS)}
-    segs = [
-        ("shoulder", "elbow"), ("elbow", "wrist"), ("other_shoulder", "other_elbow"),
-        ("other_elbow", "other_wrist"), ("pelvis", "neck"), ("head", "head"),
-    ]  # fmt: skip
-    s = np.linspace(0.0, 1.0, 9)[:, None]
-    pts = []
-    for a, b in segs:
-        pa, pb = pose[idx[a]], pose[idx[b]]
+def _scale_into_ball(a: np.ndarray, d: np.ndarray, bound: float) -> float:
+    """Largest ``s`` in [0, 1] with ``|a + s d| <= bound`` (``|a| <= bound`` given)."""
+    dd = float(d @ d)
+    if dd == 0.0:
+        return 0.0
+    ad = float(a @ d)
+    c = float(a @ a) - bound * bound
+    s = (-ad + math.sqrt(max(ad * ad - dd * c, 0.0))) / dd
+    return min(max(s, 0.0), 1.0)
+
+
+#: Body segments (keypoint a, keypoint b, radius m, extension beyond b m), as the env's capsules;
+#: the first two are the tracked arm.
+_SEGMENTS: tuple[tuple[str, str, float, float], ...] = (
+    ("shoulder", "elbow", 0.05, 0.0),
+    ("elbow", "wrist", 0.04, 0.15),
+    ("other_shoulder", "other_elbow", 0.05, 0.0),
+    ("other_elbow", "other_wrist", 0.04, 0.15),
+    ("pelvis", "neck", 0.13, 0.0),
+    ("head", "head", 0.10, 0.0),
+)
+
+
+def _sample_body(pose: np.ndarray, arm: bool) -> tuple[np.ndarray, np.ndarray]:
+    """Points (M, 3) along the body's segments (the tracked arm's only if ``arm``) and their
+    radii (M,)."""
+    s = np.linspace(0.0, 1.0, 7)[:, None]
+    pts, rad = [], []
+    for a, b, r, ext in _SEGMENTS if arm else _SEGMENTS[2:]:
+        pa, pb = pose[KEYPOINTS.index(a)], pose[KEYPOINTS.index(b)]
+        pb = pb + ext * _unit(pb - pa, np.zeros(3))
         pts.append(pa + s * (pb - pa))
-        if b == "wrist":  # the hand beyond the wrist
-            pts.append(pb + s * 0.19 * _unit(pb - pa))
-    p = np.concatenate(pts)
-    best = math.inf
+        rad.append(np.full(len(s), r))
+    return np.concatenate(pts), np.concatenate(rad)
+
+
+def _clearance(
+    pose: np.ndarray, boxes: Sequence[tuple[np.ndarray, np.ndarray]], arm: bool = True
+) -> float:
+    """Smallest gap (m) between the body's capsules (sampled) and the boxes (inf: no boxes)."""
+    return _nearest_box(pose, boxes, arm)[0]
+
+
+def _nearest_box(
+    pose: np.ndarray, boxes: Sequence[tuple[np.ndarray, np.ndarray]], arm: bool
+) -> tuple[float, np.ndarray]:
+    """Smallest gap between the body and the boxes, and the unit vector from the box to the body
+    there (horizontal away from the box centre when the point is inside it)."""
+    p, r = _sample_body(pose, arm)
+    best, away = math.inf, np.zeros(3)
     for lo, hi in boxes:
-        d = np.linalg.norm(np.maximum(np.maximum(lo - p, p - hi), 0.0), axis=1)
-        best = min(best, float(d.min()))
-    return best
+        q = np.minimum(np.maximum(p, lo), hi)  # nearest box points
+        d = np.linalg.norm(p - q, axis=1) - r
+        k = int(np.argmin(d))
+        if d[k] < best:
+            best = float(d[k])
+            fallback = p[k] - 0.5 * (lo + hi)
+            fallback[2] = 0.0
+            away = _unit(p[k] - q[k], _unit(fallback, np.array([1.0, 0.0, 0.0])))
+    return best, away
