@@ -16,6 +16,7 @@ from safeshield_env.errors import SafeShieldError
 COMMAND_MODULES: tuple[str, ...] = (
     "policies.demo",
     "policies.reproduce",
+    "policies.fit",
     "policies.train",
     "policies.evaluate",
 )
