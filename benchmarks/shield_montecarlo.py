@@ -67,6 +67,9 @@ CONDITIONS: dict[str, dict[str, Any]] = {
         "strategies": STRATEGIES,
         "sensor": {"latency": 0.05, "dropout": 0.3, "pos_noise": 0.004},
         "seed": 200_000,
+        # Stale measurements grow the sets so much that a human starting within ~1.5 m keeps the
+        # robot still from the first step: start further off so that it moves, then must stop.
+        "adversary": {"start_distance": (2.0, 3.0)},
     },
     "unshielded": {"shield": None, "strategies": STRATEGIES, "sensor": {}, "seed": 300_000},
     # Not part of the headline figures: the robot ball covers the hand and the last links only.
@@ -91,7 +94,7 @@ def make_env(condition: str) -> tuple[Any, ChasingHuman]:
     c = CONDITIONS[condition]
     shield_cfg = ShieldConfig.load(c["shield"] or "default")
     # The adversary always takes the whole-body config's bounds (the same for the arm parts).
-    adv = ChasingHuman(ShieldConfig.load("default"), c["strategies"])
+    adv = ChasingHuman(ShieldConfig.load("default"), c["strategies"], **c.get("adversary", {}))
     env = DrawLetterEnv(
         motion=adv, sensor=c["sensor"], terminate_on_collision=c["shield"] is None
     )
@@ -124,7 +127,7 @@ def run_episode(
     obs, info = env.reset(seed=seed)
     p = base._client
     contacts = []
-    n = 0
+    n = moving = 0
     rest_since = 0  # first step of the current commanded rest
     tracking_max = 0.0  # commanded vs measured EE, m
     for k in range(steps):
@@ -139,6 +142,7 @@ def run_episode(
         speed = float(np.linalg.norm(base.arm.ee_state()[1]))
         if cmd_moving:
             rest_since = k + 1
+            moving += 1
         if log:
             print(
                 f"step {k:3d} t={base.time:.3f} reason={sh.get('reason', '-')} "
@@ -164,6 +168,7 @@ def run_episode(
     pos = tr["pos"]
     return {
         "steps": n,
+        "moving_steps": moving,
         "contacts": contacts,
         "interventions": int(info.get("shield", {}).get("interventions", 0)),
         "stops": int(info.get("shield", {}).get("stops", 0)),
@@ -226,6 +231,8 @@ def run_condition(condition: str, episodes: int, steps: int, base_seed: int) -> 
             {c["rest_steps"] for c in all_contacts if not c["commanded_moving"]}
         ),
         "ee_tracking_error_max": max(r["tracking_error_max"] for r in stats),
+        # steps whose commanded motion was not at rest: the robot did move (not vacuous)
+        "moving_steps_mean": float(np.mean([r["moving_steps"] for r in stats])),
         "interventions_mean": float(np.mean([r["interventions"] for r in stats])),
         "stops_mean": float(np.mean([r["stops"] for r in stats])),
         "contact_robot_links": {str(k): v for k, v in sorted(links.items())},

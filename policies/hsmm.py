@@ -74,6 +74,9 @@ from safeshield_env.errors import DemoDataError, SafeShieldError
 LOG_TINY: float = float(np.log(np.finfo(float).tiny))
 #: Format version of saved models.
 MODEL_FORMAT: int = 1
+#: Version of the fitting algorithm: bumped when the same data and settings give another model
+#: (model caches key on it).
+FIT_VERSION: int = 2
 _LOG2PI = math.log(2.0 * math.pi)
 # Relative shift-and-exp floor in the EM forward pass: keeps every scaled emission > 0, so the
 # scaling factors never vanish (it changes only likelihood ratios below e^-700).
@@ -781,6 +784,12 @@ class HSMM:
         if self._alpha is None:
             return self.priors.copy()
         return self._alpha.sum(1)
+
+    @property
+    def duration_pmf(self) -> np.ndarray:
+        """Discretised duration distributions ``p_i(d)``, ``d = 1..d_max``: ``(K, d_max)``."""
+        self._require_fitted()
+        return self._pdur.copy()
 
     @property
     def alpha(self) -> np.ndarray | None:

@@ -18,7 +18,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Literal
 
-from policies.hsmm import MODEL_FORMAT, HSMM
+from policies.hsmm import FIT_VERSION, HSMM, MODEL_FORMAT
 from policies.mpc import TrackingMPC
 from safeshield_env.config import config_path, from_mapping, load_yaml, require
 from safeshield_env.errors import SafeShieldError
@@ -47,6 +47,8 @@ class HSMMPolicyConfig:
         Number of HSMM states K (set per letter, empirically as in the paper).
     n_restarts, max_iter, tol, reg, duration_reg, seed
         :class:`policies.hsmm.HSMM` learning parameters (``seed``: k-means restarts).
+    observe, gate
+        :class:`policies.hsmm.HSMM` online-update options (observation model, outlier gate).
     demo_source : {"generated", "pbdlib"}
         Demonstrations from :func:`generate_demos` (paper counts) or pbdlib's handwriting file.
     demo_seed : int
@@ -69,6 +71,8 @@ class HSMMPolicyConfig:
     reg: float = 1e-2
     duration_reg: float = 0.1
     seed: int = 0
+    observe: Literal["position", "state"] = "position"
+    gate: float | None = 8.0
     demo_source: Literal["generated", "pbdlib"] = "generated"
     demo_seed: int = 0
     horizon: int = 50
@@ -85,6 +89,7 @@ class HSMMPolicyConfig:
         require(self.tol >= 0, "tol", f"must be >= 0, got {self.tol}")
         require(self.reg >= 0, "reg", f"must be >= 0, got {self.reg}")
         require(self.duration_reg >= 0, "duration_reg", f"must be >= 0, got {self.duration_reg}")
+        require(self.gate is None or self.gate > 0, "gate", f"must be > 0 or null, got {self.gate}")
         require(self.horizon >= 1, "horizon", f"must be >= 1, got {self.horizon}")
         require(self.R > 0, "R", f"must be > 0, got {self.R}")
         require(self.c_x >= 0, "c_x", f"must be >= 0, got {self.c_x}")
@@ -95,7 +100,8 @@ class HSMMPolicyConfig:
     def hsmm_kwargs(self) -> dict[str, Any]:
         """Keyword arguments of :class:`policies.hsmm.HSMM`."""
         return {"n_restarts": self.n_restarts, "max_iter": self.max_iter, "tol": self.tol,
-                "reg": self.reg, "duration_reg": self.duration_reg, "seed": self.seed}
+                "reg": self.reg, "duration_reg": self.duration_reg, "seed": self.seed,
+                "observe": self.observe, "gate": self.gate}
 
 
 def load_policy_config(name: str, **overrides: Any) -> HSMMPolicyConfig:
@@ -127,13 +133,14 @@ def load_demos(config: HSMMPolicyConfig, task: LetterTaskConfig | None = None) -
 def model_key(config: HSMMPolicyConfig, task: LetterTaskConfig | None = None) -> str:
     """Hash of everything the fitted model depends on (hex, 16 characters)."""
     task = task if task is not None else LetterTaskConfig()
-    fit_fields = {f: getattr(config, f) for f in
-                  ("letter", "n_states", "n_restarts", "max_iter", "tol", "reg", "duration_reg",
-                   "seed", "demo_source", "demo_seed")}
+    fit_fields = {"letter": config.letter, "n_states": config.n_states,
+                  "demo_source": config.demo_source, "demo_seed": config.demo_seed,
+                  **config.hsmm_kwargs()}
     payload: dict[str, Any] = {
         "fit": fit_fields,
         "task": dataclasses.asdict(task),
         "generator_version": GENERATOR_VERSION,
+        "fit_version": FIT_VERSION,
         "model_format": MODEL_FORMAT,
     }
     if config.demo_source == "pbdlib":

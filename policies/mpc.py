@@ -189,7 +189,8 @@ class TrackingMPC:
         out = []
         n = len(seq)
         for step, val in via_points.items():
-            if isinstance(step, bool) or not isinstance(step, (int, np.integer)) or not 1 <= step <= n:
+            is_int = isinstance(step, (int, np.integer)) and not isinstance(step, bool)
+            if not is_int or not 1 <= step <= n:
                 raise SafeShieldError(f"via_points: step {step!r} must be an integer in 1..{n}")
             try:
                 pos, vel = val

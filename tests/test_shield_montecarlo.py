@@ -270,14 +270,16 @@ def test_no_shield_the_same_adversary_makes_contact(unshielded, adversary):
 
 def test_shield_zero_contacts_with_latency_dropout_and_noise():
     """(c) Latency 0.05 s, dropout 0.3, position noise 0.004 m (shield dy 0.005): no contact."""
-    adv = ChasingHuman(BODY)
+    # Stale measurements grow the sets so much that a human starting within ~1.5 m keeps the
+    # robot still from the first step: start further off so that it moves, then must stop.
+    adv = ChasingHuman(BODY, start_distance=(2.0, 3.0))
     sensor = {"latency": 0.05, "dropout": 0.3, "pos_noise": 0.004}
     env = ShieldWrapper(
         DrawLetterEnv(motion=adv, terminate_on_collision=False, sensor=sensor),
         config={"dy": 0.005},
     )
     base = env.unwrapped
-    contacts, ages = [], []
+    contacts, ages, moving, stops = [], [], 0, 0
     for i in range(12):
         adv.strategies = (STRATEGIES[i % len(STRATEGIES)],)
         policy = _policy(i, 100 + i, base.cfg.robot.a_max)
@@ -285,11 +287,14 @@ def test_shield_zero_contacts_with_latency_dropout_and_noise():
         for _ in range(STEPS):
             obs, _, term, trunc, info = env.step(policy(obs))
             ages.append(base.time - base.measurement.stamp)
+            moving += bool(np.any(base.plan_state()[1]))
+        stops += info["shield"]["stops"]
         if info["contacts_while_moving"]:
             contacts.append((adv.strategy, 100 + i, info["contacts_while_moving"]))
     env.close()
     assert contacts == [], f"contacts under the shield (strategy, seed, steps): {contacts}"
     assert min(ages) >= 0.05 - 1e-9 and max(ages) > 0.08  # latency, and dropped frames
+    assert moving > 12 * 5 and stops >= 6  # not vacuous: the robot moved, then had to stop
 
 
 class NaNSensorMotion:

@@ -4,8 +4,9 @@ control_rate_hz: 60.0          # the paper's 16.7 ms control/sensor period
 human_motion: "deepmimic:punch" # real motion capture shipped in the pybullet wheel
 human_placement:
   # Human frame origin (the floor below the pelvis): the robot stands on a 0.45 m pedestal,
-  # so the punching arm passes just above the letter's plane, as in the paper's Fig. 5.
-  offset: [1.05, 0.35, -0.45]
+  # so the punching arm passes just above the letter's plane, as in the paper's Fig. 5; 1.3 m
+  # in front of the robot the standing human is 0.29 m clear of the arm (at 1.05 m: 0.05 m).
+  offset: [1.3, 0.35, -0.45]
   yaw_deg: 180.0                # facing the robot (-x)
   arm: right
   time_offset: 0.0

@@ -1,15 +1,19 @@
-# HSMM-MPC policy of the letter S (policies.models.HSMMPolicyConfig). K set empirically, as in
-# the paper: the smallest that reproduces the letter's corners without a human (C0).
+# HSMM-MPC policy of the letter S (policies.models.HSMMPolicyConfig). K set empirically as in the
+# paper, by the closed-loop reproduction without a human (tests/test_mpc.py).
 letter: S
-n_states: 10
-n_restarts: 8
+n_states: 8
+n_restarts: 8        # k-means initialisations; the best log-likelihood is kept
 max_iter: 100
-reg: 0.01
-seed: 0
+tol: 1.0e-6
+reg: 0.003         # covariance floor, relative to the position / velocity variance of the data
+duration_reg: 0.1    # relative spread added to the state durations
+seed: 0              # seed of the restarts
+observe: position    # online update observes x (see policies.hsmm.HSMM, 'observe')
+gate: 8.0            # ignore a measurement farther than 8 sigma from every state
 demo_source: generated
 demo_seed: 0
-horizon: 50        # N_p (paper)
-R: 1.0e-8          # input cost R I (paper)
-c_x: 2.0e-3        # via-point position weight (paper)
-c_xdot: 0.0        # via-point velocity weight (paper)
+horizon: 50          # N_p (paper)
+R: 1.0e-8            # input cost R I (paper)
+c_x: 2.0e-3          # via-point position weight (paper)
+c_xdot: 0.0          # via-point velocity weight (paper)
 via_steps: [10, 20]  # potential via-points at these horizon steps (paper)

@@ -110,7 +110,8 @@ class LetterTaskConfig:
     def __post_init__(self) -> None:
         for name in ("center", "right", "up"):
             v = getattr(self, name)
-            require(len(v) == 3 and all(math.isfinite(c) for c in v), name, "must be 3 finite numbers")
+            ok = len(v) == 3 and all(math.isfinite(c) for c in v)
+            require(ok, name, "must be 3 finite numbers")
         require(self.height > 0, "height", f"must be > 0, got {self.height}")
         require(self.mean_speed > 0, "mean_speed", f"must be > 0, got {self.mean_speed}")
         require(self.dt > 0, "dt", f"must be > 0, got {self.dt}")
@@ -119,7 +120,8 @@ class LetterTaskConfig:
                      "offset_noise"):
             require(getattr(self, name) >= 0, name, f"must be >= 0, got {getattr(self, name)}")
         # Larger jitter would mostly hit the clipping of the time warp in _draw.
-        require(self.timing_jitter < 0.2, "timing_jitter", f"must be < 0.2, got {self.timing_jitter}")
+        require(self.timing_jitter < 0.2, "timing_jitter",
+                f"must be < 0.2, got {self.timing_jitter}")
         lo, hi = self.partial_range
         require(0 < lo <= hi < 1, "partial_range", f"must satisfy 0 < lo <= hi < 1, got {lo, hi}")
         r, u = np.asarray(self.right, float), np.asarray(self.up, float)
@@ -130,7 +132,7 @@ class LetterTaskConfig:
     def axes(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Unit vectors ``(right, up, normal)`` of the drawing plane after tilting.
 
-        ``normal = right x up`` points towards the robot for the default axes (-x).
+        ``normal = right x up`` points away from the robot for the default axes (+x).
         """
         r = np.asarray(self.right, float)
         r = r / np.linalg.norm(r)
@@ -139,8 +141,8 @@ class LetterTaskConfig:
         u = u / np.linalg.norm(u)
         n = np.cross(r, u)
         a = math.radians(self.tilt_deg)
-        # Rotating about `right`: the top moves along -normal, i.e. away from the robot.
-        up_t = math.cos(a) * u - math.sin(a) * n
+        # Rotating about `right`: the top moves along +normal, i.e. away from the robot.
+        up_t = math.cos(a) * u + math.sin(a) * n
         n_t = np.cross(r, up_t)
         return r, up_t, n_t
 
@@ -186,7 +188,8 @@ class Demos(list):
     ) -> None:
         super().__init__(demos)
         if len(is_full) != len(demos):
-            raise DemoDataError(f"{source}: {len(is_full)} full-flags for {len(demos)} demonstrations")
+            raise DemoDataError(
+                f"{source}: {len(is_full)} full-flags for {len(demos)} demonstrations")
         self.letter = letter
         self.is_full = tuple(bool(f) for f in is_full)
         self.dt = float(dt)
@@ -319,7 +322,8 @@ def _draw(letter: str, cfg: LetterTaskConfig, rng: np.random.Generator) -> np.nd
     # The mean a1 < 0 slows the ends and speeds up the middle, like a hand's bell-shaped speed.
     a1, a2 = np.clip(cfg.timing_jitter * rng.standard_normal(2) + (_EASE, 0.0),
                      (-0.55, -0.3), (0.3, 0.3))  # |a1| + |a2| <= 0.85: phi' >= 0.15
-    phi = tau + a1 * np.sin(2 * np.pi * tau) / (2 * np.pi) + a2 * np.sin(4 * np.pi * tau) / (4 * np.pi)
+    two_pi = 2 * np.pi
+    phi = tau + a1 * np.sin(two_pi * tau) / two_pi + a2 * np.sin(2 * two_pi * tau) / (2 * two_pi)
     dphi = 1.0 + a1 * np.cos(2 * np.pi * tau) + a2 * np.cos(4 * np.pi * tau)
     u = u0 + phi * (u1 - u0)
     u[-1] = u1 - 1e-12 * (u1 - u0)  # the spline is defined on [u0, u1); stay inside
