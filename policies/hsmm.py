@@ -50,8 +50,8 @@ far from every Gaussian (Mahalanobis distance above ``gate``), when even the bes
 underflows, or when the product with the prediction vanishes, the update keeps the predicted
 forward variable, so the sequence then advances with the durations alone. Durations are
 discretised Gaussians on ``1..d_max`` with ``d_max >= max_i(mu_i + d_max_sigmas * sigma_i)``.
-:meth:`HSMM.predict` uses the same recursion without observations, precomputed as one linear map
-per horizon (exact, one matrix-vector product per call).
+:meth:`HSMM.predict` uses the same recursion without observations, precomputed as linear maps
+per horizon (exact up to skipping states with no mass; a few small matrix-vector products per call).
 """
 
 from __future__ import annotations
@@ -76,8 +76,10 @@ LOG_TINY: float = float(np.log(np.finfo(float).tiny))
 MODEL_FORMAT: int = 1
 #: Version of the fitting algorithm: bumped when the same data and settings give another model
 #: (model caches key on it).
-FIT_VERSION: int = 2
+FIT_VERSION: int = 3
 _LOG2PI = math.log(2.0 * math.pi)
+# predict(): states with less forward-variable mass than this, relative to the largest, are skipped.
+_MASS_CUTOFF = 1e-14
 # Relative shift-and-exp floor in the EM forward pass: keeps every scaled emission > 0, so the
 # scaling factors never vanish (it changes only likelihood ratios below e^-700).
 _EM_LOG_FLOOR = -700.0
@@ -133,13 +135,15 @@ def _kmeans(x: np.ndarray, k: int, rng: np.random.Generator, iters: int = 100) -
 
 def _gauss_logpdf(x: np.ndarray, means: np.ndarray, covs: np.ndarray) -> np.ndarray:
     """log N(x_t | mu_k, Sigma_k) for all t, k: ``(T, K)``."""
-    out = np.empty((len(x), len(means)))
     d = x.shape[1]
-    for k in range(len(means)):
-        L = np.linalg.cholesky(covs[k])
-        z = solve_triangular(L, (x - means[k]).T, lower=True, check_finite=False)
-        out[:, k] = -0.5 * np.sum(z * z, axis=0) - np.log(np.diag(L)).sum() - 0.5 * d * _LOG2PI
-    return out
+    chol = np.linalg.cholesky(covs)
+    # Whitening by the inverse Cholesky factors in one einsum: a triangular solve per state
+    # with thousands of right-hand sides goes through multi-threaded BLAS, which is slow for
+    # 6x6 systems (and very slow on a loaded machine).
+    li = np.linalg.inv(chol)
+    z = np.einsum("kij,tkj->tki", li, x[:, None, :] - means[None, :, :])
+    half_logdet = np.log(np.diagonal(chol, axis1=1, axis2=2)).sum(1)
+    return -0.5 * np.einsum("tki,tki->tk", z, z) - half_logdet - 0.5 * d * _LOG2PI
 
 
 def _duration_pmf(mu: np.ndarray, sigma: np.ndarray, d_max: int) -> np.ndarray:
@@ -202,8 +206,8 @@ class HSMM:
     covariances : ndarray (K, D, D)
     priors : ndarray (K,)
     transitions : ndarray (K, K)
-        HSMM transitions: zero diagonal, except the absorbing final state (and any state never
-        left in the data), whose row is its own unit vector.
+        HSMM transitions: zero diagonal, except the absorbing final state, whose row is its own
+        unit vector. A state never left in the data moves on to the next state in time order.
     hmm_transitions : ndarray (K, K)
         The HMM's transitions (with self-transitions) learnt by EM.
     duration_means, duration_stds : ndarray (K,)
@@ -275,7 +279,7 @@ class HSMM:
         self.restart_log_likelihoods_: list[float] = []
         self.paused = False
         self._alpha: np.ndarray | None = None
-        self._predict_maps: dict[int, np.ndarray] = {}
+        self._predict_maps: dict[int, list[np.ndarray]] = {}
 
     # --- construction from parameters ------------------------------------------------------
 
@@ -718,11 +722,14 @@ class HSMM:
         trans = p["trans"].copy()
         np.fill_diagonal(trans, 0.0)
         rows = trans.sum(1)
-        absorbing = rows < 1e-12
-        absorbing[final] = True
-        trans[~absorbing] /= rows[~absorbing, None]
-        trans[absorbing] = 0.0
-        trans[absorbing, np.flatnonzero(absorbing)] = 1.0
+        # A state never left in the data (a partial demonstration ended in it) goes on to the
+        # next state in time order, where the motion continues; only the final state absorbs.
+        for j in np.flatnonzero(rows < 1e-12):
+            if j != final:
+                trans[j, j + 1 if j + 1 < k else final] = 1.0
+        trans[final] = 0.0
+        trans /= np.maximum(trans.sum(1, keepdims=True), 1e-300)
+        trans[final, final] = 1.0
         self._set_params(p["means"], p["covs"], p["priors"], trans, mu, sd, final, p["trans"])
 
     # --- scores ------------------------------------------------------------------------------
@@ -868,9 +875,9 @@ class HSMM:
         self._alpha = post
         return post.sum(1)
 
-    def _predict_map(self, n: int) -> np.ndarray:
-        """Linear map from ``alpha[:, :min(n, d_max)]`` to the exit part of the n predicted
-        marginals: ``(n K, min(n, d_max) K)``; see :meth:`predict`."""
+    def _predict_map(self, n: int) -> list[np.ndarray]:
+        """Linear maps, one per state l, from ``alpha[l, :min(n, d_max)]`` to the exit part of
+        the n predicted marginals, flattened ``(n, K)``: each ``(n K, min(n, d_max))``."""
         tmap = self._predict_maps.get(n)
         if tmap is not None:
             return tmap
@@ -892,15 +899,19 @@ class HSMM:
         for step in range(n):  # predicted step step+1; mass with r = j+1 steps left exits at j+1
             for j in range(min(step + 1, m)):
                 tmap[step, :, j, :] = g[step - j]
-        tmap = tmap.reshape(n * k, m * k)
+        # Split by the state the mass leaves: predict() applies only the states holding mass,
+        # a few of K (one dense (n K, m K) product is memory-bound, ~20x slower on a busy CPU).
+        tmap = [np.ascontiguousarray(tmap[:, :, :, l].reshape(n * k, m)) for l in range(k)]
         self._predict_maps[n] = tmap
         return tmap
 
     def predict_probabilities(self, n_steps: int) -> np.ndarray:
         """State probabilities of the next ``n_steps`` steps with observation likelihood 1.
 
-        Returns ``(n_steps, K)``; row r is step k + 1 + r. Exact: the forward recursion without
-        observations is linear, so it is applied as one precomputed matrix.
+        Returns ``(n_steps, K)``; row r is step k + 1 + r. The forward recursion without
+        observations is linear, so it is applied as precomputed matrices, one per state; states
+        holding less than 1e-14 of the largest state's mass are skipped (relative error below
+        ``1e-14 K``).
         """
         self._require_fitted()
         n = int(n_steps)
@@ -922,7 +933,11 @@ class HSMM:
         # Mass that stays in its state: more than `step` steps left.
         steps = np.minimum(np.arange(1, n + 1), dm) - 1
         direct = cum[:, -1:] - cum[:, steps]  # (K, n)
-        exits = self._predict_map(n) @ np.ascontiguousarray(alpha[:, :m].T).ravel()
+        maps = self._predict_map(n)
+        mass = cum[:, -1]
+        exits = np.zeros(n * self.n_states)
+        for state in np.flatnonzero(mass > _MASS_CUTOFF * mass.max()):
+            exits += maps[state] @ alpha[state, :m]
         return direct.T + exits.reshape(n, self.n_states)
 
     def predict(self, n_steps: int) -> np.ndarray:

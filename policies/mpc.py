@@ -17,15 +17,21 @@ Backward recursion, in the value-function form ``V_r(xi) = xi^T P_r xi - 2 q_r^T
     P_r = Q_r + A^T P (A - B K_r),   q_r = Q_r xi^_r + (A - B K_r)^T q.
 
 It equals the paper's ``u_r = K_r (xi^_r - xi_r) + f_r`` with ``K_r = (B^T P B + R)^{-1} B^T P A``
-and ``f_r = -(B^T P B + R)^{-1} B^T (P (A xi^_r - xi^_{r+1}) - ... )``, i.e. the paper's ``d``
-recursion written for the absolute state (the paper's typeset ``f_r`` has ``xi^_r`` where the
-derivation gives ``xi^_{r+1}``); :meth:`TrackingMPC.gains` returns ``K_r`` and ``f_r``.
+and ``f_r = -(B^T P B + R)^{-1} B^T (P (A xi^_r - xi^_{r+1}) + d_{r+1})``, ``d`` being the
+linear term of the value function in the error ``xi - xi^`` (the paper typesets ``xi^_r`` where
+the derivation gives ``xi^_{r+1}``); :meth:`TrackingMPC.gains` returns ``K_r`` and ``f_r``.
 
 Speed: the recursion runs in coordinates ``z = [x - dt/2 xdot, xdot]`` where ``B = [0, dt I]``
 and ``A`` is unchanged, so each step needs one 3x3 SPD solve (LAPACK ``posv``) and two small
 products; per-state costs ``[Q_z | Q_z z^]`` and the map ``Y -> A^T Y blkdiag(A, 1)`` (with the
 symmetrisation of ``P`` folded in) are precomputed, and the forward pass is one banded triangular
 solve. A block-diagonal-per-axis shortcut is not available: ``Sigma^{-1}`` couples the axes.
+
+Units: in SI, ``Sigma^{-1}`` of a letter's states is ~1e4 per m^2 on position, so a via-point
+replacing it at one step with the paper's ``c_x = 2e-3`` moves the plan no more than ``c_x = 0``
+(measured: 27.9 mm from a point 30 mm off the plan at c_x in 0..1e3, 9 mm at 1e6); the paper's
+numbers were presumably in other units (Leap Motion: mm), where the same weights mean
+``c_x = 2e3`` and ``R = 1e-2`` in SI.
 """
 
 from __future__ import annotations

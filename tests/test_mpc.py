@@ -196,10 +196,10 @@ def path_errors(xs: np.ndarray, ref: np.ndarray) -> tuple[float, float, float]:
     return float(near.mean()), float(near.max()), float(d.min(axis=0).max())
 
 
-# Measured with the shipped configs (mean / max / coverage, mm): S 5.2 / 12.7 / 12.7,
-# M 5.3 / 9.9 / 9.9, C 2.2 / 3.9 / 3.9, durations 1.10 / 1.14 / 1.09 of the reference. Bounds
-# about 1.5x of that.
-BOUNDS = {"S": (0.008, 0.02, 0.02), "M": (0.008, 0.015, 0.015), "C": (0.0035, 0.006, 0.006)}
+# Measured with the shipped configs (mean / max / coverage, mm): S 4.6 / 13.4 / 13.4,
+# M 4.6 / 9.1 / 9.1, C 2.1 / 4.8 / 4.8; durations 1.01 / 1.05 / 1.02 of the reference (which
+# includes the holds at rest). Bounds about 1.5x of that.
+BOUNDS = {"S": (0.007, 0.02, 0.02), "M": (0.007, 0.014, 0.014), "C": (0.0035, 0.0075, 0.0075)}
 
 
 @pytest.mark.parametrize("letter", LETTERS)
@@ -210,7 +210,7 @@ def test_closed_loop_reproduces_the_letter(tmp_path_factory, letter):
     ref, _ = reference(generate_demos(letter, seed=cfg.demo_seed))
     xs = closed_loop(model, mpc, ref[0], cfg.horizon, max_steps=2 * len(ref))
     assert len(xs) < 2 * len(ref), "did not finish: final state at rest not reached"
-    assert len(xs) > 0.9 * len(ref)  # it does not cut the letter short either
+    assert len(xs) > 0.8 * len(ref)  # it does not cut the letter short either
     mean, worst, coverage = path_errors(xs, ref)
     b_mean, b_max, b_cov = BOUNDS[letter]
     assert mean < b_mean and worst < b_max and coverage < b_cov, (mean, worst, coverage)

@@ -739,7 +739,11 @@ class ChasingHuman:
             # on guard: brake to a standstill before the charge
             return steer(x[_IS], v[_IS], x[_IS], np.zeros(3), self._a_root, self.v_cap, self.h)
         mid = 0.5 * (x[KEYPOINTS.index("neck")] + x[KEYPOINTS.index("pelvis")])
-        return steer(mid, v[_IS], ee, ee_v, self._a_root, self.v_cap, self.h)
+        goal = ee.copy()
+        # the shoulder (hence the pelvis) stays in its height range: a crouch, not a dive
+        shoulder_z = goal[2] + x[_IS][2] - mid[2]
+        goal[2] += min(max(shoulder_z, SHOULDER_Z[0]), SHOULDER_Z[1]) - shoulder_z
+        return steer(mid, v[_IS], goal, ee_v, self._a_root, self.v_cap, self.h)
 
 
 def _scale_into_ball(a: np.ndarray, d: np.ndarray, bound: float) -> float:

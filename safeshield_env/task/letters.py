@@ -9,11 +9,12 @@ Two sources give the same format:
 * :func:`generate_demos`: a seeded generator. Each letter is a stroke of control points (unit
   height) turned into a uniform cubic B-spline, so the path is C2; the first and last control
   points are tripled, so every full demonstration starts and ends at rest (zero velocity and
-  acceleration). Demonstrations differ in amplitude, duration, timing (a smooth monotone time
-  warp) and shape (smooth noise on the control points, in and out of the plane). As in the paper
-  (Sec. IV) a set mixes full and partial demonstrations, S: (1, 6), M: (1, 6), C: (3, 3); a
-  partial one is a contiguous slice of a full drawing that starts part-way or ends early (as
-  pbdlib's partial demonstrations), so it does not start or end at rest.
+  acceleration), with the pen held still for ``hold`` seconds before and after. Demonstrations
+  differ in amplitude, duration, timing (a smooth monotone time warp) and shape (smooth,
+  low-frequency deformations in and out of the plane). As in the paper (Sec. IV) a set mixes
+  full and partial demonstrations, S: (1, 6), M: (1, 6), C: (3, 3); a partial one is a
+  contiguous slice of a full drawing that starts part-way or ends early (as pbdlib's partial
+  demonstrations), so it does not start, or does not end, at rest.
 * :func:`load_pbdlib_letters`: pbdlib's 2-D handwriting file, lifted into the same plane, scaled
   to the same height and resampled to ``dt``.
 
@@ -49,7 +50,7 @@ PBDLIB_FILE: Path = (
     Path(__file__).resolve().parents[3] / "shared" / "data" / "letters" / "pbdlib_2Dletters_SMC.npz"
 )
 #: Bumped whenever the generator's output for given parameters changes (model caches key on it).
-GENERATOR_VERSION: int = 1
+GENERATOR_VERSION: int = 2
 
 # Control-point spacing along the stroke, in letter heights: fine enough to follow the arcs,
 # coarse enough that the B-spline smooths the shape noise.
@@ -91,6 +92,10 @@ class LetterTaskConfig:
         Std (m) of a whole-letter offset between demonstrations (in plane and in depth).
     partial_range : (lo, hi)
         A partial demonstration keeps a fraction of the samples drawn uniformly from this range.
+    hold : float
+        Time (s) the pen rests before and after each drawing, as a hand does; it gives the
+        learnt model a state at rest at either end (without it the last state may be the whole
+        last stroke, whose mean velocity the MPC keeps following past the end).
     """
 
     center: tuple[float, float, float] = (0.5, 0.0, 0.45)
@@ -106,6 +111,7 @@ class LetterTaskConfig:
     depth_noise: float = 0.005
     offset_noise: float = 0.004
     partial_range: tuple[float, float] = (0.4, 0.75)
+    hold: float = 0.25
 
     def __post_init__(self) -> None:
         for name in ("center", "right", "up"):
@@ -115,6 +121,7 @@ class LetterTaskConfig:
         require(self.height > 0, "height", f"must be > 0, got {self.height}")
         require(self.mean_speed > 0, "mean_speed", f"must be > 0, got {self.mean_speed}")
         require(self.dt > 0, "dt", f"must be > 0, got {self.dt}")
+        require(self.hold >= 0, "hold", f"must be >= 0, got {self.hold}")
         require(abs(self.tilt_deg) < 90, "tilt_deg", f"must be in (-90, 90), got {self.tilt_deg}")
         for name in ("amplitude_jitter", "timing_jitter", "shape_noise", "depth_noise",
                      "offset_noise"):
@@ -331,7 +338,10 @@ def _draw(letter: str, cfg: LetterTaskConfig, rng: np.random.Generator) -> np.nd
     vel = spl.derivative()(u) * ((u1 - u0) * dphi / duration)[:, None]
     vel[0] = 0.0  # exactly zero by construction; remove round-off
     vel[-1] = 0.0
-    return np.concatenate([cfg.to_world(pos), cfg.vectors_to_world(vel)], axis=1)
+    xi = np.concatenate([cfg.to_world(pos), cfg.vectors_to_world(vel)], axis=1)
+    n_hold = int(round(cfg.hold / cfg.dt))
+    # Holding still at zero velocity and acceleration keeps the trajectory C2.
+    return np.concatenate([np.repeat(xi[:1], n_hold, 0), xi, np.repeat(xi[-1:], n_hold, 0)])
 
 
 def generate_demos(
