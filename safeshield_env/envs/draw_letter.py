@@ -128,7 +128,8 @@ class DrawLetterEnv(gym.Env):
 
     def input_from_action(self, action: Any) -> np.ndarray:
         """The EE acceleration (m/s^2) that ``step(action)`` applies: scaled, clipped, speed-
-        and workspace-saturated (:func:`~safeshield_env.sim.robot.saturate`). Raises :class:`SafeShieldError` naming the action if it is not 3 finite
+        and workspace-saturated (:func:`~safeshield_env.sim.robot.saturate`). Raises
+        :class:`SafeShieldError` naming the action if it is not 3 finite
         numbers."""
         try:
             a = np.asarray(action, dtype=float).reshape(-1)

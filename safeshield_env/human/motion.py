@@ -119,7 +119,7 @@ class HumanMotion:
         return min(max(time, t0), float(self.t[-1]))
 
     def positions(self, time: float, names: tuple[str, ...] | None = None) -> np.ndarray:
-        """Positions ``(len(names), 3)`` at ``time`` (cubic-spline interpolated; clamped or looped)."""
+        """Positions ``(len(names), 3)`` at ``time`` (cubic spline; clamped or looped)."""
         p = self._spline()(self._clip_time(time))
         if names is None or names == self.names:
             return p

@@ -3,7 +3,8 @@ latency and dropout. The shield and the policies see only :class:`Measurement` o
 
 Noise is drawn uniformly inside a ball of radius ``pos_noise`` so that the shield's bound
 ``dy >= pos_noise`` holds with certainty. Velocity is the backward difference of the two latest
-noisy samples, so its error is bounded by :func:`velocity_error_bound`; the shield derives ``dv`` from it.
+noisy samples, so its error is bounded by :func:`velocity_error_bound`; the shield derives
+``dv`` from it.
 """
 
 from __future__ import annotations
@@ -87,7 +88,8 @@ class Measurement:
         try:
             return self.names.index(name)
         except ValueError:
-            raise KeyError(f"keypoint {name!r} not measured; measured: {list(self.names)}") from None
+            known = list(self.names)
+            raise KeyError(f"keypoint {name!r} not measured; measured: {known}") from None
 
 
 class Sensor:
