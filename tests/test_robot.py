@@ -101,6 +101,6 @@ def test_random_actions_keep_the_command_in_the_box_and_tracked():
         worst = max(worst, info["ee_tracking_error"])
         if term or trunc:
             env.reset()
-    # the robot ball leaves 0.04 m for the arm's lag behind the command (0.19 m - 0.147 m probe)
+    # the robot ball leaves 0.04 m for the arm's error against the command (0.19 - 0.147 m)
     assert worst < 0.04
     env.close()

@@ -141,7 +141,12 @@ class DrawLetterEnv(gym.Env):
             raise SafeShieldError(f"action must be finite, got {a.tolist()}")
         r = self.cfg.robot
         return saturate(
-            self.integrator.x, self.integrator.v, a * r.a_max, self.dt, r.a_max, r.v_max,
+            self.integrator.x,
+            self.integrator.v,
+            a * r.a_max,
+            self.dt,
+            r.a_max,
+            r.v_max,
             self.arm.workspace,
         )
 
@@ -160,8 +165,9 @@ class DrawLetterEnv(gym.Env):
         start = self.ref[0, :3]
         self._client.restoreState(self._snapshot)
         self.arm.reset(start)
-        for _ in range(SETTLE_STEPS):  # let the position controllers take the arm's weight
-            self._client.stepSimulation()
+        if self.cfg.robot.control == "dynamic":
+            for _ in range(SETTLE_STEPS):  # let the position controllers take the arm's weight
+                self._client.stepSimulation()
         self.integrator.reset(start)
         self.time = 0.0
         self.step_count = 0
@@ -194,28 +200,22 @@ class DrawLetterEnv(gym.Env):
         # Commanded to stay at rest: keep the joint targets (fresh IK solutions would jitter by
         # the IK tolerance and make a resting arm "move").
         hold = not (np.any(u) or np.any(self.integrator.v))
+        kinematic = r.control == "kinematic"
         if not hold:
             # One IK solve per control step; the substeps interpolate in joint space, which
             # departs from the commanded parabola by at most |u| dt^2 / 8 (0.35 mm at 10 m/s^2).
             q_end = self.arm.ik(self.integrator.at(u, self.dt)[0])
             dq = (q_end - q_prev) / n
-            qdot = (dq / h).tolist()
+            qdot = dq / h
         for i in range(1, n + 1):
             if not hold:
-                q = q_prev + dq * i
-                p.setJointMotorControlArray(
-                    self.arm.body,
-                    self.arm.joints,
-                    p.POSITION_CONTROL,
-                    targetPositions=q.tolist(),
-                    targetVelocities=qdot,
-                    forces=self.arm.forces_list,
-                    positionGains=self.arm.position_gains,
-                )
-                self.arm.q_target = q
+                self.arm.drive(q_prev + dq * i, qdot, kinematic)
+            elif kinematic and i == 1:
+                self.arm.drive(self.arm.q_target, np.zeros(len(self.arm.joints)), True)
             if self.human is not None:
                 self.human.set_pose(centres[i - 1], quats[i - 1])
-            p.stepSimulation()
+            if not kinematic:
+                p.stepSimulation()
             if self.human is not None and not contact and self.human.in_contact():
                 contact = float(np.linalg.norm(self.arm.ee_state()[1])) > MOVING_SPEED
         self.integrator.step(u)

@@ -9,6 +9,7 @@ arm's measured EE pose lags it by a tracking error that the shield's EE radius m
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Literal
 
 import numpy as np
 
@@ -27,11 +28,11 @@ ROBOTS: dict[str, dict] = {
         # joint 7's axis, which is fixed relative to the EE. A ball with a fixed offset from the
         # EE point therefore encloses all of them: probing their collision shapes at 11 poses
         # across the workspace gives centre (-0.034, -0.004, 0.143) m, radius 0.147 m; 0.19 m
-        # adds margin for the arm's tracking error of the commanded EE (median 2 mm, p99 10 mm,
-        # max 38 mm measured over 3000 steps of random full-scale actions).
-        # Box (m) the commanded EE is kept in: IK with the fixed EE orientation tracks it within
-        # 2 mm everywhere inside (a 6^3 grid checked in the tests).
-        "workspace": ((0.30, -0.30, 0.15), (0.56, 0.30, 0.60)),
+        # adds margin for the arm's error against the commanded EE (IK; kinematic control,
+        # 3000 steps of random full-scale actions: median 1.2 mm, p99 8.8 mm, max 12 mm).
+        # Box (m) the commanded EE is kept in: IK with the fixed EE orientation reaches every
+        # point inside within 2 mm (a grid checked in the tests); nearer the base it fails.
+        "workspace": ((0.36, -0.28, 0.22), (0.56, 0.28, 0.60)),
         "ball_links": (5, 6, 7, 8, 9, 10, 11),
         "ball_offset": (-0.034, -0.004, 0.143),
         "ball_radius": 0.19,
@@ -67,7 +68,14 @@ class RobotConfig:
     a_brake : float
         Braking deceleration of the fail-safe stop (m/s^2), at most ``a_max``.
     substeps : int
-        Physics steps per control step (physics at ``substeps / dt`` Hz).
+        Physics steps per control step (physics at ``substeps / dt`` Hz); the contact monitor
+        checks at every one.
+    control : {"kinematic", "dynamic"}
+        ``kinematic`` (default): the joints follow the IK solution exactly (set with their
+        velocities at every substep), so the arm is where the verified plan says and stops
+        when the commanded EE stops. ``dynamic``: PyBullet joint position control under
+        gravity; the arm then lags the command (p99 10 mm) and settles for 50-100 ms after a
+        commanded stop, still moving at up to ~60 mm/s, which the shield does not model.
     joint_force : float
         Scale on the URDF's joint force limits for position control.
     """
@@ -77,6 +85,7 @@ class RobotConfig:
     v_max: float = 1.0
     a_brake: float = 10.0
     substeps: int = 4
+    control: Literal["kinematic", "dynamic"] = "kinematic"
     joint_force: float = 1.0
 
     def __post_init__(self) -> None:
@@ -89,6 +98,11 @@ class RobotConfig:
             0 < self.a_brake <= self.a_max, "a_brake", f"must be in (0, a_max], got {self.a_brake}"
         )
         require(self.substeps >= 1, "substeps", f"must be >= 1, got {self.substeps}")
+        require(
+            self.control in ("kinematic", "dynamic"),
+            "control",
+            f"must be 'kinematic' or 'dynamic', got {self.control!r}",
+        )
         require(self.joint_force > 0, "joint_force", f"must be > 0, got {self.joint_force}")
 
 
@@ -259,17 +273,21 @@ class Arm:
             positionGains=self.position_gains,
         )
 
-    def command(self, pos: np.ndarray, q_dot_hint: np.ndarray | None = None) -> None:
-        """Set the joint position targets that put the EE at ``pos``."""
-        q = self.ik(pos)
-        vel = np.zeros(len(self.joints)) if q_dot_hint is None else q_dot_hint
+    def drive(self, q: np.ndarray, qdot: np.ndarray, kinematic: bool) -> None:
+        """Move the arm toward joint angles ``q`` with velocities ``qdot``: set them exactly
+        (``kinematic``) or as targets of the joint position controllers."""
         self.q_target = q
+        if kinematic:
+            reset = self.p.resetJointState
+            for j, qj, vj in zip(self.joints, q.tolist(), qdot.tolist()):
+                reset(self.body, j, qj, vj)
+            return
         self.p.setJointMotorControlArray(
             self.body,
             self.joints,
             self.p.POSITION_CONTROL,
             targetPositions=q.tolist(),
-            targetVelocities=vel.tolist(),
+            targetVelocities=qdot.tolist(),
             forces=self.forces_list,
             positionGains=self.position_gains,
         )
