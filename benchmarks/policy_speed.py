@@ -1,8 +1,11 @@
-"""Time the nominal policy step (HSMM update + predict + Riccati MPC) in closed loop.
+"""Time the nominal policy step (HSMM update + predict + via-points + Riccati MPC) in closed loop.
 
-The loop runs letter M (by default) on the pure-numpy double integrator, no human and no env:
-each step measures the HSMM forward update with the current state, the N_p-step state-sequence
-prediction and the MPC solve (Riccati recursion and forward pass), then applies ``u0``. When the
+The loop runs letter M (by default) on the pure-numpy double integrator, no env: each step
+measures the HSMM forward update with the current state, the N_p-step state-sequence
+prediction, the via-point check of the previous plan against the expected occupancy of a still
+human arm held across the letter (``policies.hsmm_mpc.HSMMMPCPolicy``; a via-point is placed
+whenever the plan meets it) and the MPC solve (Riccati recursion and forward pass), then
+applies ``u0``. When the
 letter is finished (final state, at rest) or a step limit is hit, it starts over, until ``n``
 steps are timed. The last line printed is one JSON object::
 
@@ -29,7 +32,9 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # run from a checkout, not installed
 
+from policies.hsmm_mpc import HSMMMPCPolicy  # noqa: E402
 from policies.models import get_model, load_policy_config, make_mpc  # noqa: E402
+from safeshield_env.envs.layout import OBS, OBS_SIZE  # noqa: E402
 from safeshield_env.task.letters import generate_demos, reference  # noqa: E402
 
 Stage = Callable[[dict[str, Any]], None]
@@ -43,6 +48,22 @@ def _hsmm_predict(ctx: dict[str, Any]) -> None:
     ctx["seq"] = ctx["hsmm"].predict(ctx["horizon"])
 
 
+#: A still human arm across the upper part of letter M (shoulder, elbow, wrist), m.
+ARM_ACROSS = np.array([[0.95, 0.35, 0.95], [0.75, 0.15, 0.75], [0.52, 0.0, 0.78]])
+
+
+def _viapoints(ctx: dict[str, Any]) -> None:
+    traj = ctx.get("traj")
+    ctx["via_points"] = None
+    if traj is None:
+        return
+    obs = ctx["obs"]
+    obs[OBS["ee_pos"]], obs[OBS["ee_vel"]] = ctx["xi"][:3], ctx["xi"][3:]
+    vias = ctx["policy"]._via_points(obs, traj)
+    ctx["vias_placed"] += bool(vias)
+    ctx["via_points"] = {h: (p, None) for h, p in vias.items()} or None
+
+
 def _riccati(ctx: dict[str, Any]) -> None:
     ctx["u0"], ctx["traj"], _ = ctx["mpc"].solve(ctx["xi"], ctx["seq"], ctx.get("via_points"))
 
@@ -51,6 +72,7 @@ def _riccati(ctx: dict[str, Any]) -> None:
 STAGES: list[tuple[str, Stage]] = [
     ("hsmm_update", _hsmm_update),
     ("hsmm_predict", _hsmm_predict),
+    ("viapoints", _viapoints),
     ("riccati", _riccati),
 ]
 
@@ -69,7 +91,17 @@ def run(
     mpc = make_mpc(hsmm, cfg)
     ref, _ = reference(generate_demos(letter, seed=cfg.demo_seed))
     a, b = mpc.A, mpc.B
-    ctx: dict[str, Any] = {"hsmm": hsmm, "mpc": mpc, "horizon": cfg.horizon}
+    policy = HSMMMPCPolicy(hsmm, mpc, cfg, a_max=10.0, dt=mpc.dt)
+    obs = np.zeros(OBS_SIZE)
+    obs[OBS["human_pos"]] = ARM_ACROSS.reshape(-1)
+    ctx: dict[str, Any] = {
+        "hsmm": hsmm,
+        "mpc": mpc,
+        "horizon": cfg.horizon,
+        "policy": policy,
+        "obs": obs,
+        "vias_placed": 0,
+    }
     names = [name for name, _ in stages]
     part_t = {name: [] for name in names}
     step_t: list[float] = []
@@ -97,20 +129,26 @@ def run(
             step_t.append(clock() - t_start)
         ctx["xi"] = a @ ctx["xi"] + b @ ctx["u0"]
         ctx["k"] += 1
-        done = (hsmm.state_probabilities[hsmm.final_state] > 0.9
-                and np.linalg.norm(ctx["xi"][3:]) < 5e-3)
+        done = (
+            hsmm.state_probabilities[hsmm.final_state] > 0.9
+            and np.linalg.norm(ctx["xi"][3:]) < 5e-3
+        )
         if done or ctx["k"] >= max_len:
             new_episode()
     steps = np.asarray(step_t) * 1e3
     return {
-        "step": {"median_ms": float(np.median(steps)), "p99_ms": float(np.percentile(steps, 99)),
-                 "n": int(steps.size)},
+        "step": {
+            "median_ms": float(np.median(steps)),
+            "p99_ms": float(np.percentile(steps, 99)),
+            "n": int(steps.size),
+        },
         "parts": {name: {"median_ms": float(np.median(part_t[name]) * 1e3)} for name in names},
         "letter": letter,
         "horizon": cfg.horizon,
         "n_states": hsmm.n_states,
         "d_max": hsmm.d_max,
         "episodes": episodes,
+        "steps_with_via_points": int(ctx["vias_placed"]),
     }
 
 

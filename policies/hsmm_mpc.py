@@ -258,19 +258,43 @@ class HSMMMPCPolicy:
         n = n / nn
         side = 1.0 if float((x_now - elbow) @ n) >= 0.0 else -1.0
         d = side * n
-        # The distance to each capsule axis is convex along the ray: bracket, then bisect.
-        lo, hi = 0.0, 0.05
-        while not np.all(caps.distance_to_points(p + hi * d) >= reach):
-            hi *= 2.0
-            if hi > 10.0:
-                return None
-        for _ in range(30):
-            mid = 0.5 * (lo + hi)
-            if np.all(caps.distance_to_points(p + mid * d) >= reach):
-                hi = mid
-            else:
-                lo = mid
-        return p + hi * d
+        # Each inflated capsule is convex, so the ray leaves it once; leaving one may land in
+        # the other: take exits until the point is clear of both (at most a few rounds).
+        lam = 0.0
+        for _ in range(2 * len(caps.radius) + 1):
+            q = p + lam * d
+            inside = caps.distance_to_points(q) < reach
+            if not np.any(inside):
+                return q
+            for k in np.flatnonzero(inside):
+                lam = max(lam, _ray_exit(p, d, caps.a[k], caps.b[k], float(caps.radius[k]) + reach))
+            lam += 1e-9  # step off the surface
+        return None
+
+
+def _ray_exit(p: np.ndarray, d: np.ndarray, a: np.ndarray, b: np.ndarray, r: float) -> float:
+    """Largest ``lam`` with ``p + lam d`` on the capsule ``(a, b, r)`` (``d`` unit, ``p`` inside):
+    the last exit over its cylinder and its two end balls (the capsule is their convex union)."""
+    best = 0.0
+    for c in (a, b):
+        w = p - c
+        bb = float(d @ w)
+        disc = bb * bb - (float(w @ w) - r * r)
+        if disc >= 0.0:
+            best = max(best, -bb + disc**0.5)
+    axis = b - a
+    length = float(np.linalg.norm(axis))
+    if length > 1e-12:
+        e = axis / length
+        w = (p - a) - float((p - a) @ e) * e
+        dp = d - float(d @ e) * e
+        aa, bb, cc = float(dp @ dp), float(w @ dp), float(w @ w) - r * r
+        if aa > 1e-18 and bb * bb - aa * cc >= 0.0:
+            lam = (-bb + (bb * bb - aa * cc) ** 0.5) / aa
+            foot = float((p + lam * d - a) @ e)
+            if 0.0 <= foot <= length:
+                best = max(best, lam)
+    return best
 
 
 def _asdict(cfg: ShieldConfig) -> dict[str, Any]:
