@@ -370,8 +370,9 @@ def figures(cells: list[dict], out: Path) -> list[Path]:
                     s=14,
                     label="via-points" if i == 0 and j == 0 else None,
                 )
-        pts = np.concatenate(paths)
-        c, r = pts.mean(axis=0), 0.6 * float(np.ptp(pts, axis=0).max()) + 0.05
+        arms = [np.asarray(seg) for v in vias for seg in v["arm"]]
+        pts = np.concatenate(paths + arms)
+        c, r = pts.mean(axis=0), 0.55 * float(np.ptp(pts, axis=0).max()) + 0.05
         ax.set_xlim(c[0] - r, c[0] + r)
         ax.set_ylim(c[1] - r, c[1] + r)
         ax.set_zlim(c[2] - r, c[2] + r)
