@@ -137,9 +137,10 @@ class HSMMMPCPolicy:
 
     def __call__(self, obs: np.ndarray) -> np.ndarray:
         """Normalised action for one observation (state kept inside; see :meth:`reset`)."""
-        return self._act(self._model_for(0), np.asarray(obs, dtype=float))
+        return self._act(self.model_for(0), np.asarray(obs, dtype=float))
 
-    def _model_for(self, i: int) -> HSMM:
+    def model_for(self, i: int) -> HSMM:
+        """The HSMM (forward variable) of env ``i``; env 0 is the single-env ``__call__``'s."""
         m = self._models.get(i)
         if m is None:
             m = copy.deepcopy(self.model)
@@ -169,7 +170,7 @@ class HSMMMPCPolicy:
         actions = np.empty((n, 3), np.float32)
         alphas = []
         for i in range(n):
-            m = self._model_for(i)
+            m = self.model_for(i)
             if starts.reshape(-1)[i] if starts.size == n else False:
                 m.reset()
             elif state is not None and i < len(state):

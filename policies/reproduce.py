@@ -27,6 +27,7 @@ from policies.models import load_policy_config
 from safeshield_env import ENV_ID
 from safeshield_env.atomic import atomic_open, atomic_path
 from safeshield_env.config import config_path, from_mapping, load_yaml, require
+from safeshield_env.envs.config import make_config
 from safeshield_env.envs.layout import OBS
 from safeshield_env.errors import ConfigError
 from safeshield_env.shield import ShieldWrapper
@@ -117,7 +118,7 @@ def load_experiment(path: str | None = None, **overrides: Any) -> ExperimentConf
 
 
 def _placement(cfg: ExperimentConfig, seed_index: int) -> dict[str, Any]:
-    base = gym.make(ENV_ID, human_motion=None).unwrapped.cfg.human_placement
+    base = make_config().human_placement
     env_pl = dict(cfg.env.get("human_placement") or {})
     pl = {**(dataclasses.asdict(base) if base is not None else {}), **env_pl}
     if seed_index > 0:
@@ -148,7 +149,7 @@ def run_cell(cfg: ExperimentConfig, letter: str, condition: str, seed_index: int
         env = ShieldWrapper(env, config=cfg.shield)
     obs, info = env.reset(seed=cfg.seed + seed_index)
     policy.reset()
-    model = policy._model_for(0)
+    model = policy.model_for(0)
     ee, dist, interv, times, vias = [obs[OBS["ee_pos"]].tolist()], [], [], [], []
     completed, termination = False, "time_limit"
     steps = 0
@@ -175,10 +176,8 @@ def run_cell(cfg: ExperimentConfig, letter: str, condition: str, seed_index: int
         if model.state_probabilities.argmax() == model.final_state and speed < cfg.rest_speed:
             completed, termination = True, "final_state_at_rest"
             break
-        if base.time >= cfg.time_limit - 1e-9 or truncated:
+        if base.time >= cfg.time_limit - 1e-9 or truncated or terminated:
             break
-        if terminated and not base.cfg.terminate_on_collision:
-            continue
     shield_env = env if isinstance(env, ShieldWrapper) else None
     env.close()
     return {

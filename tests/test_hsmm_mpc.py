@@ -68,7 +68,7 @@ def test_via_points_push_the_plan_out_of_the_expected_occupancy(setup):
     obs, _ = env.reset(seed=0)
     policy.reset()
     policy(obs)  # one update of the forward variable
-    m = policy._model_for(0)
+    m = policy.model_for(0)
     xi = np.concatenate([obs[OBS["ee_pos"]], obs[OBS["ee_vel"]]])
     seq = m.predict(policy.horizon)
     _, plan, _ = policy.mpc.solve(xi, seq)
