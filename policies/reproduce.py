@@ -3,9 +3,10 @@
 Letters S, M, C x conditions C0 (no human, no shield), C1 (shield; nominal HSMM-MPC without
 via-points), C2 (shield + via-point replanning around the expected occupancy). A reproduction
 ends as in the paper when the HSMM is in its final state and the observed EE speed is about zero
-(``completed``), or at the time limit. Every cell is written to ``<out>/cells`` as soon as it is
-done, so ``--resume`` continues an interrupted run; the tables and figures are rebuilt from the
-cells.
+(``completed``, ``final_state_at_rest``), when the env ends it at the letter's end point at rest
+(``completed``, ``end_point_at_rest``), or at the time limit. Every cell is written to
+``<out>/cells`` as soon as it is done, so ``--resume`` continues an interrupted run; the tables
+and figures are rebuilt from the cells.
 """
 
 from __future__ import annotations
@@ -175,6 +176,10 @@ def run_cell(cfg: ExperimentConfig, letter: str, condition: str, seed_index: int
         speed = float(np.linalg.norm(obs[OBS["ee_vel"]]))
         if model.state_probabilities.argmax() == model.final_state and speed < cfg.rest_speed:
             completed, termination = True, "final_state_at_rest"
+            break
+        if terminated and info.get("is_success"):
+            # the env's own end: at the letter's end point, at rest, after the reference time
+            completed, termination = True, "end_point_at_rest"
             break
         if base.time >= cfg.time_limit - 1e-9 or truncated or terminated:
             break

@@ -36,7 +36,8 @@ def test_tables_and_figures_are_well_formed(short_run):
     assert [r["condition"] for r in rows] == ["C0", "C1", "C2"]
     required = "letter condition stops interventions contacts_while_moving completed time_s"
     assert set(required.split()) | {"shape_dev_mean_m", "termination"} <= set(rows[0])
-    assert all(r["termination"] in ("final_state_at_rest", "time_limit") for r in rows)
+    ends = ("final_state_at_rest", "end_point_at_rest", "time_limit")
+    assert all(r["termination"] in ends for r in rows)
     md = (out / "table2.md").read_text().splitlines()
     assert md[0].startswith("# Table II") and len(md) == 4 + 3
     with open(out / "table3.csv") as f:
