@@ -337,3 +337,17 @@ def test_get_model_fits_once_then_loads_from_the_cache(tmp_path, monkeypatch):
     assert len(list(tmp_path.iterdir())) == 2
     with pytest.raises(SafeShieldError, match="letter 'C'"):
         get_model("S", cfg, cache_dir=tmp_path)
+
+
+def test_fit_on_the_real_handwriting(shared_data):
+    """pbdlib's handwritten letters (../shared/data/letters) fit and decode like generated ones."""
+    from safeshield_env.task.letters import load_pbdlib_letters
+
+    demos = load_pbdlib_letters("C", path=shared_data / "letters" / "pbdlib_2Dletters_SMC.npz")
+    model = HSMM(6, n_restarts=1, max_iter=30, seed=0).fit(demos)
+    assert np.isfinite(model.log_likelihood_)
+    probs, loglik = model.forward(demos[0])
+    np.testing.assert_allclose(probs.sum(axis=1), 1.0, atol=1e-9)
+    states = probs.argmax(axis=1)
+    assert states[0] == 0 and np.all(np.diff(states) >= 0)  # left to right through the letter
+    assert np.isfinite(loglik)
