@@ -259,8 +259,11 @@ class HSMM:
         require(d_max_sigmas >= 4, "d_max_sigmas", f"must be >= 4, got {d_max_sigmas}")
         require(0 <= rest_speed < 1, "rest_speed", f"must be in [0, 1), got {rest_speed}")
         require(gate is None or gate > 0, "gate", f"must be > 0 or None, got {gate}")
-        require(observe in ("position", "state"), "observe",
-                f"must be 'position' or 'state', got {observe!r}")
+        require(
+            observe in ("position", "state"),
+            "observe",
+            f"must be 'position' or 'state', got {observe!r}",
+        )
         self.n_states = int(n_states)
         self.n_restarts = int(n_restarts)
         self.max_iter = int(max_iter)
@@ -400,8 +403,9 @@ class HSMM:
         self._pdur = _duration_pmf(mu, sd, self.d_max)
         dim = self.means.shape[1]
         if self.observe == "position" and dim % 2:
-            raise SafeShieldError(f"observe='position' needs xi = [x, xdot] (even dimension), "
-                                  f"got dimension {dim}")
+            raise SafeShieldError(
+                f"observe='position' needs xi = [x, xdot] (even dimension), got dimension {dim}"
+            )
         self._obs_idx = np.arange(dim // 2 if self.observe == "position" else dim)
         chol = np.linalg.cholesky(self.covariances)
         self._chol_inv = np.stack([solve_triangular(c, np.eye(dim), lower=True) for c in chol])
@@ -411,9 +415,11 @@ class HSMM:
         chol_o = np.linalg.cholesky(sub)
         self._obs_means = np.ascontiguousarray(self.means[:, idx])
         self._obs_chol_inv = np.stack(
-            [solve_triangular(c, np.eye(len(idx)), lower=True) for c in chol_o])
-        self._log_norm = (-np.log(np.diagonal(chol_o, axis1=1, axis2=2)).sum(1)
-                          - 0.5 * len(idx) * _LOG2PI)
+            [solve_triangular(c, np.eye(len(idx)), lower=True) for c in chol_o]
+        )
+        self._log_norm = (
+            -np.log(np.diagonal(chol_o, axis1=1, axis2=2)).sum(1) - 0.5 * len(idx) * _LOG2PI
+        )
         self._trans_t = np.ascontiguousarray(self.transitions)
         self._predict_maps = {}
         self.reset()
@@ -816,8 +822,10 @@ class HSMM:
         a = np.asarray(alpha, dtype=float)
         shape = (self.n_states, self.d_max)
         if a.shape != shape or not np.all(np.isfinite(a)) or np.any(a < 0) or a.sum() <= 0:
-            raise SafeShieldError(f"alpha: expected a non-negative finite array of shape {shape} "
-                                  f"with positive sum, got shape {a.shape}")
+            raise SafeShieldError(
+                f"alpha: expected a non-negative finite array of shape {shape} "
+                f"with positive sum, got shape {a.shape}"
+            )
         self._alpha = a / a.sum()
 
     def _step(self, alpha: np.ndarray) -> np.ndarray:

@@ -12,6 +12,7 @@ MPC is solved again with those via-points (cost ``c_x I`` on position).
 from __future__ import annotations
 
 import copy
+import dataclasses
 import time
 from typing import Any
 
@@ -81,9 +82,7 @@ class HSMMMPCPolicy:
         self.dt = float(dt)
         self.diff_dt = 1.0 / float(sensor_rate_hz)
         occ = occupancy if occupancy is not None else ShieldConfig.load("paper")
-        self.expected = HumanOccupancy(
-            ShieldConfig.from_dict({**_asdict(occ), "model": "arm"}), "expected"
-        )
+        self.expected = HumanOccupancy(dataclasses.replace(occ, model="arm"), "expected")
         self.ee_radius = float(ee_radius)
         self.ball_offset = np.zeros(3) if ball_offset is None else np.asarray(ball_offset, float)
         self.use_via_points = bool(via_points)
@@ -109,8 +108,6 @@ class HSMMMPCPolicy:
     ) -> HSMMMPCPolicy:
         """The policy for a DrawLetter env: the model of its letter, fitted on demonstrations
         of the env's task (cached), its dt, acceleration limit, sensor rate and EE ball."""
-        import dataclasses
-
         base = env.unwrapped
         cfg = base.cfg
         pcfg = policy_config if policy_config is not None else load_policy_config(cfg.letter)
@@ -296,12 +293,6 @@ def _ray_exit(p: np.ndarray, d: np.ndarray, a: np.ndarray, b: np.ndarray, r: flo
             if 0.0 <= foot <= length:
                 best = max(best, lam)
     return best
-
-
-def _asdict(cfg: ShieldConfig) -> dict[str, Any]:
-    import dataclasses
-
-    return dataclasses.asdict(cfg)
 
 
 __all__ = ["HSMMMPCPolicy", "PARTS"]

@@ -94,14 +94,24 @@ class HSMMPolicyConfig:
         require(self.R > 0, "R", f"must be > 0, got {self.R}")
         require(self.c_x >= 0, "c_x", f"must be >= 0, got {self.c_x}")
         require(self.c_xdot >= 0, "c_xdot", f"must be >= 0, got {self.c_xdot}")
-        require(all(1 <= s <= self.horizon for s in self.via_steps), "via_steps",
-                f"must lie in 1..horizon={self.horizon}, got {list(self.via_steps)}")
+        require(
+            all(1 <= s <= self.horizon for s in self.via_steps),
+            "via_steps",
+            f"must lie in 1..horizon={self.horizon}, got {list(self.via_steps)}",
+        )
 
     def hsmm_kwargs(self) -> dict[str, Any]:
         """Keyword arguments of :class:`policies.hsmm.HSMM`."""
-        return {"n_restarts": self.n_restarts, "max_iter": self.max_iter, "tol": self.tol,
-                "reg": self.reg, "duration_reg": self.duration_reg, "seed": self.seed,
-                "observe": self.observe, "gate": self.gate}
+        return {
+            "n_restarts": self.n_restarts,
+            "max_iter": self.max_iter,
+            "tol": self.tol,
+            "reg": self.reg,
+            "duration_reg": self.duration_reg,
+            "seed": self.seed,
+            "observe": self.observe,
+            "gate": self.gate,
+        }
 
 
 def load_policy_config(name: str, **overrides: Any) -> HSMMPolicyConfig:
@@ -133,9 +143,13 @@ def load_demos(config: HSMMPolicyConfig, task: LetterTaskConfig | None = None) -
 def model_key(config: HSMMPolicyConfig, task: LetterTaskConfig | None = None) -> str:
     """Hash of everything the fitted model depends on (hex, 16 characters)."""
     task = task if task is not None else LetterTaskConfig()
-    fit_fields = {"letter": config.letter, "n_states": config.n_states,
-                  "demo_source": config.demo_source, "demo_seed": config.demo_seed,
-                  **config.hsmm_kwargs()}
+    fit_fields = {
+        "letter": config.letter,
+        "n_states": config.n_states,
+        "demo_source": config.demo_source,
+        "demo_seed": config.demo_seed,
+        **config.hsmm_kwargs(),
+    }
     payload: dict[str, Any] = {
         "fit": fit_fields,
         "task": dataclasses.asdict(task),

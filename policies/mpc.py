@@ -114,16 +114,25 @@ class TrackingMPC:
     ) -> None:
         means = np.asarray(means, float)
         covs = np.asarray(covariances, float)
-        require(means.ndim == 2 and means.shape[1] == 6 and np.all(np.isfinite(means)), "means",
-                f"must be a finite (K, 6) array, got shape {means.shape}")
+        require(
+            means.ndim == 2 and means.shape[1] == 6 and np.all(np.isfinite(means)),
+            "means",
+            f"must be a finite (K, 6) array, got shape {means.shape}",
+        )
         k = means.shape[0]
-        require(covs.shape == (k, 6, 6) and np.all(np.isfinite(covs)), "covariances",
-                f"must be a finite ({k}, 6, 6) array, got shape {covs.shape}")
+        require(
+            covs.shape == (k, 6, 6) and np.all(np.isfinite(covs)),
+            "covariances",
+            f"must be a finite ({k}, 6, 6) array, got shape {covs.shape}",
+        )
         require(math.isfinite(dt) and dt > 0, "dt", f"must be > 0, got {dt}")
         r_mat = np.asarray(R, float)
         r_mat = r_mat * np.eye(3) if r_mat.ndim == 0 else r_mat
-        require(r_mat.shape == (3, 3) and np.all(np.isfinite(r_mat)), "R",
-                f"must be a number or a (3, 3) matrix, got {np.shape(R)}")
+        require(
+            r_mat.shape == (3, 3) and np.all(np.isfinite(r_mat)),
+            "R",
+            f"must be a number or a (3, 3) matrix, got {np.shape(R)}",
+        )
         r_mat = 0.5 * (r_mat + r_mat.T)
         require(bool(np.all(np.linalg.eigvalsh(r_mat) > 0)), "R", "must be positive definite")
         require(math.isfinite(c_x) and c_x >= 0, "c_x", f"must be >= 0, got {c_x}")
@@ -183,12 +192,14 @@ class TrackingMPC:
         if s.ndim != 1 or s.size < 1 or not np.issubdtype(s.dtype, np.integer):
             raise SafeShieldError(f"seq: expected a non-empty 1-D integer array, got {seq!r}")
         if s.min() < 0 or s.max() >= self.n_states:
-            raise SafeShieldError(f"seq: states must be in 0..{self.n_states - 1}, got {s.min()}.."
-                                  f"{s.max()}")
+            raise SafeShieldError(
+                f"seq: states must be in 0..{self.n_states - 1}, got {s.min()}..{s.max()}"
+            )
         return xi, s.astype(np.intp, copy=False)
 
-    def _via(self, via_points: ViaPoints | None, seq: np.ndarray) -> list[tuple[int, np.ndarray,
-                                                                          np.ndarray]]:
+    def _via(
+        self, via_points: ViaPoints | None, seq: np.ndarray
+    ) -> list[tuple[int, np.ndarray, np.ndarray]]:
         """Validated via-points as ``(index, Q (6, 6), target (6,))``, index = step - 1."""
         if not via_points:
             return []
@@ -201,8 +212,9 @@ class TrackingMPC:
             try:
                 pos, vel = val
             except (TypeError, ValueError):
-                raise SafeShieldError(f"via_points[{step}]: expected (position, velocity or None)")\
-                    from None
+                raise SafeShieldError(
+                    f"via_points[{step}]: expected (position, velocity or None)"
+                ) from None
             p = np.asarray(pos, float)
             if p.shape != (3,) or not np.all(np.isfinite(p)):
                 raise SafeShieldError(f"via_points[{step}]: position must be 3 finite numbers")
@@ -313,8 +325,10 @@ class TrackingMPC:
             # y = [P_{r+1} | q_{r+1}] in z coordinates; J = (P22 + R/h^2)^-1 [P21 P22 q2].
             _, jr, info = posv(y[3:, 3:6] + rh, y[3:])
             if info != 0:
-                raise SafeShieldError(f"MPC: B^T P B + R not positive definite at step {r} "
-                                      f"(LAPACK info {info}); check R and the covariances")
+                raise SafeShieldError(
+                    f"MPC: B^T P B + R not positive definite at step {r} "
+                    f"(LAPACK info {info}); check R and the covariances"
+                )
             jbuf[r] = jr
             if r:
                 y = yc[r - 1] + (mv @ (y - y[:, 3:6] @ jr).ravel()).reshape(6, 7)

@@ -30,7 +30,6 @@ from safeshield_env.atomic import atomic_open, atomic_path
 from safeshield_env.config import config_path, from_mapping, load_yaml, require
 from safeshield_env.envs.config import make_config
 from safeshield_env.envs.layout import OBS
-from safeshield_env.errors import ConfigError
 from safeshield_env.shield import ShieldWrapper
 
 CONDITIONS = ("C0", "C1", "C2")
@@ -486,10 +485,7 @@ def _main(args) -> int:
     over: dict[str, Any] = {"human_motion": args.human, "seeds": args.seeds}
     if args.letters:
         over["letters"] = [s.strip() for s in args.letters.split(",") if s.strip()]
-    try:
-        cfg = load_experiment(args.config, **over)
-    except ConfigError:
-        raise
+    cfg = load_experiment(args.config, **over)
     res = reproduce(cfg, args.out, resume=args.resume)
     print((Path(args.out) / "table2.md").read_text())
     print((Path(args.out) / "table3.md").read_text())

@@ -881,8 +881,9 @@ def load_trained(path: str | Path) -> TrainedModel:
         dummy = DummyVecEnv([lambda: _SpacesOnly(model.observation_space, model.action_space)])
         vn = VecNormalize.load(str(vn_path), dummy)
         vn.training, vn.norm_reward = False, False
-    return TrainedModel(NormalizedPolicy(model, vn), algo, p, vn_path, cfg, env_kwargs, shield,
-                        shield_options)
+    return TrainedModel(
+        NormalizedPolicy(model, vn), algo, p, vn_path, cfg, env_kwargs, shield, shield_options
+    )
 
 
 class _SpacesOnly(gym.Env):

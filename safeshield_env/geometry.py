@@ -87,9 +87,7 @@ def closest_points(
     return p1 + (q1 - p1) * s[..., None], p2 + (q2 - p2) * t[..., None]
 
 
-def segment_distance(
-    p1: np.ndarray, q1: np.ndarray, p2: np.ndarray, q2: np.ndarray
-) -> np.ndarray:
+def segment_distance(p1: np.ndarray, q1: np.ndarray, p2: np.ndarray, q2: np.ndarray) -> np.ndarray:
     """Euclidean distance between segments ``[p1, q1]`` and ``[p2, q2]``, batched.
 
     Parameters

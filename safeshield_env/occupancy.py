@@ -353,9 +353,7 @@ class HumanOccupancy:
         ta, tb = self._times(ta, tb)
         pos, vel, _ = self.joint_state(measurement)
         dv = self.velocity_bound(measurement.diff_dt)
-        return interval_ball(
-            pos, vel, self.config.dy, dv, self.accel, ta[..., None], tb[..., None]
-        )
+        return interval_ball(pos, vel, self.config.dy, dv, self.accel, ta[..., None], tb[..., None])
 
     def capsules(self, measurement: Measurement, ta: np.ndarray, tb: np.ndarray) -> Capsule:
         """Body-part capsules over ``[ta, tb]`` s after the stamp: batch (..., P), parts last.

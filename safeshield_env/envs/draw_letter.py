@@ -66,7 +66,7 @@ class DrawLetterEnv(gym.Env):
             raise SafeShieldError(
                 f"render_mode must be None, 'rgb_array' or 'human', got {render_mode!r}"
             )
-        self.cfg: EnvConfig = overrides.pop("env_config", None) or make_config(config, **overrides)
+        self.cfg: EnvConfig = make_config(config, **overrides)
         self.render_mode = render_mode
         self.dt = self.cfg.dt
         self.action_space = gym.spaces.Box(-1.0, 1.0, (3,), np.float32)
@@ -185,7 +185,8 @@ class DrawLetterEnv(gym.Env):
             self.measurement = self.sensor.latest
         else:
             self.measurement = None
-        return self._obs(), self._info(cost=0.0, success=False)
+        obs = self._obs()
+        return obs, self._info(obs, cost=0.0, success=False)
 
     def step(self, action):
         u = self.input_from_action(action)
@@ -250,7 +251,7 @@ class DrawLetterEnv(gym.Env):
             float(reward),
             bool(terminated),
             bool(truncated),
-            self._info(cost=1.0 if contact else 0.0, success=success, tracking_error=err),
+            self._info(obs, cost=1.0 if contact else 0.0, success=success, tracking_error=err),
         )
 
     def _obs(self) -> np.ndarray:
@@ -271,8 +272,10 @@ class DrawLetterEnv(gym.Env):
         obs[OBS["phase"]] = phase
         return np.clip(obs, -OBS_BOUND, OBS_BOUND, out=obs)
 
-    def _info(self, cost: float, success: bool, tracking_error: float | None = None) -> dict:
-        x_m, _ = self.arm.ee_state()
+    def _info(
+        self, obs: np.ndarray, cost: float, success: bool, tracking_error: float | None = None
+    ) -> dict:
+        x_m = obs[OBS["ee_pos"]].astype(float)
         info = {
             "cost": float(cost),
             "contacts_while_moving": int(self.contacts_while_moving),

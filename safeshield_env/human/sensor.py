@@ -49,7 +49,6 @@ class SensorConfig:
         require(0 <= self.dropout < 1, "dropout", f"must be in [0, 1), got {self.dropout}")
 
 
-
 def velocity_error_bound(dy: float, a_max: float, diff_dt: float) -> float:
     """Bound on ``|v_measured - v_true|`` of a backward difference over ``diff_dt``.
 

@@ -494,9 +494,7 @@ class Verifier:
 
     # ---------------------------------------------------------------- occupancy access
 
-    def reachable_occupancy(
-        self, measurement: Measurement, ta: Any, tb: Any
-    ) -> Capsule:
+    def reachable_occupancy(self, measurement: Measurement, ta: Any, tb: Any) -> Capsule:
         """Reachable body-part capsules over ``[ta, tb]`` s after ``measurement.stamp``.
 
         ``ta``, ``tb`` broadcast to a batch shape ``S``; the result has batch ``S + (P,)`` with the
@@ -526,9 +524,7 @@ class Verifier:
         stop = fail_safe_stop(v1, self.a_brake, self.dt, self.max_stop_steps)
         return np.vstack([ua[None, :], stop])
 
-    def explain(
-        self, x: Any, v: Any, u: Any, measurement: Measurement, now: float
-    ) -> PlanCheck:
+    def explain(self, x: Any, v: Any, u: Any, measurement: Measurement, now: float) -> PlanCheck:
         """The whole verification in plain numpy (slow): plan, capsules and gaps per step and part.
 
         Meant for debugging, plotting and testing :meth:`verify`, which reaches the same decision.

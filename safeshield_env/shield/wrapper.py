@@ -10,6 +10,7 @@ still. So no input is executed without prior verification.
 
 from __future__ import annotations
 
+import dataclasses
 import time
 from typing import Any
 
@@ -193,8 +194,6 @@ class ShieldWrapper(gym.Wrapper, gym.utils.RecordConstructorArgs):
 
 def _load_config(config: Any, overrides: dict[str, Any]) -> ShieldConfig:
     """A ShieldConfig from a name/path, a ShieldConfig, or a dict of overrides of ``default``."""
-    import dataclasses
-
     if isinstance(config, ShieldConfig):
         return dataclasses.replace(config, **overrides) if overrides else config
     if isinstance(config, dict):

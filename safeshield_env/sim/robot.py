@@ -262,16 +262,8 @@ class Arm:
             self._set_joints(q)
             if np.linalg.norm(self.ee_state()[0] - pos) < 1e-4:
                 break
-        self.q_target = q
-        self.p.setJointMotorControlArray(
-            self.body,
-            self.joints,
-            self.p.POSITION_CONTROL,
-            targetPositions=q.tolist(),
-            targetVelocities=[0.0] * len(self.joints),
-            forces=self.forces_list,
-            positionGains=self.position_gains,
-        )
+        # motor targets too, so that control="dynamic" holds the pose it was reset to
+        self.drive(q, np.zeros(len(self.joints)), kinematic=False)
 
     def drive(self, q: np.ndarray, qdot: np.ndarray, kinematic: bool) -> None:
         """Move the arm toward joint angles ``q`` with velocities ``qdot``: set them exactly

@@ -123,12 +123,18 @@ class LetterTaskConfig:
         require(self.dt > 0, "dt", f"must be > 0, got {self.dt}")
         require(self.hold >= 0, "hold", f"must be >= 0, got {self.hold}")
         require(abs(self.tilt_deg) < 90, "tilt_deg", f"must be in (-90, 90), got {self.tilt_deg}")
-        for name in ("amplitude_jitter", "timing_jitter", "shape_noise", "depth_noise",
-                     "offset_noise"):
+        for name in (
+            "amplitude_jitter",
+            "timing_jitter",
+            "shape_noise",
+            "depth_noise",
+            "offset_noise",
+        ):
             require(getattr(self, name) >= 0, name, f"must be >= 0, got {getattr(self, name)}")
         # Larger jitter would mostly hit the clipping of the time warp in _draw.
-        require(self.timing_jitter < 0.2, "timing_jitter",
-                f"must be < 0.2, got {self.timing_jitter}")
+        require(
+            self.timing_jitter < 0.2, "timing_jitter", f"must be < 0.2, got {self.timing_jitter}"
+        )
         lo, hi = self.partial_range
         require(0 < lo <= hi < 1, "partial_range", f"must satisfy 0 < lo <= hi < 1, got {lo, hi}")
         r, u = np.asarray(self.right, float), np.asarray(self.up, float)
@@ -196,7 +202,8 @@ class Demos(list):
         super().__init__(demos)
         if len(is_full) != len(demos):
             raise DemoDataError(
-                f"{source}: {len(is_full)} full-flags for {len(demos)} demonstrations")
+                f"{source}: {len(is_full)} full-flags for {len(demos)} demonstrations"
+            )
         self.letter = letter
         self.is_full = tuple(bool(f) for f in is_full)
         self.dt = float(dt)
@@ -264,8 +271,9 @@ def _stroke(letter: str) -> tuple[np.ndarray, np.ndarray]:
     if letter == "S":
         # Upper arc counter-clockwise from the upper right to the middle, lower arc clockwise
         # from the middle to the lower left: tangent-continuous at the middle.
-        path = np.concatenate([_arc(0.0, 0.25, 0.3, 0.25, 20.0, 270.0),
-                               _arc(0.0, -0.25, 0.3, 0.25, 90.0, -160.0)[1:]])
+        path = np.concatenate(
+            [_arc(0.0, 0.25, 0.3, 0.25, 20.0, 270.0), _arc(0.0, -0.25, 0.3, 0.25, 90.0, -160.0)[1:]]
+        )
         pts = _resample_polyline(path, _SPACING)
         special = [0, len(pts) - 1]
     elif letter == "C":
@@ -327,8 +335,9 @@ def _draw(letter: str, cfg: LetterTaskConfig, rng: np.random.Generator) -> np.nd
     tau = np.linspace(0.0, 1.0, n_samples)
     # Smooth monotone time warp phi(tau), phi(0) = 0, phi(1) = 1, phi' = 1 + a1 cos + a2 cos > 0.
     # The mean a1 < 0 slows the ends and speeds up the middle, like a hand's bell-shaped speed.
-    a1, a2 = np.clip(cfg.timing_jitter * rng.standard_normal(2) + (_EASE, 0.0),
-                     (-0.55, -0.3), (0.3, 0.3))  # |a1| + |a2| <= 0.85: phi' >= 0.15
+    a1, a2 = np.clip(
+        cfg.timing_jitter * rng.standard_normal(2) + (_EASE, 0.0), (-0.55, -0.3), (0.3, 0.3)
+    )  # |a1| + |a2| <= 0.85: phi' >= 0.15
     two_pi = 2 * np.pi
     phi = tau + a1 * np.sin(two_pi * tau) / two_pi + a2 * np.sin(2 * two_pi * tau) / (2 * two_pi)
     dphi = 1.0 + a1 * np.cos(2 * np.pi * tau) + a2 * np.cos(4 * np.pi * tau)
@@ -384,7 +393,7 @@ def generate_demos(
     for i in range(npart):
         full = _draw(letter, cfg, rng)
         keep = max(4, int(round(rng.uniform(lo, hi) * len(full))))
-        demos.append(full[len(full) - keep:] if i % 2 == 0 else full[:keep])
+        demos.append(full[len(full) - keep :] if i % 2 == 0 else full[:keep])
     return Demos(demos, letter, [True] * nf + [False] * npart, cfg.dt, f"generated:{letter}")
 
 
@@ -444,7 +453,8 @@ def load_pbdlib_letters(
         dkey = f"{letter}_dx"
         if dkey in data.files and np.shape(data[dkey]) != x.shape:
             raise DemoDataError(
-                f"{path}: array {dkey!r} has shape {np.shape(data[dkey])}, expected {x.shape}")
+                f"{path}: array {dkey!r} has shape {np.shape(data[dkey])}, expected {x.shape}"
+            )
         dt0 = 0.01
         if "dt" in data.files:
             dt_arr = np.asarray(data["dt"], dtype=float)
@@ -469,8 +479,9 @@ def load_pbdlib_letters(
     demos = []
     for n in range(x.shape[0]):
         spl = CubicSpline(t0 * stretch, uv[n], axis=0)
-        demos.append(np.concatenate(
-            [cfg.to_world(spl(tq)), cfg.vectors_to_world(spl(tq, 1))], axis=1))
+        demos.append(
+            np.concatenate([cfg.to_world(spl(tq)), cfg.vectors_to_world(spl(tq, 1))], axis=1)
+        )
     return Demos(demos, letter, [True] * len(demos), cfg.dt, f"{path}:{key}")
 
 

@@ -153,9 +153,7 @@ def forward_kinematics(frames: np.ndarray) -> dict[str, np.ndarray]:
                 physicsClientId=cid,
             )
         n = p.getNumJoints(body, physicsClientId=cid)
-        index = {
-            p.getJointInfo(body, j, physicsClientId=cid)[12].decode(): j for j in range(n)
-        }
+        index = {p.getJointInfo(body, j, physicsClientId=cid)[12].decode(): j for j in range(n)}
         joints = [index[name] for name, _, _ in _JOINTS]
         out = {k: np.empty((len(frames), 3)) for k in (*_LINK_FRAME, *_LINK_COM)}
         for f, fr in enumerate(frames):
