@@ -7,10 +7,10 @@ the strategies):
 
 ``body``
     The default shield (whole-body model) against every strategy of
-    :class:`~safeshield_env.human.adversary.ChasingHuman`, ``--episodes`` of them.
+    :class:`~safeshield_env.testing.adversary.ChasingHuman`, ``--episodes`` of them.
 ``arm``
     The arm-only shield (``paper``) against the strategies that attack with the tracked arm only
-    (:data:`~safeshield_env.human.adversary.ARM_STRATEGIES`): the arm model does not protect the
+    (:data:`~safeshield_env.testing.adversary.ARM_STRATEGIES`): the arm model does not protect the
     trunk, head and other arm, so the whole-body ``lunge`` is not meaningful for it.
 ``noisy``
     The default shield with sensor latency 0.05 s, dropout 0.3 and position noise 0.004 m.
@@ -44,14 +44,14 @@ import numpy as np
 
 from policies.scripted import TrackingController
 from safeshield_env.envs.draw_letter import MOVING_SPEED, DrawLetterEnv
-from safeshield_env.human.adversary import (
+from safeshield_env.shield import ShieldWrapper
+from safeshield_env.shield.config import ShieldConfig
+from safeshield_env.testing.adversary import (
     ARM_STRATEGIES,
     FOREARM,
     STRATEGIES,
     ChasingHuman,
 )
-from safeshield_env.occupancy import ShieldConfig
-from safeshield_env.shield import ShieldWrapper
 
 try:
     import _timing
@@ -94,10 +94,10 @@ def make_env(condition: str) -> tuple[Any, ChasingHuman]:
     c = CONDITIONS[condition]
     shield_cfg = ShieldConfig.load(c["shield"] or "default")
     # The adversary always takes the whole-body config's bounds (the same for the arm parts).
-    adv = ChasingHuman(ShieldConfig.load("default"), c["strategies"], **c.get("adversary", {}))
-    env = DrawLetterEnv(
-        motion=adv, sensor=c["sensor"], terminate_on_collision=c["shield"] is None
+    adv = ChasingHuman(
+        ShieldConfig.load("default").reachable.by_class(), c["strategies"], **c.get("adversary", {})
     )
+    env = DrawLetterEnv(motion=adv, sensor=c["sensor"], terminate_on_collision=c["shield"] is None)
     if c["shield"] is not None:
         env = ShieldWrapper(env, config=shield_cfg)
     return env, adv
@@ -125,7 +125,7 @@ def run_episode(
     adv.strategies = (strategy,)
     act = policy_for(policy, seed, base.cfg.robot.a_max)
     obs, info = env.reset(seed=seed)
-    p = base._client
+    sim = base.sim
     contacts = []
     n = moving = 0
     rest_since = 0  # first step of the current commanded rest
@@ -152,8 +152,8 @@ def run_episode(
         if info["cost"]:
             links, parts = set(), set()
             for part, body in zip(base.human.parts, base.human.bodies):
-                for pt in p.getClosestPoints(base.arm.body, body, 0.005):
-                    links.add(int(pt[3]))
+                for pt in sim.closest_points(base.arm.body, body, 0.005):
+                    links.add(pt.link_a)
                     parts.add(part.name)
             contacts.append(
                 {"step": k, "commanded_moving": cmd_moving, "rest_steps": k + 1 - rest_since,

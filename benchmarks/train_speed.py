@@ -37,8 +37,15 @@ def measure(algo: str, shield: bool, steps: int, n_envs: int, seed: int) -> dict
         hyper["learning_starts"] = min(int(hyper.get("learning_starts", 100)), steps // 5)
     data[rl.ENV_ID] = hyper
     data.pop(rl.SHIELDED_ENV_ID, None)
-    cfg = rl.parse_train_config(algo, data, f"configs/train/{algo}.yaml", shield=shield,
-                                timesteps=steps, seed=seed, n_envs=n_envs)
+    cfg = rl.parse_train_config(
+        algo,
+        data,
+        f"configs/train/{algo}.yaml",
+        shield=shield,
+        timesteps=steps,
+        seed=seed,
+        n_envs=n_envs,
+    )
     torch.set_num_threads(cfg.train.num_threads)
     venv = rl.make_vec_env(cfg)
     try:
@@ -58,11 +65,19 @@ def main() -> None:
     ap.add_argument("--algos", default="ppo,sac", help="comma-separated (default ppo,sac)")
     ap.add_argument("--ppo-steps", type=int, default=4096)
     ap.add_argument("--sac-steps", type=int, default=1500)
-    ap.add_argument("--n-envs", type=int, default=1,
-                    help="parallel envs (default 1: one process, comparable across machines)")
+    ap.add_argument(
+        "--n-envs",
+        type=int,
+        default=1,
+        help="parallel envs (default 1: one process, comparable across machines)",
+    )
     ap.add_argument("--seed", type=int, default=0)
-    ap.add_argument("--rounds", type=int, default=1,
-                    help="alternating shield/no-shield rounds; the median is reported")
+    ap.add_argument(
+        "--rounds",
+        type=int,
+        default=1,
+        help="alternating shield/no-shield rounds; the median is reported",
+    )
     args = ap.parse_args()
 
     res: dict = {"n_envs": args.n_envs, "torch_threads": 1}

@@ -19,8 +19,8 @@ import time
 import numpy as np
 
 from safeshield_env.human.sensor import Measurement
-from safeshield_env.occupancy import ShieldConfig
 from safeshield_env.shield import Verifier
+from safeshield_env.shield.config import ShieldConfig
 
 DT = 1.0 / 60.0
 A_LIM = 10.0  # per-axis EE acceleration limit of the robot config

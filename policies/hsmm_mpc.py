@@ -25,7 +25,8 @@ from safeshield_env.envs.layout import OBS, SHIELD_ACTIVE
 from safeshield_env.geometry import Capsule
 from safeshield_env.human.motion import ARM
 from safeshield_env.human.sensor import Measurement
-from safeshield_env.occupancy import HumanOccupancy, ShieldConfig
+from safeshield_env.shield.config import ShieldConfig
+from safeshield_env.shield.occupancy import HumanOccupancy
 
 #: Parts of the timing breakdown (:attr:`HSMMMPCPolicy.timings`).
 PARTS = ("update", "predict", "mpc", "viapoints")

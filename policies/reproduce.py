@@ -15,6 +15,7 @@ import csv
 import dataclasses
 import io
 import json
+import math
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -134,7 +135,7 @@ def run_cell(cfg: ExperimentConfig, letter: str, condition: str, seed_index: int
     """Run one reproduction; returns metrics and trajectories (JSON-serialisable lists)."""
     kwargs: dict[str, Any] = {**cfg.env, "letter": letter, "terminate_on_collision": False}
     # the experiment ends reproductions itself; the env's own truncation comes later
-    kwargs.update(time_limit_factor=1.0, time_limit_extra=cfg.time_limit + 1.0)
+    kwargs["max_episode_steps"] = int(math.ceil((cfg.time_limit + 1.0) * 60.0))
     if condition == "C0":
         kwargs["human_motion"] = None
         kwargs.pop("human_placement", None)

@@ -8,6 +8,7 @@ Keyword arguments override the YAML values (:func:`merge`).
 from __future__ import annotations
 
 import dataclasses
+import importlib.resources
 import math
 import types
 import typing
@@ -21,20 +22,30 @@ from safeshield_env.errors import ConfigError
 
 T = TypeVar("T")
 
-#: Folder holding the project's YAML configs (``configs/env``, ``configs/shield``, ...).
-CONFIG_DIR = Path(__file__).resolve().parent.parent / "configs"
+#: The YAML configs shipped inside the package (``configs/env``, ``configs/shield``, ...). In a
+#: checkout ``safeshield_env/configs`` is a link to the top-level ``configs/`` folder that users
+#: read and copy; a wheel carries the files themselves.
+CONFIG_DIR = Path(str(importlib.resources.files("safeshield_env") / "configs"))
 
 
-def config_path(kind: str, name: str) -> Path:
-    """Resolve ``name`` (a path, or a bare name under ``configs/<kind>/``) to a YAML file."""
+def config_names(kind: str) -> list[str]:
+    """Names of the shipped configs of ``kind`` (``env``, ``shield``, ``policy``, ...)."""
+    return sorted(f.stem for f in (CONFIG_DIR / kind).glob("*.yaml"))
+
+
+def config_path(kind: str, name: str | Path) -> Path:
+    """Resolve ``name`` (a YAML path, or a bare name under ``configs/<kind>/``) to a file."""
     p = Path(name)
-    if p.suffix in (".yaml", ".yml") and p.exists():
-        return p
+    if p.suffix in (".yaml", ".yml"):
+        if p.is_file():
+            return p
+        raise ConfigError(f"{kind} config file {p} does not exist")
     cand = CONFIG_DIR / kind / f"{name}.yaml"
-    if cand.exists():
+    if cand.is_file():
         return cand
-    known = sorted(f.stem for f in (CONFIG_DIR / kind).glob("*.yaml"))
-    raise ConfigError(f"unknown {kind} config {name!r}: not a file, and not one of {known}")
+    raise ConfigError(
+        f"unknown {kind} config {str(name)!r}: not a file, and not one of {config_names(kind)}"
+    )
 
 
 def load_yaml(path: str | Path) -> dict[str, Any]:

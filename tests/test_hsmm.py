@@ -20,11 +20,13 @@ from safeshield_env.task.letters import LETTERS, LetterTaskConfig, generate_demo
 # A known left-to-right HSMM in 2-D: three well separated Gaussians, Gaussian durations.
 KNOWN = {
     "means": np.array([[0.0, 0.0], [3.0, 1.0], [6.0, 0.0]]),
-    "covariances": np.array([
-        [[0.30, 0.10], [0.10, 0.20]],
-        [[0.20, -0.05], [-0.05, 0.25]],
-        [[0.25, 0.0], [0.0, 0.15]],
-    ]),
+    "covariances": np.array(
+        [
+            [[0.30, 0.10], [0.10, 0.20]],
+            [[0.20, -0.05], [-0.05, 0.25]],
+            [[0.25, 0.0], [0.0, 0.15]],
+        ]
+    ),
     "priors": np.array([1.0, 0.0, 0.0]),
     "transitions": np.array([[0.0, 1.0, 0.0], [0.0, 0.0, 1.0], [0.0, 0.0, 1.0]]),
     "duration_means": np.array([20.0, 30.0, 25.0]),
@@ -252,8 +254,15 @@ def test_save_load_round_trip(tmp_path, letter_c, suffix):
     demos, model = letter_c
     path = model.save(tmp_path / f"model{suffix}")
     loaded = HSMM.load(path)
-    for name in ("means", "covariances", "priors", "transitions", "hmm_transitions",
-                 "duration_means", "duration_stds"):
+    for name in (
+        "means",
+        "covariances",
+        "priors",
+        "transitions",
+        "hmm_transitions",
+        "duration_means",
+        "duration_stds",
+    ):
         assert np.array_equal(getattr(loaded, name), getattr(model, name)), name
     assert loaded.final_state == model.final_state and loaded.d_max == model.d_max
     assert loaded.history_ == model.history_
@@ -332,8 +341,9 @@ def test_get_model_fits_once_then_loads_from_the_cache(tmp_path, monkeypatch):
     other_task = LetterTaskConfig(height=0.2)
     assert model_key(cfg, other_task) != model_key(cfg)
     assert model_key(HSMMPolicyConfig(letter="C", n_states=6)) != model_key(cfg)
-    get_model("C", HSMMPolicyConfig(letter="C", n_states=4, n_restarts=1, max_iter=5),
-              cache_dir=tmp_path)
+    get_model(
+        "C", HSMMPolicyConfig(letter="C", n_states=4, n_restarts=1, max_iter=5), cache_dir=tmp_path
+    )
     assert len(list(tmp_path.iterdir())) == 2
     with pytest.raises(SafeShieldError, match="letter 'C'"):
         get_model("S", cfg, cache_dir=tmp_path)

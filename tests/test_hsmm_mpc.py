@@ -55,8 +55,7 @@ def test_sb3_evaluate_policy_accepts_it(setup):
             safeshield_env.ENV_ID,
             letter="C",
             human_motion=None,
-            time_limit_factor=1.0,
-            time_limit_extra=0.5,
+            max_episode_steps=200,  # the letter's 2.8 s and 0.5 s more
         )
 
     mean, _ = evaluate_policy(policy, DummyVecEnv([make]), n_eval_episodes=1)

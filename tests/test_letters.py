@@ -72,7 +72,7 @@ def test_full_demos_start_and_end_at_rest_partial_ones_do_not(demo_sets, letter)
 def test_speeds_are_realistic_drawing_speeds(demo_sets, letter):
     for d in demo_sets[letter].full:
         s = _speed(d)
-        moving = s[len(s) // 10: -len(s) // 10]  # without the start-up and slow-down
+        moving = s[len(s) // 10 : -len(s) // 10]  # without the start-up and slow-down
         assert 0.1 <= np.median(moving) <= 0.5
         assert 0.15 <= s.mean() <= 0.4
         assert s.max() < 0.6
@@ -91,8 +91,10 @@ def test_velocity_is_the_derivative_of_position_and_path_is_c2(demo_sets, letter
     # acceleration would not). Same seed, same drawing, 4x finer sampling.
     fine = generate_demos(letter, LetterTaskConfig(dt=DT / 4), seed=0)
     for coarse_d, fine_d in zip(demo_sets[letter].full, fine.full):
-        jump = [np.abs(np.diff(np.diff(x[:, 3:], axis=0) / dt, axis=0)).max()
-                for x, dt in ((coarse_d, DT), (fine_d, DT / 4))]
+        jump = [
+            np.abs(np.diff(np.diff(x[:, 3:], axis=0) / dt, axis=0)).max()
+            for x, dt in ((coarse_d, DT), (fine_d, DT / 4))
+        ]
         assert jump[1] < jump[0] / 3
 
 
@@ -245,8 +247,9 @@ def test_loader_lifts_scales_and_resamples_a_tiny_file(tmp_path):
     s = 0.5 - 0.5 * np.cos(np.pi * t / t[-1])
     line = np.stack([np.zeros_like(s), 2.0 * s - 1.0], axis=1)
     x = np.stack([line, line + [0.1, 0.0]])
-    path = _write_tiny(tmp_path / "tiny.npz", M_x=x, M_dx=np.gradient(x, 0.01, axis=1),
-                       dt=np.array(0.01))
+    path = _write_tiny(
+        tmp_path / "tiny.npz", M_x=x, M_dx=np.gradient(x, 0.01, axis=1), dt=np.array(0.01)
+    )
     cfg = LetterTaskConfig(center=(0.5, 0.0, 0.45), height=0.3)
     demos = load_pbdlib_letters("M", path, cfg, duration=2.5)
     assert len(demos) == 2 and demos[0].shape == (int(2.5 / DT) + 1, 6)

@@ -30,12 +30,12 @@ def _batch_solution(mpc: TrackingMPC, xi, seq, via) -> np.ndarray:
     sx = np.zeros((6 * n, 6))
     su = np.zeros((6 * n, 3 * n))
     for r in range(1, n + 1):
-        sx[6 * (r - 1): 6 * r] = np.linalg.matrix_power(a, r)
+        sx[6 * (r - 1) : 6 * r] = np.linalg.matrix_power(a, r)
         for c in range(r):
-            su[6 * (r - 1): 6 * r, 3 * c: 3 * c + 3] = np.linalg.matrix_power(a, r - 1 - c) @ b
+            su[6 * (r - 1) : 6 * r, 3 * c : 3 * c + 3] = np.linalg.matrix_power(a, r - 1 - c) @ b
     qb = np.zeros((6 * n, 6 * n))
     for r in range(n):
-        qb[6 * r: 6 * r + 6, 6 * r: 6 * r + 6] = q[r]
+        qb[6 * r : 6 * r + 6, 6 * r : 6 * r + 6] = q[r]
     h = su.T @ qb @ su + np.kron(np.eye(n), mpc.R)
     g = su.T @ qb @ (target.ravel() - sx @ xi)
     return np.linalg.solve(h, g).reshape(n, 3)
@@ -54,13 +54,13 @@ def test_double_integrator_is_constant_acceleration_kinematics():
 @pytest.mark.parametrize("with_via", [False, True])
 def test_riccati_equals_batch_least_squares(r, with_via):
     means, covs = _random_model()
-    r_val = np.array([[2e-3, 5e-4, 0.0], [5e-4, 1e-3, 0.0], [0.0, 0.0, 3e-3]]) if r == "matrix" \
-        else r
+    r_val = (
+        np.array([[2e-3, 5e-4, 0.0], [5e-4, 1e-3, 0.0], [0.0, 0.0, 3e-3]]) if r == "matrix" else r
+    )
     mpc = TrackingMPC(means, covs, dt=DT, R=r_val, c_x=50.0, c_xdot=2.0)
     xi = np.random.default_rng(2).normal(0.0, 0.1, 6)
     seq = np.array([0, 0, 1, 1, 1, 2, 3, 3])
-    via = {3: (np.array([0.1, 0.2, 0.3]), None), 6: (np.zeros(3), np.ones(3))} if with_via \
-        else None
+    via = {3: (np.array([0.1, 0.2, 0.3]), None), 6: (np.zeros(3), np.ones(3))} if with_via else None
     u0, traj, inputs = mpc.solve(xi, seq, via)
     ref = _batch_solution(mpc, xi, seq, via)
     assert traj.shape == (9, 6) and inputs.shape == (8, 3)
@@ -168,8 +168,9 @@ def test_solve_rejects_bad_input(letter_c_model):
 # --- closed loop without a human -------------------------------------------------------------
 
 
-def closed_loop(model: HSMM, mpc: TrackingMPC, xi0: np.ndarray, horizon: int, max_steps: int
-                ) -> np.ndarray:
+def closed_loop(
+    model: HSMM, mpc: TrackingMPC, xi0: np.ndarray, horizon: int, max_steps: int
+) -> np.ndarray:
     """HSMM + MPC on the double integrator until the final state is reached at rest."""
     model.reset()
     xi = xi0.copy()

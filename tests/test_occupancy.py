@@ -12,18 +12,14 @@ from hypothesis import strategies as st
 from safeshield_env.errors import ConfigError
 from safeshield_env.geometry import Sphere, point_segment_distance
 from safeshield_env.human.sensor import Measurement, velocity_error_bound
-from safeshield_env.occupancy import (
-    BODY_PARTS,
+from safeshield_env.shield.config import BODY_PARTS, ShieldConfig
+from safeshield_env.shield.occupancy import (
     HumanOccupancy,
-    ShieldConfig,
     enclosing_sphere,
-    fail_safe_stop,
     interval_ball,
-    plan_capsules,
     reachable_ball,
-    robot_capsule,
-    rollout,
 )
+from safeshield_env.shield.plan import fail_safe_stop, plan_capsules, robot_capsule, rollout
 
 ARM_NAMES = ("shoulder", "elbow", "wrist")
 BODY_NAMES = ARM_NAMES + ("other_shoulder", "other_elbow", "other_wrist", "pelvis", "neck", "head")
@@ -99,9 +95,12 @@ def test_interval_ball_encloses_every_intermediate_ball(y0, v0, dy, dv, a, ta, l
     assert np.all(inside)
     # It is the smallest sphere around the end balls: both end balls touch it (or one is it).
     r = float(enc.radius)
-    assert r <= max(float(balls.radius[0]), float(balls.radius[-1])) + np.linalg.norm(
-        v0
-    ) * length + 1e-12
+    assert (
+        r
+        <= max(float(balls.radius[0]), float(balls.radius[-1]))
+        + np.linalg.norm(v0) * length
+        + 1e-12
+    )
 
 
 def test_concave_radius_would_break_the_enclosure():

@@ -33,8 +33,14 @@ REPO = Path(__file__).resolve().parents[1]
 TINY_NET = "dict(net_arch=[16, 16])"
 
 
-def write_config(path: Path, algo: str, hyper: dict, shield: dict | None = None,
-                 train: dict | None = None, env: dict | None = None) -> Path:
+def write_config(
+    path: Path,
+    algo: str,
+    hyper: dict,
+    shield: dict | None = None,
+    train: dict | None = None,
+    env: dict | None = None,
+) -> Path:
     base = {"n_timesteps": 512, "policy": "MlpPolicy", "n_envs": 1, "policy_kwargs": TINY_NET}
     if algo == "ppo":
         base.update(n_steps=128, batch_size=64, n_epochs=1)
@@ -82,8 +88,11 @@ class RecordBufferWrites(BaseCallback):
         info = self.locals["infos"][0]
         pos = self.model.replay_buffer.pos
         sh = info["shield"]
-        self.rows[pos] = (bool(sh["intervened"]), self.locals["buffer_actions"][0].copy(),
-                          np.asarray(sh["executed_action"], dtype=np.float32))
+        self.rows[pos] = (
+            bool(sh["intervened"]),
+            self.locals["buffer_actions"][0].copy(),
+            np.asarray(sh["executed_action"], dtype=np.float32),
+        )
         return True
 
 
@@ -91,27 +100,46 @@ class RecordBufferWrites(BaseCallback):
 def ppo_run(tmp_path_factory) -> rl.TrainResult:
     """Shielded PPO, 2 envs in subprocesses, VecNormalize, periodic eval and checkpoints."""
     d = tmp_path_factory.mktemp("ppo")
-    cfg = write_config(d / "ppo.yaml", "ppo", {"n_timesteps": 2048, "n_envs": 2, "n_steps": 512,
-                                               "normalize": True},
-                       train={"eval_freq": 1024, "eval_episodes": 1, "checkpoint_freq": 1024})
+    cfg = write_config(
+        d / "ppo.yaml",
+        "ppo",
+        {"n_timesteps": 2048, "n_envs": 2, "n_steps": 512, "normalize": True},
+        train={"eval_freq": 1024, "eval_episodes": 1, "checkpoint_freq": 1024},
+    )
     return rl.train("ppo", cfg, out=d / "run")
 
 
 def test_ppo_shielded_run_writes_loadable_model(ppo_run):
     run = ppo_run.run_dir
     assert ppo_run.num_timesteps == 2048
-    for f in ("config.yaml", "final_model.zip", "final_model_vecnormalize.pkl", "best_model.zip",
-              "best_model_vecnormalize.pkl", "evaluations.json", "train_summary.json"):
+    for f in (
+        "config.yaml",
+        "final_model.zip",
+        "final_model_vecnormalize.pkl",
+        "best_model.zip",
+        "best_model_vecnormalize.pkl",
+        "evaluations.json",
+        "train_summary.json",
+    ):
         assert (run / f).is_file(), f
     assert [h["timesteps"] for h in json.loads((run / "evaluations.json").read_text())] == [
-        1024, 2048]
+        1024,
+        2048,
+    ]
     assert [c.steps for c in rl.list_checkpoints(run / "checkpoints")] == [1024, 2048]
     from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
 
     tags = set(EventAccumulator(str(run / "tb")).Reload().Tags()["scalars"])
-    assert {"shield/interventions", "shield/stops", "safety/contacts_while_moving",
-            "safety/contacts_while_moving_total", "rollout/success", "eval/return_mean",
-            "eval/contacts_while_moving", "eval/interventions_mean"} <= tags
+    assert {
+        "shield/interventions",
+        "shield/stops",
+        "safety/contacts_while_moving",
+        "safety/contacts_while_moving_total",
+        "rollout/success",
+        "eval/return_mean",
+        "eval/contacts_while_moving",
+        "eval/interventions_mean",
+    } <= tags
     header = (run / "monitor" / "0.monitor.csv").read_text().splitlines()[1]
     assert header.split(",")[3:] == list(rl.EPISODE_KEYS)
 
@@ -140,8 +168,21 @@ def test_evaluate_model_cli_json_last_line(ppo_run, capsys):
 
 def test_evaluate_named_policy_and_out_file(tmp_path, capsys):
     out = tmp_path / "ev.json"
-    argv = ["evaluate", "--policy", "random", "--no-shield", "--episodes", "2", "--letter", "S",
-            "--seed", "3", "--json", "--out", str(out)]
+    argv = [
+        "evaluate",
+        "--policy",
+        "random",
+        "--no-shield",
+        "--episodes",
+        "2",
+        "--letter",
+        "S",
+        "--seed",
+        "3",
+        "--json",
+        "--out",
+        str(out),
+    ]
     assert cli_main(argv) == 0
     last = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
     saved = json.loads(out.read_text())
@@ -241,13 +282,18 @@ def test_ppo_ctrl_c_checkpoint_and_resume_keeps_vecnormalize(tmp_path):
     assert final.obs_rms.count >= saved.obs_rms.count + 512
     assert PPO.load(run / "final_model.zip").num_timesteps == 1024
     assert sorted(p.name for p in (run / "logs").glob("progress_*.csv")) == [
-        "progress_000000000.csv", "progress_000000512.csv"]
+        "progress_000000000.csv",
+        "progress_000000512.csv",
+    ]
 
 
 def test_sac_shielded_executed_actions_and_resume_with_replay_buffer(tmp_path):
-    cfg = write_config(tmp_path / "sac.yaml", "sac",
-                       {"n_timesteps": 600, "normalize": "dict(norm_obs=True, norm_reward=False)"},
-                       shield={"store_executed_action": True})
+    cfg = write_config(
+        tmp_path / "sac.yaml",
+        "sac",
+        {"n_timesteps": 600, "normalize": "dict(norm_obs=True, norm_reward=False)"},
+        shield={"store_executed_action": True},
+    )
     run = tmp_path / "run"
     rec = RecordBufferWrites()
     with pytest.raises(KeyboardInterrupt):
@@ -259,8 +305,9 @@ def test_sac_shielded_executed_actions_and_resume_with_replay_buffer(tmp_path):
     assert res.num_timesteps == 600
 
     model = SAC.load(run / "final_model.zip")
-    model.load_replay_buffer(rl.companion(rl.list_checkpoints(run / "checkpoints")[-1].model,
-                                          "replay_buffer.pkl"))
+    model.load_replay_buffer(
+        rl.companion(rl.list_checkpoints(run / "checkpoints")[-1].model, "replay_buffer.pkl")
+    )
     buf = model.replay_buffer
     assert isinstance(buf, rl.ExecutedActionReplayBuffer)
     # the interrupted step (300) was never stored; everything else was, across the resume
@@ -277,8 +324,9 @@ def test_sac_shielded_executed_actions_and_resume_with_replay_buffer(tmp_path):
 
 
 def test_td3_tiny_run_with_zoo_action_noise(tmp_path):
-    cfg = write_config(tmp_path / "td3.yaml", "td3",
-                       {"n_timesteps": 300, "noise_type": "normal", "noise_std": 0.1})
+    cfg = write_config(
+        tmp_path / "td3.yaml", "td3", {"n_timesteps": 300, "noise_type": "normal", "noise_std": 0.1}
+    )
     res = rl.train("td3", cfg, out=tmp_path / "run")
     assert res.num_timesteps == 300
     trained = rl.load_trained(res.model_path)
@@ -298,8 +346,10 @@ def test_default_learns_from_proposed_action(tmp_path):
 def test_executed_buffer_actions_scaling():
     space = gym.spaces.Box(np.array([-2, 0, -1], np.float32), np.array([2, 4, 1], np.float32))
     buffer = np.array([[0.1, 0.2, 0.3], [0.4, 0.5, 0.6]], dtype=np.float32)
-    infos = [{"shield": {"intervened": True, "executed_action": np.array([1.0, 1.0, 5.0])}},
-             {"shield": {"intervened": False, "executed_action": np.zeros(3)}}]
+    infos = [
+        {"shield": {"intervened": True, "executed_action": np.array([1.0, 1.0, 5.0])}},
+        {"shield": {"intervened": False, "executed_action": np.zeros(3)}},
+    ]
     out = rl.executed_buffer_actions(buffer, infos, space)
     np.testing.assert_allclose(out[0], [0.5, -0.5, 1.0])  # SB3's scale_action, clipped
     np.testing.assert_array_equal(out[1], buffer[1])  # no intervention: unchanged
@@ -349,9 +399,14 @@ def test_bad_train_config_names_file_and_field(tmp_path, hyper, extra, match):
 
 
 def test_zoo_conventions_are_converted(tmp_path):
-    hyper = {"learning_rate": "lin_1e-3", "train_freq": [2, "episode"], "noise_type": "normal",
-             "noise_std": 0.2, "buffer_size": 1e4,
-             "policy_kwargs": "dict(net_arch=[8], activation_fn=nn.Tanh)"}
+    hyper = {
+        "learning_rate": "lin_1e-3",
+        "train_freq": [2, "episode"],
+        "noise_type": "normal",
+        "noise_std": 0.2,
+        "buffer_size": 1e4,
+        "policy_kwargs": "dict(net_arch=[8], activation_fn=nn.Tanh)",
+    }
     cfg = rl.load_train_config("td3", write_config(tmp_path / "t.yaml", "td3", hyper))
     kw = cfg.algo_kwargs()
     assert kw["learning_rate"](1.0) == pytest.approx(1e-3)
@@ -366,11 +421,16 @@ def test_zoo_conventions_are_converted(tmp_path):
 def test_policy_kwargs_as_mapping_and_normalize_as_mapping(tmp_path):
     import torch
 
-    hyper = {"policy_kwargs": {"net_arch": [8, 8], "activation_fn": "th.nn.ReLU"},
-             "normalize": {"norm_obs": True, "norm_reward": False}, "gamma": 0.9}
+    hyper = {
+        "policy_kwargs": {"net_arch": [8, 8], "activation_fn": "th.nn.ReLU"},
+        "normalize": {"norm_obs": True, "norm_reward": False},
+        "gamma": 0.9,
+    }
     cfg = rl.load_train_config("sac", write_config(tmp_path / "s.yaml", "sac", hyper))
-    assert cfg.algo_kwargs()["policy_kwargs"] == {"net_arch": [8, 8],
-                                                  "activation_fn": torch.nn.ReLU}
+    assert cfg.algo_kwargs()["policy_kwargs"] == {
+        "net_arch": [8, 8],
+        "activation_fn": torch.nn.ReLU,
+    }
     # rl_zoo3's rule: VecNormalize discounts with the algorithm's gamma
     assert cfg.normalize_kwargs == {"norm_obs": True, "norm_reward": False, "gamma": 0.9}
 
@@ -389,7 +449,8 @@ def test_gym_packages_style_import_registers_ids():
             env.close()
         print("ok")
     """)
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
-                         cwd=REPO, timeout=120)
+    out = subprocess.run(
+        [sys.executable, "-c", code], capture_output=True, text=True, cwd=REPO, timeout=120
+    )
     assert out.returncode == 0, out.stderr
     assert out.stdout.strip().splitlines()[-1] == "ok"

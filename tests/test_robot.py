@@ -4,11 +4,12 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
-from safeshield_env.sim.client import Client
-from safeshield_env.sim.robot import ROBOTS, Arm, DoubleIntegrator, RobotConfig, saturate
+from safeshield_env.robot import ROBOTS, DoubleIntegrator, RobotConfig, saturate
+from safeshield_env.sim.arm import Arm
+from safeshield_env.sim.simulation import Simulation
 
 vec = st.lists(st.floats(-20, 20), min_size=3, max_size=3).map(np.array)
 
@@ -27,6 +28,7 @@ def test_saturation_keeps_speed_and_axis_limits(v, u):
 
 @settings(max_examples=200, deadline=None)
 @given(v=vec, c=st.floats(0.01, 1.0))
+@example(v=np.array([0.0, 1.0, 5e-324]), c=0.03125)  # an axis whose input underflows to 0
 def test_braking_inputs_pass_unchanged(v, c):
     """Stop inputs -c a_max v/|v| (c > 0: every moving axis decelerates) are kept as they are."""
     v = v / max(np.linalg.norm(v), 1e-9) * 0.9
@@ -47,41 +49,33 @@ def test_double_integrator_is_exact():
 @pytest.mark.parametrize("target", [(0.5, 0.1, 0.45), (0.4, -0.2, 0.3), (0.6, 0.2, 0.6)])
 def test_robot_ball_encloses_the_links_near_the_ee(name, target):
     """Probe points near the EE: every one touching a link of the ball lies in the ball."""
-    client = Client()
-    try:
-        arm = Arm(client, RobotConfig(name=name))
+    with Simulation() as sim:
+        arm = Arm(sim, RobotConfig(name=name))
         arm.reset(np.array(target))
         ee, _ = arm.ee_state()
         centre = ee + arm.ball_offset
-        probe = client.createMultiBody(
-            0, client.createCollisionShape(client.GEOM_SPHERE, radius=1e-3)
-        )
+        probe = sim.add_shape("sphere", 1e-3)
         rng = np.random.default_rng(0)
         hits = 0
         half = 1.3 * arm.ball_radius  # probe a cube around the ball
         for q in centre + rng.uniform(-half, half, (6000, 3)):
-            client.resetBasePositionAndOrientation(probe, q.tolist(), [0, 0, 0, 1])
-            for cp in client.getClosestPoints(arm.body, probe, 0.0):
-                if cp[3] in arm.ball_links:
+            sim.set_base_poses([probe], q[None])
+            for cp in sim.closest_points(arm.body, probe, 0.0):
+                if cp.link_a in arm.ball_links:
                     hits += 1
                     assert np.linalg.norm(q - centre) <= arm.ball_radius
         assert hits > 20  # the probe did find the hand
-    finally:
-        client.disconnect()
 
 
 @pytest.mark.parametrize("name", sorted(ROBOTS))
 def test_ik_tracks_everywhere_in_the_workspace_box(name):
-    client = Client()
-    try:
-        arm = Arm(client, RobotConfig(name=name))
+    with Simulation() as sim:
+        arm = Arm(sim, RobotConfig(name=name))
         lo, hi = arm.workspace
         grid = np.stack(np.meshgrid(*[np.linspace(lo[i], hi[i], 4) for i in range(3)]), -1)
         for p in grid.reshape(-1, 3):
             arm.reset(p)
             assert np.linalg.norm(arm.ee_state()[0] - p) < 2e-3, p
-    finally:
-        client.disconnect()
 
 
 def test_random_actions_keep_the_command_in_the_box_and_tracked():

@@ -3,7 +3,7 @@
 imperfect sensor; a NaN measurement stops the robot. The full version is
 ``benchmarks/shield_montecarlo.py``.
 
-The adversary (:class:`~safeshield_env.human.adversary.ChasingHuman`) is tested here too: within
+The adversary (:class:`~safeshield_env.testing.adversary.ChasingHuman`) is tested here too: within
 its bounds, exact, consistent, causal, reproducible, and its physical capsules inside the model.
 """
 
@@ -15,7 +15,11 @@ import pytest
 from policies.scripted import TrackingController
 from safeshield_env.envs.draw_letter import DrawLetterEnv
 from safeshield_env.errors import SafeShieldError
-from safeshield_env.human.adversary import (
+from safeshield_env.human.motion import KEYPOINT_CLASS, KEYPOINTS
+from safeshield_env.human.sensor import velocity_error_bound
+from safeshield_env.shield import ShieldWrapper
+from safeshield_env.shield.config import ShieldConfig
+from safeshield_env.testing.adversary import (
     ARM_STRATEGIES,
     EXTRA_STRATEGIES,
     FOREARM,
@@ -24,15 +28,11 @@ from safeshield_env.human.adversary import (
     UPPER_ARM,
     ChasingHuman,
 )
-from safeshield_env.human.motion import KEYPOINTS
-from safeshield_env.human.sensor import velocity_error_bound
-from safeshield_env.occupancy import KEYPOINT_CLASS, ShieldConfig
-from safeshield_env.shield import ShieldWrapper
 
 #: Control steps per episode (1 s at 60 Hz): the adversaries reach the EE well within it.
 STEPS = 60
-#: The default shield config (whole body), whose bounds the adversary takes.
-BODY = ShieldConfig.load("default")
+#: The default shield config's (whole body) reachable accelerations, the adversary's bounds.
+BODY = ShieldConfig.load("default").reachable.by_class()
 
 
 class RandomPolicy:
@@ -87,7 +87,7 @@ def unshielded(adversary):
 
 
 def test_adversary_bounds_come_from_the_shield_config():
-    adv = ChasingHuman(ShieldConfig.load("paper", reachable={"hand": 150.0, "elbow": 120.0}))
+    adv = ChasingHuman({"hand": 150.0, "elbow": 120.0})
     want = {"hand": 150.0, "elbow": 120.0, "shoulder": 120.0, "trunk": 120.0, "head": 120.0}
     assert adv.a_max.tolist() == [want[KEYPOINT_CLASS[n]] for n in KEYPOINTS]
     half = ChasingHuman(BODY, bound_scale=0.5)
@@ -101,7 +101,7 @@ def test_adversary_within_bounds_and_inside_the_model(unshielded, adversary, str
     adversary.strategies = (strategy,)
     env = unshielded
     tracking = TrackingController(env.cfg.robot.a_max)
-    client = env._client
+    sim = env.sim
     for seed in (0, 1):
         obs, _ = env.reset(seed=seed)
         gap = np.inf  # the trunk, head and other arm to the robot
@@ -110,9 +110,9 @@ def test_adversary_within_bounds_and_inside_the_model(unshielded, adversary, str
             obs, *_ = env.step(tracking(obs))
             for part, body in zip(env.human.parts, env.human.bodies):
                 if part.name not in ("forearm", "upper_arm"):
-                    for pt in client.getClosestPoints(env.arm.body, body, 0.2):
-                        gap = min(gap, pt[8])
-            lo, hi = client.getAABB(env.arm.body, adversary.target_link)
+                    for pt in sim.closest_points(env.arm.body, body, 0.2):
+                        gap = min(gap, pt.distance)
+            lo, hi = env.arm.link_boxes()[adversary.target_link + 1]
             centre = 0.5 * (np.asarray(lo) + np.asarray(hi))
             wrist = adversary.positions(env.time, ("wrist",))[0]
             aim = min(aim, float(np.linalg.norm(wrist - centre)))
@@ -300,12 +300,14 @@ def test_shield_zero_contacts_with_latency_dropout_and_noise():
 class NaNSensorMotion:
     """The adversary, but the sensor reads NaN from ``t_nan`` on (the capsules stay finite)."""
 
+    source = "NaNSensorMotion"
+
     def __init__(self, motion: ChasingHuman, t_nan: float):
         self.motion, self.t_nan = motion, t_nan
         self.names, self.keypoints = motion.names, motion.keypoints
 
-    def on_env_reset(self, env) -> None:
-        self.motion.on_env_reset(env)
+    def on_env_reset(self, robot, rng) -> None:
+        self.motion.on_env_reset(robot, rng)
 
     def positions_many(self, times: np.ndarray) -> np.ndarray:
         return self.motion.positions_many(times)

@@ -146,7 +146,7 @@ class _PredictOnly:
 
 
 def test_run_any_policy_under_the_shield():
-    env = gym.make(safeshield_env.SHIELDED_ENV_ID, time_limit_factor=1.0, time_limit_extra=0.0)
+    env = gym.make(safeshield_env.SHIELDED_ENV_ID, max_episode_steps=240)  # M: 4.0 s
     model = _PredictOnly()
     stats = run_episodes(env, model, episodes=2, seed=5)
     assert model.starts == 2 and [s.seed for s in stats] == [5, 6]

@@ -13,9 +13,11 @@ from hypothesis import strategies as st
 from safeshield_env.errors import ConfigError
 from safeshield_env.geometry import point_segment_distance
 from safeshield_env.human.sensor import Measurement
-from safeshield_env.occupancy import HumanOccupancy, ShieldConfig, rollout
 from safeshield_env.shield import Verdict, Verifier
 from safeshield_env.shield import verifier as verifier_module
+from safeshield_env.shield.config import ShieldConfig
+from safeshield_env.shield.occupancy import HumanOccupancy
+from safeshield_env.shield.plan import rollout
 
 DT = 1 / 60
 A_LIM = 10.0  # robot per-axis acceleration limit (configs/env)

@@ -27,7 +27,5 @@ sensor:
   latency: 0.0
   dropout: 0.0
 terminate_on_collision: true
-time_limit_factor: 2.0
-time_limit_extra: 2.0
 success_tolerance: 0.03
 demo_seed: 0

@@ -8,7 +8,7 @@ from typing import Any
 from safeshield_env.config import config_path, from_mapping, load_yaml, merge, require
 from safeshield_env.human.motion import HumanPlacement
 from safeshield_env.human.sensor import SensorConfig
-from safeshield_env.sim.robot import RobotConfig
+from safeshield_env.robot.config import RobotConfig
 from safeshield_env.task.letters import LetterTaskConfig
 
 
@@ -56,8 +56,6 @@ class EnvConfig:
         Sub-configurations.
     terminate_on_collision : bool
         End the episode on a contact while moving.
-    time_limit_factor, time_limit_extra : float
-        Truncation at ``factor * reference duration + extra`` seconds.
     success_tolerance : float
         Distance (m) to the letter's end point within which, at rest, the letter counts as done.
     demo_seed : int
@@ -73,24 +71,12 @@ class EnvConfig:
     task: LetterTaskConfig = field(default_factory=LetterTaskConfig)
     reward: RewardConfig = field(default_factory=RewardConfig)
     terminate_on_collision: bool = True
-    time_limit_factor: float = 2.0
-    time_limit_extra: float = 2.0
     success_tolerance: float = 0.03
     demo_seed: int = 0
 
     def __post_init__(self) -> None:
         require(
             self.control_rate_hz > 0, "control_rate_hz", f"must be > 0, got {self.control_rate_hz}"
-        )
-        require(
-            self.time_limit_factor >= 1,
-            "time_limit_factor",
-            f"must be >= 1, got {self.time_limit_factor}",
-        )
-        require(
-            self.time_limit_extra >= 0,
-            "time_limit_extra",
-            f"must be >= 0, got {self.time_limit_extra}",
         )
         require(
             self.success_tolerance > 0,

@@ -3,22 +3,22 @@
 from __future__ import annotations
 
 import dataclasses
-import os
-import sys
 from typing import Any
 
 import gymnasium as gym
 import numpy as np
 
+from safeshield_env.contracts import MotionSource
 from safeshield_env.envs.config import EnvConfig, make_config
 from safeshield_env.envs.layout import OBS, OBS_SIZE
 from safeshield_env.errors import SafeShieldError
 from safeshield_env.human.loaders import load_motion
-from safeshield_env.human.motion import ARM, HumanMotion, place
-from safeshield_env.human.sensor import Measurement, Sensor
-from safeshield_env.sim.client import Client
+from safeshield_env.human.motion import ARM, place
+from safeshield_env.human.sensor import Measurement, Sensor, SensorConfig
+from safeshield_env.robot import DoubleIntegrator, RobotConfig, saturate
+from safeshield_env.sim.arm import Arm
 from safeshield_env.sim.human_body import HumanBody
-from safeshield_env.sim.robot import Arm, DoubleIntegrator, saturate
+from safeshield_env.sim.simulation import Simulation
 from safeshield_env.task import letters
 
 #: EE speed (m/s) above which the robot counts as moving for the contact monitor.
@@ -30,23 +30,72 @@ OBS_BOUND = 1e3
 
 
 class DrawLetterEnv(gym.Env):
-    """Draw a demonstrated letter with the EE of a PyBullet arm beside a human.
+    """Draw a demonstrated letter with the EE of a PyBullet arm beside a motion-captured human.
 
-    The action (``Box(-1, 1, (3,))``) is the EE acceleration as a fraction of ``robot.a_max``,
-    constant over one control step; the EE follows a double integrator, tracked by the arm
-    through IK and joint position control. The observation layout is
-    :mod:`safeshield_env.envs.layout`. ``info["cost"]`` is 1.0 on a step with a ground-truth
-    contact (any robot link touching a human capsule at any physics substep) while the EE moves.
+    The EE is commanded as a double integrator (DESIGN.md): each action is an EE acceleration,
+    constant over one control step of ``dt = 1/60`` s; the arm follows the command through inverse
+    kinematics (``robot.control: kinematic``, the default: the joints are *set* to the solution at
+    every physics substep, no dynamics; ``dynamic``: PyBullet's joint position controllers under
+    gravity, which lag the command). The human is played back kinematically as collision capsules;
+    a sensor samples its keypoints and is all that policies and the shield see of it.
+
+    ============================  =======================================================
+    Action space                  ``Box(-1, 1, (3,), float32)``: EE acceleration as a fraction of
+                                  ``robot.a_max`` (10 m/s^2) per axis; the applied input is
+                                  clipped, speed-limited to ``robot.v_max`` and kept in the
+                                  workspace box (:func:`~safeshield_env.robot.saturate`)
+    Observation space             ``Box(-1e3, 1e3, (32,), float32)``, layout below
+    Episode limit                 600 steps (10 s) in the registration (``env.spec``)
+    ============================  =======================================================
+
+    Observation (:mod:`safeshield_env.envs.layout`, ``OBS[name]`` are slices):
+
+    ============  =========================================================================
+    slots         content
+    ============  =========================================================================
+    ``0:3``       EE position (m), measured in the simulation
+    ``3:6``       EE velocity (m/s), measured in the simulation
+    ``6:15``      latest measured shoulder, elbow, wrist positions (m); zeros without a human
+    ``15:24``     their velocities (m/s, finite differences); zeros without a human
+    ``24:27``     reference position (demonstration mean at the current time), m
+    ``27:30``     reference velocity, m/s
+    ``30``        phase of the reference in [0, 1]
+    ``31``        ``shield_active``: 1.0 while a shield executes a fail-safe stop, else 0
+    ============  =========================================================================
+
+    Reward: ``-dt [w_pos (|x - x_ref| / pos_scale)^2 + w_vel |v - v_ref|^2 + w_input |a|^2]``
+    (``reward`` config: 1, 0.05 m, 0.5, 0.01), with ``a`` the applied input / ``a_max``.
+
+    Termination: success (the reference is over, the commanded EE rests, ``|v| < 0.01`` m/s,
+    within ``success_tolerance`` 0.03 m of the letter's end point), or a contact while moving when
+    ``terminate_on_collision`` (default true). Truncation: the registration's episode limit
+    (``gym.make(..., max_episode_steps=N)`` changes it); the env itself never truncates.
+
+    ``info`` keys:
+
+    ==========================  ===========================================================
+    ``cost``                    1.0 on a step with a ground-truth contact (PyBullet closest
+                                points, any robot link vs any human capsule, at every physics
+                                substep) while the EE moves faster than 1 mm/s, else 0.0
+    ``contacts_while_moving``   steps with such a contact so far this episode
+    ``is_success``              the termination condition above
+    ``time``                    env time (s)
+    ``ee_tracking_error``       distance (m) of the measured EE from the commanded one
+    ``tracking_error``          distance (m) of the measured EE from the reference (not at reset)
+    ``shield``                  added by :class:`~safeshield_env.shield.ShieldWrapper`
+    ==========================  ===========================================================
 
     Parameters
     ----------
     render_mode : {None, "rgb_array", "human"}
-        ``"human"`` opens PyBullet's GUI and needs a display.
+        ``"rgb_array"``: headless images from :meth:`render`; ``"human"`` opens PyBullet's GUI and
+        needs a display (a clear error where there is none).
     config : str, optional
         Env config name under ``configs/env`` or a YAML path (default ``default``).
-    motion : HumanMotion, optional
-        A world-frame human motion object used instead of ``human_motion`` (tests script
-        humans this way, e.g. adversaries that react to the robot).
+    motion : MotionSource, optional
+        A world-frame human used instead of ``human_motion`` (tests and
+        :mod:`safeshield_env.testing` script humans this way, e.g. adversaries that react to
+        the robot).
     **overrides
         Any :class:`~safeshield_env.envs.config.EnvConfig` field (nested ones as dicts), e.g.
         ``letter="S"``, ``human_motion="deepmimic:kick"``, ``robot="iiwa"``,
@@ -59,7 +108,7 @@ class DrawLetterEnv(gym.Env):
         self,
         render_mode: str | None = None,
         config: str | None = None,
-        motion: HumanMotion | None = None,
+        motion: MotionSource | None = None,
         **overrides: Any,
     ):
         if render_mode not in (None, "rgb_array", "human"):
@@ -76,61 +125,64 @@ class DrawLetterEnv(gym.Env):
         task = dataclasses.replace(self.cfg.task, dt=self.dt)
         self.demos = letters.generate_demos(self.cfg.letter, task, seed=self.cfg.demo_seed)
         self.ref, self.ref_duration = letters.reference(self.demos, self.dt)
-        self.time_limit = self.cfg.time_limit_factor * self.ref_duration + self.cfg.time_limit_extra
 
-        self.motion: HumanMotion | None = motion
+        self.motion: MotionSource | None = motion
         if motion is None and self.cfg.human_motion is not None:
             self.motion = place(load_motion(self.cfg.human_motion), self.cfg.human_placement)
         if self.motion is not None:
-            missing = [n for n in ARM if n not in self.motion.keypoints]
+            missing = [n for n in ARM if n not in self.motion.names]
             if missing:
                 raise SafeShieldError(
-                    f"human_motion {self.cfg.human_motion!r} lacks the tracked-arm keypoints "
+                    f"human_motion {self.motion.source!r} lacks the tracked-arm keypoints "
                     f"{missing} (has {list(self.motion.names)})"
                 )
-        self._client = self._connect(render_mode)
-        p = self._client
-        p.setGravity(0, 0, -9.81)
-        p.setTimeStep(self.dt / self.cfg.robot.substeps)
-        p.setPhysicsEngineParameter(numSolverIterations=20)
-        self.arm = Arm(p, self.cfg.robot)
-        self.human = HumanBody(p, self.motion, self.arm.body) if self.motion is not None else None
+        self.sim = Simulation(
+            gui=render_mode == "human", time_step=self.dt / self.cfg.robot.substeps
+        )
+        self.arm = Arm(self.sim, self.cfg.robot)
+        self.human = (
+            HumanBody(self.sim, self.motion, self.arm.body) if self.motion is not None else None
+        )
         self.integrator = DoubleIntegrator(self.dt)
+        self._robot_view = _RobotView(self)
         # Restoring a snapshot makes every reset start from bit-identical physics (solver warm
-        # starts included), which resetJointState alone does not.
-        self._snapshot = p.saveState()
+        # starts included), which resetting the joints alone does not.
+        self._snapshot = self.sim.snapshot()
         self.sensor: Sensor | None = None
-        self._rng_ready = False
         self.time = 0.0
         self.step_count = 0
         self.contacts_while_moving = 0
         self.measurement: Measurement | None = None
+        self._commanded: np.ndarray | None = None
 
-    # -- PyBullet ---------------------------------------------------------------------------
-    @staticmethod
-    def _connect(render_mode: str | None) -> Client:
-        import pybullet
+    # -- what the shield reads (safeshield_env.contracts.ShieldableEnv) ----------------------
+    @property
+    def human_present(self) -> bool:
+        """Whether the scene has a human."""
+        return self.motion is not None
 
-        if render_mode == "human":
-            # p.connect(p.GUI) without a display kills the whole process: check first.
-            if sys.platform.startswith("linux") and not os.environ.get("DISPLAY"):
-                raise SafeShieldError(
-                    "render_mode='human' needs a display (DISPLAY is not set); use "
-                    "render_mode='rgb_array' for headless rendering"
-                )
-            return Client(pybullet.GUI)
-        return Client(pybullet.DIRECT)
+    @property
+    def robot_config(self) -> RobotConfig:
+        """The robot's parameters (limits)."""
+        return self.cfg.robot
 
-    # -- state the shield and policies read -------------------------------------------------
+    @property
+    def sensor_config(self) -> SensorConfig:
+        """The human sensor's parameters (noise radius, rate, latency, dropout)."""
+        return self.cfg.sensor
+
     def plan_state(self) -> tuple[np.ndarray, np.ndarray]:
         """Commanded EE state ``(x, v)`` of the double integrator (what the shield verifies)."""
         return self.integrator.x.copy(), self.integrator.v.copy()
 
+    def ee_ball(self) -> tuple[np.ndarray, float]:
+        """The robot ball of the EE model: centre offset from the commanded EE (m), radius."""
+        return self.arm.ball_offset.copy(), self.arm.ball_radius
+
     def input_from_action(self, action: Any) -> np.ndarray:
         """The EE acceleration (m/s^2) that ``step(action)`` applies: scaled, clipped, speed-
-        and workspace-saturated (:func:`~safeshield_env.sim.robot.saturate`). Raises
-        :class:`SafeShieldError` naming the action if it is not 3 finite
-        numbers."""
+        and workspace-saturated (:func:`~safeshield_env.robot.saturate`). Raises
+        :class:`SafeShieldError` naming the action if it is not 3 finite numbers."""
         try:
             a = np.asarray(action, dtype=float).reshape(-1)
         except (TypeError, ValueError):
@@ -150,6 +202,15 @@ class DrawLetterEnv(gym.Env):
             self.arm.workspace,
         )
 
+    def command_input(self, u: np.ndarray) -> None:
+        """Make the next :meth:`step` execute exactly the input ``u`` (m/s^2), ignoring its
+        action: the shield's verified inputs bypass the action's scaling and saturation, so
+        they run bit for bit as verified."""
+        u = np.array(u, dtype=float).reshape(3)
+        if not np.all(np.isfinite(u)):
+            raise SafeShieldError(f"commanded input must be finite, got {u.tolist()}")
+        self._commanded = u
+
     def reference_at(self, time: float) -> tuple[np.ndarray, float]:
         """Reference ``xi = [x, xdot]`` (demonstration mean) and phase at env ``time``."""
         k = int(round(time / self.dt))
@@ -163,20 +224,18 @@ class DrawLetterEnv(gym.Env):
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         super().reset(seed=seed)
         start = self.ref[0, :3]
-        self._client.restoreState(self._snapshot)
+        self.sim.restore(self._snapshot)
         self.arm.reset(start)
         if self.cfg.robot.control == "dynamic":
             for _ in range(SETTLE_STEPS):  # let the position controllers take the arm's weight
-                self._client.stepSimulation()
+                self.sim.step()
         self.integrator.reset(start)
         self.time = 0.0
         self.step_count = 0
         self.contacts_while_moving = 0
-        self._returns = 0.0
+        self._commanded = None
         if self.motion is not None:
-            on_reset = getattr(self.motion, "on_env_reset", None)
-            if callable(on_reset):  # reactive (scripted/adversarial) humans see the env
-                on_reset(self)
+            self.motion.on_env_reset(self._robot_view, self.np_random)
             if self.sensor is None:
                 self.sensor = Sensor(self.motion, self.cfg.sensor, self.np_random)
             else:
@@ -189,11 +248,13 @@ class DrawLetterEnv(gym.Env):
         return obs, self._info(obs, cost=0.0, success=False)
 
     def step(self, action):
-        u = self.input_from_action(action)
+        if self._commanded is not None:
+            u, self._commanded = self._commanded, None
+        else:
+            u = self.input_from_action(action)
         r = self.cfg.robot
         n = r.substeps
         h = self.dt / n
-        p = self._client
         contact = False
         q_prev = self.arm.q_target
         if self.human is not None:
@@ -216,7 +277,7 @@ class DrawLetterEnv(gym.Env):
             if self.human is not None:
                 self.human.set_pose(centres[i - 1], quats[i - 1])
             if not kinematic:
-                p.stepSimulation()
+                self.sim.step()
             if self.human is not None and not contact and self.human.in_contact():
                 contact = float(np.linalg.norm(self.arm.ee_state()[1])) > MOVING_SPEED
         self.integrator.step(u)
@@ -245,12 +306,11 @@ class DrawLetterEnv(gym.Env):
             and np.linalg.norm(self.integrator.v) < 1e-2
         )
         terminated = success or (contact and self.cfg.terminate_on_collision)
-        truncated = (not terminated) and self.time >= self.time_limit - 1e-9
         return (
             obs,
             float(reward),
             bool(terminated),
-            bool(truncated),
+            False,
             self._info(obs, cost=1.0 if contact else 0.0, success=success, tracking_error=err),
         )
 
@@ -291,20 +351,35 @@ class DrawLetterEnv(gym.Env):
     def render(self):
         if self.render_mode != "rgb_array":
             return None
-        p = self._client
-        w, h = 480, 360
-        view = p.computeViewMatrix(
-            cameraEyePosition=[1.6, -1.4, 1.2],
-            cameraTargetPosition=[0.5, 0.1, 0.45],
-            cameraUpVector=[0, 0, 1],
-        )
-        proj = p.computeProjectionMatrixFOV(fov=50, aspect=w / h, nearVal=0.05, farVal=6.0)
-        img = p.getCameraImage(w, h, view, proj, renderer=p.ER_TINY_RENDERER)
-        rgba = np.reshape(np.asarray(img[2], dtype=np.uint8), (h, w, 4))
-        return rgba[:, :, :3].copy()
+        return self.sim.render(480, 360, eye=(1.6, -1.4, 1.2), target=(0.5, 0.1, 0.45))
 
     def close(self):
-        client = getattr(self, "_client", None)
-        if client is not None:
-            client.disconnect()
-            self._client = None
+        sim = getattr(self, "sim", None)
+        if sim is not None:
+            sim.close()
+            self.sim = None
+
+
+class _RobotView:
+    """The read-only :class:`~safeshield_env.contracts.RobotView` a human gets at reset."""
+
+    def __init__(self, env: DrawLetterEnv):
+        self._env = env
+
+    @property
+    def dt(self) -> float:
+        return self._env.dt
+
+    @property
+    def substep(self) -> float:
+        return self._env.dt / self._env.cfg.robot.substeps
+
+    def time(self) -> float:
+        return float(self._env.time)
+
+    def ee_state(self) -> tuple[np.ndarray, np.ndarray]:
+        x, v = self._env.arm.ee_state()
+        return np.array(x, dtype=float), np.array(v, dtype=float)
+
+    def link_boxes(self) -> list[tuple[np.ndarray, np.ndarray]]:
+        return self._env.arm.link_boxes()

@@ -16,6 +16,7 @@ import numpy as np
 from scipy.interpolate import CubicSpline
 
 from safeshield_env.config import require
+from safeshield_env.contracts import MotionSource, RobotView
 from safeshield_env.errors import MotionFileError
 
 #: The tracked arm, as the shield and the observation see it.
@@ -26,6 +27,18 @@ OTHER_ARM: tuple[str, ...] = ("other_shoulder", "other_elbow", "other_wrist")
 TRUNK: tuple[str, ...] = ("pelvis", "neck", "head")
 #: Every keypoint name a placed motion may carry, in the sensor's order.
 KEYPOINTS: tuple[str, ...] = ARM + OTHER_ARM + TRUNK
+#: Body-part class of every keypoint name: the human models give their bounds per class.
+KEYPOINT_CLASS: dict[str, str] = {
+    ARM[0]: "shoulder",
+    ARM[1]: "elbow",
+    ARM[2]: "hand",
+    OTHER_ARM[0]: "shoulder",
+    OTHER_ARM[1]: "elbow",
+    OTHER_ARM[2]: "hand",
+    TRUNK[0]: "trunk",
+    TRUNK[1]: "trunk",
+    TRUNK[2]: "head",
+}
 #: Names loaders emit for the two arms.
 SIDES = ("left", "right")
 JOINTS = ("shoulder", "elbow", "wrist")
@@ -34,8 +47,8 @@ LOOP_BLEND = 0.5
 
 
 @dataclass
-class HumanMotion:
-    """Sampled human motion.
+class HumanMotion(MotionSource):
+    """Sampled human motion (a recording: it does not react to the robot).
 
     Parameters
     ----------
@@ -84,6 +97,9 @@ class HumanMotion:
             self._names = canon + tuple(sorted(n for n in self.keypoints if n not in canon))
             self._names_for = keys
         return self._names
+
+    def on_env_reset(self, robot: RobotView, rng: np.random.Generator) -> None:
+        """A recording ignores the robot and needs no randomness."""
 
     @property
     def duration(self) -> float:

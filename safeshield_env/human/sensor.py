@@ -14,7 +14,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from safeshield_env.config import require
-from safeshield_env.human.motion import HumanMotion
+from safeshield_env.contracts import MotionSource
 
 
 @dataclass(frozen=True)
@@ -92,11 +92,11 @@ class Measurement:
 
 
 class Sensor:
-    """Samples a (placed, world-frame) :class:`HumanMotion` as a motion-capture system would.
+    """Samples a (placed, world-frame) motion as a motion-capture system would.
 
     Parameters
     ----------
-    motion : HumanMotion
+    motion : MotionSource
         Ground-truth motion in the world frame.
     config : SensorConfig
         Rate, noise, latency, dropout.
@@ -104,7 +104,7 @@ class Sensor:
         The env's ``np_random``: the only random source.
     """
 
-    def __init__(self, motion: HumanMotion, config: SensorConfig, rng: np.random.Generator):
+    def __init__(self, motion: MotionSource, config: SensorConfig, rng: np.random.Generator):
         self.motion = motion
         self.config = config
         self.rng = rng

@@ -4,7 +4,7 @@
 Gymnasium wrapper that executes only verified inputs.
 """
 
-from safeshield_env.occupancy import ShieldConfig
+from safeshield_env.shield.config import ShieldConfig
 from safeshield_env.shield.verifier import REASONS, PlanCheck, Verdict, Verifier
 from safeshield_env.shield.wrapper import ShieldWrapper
 

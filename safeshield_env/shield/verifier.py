@@ -2,17 +2,18 @@
 
 The short-term plan from the robot EE state ``(x, v)`` at env time ``now`` is the proposed constant
 acceleration ``u`` for one control step, then the fail-safe stop
-(:func:`~safeshield_env.occupancy.fail_safe_stop`) from the resulting state. Step ``k`` of the plan
-(``k = 0`` the proposal) is one interval of constant acceleration; counted from the measurement's
-stamp it is ``[now - stamp + k dt, now - stamp + (k + 1) dt]``. The plan is verified iff, for every
-step, the robot's Prop.-1 capsule is disjoint from every human body-part capsule of the same
-interval (reachable occupancy). After the stop the robot is at rest, which is safe by definition
-(Def. 2), so nothing after it is checked; a plan that never moves (``v = 0``, ``u = 0``) is verified
-without looking at the human.
+(:func:`~safeshield_env.shield.plan.fail_safe_stop`) from the resulting state. Step ``k`` of the
+plan (``k = 0`` the proposal) is one interval of constant acceleration; counted from the
+measurement's stamp it is ``[now - stamp + k dt, now - stamp + (k + 1) dt]``. The plan is verified
+iff, for every step, the robot's Prop.-1 capsule is disjoint from every human body-part capsule of
+the same interval (reachable occupancy). After the stop the robot is at rest, which is safe by
+definition (Def. 2), so nothing after it is checked; a plan that never moves (``v = 0``,
+``u = 0``) is verified without looking at the human.
 
 :meth:`Verifier.verify` runs one compiled kernel (numba, cached on disk; plain Python where numba is
 missing) that mirrors the numpy reference :meth:`Verifier.explain` built from
-:mod:`safeshield_env.occupancy` and :mod:`safeshield_env.geometry`; the tests check that both agree.
+:mod:`safeshield_env.shield.occupancy`, :mod:`safeshield_env.shield.plan` and
+:mod:`safeshield_env.geometry`; the tests check that both agree.
 """
 
 from __future__ import annotations
@@ -25,14 +26,9 @@ import numpy as np
 
 from safeshield_env.geometry import PARALLEL_EPS, POINT_EPS2, Capsule
 from safeshield_env.human.sensor import Measurement
-from safeshield_env.occupancy import (
-    MAX_STOP_STEPS,
-    HumanOccupancy,
-    ShieldConfig,
-    fail_safe_stop,
-    plan_capsules,
-    rollout,
-)
+from safeshield_env.shield.config import ShieldConfig
+from safeshield_env.shield.occupancy import HumanOccupancy
+from safeshield_env.shield.plan import MAX_STOP_STEPS, fail_safe_stop, plan_capsules, rollout
 
 try:
     import numba
@@ -365,7 +361,7 @@ class Verifier:
 
     1. at ``t`` s after the stamp each true keypoint lies in its reachable ball;
     2. over a step's interval it lies in the interval sphere (convexity, see
-       :func:`~safeshield_env.occupancy.interval_ball`);
+       :func:`~safeshield_env.shield.occupancy.interval_ball`);
     3. the segment between two true joints lies in the convex hull of their spheres, inside the
        part capsule; inflated, the part's surface stays inside the inflated capsule;
     4. the EE sphere stays inside its step's Prop.-1 capsule;

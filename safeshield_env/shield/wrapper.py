@@ -17,9 +17,10 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
+from safeshield_env.contracts import ShieldableEnv, missing_members
 from safeshield_env.envs.layout import SHIELD_ACTIVE
 from safeshield_env.errors import ConfigError, SafeShieldError
-from safeshield_env.occupancy import ShieldConfig
+from safeshield_env.shield.config import ShieldConfig
 from safeshield_env.shield.verifier import Verifier
 
 #: Slack on the action bounds [-1, 1] before a proposal counts as invalid (float rounding).
@@ -32,7 +33,9 @@ class ShieldWrapper(gym.Wrapper, gym.utils.RecordConstructorArgs):
     Parameters
     ----------
     env : gymnasium.Env
-        The env (``gym.make("SafeShield/DrawLetter-v0", ...)``), possibly wrapped.
+        The env (``gym.make("SafeShield/DrawLetter-v0", ...)``), possibly wrapped; its
+        ``unwrapped`` env must implement :class:`~safeshield_env.contracts.ShieldableEnv`
+        (checked here: a missing member is named).
     config : str, Path, ShieldConfig or dict
         Shield parameters: a name under ``configs/shield`` or a YAML path (default
         ``"default"``: the paper's Table I model protecting the whole body: both arms, torso
@@ -43,7 +46,7 @@ class ShieldWrapper(gym.Wrapper, gym.utils.RecordConstructorArgs):
         Overrides the config's protected parts when given.
     ee_radius : float, optional
         Radius of the robot ball. Default: the larger of the config's ``ee_radius`` and the
-        robot's own ball (:attr:`~safeshield_env.sim.robot.Arm.ball_radius`), which encloses
+        robot's own ball (``ShieldableEnv.ee_ball``), which encloses
         the hand, the last link and the link before it, plus the arm's tracking error. The
         ball's centre is the EE point plus the robot's ``ball_offset``.
     intervention_penalty : float
@@ -74,12 +77,13 @@ class ShieldWrapper(gym.Wrapper, gym.utils.RecordConstructorArgs):
             intervention_penalty=intervention_penalty,
         )
         gym.Wrapper.__init__(self, env)
-        base = env.unwrapped
-        for attr in ("plan_state", "input_from_action", "measurement", "cfg"):
-            if not hasattr(base, attr):
-                raise SafeShieldError(
-                    f"ShieldWrapper needs a SafeShield env, got {type(base).__name__}"
-                )
+        base: ShieldableEnv = env.unwrapped
+        missing = missing_members(base, ShieldableEnv)
+        if missing:
+            raise SafeShieldError(
+                f"ShieldWrapper needs an env implementing safeshield_env.contracts.ShieldableEnv; "
+                f"{type(base).__name__} lacks {missing}"
+            )
         if not intervention_penalty >= 0:
             raise ConfigError(f"intervention_penalty: must be >= 0, got {intervention_penalty}")
         overrides: dict[str, Any] = {}
@@ -88,16 +92,17 @@ class ShieldWrapper(gym.Wrapper, gym.utils.RecordConstructorArgs):
         if ee_radius is not None:
             overrides["ee_radius"] = float(ee_radius)
         cfg = _load_config(config, overrides)
-        if ee_radius is None and cfg.ee_radius < base.arm.ball_radius:
-            cfg = _load_config(cfg, {"ee_radius": base.arm.ball_radius})
-        self.ball_offset = base.arm.ball_offset.copy()
+        self.ball_offset, ball_radius = base.ee_ball()
+        if ee_radius is None and cfg.ee_radius < ball_radius:
+            cfg = _load_config(cfg, {"ee_radius": ball_radius})
         self.shield_config = cfg
-        if self.shield_config.dy < base.cfg.sensor.pos_noise:
+        noise = base.sensor_config.pos_noise
+        if self.shield_config.dy < noise:
             raise ConfigError(
                 f"shield.dy ({self.shield_config.dy} m) must be >= the sensor's pos_noise "
-                f"({base.cfg.sensor.pos_noise} m), or the reachable set is not sound"
+                f"({noise} m), or the reachable set is not sound"
             )
-        r = base.cfg.robot
+        r = base.robot_config
         # The env clips per axis to a_max; the verifier bounds the Euclidean norm.
         self.verifier = Verifier(
             self.shield_config, base.dt, r.a_brake, a_max=float(np.sqrt(3.0)) * r.a_max
@@ -134,7 +139,7 @@ class ShieldWrapper(gym.Wrapper, gym.utils.RecordConstructorArgs):
             return False, "invalid_input", None, np.zeros((0, 3))
         x, v = base.plan_state()
         x = x + self.ball_offset  # the ball translates with the EE (fixed orientation)
-        if base.motion is None:  # no human in the scene: nothing to protect
+        if not base.human_present:  # no human in the scene: nothing to protect
             return True, "verified", u, self.verifier.plan_inputs(x, v, u)[1:]
         t0 = time.perf_counter_ns()
         verdict = self.verifier.verify(x, v, u, base.measurement, base.time)
@@ -143,7 +148,7 @@ class ShieldWrapper(gym.Wrapper, gym.utils.RecordConstructorArgs):
 
     def step(self, action):
         base = self.env.unwrapped
-        a_max = base.cfg.robot.a_max
+        a_max = base.robot_config.a_max
         verified, reason, u, stop = self._verify(action)
         moving_before = bool(np.any(base.plan_state()[1]))
         if verified:
@@ -161,7 +166,9 @@ class ShieldWrapper(gym.Wrapper, gym.utils.RecordConstructorArgs):
             if u is not None
             else (np.full(3, np.nan, np.float32))
         )
-        # float64 so that the env applies exactly the verified input (no float32 rounding)
+        # The env executes exactly the verified input; the action passed along the wrapper chain
+        # is its normalised value, for the wrappers and checkers in between.
+        base.command_input(executed)
         obs, reward, terminated, truncated, info = self.env.step(executed / a_max)
         self.steps += 1
         if not verified and moving_before and not np.any(base.plan_state()[1]):

@@ -12,7 +12,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from safeshield_env.human.motion import HumanMotion
+from safeshield_env.contracts import MotionSource
+from safeshield_env.sim.simulation import Simulation
 
 
 @dataclass(frozen=True)
@@ -50,21 +51,21 @@ def quats_z_to(d: np.ndarray) -> np.ndarray:
 
 
 class HumanBody:
-    """Kinematic capsules following a world-frame :class:`HumanMotion`.
+    """Kinematic capsules following a world-frame motion.
 
     Parameters
     ----------
-    client : BulletClient
+    sim : Simulation
         The simulation.
-    motion : HumanMotion
+    motion : MotionSource
         Placed motion (world frame, canonical keypoint names).
     robot_body : int
         Robot body id: dynamic collisions with it are disabled (the human is not pushed and does
         not push); contacts are *measured* with closest-point queries instead.
     """
 
-    def __init__(self, client, motion: HumanMotion, robot_body: int):
-        self.p = client
+    def __init__(self, sim: Simulation, motion: MotionSource, robot_body: int):
+        self.sim = sim
         self.motion = motion
         names = motion.names
         self.parts = [s for s in PARTS if s.a in names and s.b in names]
@@ -81,27 +82,14 @@ class HumanBody:
                 for s in self.parts
             ]
         )
-        self.bodies = []
+        self.bodies: list[int] = []
         for spec, length in zip(self.parts, self.lengths):
             if length < 1e-6:
-                shape = self.p.createCollisionShape(self.p.GEOM_SPHERE, radius=spec.radius)
-                vis = self.p.createVisualShape(
-                    self.p.GEOM_SPHERE, radius=spec.radius, rgbaColor=[0.9, 0.3, 0.3, 1]
-                )
+                body = sim.add_shape("sphere", spec.radius)
             else:
-                shape = self.p.createCollisionShape(
-                    self.p.GEOM_CAPSULE, radius=spec.radius, height=length
-                )
-                vis = self.p.createVisualShape(
-                    self.p.GEOM_CAPSULE,
-                    radius=spec.radius,
-                    length=length,
-                    rgbaColor=[0.9, 0.3, 0.3, 1],
-                )
-            b = self.p.createMultiBody(0.0, shape, vis, basePosition=[0, 0, -5])
-            for link in range(-1, self.p.getNumJoints(robot_body)):
-                self.p.setCollisionFilterPair(robot_body, b, link, -1, 0)
-            self.bodies.append(b)
+                body = sim.add_shape("capsule", spec.radius, length)
+            sim.disable_collisions(robot_body, body)
+            self.bodies.append(body)
         self.robot_body = robot_body
         self.segments = np.zeros((len(self.parts), 2, 3))
 
@@ -119,9 +107,7 @@ class HumanBody:
 
     def set_pose(self, centres: np.ndarray, quats: np.ndarray) -> None:
         """Move the capsules (one row of :meth:`poses`)."""
-        reset = self.p.resetBasePositionAndOrientation
-        for body, c, q in zip(self.bodies, centres.tolist(), quats.tolist()):
-            reset(body, c, q)
+        self.sim.set_base_poses(self.bodies, centres, quats)
 
     def update(self, time: float) -> np.ndarray:
         """Move the capsules to the motion at env ``time``; returns the segments ``(P, 2, 3)``."""
@@ -132,15 +118,8 @@ class HumanBody:
 
     def in_contact(self) -> bool:
         """Whether any robot link touches any human capsule now (PyBullet closest points)."""
-        for body in self.bodies:
-            if self.p.getClosestPoints(self.robot_body, body, 0.0):
-                return True
-        return False
+        return self.sim.touching(self.robot_body, self.bodies)
 
     def distance(self, max_distance: float = 2.0) -> float:
         """Smallest robot-human distance (m), capped at ``max_distance``."""
-        best = max_distance
-        for body in self.bodies:
-            for pt in self.p.getClosestPoints(self.robot_body, body, max_distance):
-                best = min(best, pt[8])
-        return best
+        return self.sim.min_distance(self.robot_body, self.bodies, max_distance)

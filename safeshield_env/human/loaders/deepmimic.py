@@ -15,17 +15,15 @@ floor at y = 0; it is turned to z up by +90 deg about x (a proper rotation: left
 
 from __future__ import annotations
 
-import contextlib
 import functools
 import json
-import os
-import sys
-from collections.abc import Iterator
 from pathlib import Path
 
 import numpy as np
 
 from safeshield_env.errors import MotionFileError
+from safeshield_env.sim.humanoid import HUMANOID_URDF, posed_link_positions
+from safeshield_env.sim.simulation import DATA_DIR
 
 #: URDF scaling used by pybullet's DeepMimic env (``humanoid_stable_pd.py``).
 URDF_SCALE = 0.25
@@ -68,40 +66,15 @@ _LINK_COM = {"head": "neck"}
 _Y_UP_TO_Z_UP = np.array([[1.0, 0.0, 0.0], [0.0, 0.0, -1.0], [0.0, 1.0, 0.0]])
 
 
-def data_dir() -> Path:
-    """Folder of ``pybullet_data`` (holds ``data/motions`` and ``humanoid/humanoid.urdf``)."""
-    import pybullet_data
-
-    return Path(pybullet_data.getDataPath())
-
-
 def clip_path(clip: str) -> Path:
     """Path of a clip file; :class:`MotionFileError` listing the clips if unknown."""
-    path = data_dir() / "data" / "motions" / f"humanoid3d_{clip}.txt"
+    path = DATA_DIR / "data" / "motions" / f"humanoid3d_{clip}.txt"
     if clip not in CLIPS or not path.is_file():
         raise MotionFileError(
             f"deepmimic:{clip}: unknown clip (or missing from the pybullet wheel at {path}); "
             f"available: {list(CLIPS)}"
         )
     return path
-
-
-@contextlib.contextmanager
-def _quiet_stdout() -> Iterator[None]:
-    """Silence pybullet's C-level URDF warnings (written straight to file descriptor 1)."""
-    try:
-        sys.stdout.flush()
-        saved = os.dup(1)
-    except (OSError, ValueError):  # no real stdout (e.g. embedded): nothing to silence
-        yield
-        return
-    try:
-        with open(os.devnull, "w") as null:
-            os.dup2(null.fileno(), 1)
-        yield
-    finally:
-        os.dup2(saved, 1)
-        os.close(saved)
 
 
 def _read_frames(path: Path, spec: str) -> tuple[np.ndarray, bool]:
@@ -135,43 +108,19 @@ def _xyzw(frame: np.ndarray, i: int) -> list[float]:
 
 
 def forward_kinematics(frames: np.ndarray) -> dict[str, np.ndarray]:
-    """Keypoints ``{name: (T, 3)}`` (metres, the clip's y-up world) of DeepMimic frames.
-
-    Uses a private ``pybullet.DIRECT`` client, disconnected before returning.
-    """
-    import pybullet as p
-
-    urdf = data_dir() / "humanoid" / "humanoid.urdf"
-    cid = p.connect(p.DIRECT)
-    try:
-        with _quiet_stdout():
-            body = p.loadURDF(
-                str(urdf),
-                globalScaling=URDF_SCALE,
-                useFixedBase=True,
-                flags=p.URDF_MAINTAIN_LINK_ORDER,
-                physicsClientId=cid,
-            )
-        n = p.getNumJoints(body, physicsClientId=cid)
-        index = {p.getJointInfo(body, j, physicsClientId=cid)[12].decode(): j for j in range(n)}
-        joints = [index[name] for name, _, _ in _JOINTS]
-        out = {k: np.empty((len(frames), 3)) for k in (*_LINK_FRAME, *_LINK_COM)}
-        for f, fr in enumerate(frames):
-            p.resetBasePositionAndOrientation(
-                body, list(fr[1:4]), _xyzw(fr, 4), physicsClientId=cid
-            )
-            targets = [_xyzw(fr, i) if k == 4 else [float(fr[i])] for _, i, k in _JOINTS]
-            p.resetJointStatesMultiDof(body, joints, targets, physicsClientId=cid)
-            states = p.getLinkStates(
-                body, list(range(n)), computeForwardKinematics=True, physicsClientId=cid
-            )
-            for kp, link in _LINK_FRAME.items():
-                out[kp][f] = states[index[link]][4]  # URDF link frame = joint position
-            for kp, link in _LINK_COM.items():
-                out[kp][f] = states[index[link]][0]
-    finally:
-        p.disconnect(physicsClientId=cid)
-    return out
+    """Keypoints ``{name: (T, 3)}`` (metres, the clip's y-up world) of DeepMimic frames: the
+    humanoid URDF's own forward kinematics (:func:`~safeshield_env.sim.posed_link_positions`)."""
+    targets = [[_xyzw(fr, i) if k == 4 else [float(fr[i])] for _, i, k in _JOINTS] for fr in frames]
+    return posed_link_positions(
+        HUMANOID_URDF,
+        URDF_SCALE,
+        frames[:, 1:4],
+        np.array([_xyzw(fr, 4) for fr in frames]),
+        [name for name, _, _ in _JOINTS],
+        targets,
+        _LINK_FRAME,
+        _LINK_COM,
+    )
 
 
 @functools.cache

@@ -1,9 +1,10 @@
-"""Reactive adversarial humans that stay within the shield's human model (paper Sec. III-A).
+"""Reactive adversarial humans that stay within a human model's bounds (paper Sec. III-A).
 
-:class:`ChasingHuman` is a world-frame motion object for ``DrawLetterEnv(motion=...)``: it
-reads the robot's EE at every control step and attacks it, while every keypoint's acceleration
-magnitude stays at or below the reachable bound of its class (hand, elbow, shoulder, trunk, head)
-taken from a :class:`~safeshield_env.occupancy.ShieldConfig`. It is what the end-to-end
+:class:`ChasingHuman` is a world-frame :class:`~safeshield_env.contracts.MotionSource` for
+``DrawLetterEnv(motion=...)``: it reads the robot's EE at every control step and attacks it,
+while every keypoint's acceleration magnitude stays at or below the bound of its class (hand,
+elbow, shoulder, trunk, head), given per class (e.g. a shield preset's reachable accelerations,
+``ShieldConfig.load("default").reachable.by_class()``). It is what the end-to-end
 Monte-Carlo test of the shield (``tests/test_shield_montecarlo.py``,
 ``benchmarks/shield_montecarlo.py``) runs against.
 
@@ -69,14 +70,19 @@ relevant one for them.
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Sequence
-from typing import Any
+from collections.abc import Callable, Mapping, Sequence
 
 import numpy as np
 
+from safeshield_env.contracts import MotionSource, RobotView
 from safeshield_env.errors import SafeShieldError
-from safeshield_env.human.motion import KEYPOINTS
-from safeshield_env.occupancy import KEYPOINT_CLASS, ShieldConfig
+from safeshield_env.human.motion import KEYPOINT_CLASS, KEYPOINTS
+
+#: Acceleration bounds (m/s^2) per keypoint class by default: the paper's Table I (hand 189,
+#: elbow 163), the elbow's for the shoulder, trunk and head, as the shield's presets assume.
+TABLE_I: dict[str, float] = {
+    "hand": 189.0, "elbow": 163.0, "shoulder": 163.0, "trunk": 163.0, "head": 163.0
+}  # fmt: skip
 
 #: Every strategy, in a fixed order.
 STRATEGIES: tuple[str, ...] = ("chase", "lead", "random", "feint", "sweep", "lunge")
@@ -133,6 +139,20 @@ _ROOT = np.array([i for i, n in enumerate(KEYPOINTS) if n not in ("elbow", "wris
 RobotState = Callable[[], tuple[float, np.ndarray, np.ndarray]]
 
 
+def _class_bounds(bounds: Mapping[str, float]) -> dict[str, float]:
+    """Bounds of every keypoint class; classes not given take the elbow's."""
+    unknown = sorted(set(bounds) - set(TABLE_I))
+    if unknown or "hand" not in bounds or "elbow" not in bounds:
+        raise SafeShieldError(
+            f"bounds need 'hand' and 'elbow' and take only {sorted(TABLE_I)}; got {dict(bounds)}"
+        )
+    out = {k: float(bounds.get(k, bounds["elbow"])) for k in TABLE_I}
+    bad = {k: v for k, v in out.items() if not (math.isfinite(v) and v > 0)}
+    if bad:
+        raise SafeShieldError(f"bounds must be finite and > 0 (m/s^2), got {bad}")
+    return out
+
+
 def _unit(v: np.ndarray, fallback: np.ndarray = _Z) -> np.ndarray:
     n = float(np.linalg.norm(v))
     return v / n if n > 1e-12 else fallback.copy()
@@ -185,14 +205,14 @@ def two_bone(
     return elbow, shoulder + d * u
 
 
-class ChasingHuman:
-    """Reactive adversarial human within the shield's acceleration bounds (see the module notes).
+class ChasingHuman(MotionSource):
+    """Reactive adversarial human within acceleration bounds (see the module notes).
 
     Parameters
     ----------
-    shield : ShieldConfig, optional
-        Source of the reachable acceleration bounds per keypoint class (default
-        ``ShieldConfig.load("default")``).
+    bounds : mapping of str to float, optional
+        Acceleration bound (m/s^2) per keypoint class (``hand``, ``elbow``, ``shoulder``,
+        ``trunk``, ``head``); classes not given take the elbow's. Default :data:`TABLE_I`.
     strategies : str or sequence of str
         One strategy for every episode, or several to draw one from per episode (uniformly, from
         the env's ``np_random``). Default: all of :data:`STRATEGIES`.
@@ -231,7 +251,7 @@ class ChasingHuman:
 
     def __init__(
         self,
-        shield: ShieldConfig | None = None,
+        bounds: Mapping[str, float] | None = None,
         strategies: str | Sequence[str] = STRATEGIES,
         *,
         bound_scale: float = 1.0,
@@ -241,7 +261,7 @@ class ChasingHuman:
         substep: float | None = None,
         target_link: int = 3,
     ):
-        cfg = shield if shield is not None else ShieldConfig.load("default")
+        acc = _class_bounds(TABLE_I if bounds is None else bounds)
         self.strategies: tuple[str, ...] = (
             (strategies,) if isinstance(strategies, str) else tuple(strategies)
         )
@@ -259,9 +279,8 @@ class ChasingHuman:
             raise SafeShieldError(f"reaction_delay must be >= 0, got {reaction_delay}")
         if substep is not None and not substep > 0.0:
             raise SafeShieldError(f"substep must be > 0, got {substep}")
-        acc = cfg.reachable
         self.names: tuple[str, ...] = KEYPOINTS
-        self.a_max = np.array([bound_scale * acc.of(KEYPOINT_CLASS[n]) for n in KEYPOINTS])
+        self.a_max = np.array([bound_scale * acc[KEYPOINT_CLASS[n]] for n in KEYPOINTS])
         self._a_root = float(self.a_max[_ROOT].min())
         self.speed_cap = (float(speed_cap[0]), float(speed_cap[1]))
         self.start_distance = (float(start_distance[0]), float(start_distance[1]))
@@ -277,28 +296,23 @@ class ChasingHuman:
         self._ready = False
 
     # -- reset ------------------------------------------------------------------------------
-    def on_env_reset(self, env: Any) -> None:
-        """Start a new episode for a ``DrawLetterEnv`` (called by its ``reset``).
+    def on_env_reset(self, robot: RobotView, rng: np.random.Generator) -> None:
+        """Start a new episode (called by the env's ``reset``).
 
-        Draws the episode's seed from ``env.np_random`` (so episodes follow the env's seed),
-        reads the robot's EE (``env.arm.ee_state()``) and its links' bounding boxes at
-        ``env.time`` from then on, and keeps the start pose clear of the boxes.
+        Draws the episode's seed from ``rng`` (the env's ``np_random``, so episodes follow the
+        env's seed), reads the robot's EE and its links' bounding boxes from ``robot`` from then
+        on, and keeps the start pose clear of the boxes.
         """
-        arm = env.arm
-
-        def boxes() -> list[tuple[np.ndarray, np.ndarray]]:
-            return [
-                (np.asarray(lo), np.asarray(hi))
-                for lo, hi in (arm.p.getAABB(arm.body, link) for link in arm.links)
-            ]
 
         def robot_state() -> tuple[float, np.ndarray, np.ndarray]:
-            x, v = arm.ee_state()
-            return float(env.time), np.asarray(x, dtype=float), np.asarray(v, dtype=float)
+            x, v = robot.ee_state()
+            return robot.time(), x, v
 
-        h = self.substep if self.substep is not None else env.dt / env.cfg.robot.substeps
-        seed = int(env.np_random.integers(2**63 - 1))
-        self.reset(np.random.default_rng(seed), robot_state, h, boxes(), boxes)
+        h = self.substep if self.substep is not None else robot.substep
+        seed = int(rng.integers(2**63 - 1))
+        self.reset(
+            np.random.default_rng(seed), robot_state, h, robot.link_boxes(), robot.link_boxes
+        )
 
     def reset(
         self,

@@ -1,0 +1,144 @@
+"""The written contracts between the parts of the world (DESIGN.md, "Contracts").
+
+:class:`MotionSource`
+    What the env needs of a human: keypoints at a time, their names, and an explicit reset hook
+    that receives a read-only :class:`RobotView`. Recorded motions
+    (:class:`~safeshield_env.human.motion.HumanMotion`) and the adversaries of
+    :mod:`safeshield_env.testing` implement it explicitly (they subclass it).
+:class:`RobotView`
+    The robot as a human may see it: the clock, the measured EE, the links' boxes. Read-only.
+:class:`ShieldableEnv`
+    Everything :class:`~safeshield_env.shield.ShieldWrapper` reads of the env it wraps, and a
+    step that executes exactly the input it was given. The wrapper checks the whole protocol at
+    construction (:func:`missing_members`) and names what is missing.
+
+These are :class:`typing.Protocol` classes: any object with the members qualifies; subclassing
+is how our own classes say that they implement one.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from typing import TYPE_CHECKING, Any, Protocol, runtime_checkable
+
+import numpy as np
+
+if TYPE_CHECKING:
+    from safeshield_env.human.sensor import Measurement, SensorConfig
+    from safeshield_env.robot.config import RobotConfig
+
+
+class RobotView(Protocol):
+    """A read-only view of the robot, given to a :class:`MotionSource` at every env reset."""
+
+    @property
+    def dt(self) -> float:
+        """Control period (s)."""
+        ...
+
+    @property
+    def substep(self) -> float:
+        """Physics step (s): the finest time step at which the env samples the human."""
+        ...
+
+    def time(self) -> float:
+        """The env's clock now (s)."""
+        ...
+
+    def ee_state(self) -> tuple[np.ndarray, np.ndarray]:
+        """Measured EE position (m) and velocity (m/s) now."""
+        ...
+
+    def link_boxes(self) -> list[tuple[np.ndarray, np.ndarray]]:
+        """Axis-aligned boxes ``(low, high)`` of the robot's base and links now."""
+        ...
+
+
+@runtime_checkable
+class MotionSource(Protocol):
+    """A human the env can play back: named world-frame keypoints as functions of time.
+
+    Attributes
+    ----------
+    source : str
+        Where the motion comes from (file, spec or class), for messages.
+    names : tuple of str
+        Keypoint names, the row order of :meth:`positions_many`.
+    keypoints : mapping of str to ndarray, shape (T, 3)
+        Sample poses of every keypoint: the env sizes the body's collision capsules (bone
+        lengths) from them.
+    """
+
+    source: str
+    names: tuple[str, ...]
+    keypoints: Mapping[str, np.ndarray]
+
+    def positions(self, time: float, names: tuple[str, ...] | None = None) -> np.ndarray:
+        """Positions ``(len(names), 3)`` (default: all, in :attr:`names` order) at env ``time``."""
+        ...
+
+    def positions_many(self, times: np.ndarray) -> np.ndarray:
+        """Positions ``(len(times), len(names), 3)`` at many env times."""
+        ...
+
+    def on_env_reset(self, robot: RobotView, rng: np.random.Generator) -> None:
+        """Called by the env's ``reset`` before the first sample of an episode.
+
+        A reactive human (an adversary) keeps ``robot`` to watch the robot and draws its
+        episode's randomness from ``rng`` (the env's ``np_random``); a recording ignores both.
+        """
+        ...
+
+
+class ShieldableEnv(Protocol):
+    """What the shield reads of the (unwrapped) env, and the step it relies on.
+
+    Attributes
+    ----------
+    dt : float
+        Control period (s): the length of every plan step.
+    time : float
+        Env clock (s), the clock of the measurements' stamps.
+    measurement : Measurement or None
+        The latest human measurement (None: no human, or none yet).
+    human_present : bool
+        Whether the scene has a human (without one there is nothing to protect).
+    robot_config : RobotConfig
+        Limits: the acceleration bound of the inputs, the braking deceleration of the stop.
+    sensor_config : SensorConfig
+        The sensor's noise radius, against which the shield's ``dy`` is checked.
+    """
+
+    dt: float
+    time: float
+    measurement: Measurement | None
+    human_present: bool
+    robot_config: RobotConfig
+    sensor_config: SensorConfig
+
+    def plan_state(self) -> tuple[np.ndarray, np.ndarray]:
+        """Commanded EE state ``(x, v)`` now: where the plan to verify starts."""
+        ...
+
+    def input_from_action(self, action: Any) -> np.ndarray:
+        """The EE acceleration (m/s^2) that ``step(action)`` would execute (after saturation)."""
+        ...
+
+    def command_input(self, u: np.ndarray) -> None:
+        """Make the next ``step`` execute exactly the input ``u`` (m/s^2), whatever its action."""
+        ...
+
+    def ee_ball(self) -> tuple[np.ndarray, float]:
+        """The robot ball the EE model uses: centre offset from the commanded EE (m), radius."""
+        ...
+
+
+def missing_members(obj: object, protocol: type) -> list[str]:
+    """Names of ``protocol``'s members (attributes and methods) that ``obj`` lacks."""
+    names = set(getattr(protocol, "__annotations__", {}))
+    names |= {
+        n
+        for n, v in vars(protocol).items()
+        if not n.startswith("_") and (callable(v) or isinstance(v, property))
+    }
+    return sorted(n for n in names if not hasattr(obj, n))

@@ -1,0 +1,372 @@
+"""The one door to PyBullet: :class:`Simulation` owns a physics client and everything done with it.
+
+No module outside :mod:`safeshield_env.sim` imports ``pybullet``; the env, the arm, the human's
+capsules, the DeepMimic loader's forward kinematics and the tests go through this class. Its
+methods take and return numpy arrays and plain Python values, and the ones on the env's hot path
+(joint and base resets, contact queries) bind the PyBullet functions once, because
+``pybullet_utils.bullet_client.BulletClient`` builds a ``functools.partial`` (with an ``inspect``
+call) on every attribute access, which costs more than the physics step.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import functools
+import os
+import sys
+from collections.abc import Iterator, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import pybullet
+import pybullet_data
+
+from safeshield_env.errors import SafeShieldError
+
+#: Folder of the data shipped with the pybullet wheel (robot URDFs, humanoid, DeepMimic clips).
+DATA_DIR = Path(pybullet_data.getDataPath())
+
+Vec3 = Sequence[float]
+
+
+@dataclass(frozen=True)
+class JointInfo:
+    """What the URDF says about one joint (SI units)."""
+
+    index: int
+    name: str
+    link_name: str
+    lower: float
+    upper: float
+    max_force: float
+    max_velocity: float
+
+
+@dataclass(frozen=True)
+class ContactPoint:
+    """One closest-point pair between two bodies (``distance < 0``: penetration)."""
+
+    link_a: int
+    link_b: int
+    distance: float
+
+
+def check_display() -> None:
+    """Raise :class:`SafeShieldError` unless a GUI can open (``p.connect(p.GUI)`` without a
+    display kills the whole process instead of raising)."""
+    if sys.platform.startswith("linux") and not os.environ.get("DISPLAY"):
+        raise SafeShieldError(
+            "render_mode='human' needs a display (DISPLAY is not set); use "
+            "render_mode='rgb_array' for headless rendering"
+        )
+
+
+@contextlib.contextmanager
+def quiet_stdout() -> Iterator[None]:
+    """Silence PyBullet's C-level messages (written straight to file descriptor 1)."""
+    try:
+        sys.stdout.flush()
+        saved = os.dup(1)
+    except (OSError, ValueError):  # no real stdout (e.g. embedded): nothing to silence
+        yield
+        return
+    try:
+        with open(os.devnull, "w") as null:
+            os.dup2(null.fileno(), 1)
+        yield
+    finally:
+        os.dup2(saved, 1)
+        os.close(saved)
+
+
+class Simulation:
+    """A PyBullet physics client with the operations the project needs.
+
+    Parameters
+    ----------
+    gui : bool
+        Open PyBullet's GUI (needs a display; checked first) instead of the headless ``DIRECT``.
+    time_step : float
+        Physics step (s).
+    gravity : (x, y, z)
+        m/s^2.
+    solver_iterations : int
+        Constraint solver iterations per physics step.
+    """
+
+    def __init__(
+        self,
+        *,
+        gui: bool = False,
+        time_step: float = 1.0 / 240.0,
+        gravity: Vec3 = (0.0, 0.0, -9.81),
+        solver_iterations: int = 20,
+    ):
+        if gui:
+            check_display()
+        self._id = pybullet.connect(pybullet.GUI if gui else pybullet.DIRECT)
+        if self._id < 0:
+            raise SafeShieldError("could not connect to the PyBullet physics server")
+        cid = self._id
+        # Hot-path functions with the client bound once (see the module notes).
+        self._reset_joint = functools.partial(pybullet.resetJointState, physicsClientId=cid)
+        self._reset_base = functools.partial(
+            pybullet.resetBasePositionAndOrientation, physicsClientId=cid
+        )
+        self._closest = functools.partial(pybullet.getClosestPoints, physicsClientId=cid)
+        self._link_state = functools.partial(pybullet.getLinkState, physicsClientId=cid)
+        self._step = functools.partial(pybullet.stepSimulation, physicsClientId=cid)
+        pybullet.setGravity(*gravity, physicsClientId=cid)
+        pybullet.setTimeStep(time_step, physicsClientId=cid)
+        pybullet.setPhysicsEngineParameter(
+            numSolverIterations=solver_iterations, physicsClientId=cid
+        )
+        pybullet.setAdditionalSearchPath(str(DATA_DIR), physicsClientId=cid)
+
+    # -- connection -------------------------------------------------------------------------
+    @property
+    def connected(self) -> bool:
+        """Whether the client is still open."""
+        return self._id >= 0
+
+    def close(self) -> None:
+        """Disconnect (idempotent)."""
+        if self._id >= 0:
+            with contextlib.suppress(pybullet.error):  # server already gone
+                pybullet.disconnect(physicsClientId=self._id)
+            self._id = -1
+
+    def __enter__(self) -> Simulation:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    # -- bodies -----------------------------------------------------------------------------
+    def load_urdf(
+        self,
+        path: str | Path,
+        *,
+        position: Vec3 = (0.0, 0.0, 0.0),
+        fixed_base: bool = True,
+        scale: float = 1.0,
+        keep_link_order: bool = False,
+        quiet: bool = False,
+    ) -> int:
+        """Load a URDF (a path, or relative to :data:`DATA_DIR`); returns the body id."""
+        flags = pybullet.URDF_MAINTAIN_LINK_ORDER if keep_link_order else 0
+        with quiet_stdout() if quiet else contextlib.nullcontext():
+            try:
+                return pybullet.loadURDF(
+                    str(path),
+                    list(position),
+                    useFixedBase=fixed_base,
+                    globalScaling=scale,
+                    flags=flags,
+                    physicsClientId=self._id,
+                )
+            except pybullet.error as exc:
+                raise SafeShieldError(f"cannot load URDF {path}: {exc}") from None
+
+    def add_shape(
+        self,
+        kind: str,
+        radius: float,
+        length: float = 0.0,
+        rgba: Sequence[float] = (0.9, 0.3, 0.3, 1.0),
+        collide: bool = True,
+    ) -> int:
+        """A static (mass 0) ``"sphere"`` or ``"capsule"`` (axis along its local z), placed
+        out of the way; move it with :meth:`set_base_poses`."""
+        cid = self._id
+        if kind == "sphere":
+            col = pybullet.createCollisionShape(
+                pybullet.GEOM_SPHERE, radius=radius, physicsClientId=cid
+            )
+            vis = pybullet.createVisualShape(
+                pybullet.GEOM_SPHERE, radius=radius, rgbaColor=list(rgba), physicsClientId=cid
+            )
+        elif kind == "capsule":
+            col = pybullet.createCollisionShape(
+                pybullet.GEOM_CAPSULE, radius=radius, height=length, physicsClientId=cid
+            )
+            vis = pybullet.createVisualShape(
+                pybullet.GEOM_CAPSULE,
+                radius=radius,
+                length=length,
+                rgbaColor=list(rgba),
+                physicsClientId=cid,
+            )
+        else:
+            raise ValueError(f"shape kind must be 'sphere' or 'capsule', got {kind!r}")
+        return pybullet.createMultiBody(
+            0.0, col if collide else -1, vis, basePosition=[0.0, 0.0, -5.0], physicsClientId=cid
+        )
+
+    def disable_collisions(self, body_a: int, body_b: int) -> None:
+        """No dynamic collision between any link of ``body_a`` and ``body_b``'s base (contacts
+        are *measured* with closest-point queries instead)."""
+        for link in range(-1, self.num_joints(body_a)):
+            pybullet.setCollisionFilterPair(body_a, body_b, link, -1, 0, physicsClientId=self._id)
+
+    def num_joints(self, body: int) -> int:
+        """Number of joints (= links besides the base) of ``body``."""
+        return pybullet.getNumJoints(body, physicsClientId=self._id)
+
+    def joint_info(self, body: int, joint: int) -> JointInfo:
+        """Name, limits and child link of one joint."""
+        i = pybullet.getJointInfo(body, joint, physicsClientId=self._id)
+        return JointInfo(joint, i[1].decode(), i[12].decode(), i[8], i[9], i[10], i[11])
+
+    def joint_indices(self, body: int) -> dict[str, int]:
+        """Joint index by the name of the link it moves."""
+        return {self.joint_info(body, j).link_name: j for j in range(self.num_joints(body))}
+
+    # -- state ------------------------------------------------------------------------------
+    def reset_joints(
+        self, body: int, joints: Sequence[int], q: Sequence[float], qdot: Sequence[float] | None
+    ) -> None:
+        """Set joint angles (and velocities, default 0) exactly, without dynamics."""
+        reset = self._reset_joint
+        if qdot is None:
+            for j, qj in zip(joints, q):
+                reset(body, j, float(qj), 0.0)
+        else:
+            for j, qj, vj in zip(joints, q, qdot):
+                reset(body, j, float(qj), float(vj))
+
+    def reset_multidof_joints(
+        self, body: int, joints: Sequence[int], targets: Sequence[Sequence[float]]
+    ) -> None:
+        """Set spherical (quaternion ``x, y, z, w``) and revolute (``[angle]``) joints at once."""
+        pybullet.resetJointStatesMultiDof(body, list(joints), targets, physicsClientId=self._id)
+
+    def position_control(
+        self,
+        body: int,
+        joints: Sequence[int],
+        q: Sequence[float],
+        qdot: Sequence[float] | None = None,
+        forces: Sequence[float] | None = None,
+        gains: Sequence[float] | None = None,
+    ) -> None:
+        """Joint position-control targets (the motors act during :meth:`step`)."""
+        kwargs: dict = {"targetPositions": list(q)}
+        if qdot is not None:
+            kwargs["targetVelocities"] = list(qdot)
+        if forces is not None:
+            kwargs["forces"] = list(forces)
+        if gains is not None:
+            kwargs["positionGains"] = list(gains)
+        pybullet.setJointMotorControlArray(
+            body, list(joints), pybullet.POSITION_CONTROL, physicsClientId=self._id, **kwargs
+        )
+
+    def set_base_poses(
+        self, bodies: Sequence[int], positions: np.ndarray, quats: np.ndarray | None = None
+    ) -> None:
+        """Move bodies' bases (positions ``(n, 3)``, quaternions ``(n, 4)`` ``x, y, z, w``)."""
+        reset = self._reset_base
+        rows = quats.tolist() if quats is not None else [[0.0, 0.0, 0.0, 1.0]] * len(bodies)
+        for body, c, q in zip(bodies, positions.tolist(), rows):
+            reset(body, c, q)
+
+    def link_state(self, body: int, link: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """World position and quaternion of a link's URDF frame and its linear velocity."""
+        s = self._link_state(body, link, computeLinkVelocity=1, computeForwardKinematics=1)
+        return np.asarray(s[4]), np.asarray(s[5]), np.asarray(s[6])
+
+    def link_positions(
+        self, body: int, links: Sequence[int], centre_of_mass: bool = False
+    ) -> np.ndarray:
+        """World positions ``(n, 3)`` of links' URDF frames (or centres of mass)."""
+        states = pybullet.getLinkStates(
+            body, list(links), computeForwardKinematics=True, physicsClientId=self._id
+        )
+        k = 0 if centre_of_mass else 4
+        return np.array([s[k] for s in states], dtype=float)
+
+    def link_boxes(self, body: int) -> list[tuple[np.ndarray, np.ndarray]]:
+        """Axis-aligned bounding boxes ``(low, high)`` of the base (first) and every link."""
+        out = []
+        for link in range(-1, self.num_joints(body)):
+            lo, hi = pybullet.getAABB(body, link, physicsClientId=self._id)
+            out.append((np.asarray(lo, dtype=float), np.asarray(hi, dtype=float)))
+        return out
+
+    def inverse_kinematics(
+        self,
+        body: int,
+        link: int,
+        position: np.ndarray,
+        orientation: Sequence[float],
+        iterations: int,
+        threshold: float,
+    ) -> np.ndarray:
+        """PyBullet's IK: joint angles of all movable joints placing ``link`` at the pose."""
+        q = pybullet.calculateInverseKinematics(
+            body,
+            link,
+            position.tolist(),
+            list(orientation),
+            maxNumIterations=iterations,
+            residualThreshold=threshold,
+            physicsClientId=self._id,
+        )
+        return np.asarray(q, dtype=float)
+
+    def snapshot(self) -> int:
+        """Save the whole physics state in memory (solver warm starts included)."""
+        return pybullet.saveState(physicsClientId=self._id)
+
+    def restore(self, state: int) -> None:
+        """Restore a :meth:`snapshot` bit-identically."""
+        pybullet.restoreState(state, physicsClientId=self._id)
+
+    def step(self) -> None:
+        """One physics step (motors, gravity, contacts)."""
+        self._step()
+
+    # -- contacts ---------------------------------------------------------------------------
+    def closest_points(self, body_a: int, body_b: int, max_distance: float) -> list[ContactPoint]:
+        """Closest-point pairs between two bodies within ``max_distance`` (m)."""
+        return [ContactPoint(p[3], p[4], p[8]) for p in self._closest(body_a, body_b, max_distance)]
+
+    def touching(self, body: int, others: Sequence[int]) -> bool:
+        """Whether ``body`` touches (distance <= 0) any of ``others``."""
+        closest = self._closest
+        return any(closest(body, other, 0.0) for other in others)
+
+    def min_distance(self, body: int, others: Sequence[int], max_distance: float) -> float:
+        """Smallest distance (m) from ``body`` to any of ``others``, capped at ``max_distance``."""
+        best = max_distance
+        closest = self._closest
+        for other in others:
+            for p in closest(body, other, max_distance):
+                best = min(best, p[8])
+        return best
+
+    # -- rendering --------------------------------------------------------------------------
+    def render(
+        self,
+        width: int,
+        height: int,
+        eye: Vec3,
+        target: Vec3,
+        up: Vec3 = (0.0, 0.0, 1.0),
+        fov_deg: float = 50.0,
+        near: float = 0.05,
+        far: float = 6.0,
+    ) -> np.ndarray:
+        """An RGB image ``(height, width, 3)`` uint8 from a pinhole camera (CPU renderer)."""
+        cid = self._id
+        view = pybullet.computeViewMatrix(list(eye), list(target), list(up), physicsClientId=cid)
+        proj = pybullet.computeProjectionMatrixFOV(
+            fov=fov_deg, aspect=width / height, nearVal=near, farVal=far, physicsClientId=cid
+        )
+        img = pybullet.getCameraImage(
+            width, height, view, proj, renderer=pybullet.ER_TINY_RENDERER, physicsClientId=cid
+        )
+        rgba = np.reshape(np.asarray(img[2], dtype=np.uint8), (height, width, 4))
+        return rgba[:, :, :3].copy()
