@@ -19,7 +19,11 @@ import time
 import numpy as np
 import torch
 
-from policies import rl
+from policies.rl.config import parse_train_config
+from policies.rl.envs import make_vec_env
+from policies.rl.hyperparams import OFF_POLICY
+from policies.rl.train import build_model
+from safeshield_env import ENV_ID, SHIELDED_ENV_ID
 from safeshield_env.config import config_path, load_yaml
 
 try:
@@ -32,17 +36,24 @@ def measure(algo: str, shield: bool, steps: int, n_envs: int, seed: int) -> dict
     """Train ``algo`` for ``steps`` env steps; returns steps/s of ``learn`` and setup time."""
     t0 = time.perf_counter()
     data = load_yaml(config_path("train", algo))
-    hyper = dict(data[rl.ENV_ID])
-    if algo in rl.OFF_POLICY:
+    hyper = dict(data[ENV_ID])
+    if algo in OFF_POLICY:
         hyper["learning_starts"] = min(int(hyper.get("learning_starts", 100)), steps // 5)
-    data[rl.ENV_ID] = hyper
-    data.pop(rl.SHIELDED_ENV_ID, None)
-    cfg = rl.parse_train_config(algo, data, f"configs/train/{algo}.yaml", shield=shield,
-                                timesteps=steps, seed=seed, n_envs=n_envs)
+    data[ENV_ID] = hyper
+    data.pop(SHIELDED_ENV_ID, None)
+    cfg = parse_train_config(
+        algo,
+        data,
+        f"configs/train/{algo}.yaml",
+        shield=shield,
+        timesteps=steps,
+        seed=seed,
+        n_envs=n_envs,
+    )
     torch.set_num_threads(cfg.train.num_threads)
-    venv = rl.make_vec_env(cfg)
+    venv = make_vec_env(cfg)
     try:
-        model = rl.build_model(cfg, venv)
+        model = build_model(cfg, venv)
         setup = time.perf_counter() - t0
         t1 = time.perf_counter()
         model.learn(steps)
@@ -58,11 +69,19 @@ def main() -> None:
     ap.add_argument("--algos", default="ppo,sac", help="comma-separated (default ppo,sac)")
     ap.add_argument("--ppo-steps", type=int, default=4096)
     ap.add_argument("--sac-steps", type=int, default=1500)
-    ap.add_argument("--n-envs", type=int, default=1,
-                    help="parallel envs (default 1: one process, comparable across machines)")
+    ap.add_argument(
+        "--n-envs",
+        type=int,
+        default=1,
+        help="parallel envs (default 1: one process, comparable across machines)",
+    )
     ap.add_argument("--seed", type=int, default=0)
-    ap.add_argument("--rounds", type=int, default=1,
-                    help="alternating shield/no-shield rounds; the median is reported")
+    ap.add_argument(
+        "--rounds",
+        type=int,
+        default=1,
+        help="alternating shield/no-shield rounds; the median is reported",
+    )
     args = ap.parse_args()
 
     res: dict = {"n_envs": args.n_envs, "torch_threads": 1}

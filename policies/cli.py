@@ -1,24 +1,246 @@
-"""The ``safeshield`` command line: one subcommand per job.
+"""The ``safeshield`` command line: one subcommand per job, each a thin front of a library call.
 
-Each job module exposes ``register(subparsers)``, which adds its parser and sets
-``func(args) -> int``; this module only assembles them and turns input errors into one line.
+=============  ==========================================================================
+``demo``       :func:`policies.experiments.demo.run_demo`
+``reproduce``  :func:`policies.experiments.reproduce.reproduce` (the paper's experiment)
+``fit-hsmm``   :func:`policies.models.get_model` (fit and cache a letter's HSMM)
+``train``      :func:`policies.rl.train.train`
+``evaluate``   :func:`policies.rl.evaluate.evaluate`
+=============  ==========================================================================
+
+Each job's library is imported only when its subcommand runs, so building the parser (and
+``safeshield --help``) imports neither torch nor the HSMM stack. Bad input ends with one line
+naming it (exit code 2).
 """
 
 from __future__ import annotations
 
 import argparse
-import importlib
+import json
 import sys
+import time
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
 
+from policies.rl import ALGO_NAMES
 from safeshield_env.errors import SafeShieldError
 
-#: Modules providing subcommands, in help order.
-COMMAND_MODULES: tuple[str, ...] = (
-    "policies.demo",
-    "policies.reproduce",
-    "policies.fit",
-    "policies.train",
-    "policies.evaluate",
+LETTERS = ("S", "M", "C")
+#: ``--policy`` choices of ``evaluate`` (checked against the library's list by the tests).
+EVAL_POLICIES = ("hsmm-mpc", "zero", "random")
+
+
+def _env_options(p: argparse.ArgumentParser, what: str = "") -> None:
+    """``--letter`` and ``--human``, the env options several jobs share."""
+    p.add_argument("--letter", choices=LETTERS, help=f"letter{what}")
+    p.add_argument(
+        "--human",
+        help="motion spec (deepmimic:<clip>, a .csv/.bvh/.npz) or 'none'"
+        + (" (config: env.human_motion)" if what else ""),
+    )
+
+
+def _env_kwargs(args: argparse.Namespace) -> dict[str, Any]:
+    """The env keyword arguments of ``--letter`` / ``--human``."""
+    kw: dict[str, Any] = {}
+    if args.letter:
+        kw["letter"] = args.letter
+    if args.human:
+        kw["human_motion"] = None if args.human == "none" else args.human
+    return kw
+
+
+def _shield_flags(p: argparse.ArgumentParser, default_help: str) -> None:
+    sh = p.add_mutually_exclusive_group()
+    sh.add_argument("--shield", dest="shield", action="store_true", default=None, help=default_help)
+    sh.add_argument("--no-shield", dest="shield", action="store_false")
+
+
+# --- demo -------------------------------------------------------------------------------------
+def _add_demo(sub) -> None:
+    d = sub.add_parser("demo", help="one episode with a scripted tracking controller")
+    d.add_argument("--out", default="results/demo", help="output folder (default results/demo)")
+    d.add_argument("--seed", type=int, default=0)
+    _env_options(d)
+    d.set_defaults(func=_demo)
+
+
+def _demo(args: argparse.Namespace) -> int:
+    from policies.experiments.demo import run_demo
+
+    summary = run_demo(args.out, seed=args.seed, **_env_kwargs(args))
+    print(json.dumps(summary, indent=2))
+    print(f"wrote {args.out}/frame.png, {args.out}/paths.png, {args.out}/summary.json")
+    return 0
+
+
+# --- reproduce --------------------------------------------------------------------------------
+def _add_reproduce(sub) -> None:
+    p = sub.add_parser("reproduce", help="the paper's experiment: Table II, Table III, Fig. 5")
+    p.add_argument(
+        "--config", default=None, help="experiment YAML (default configs/experiments/paper.yaml)"
+    )
+    p.add_argument("--out", default="results/paper")
+    p.add_argument("--human", default=None, help="human motion spec (overrides the config)")
+    p.add_argument("--seeds", type=int, default=None, help="number of placements (default: config)")
+    p.add_argument("--letters", default=None, help="comma-separated subset, e.g. M,C")
+    p.add_argument("--resume", action="store_true", help="skip cells already in <out>/cells")
+    p.set_defaults(func=_reproduce)
+
+
+def _reproduce(args: argparse.Namespace) -> int:
+    from policies.experiments.reproduce import load_experiment, reproduce
+
+    over: dict[str, Any] = {"human_motion": args.human, "seeds": args.seeds}
+    if args.letters:
+        over["letters"] = [s.strip() for s in args.letters.split(",") if s.strip()]
+    cfg = load_experiment(args.config, **over)
+    res = reproduce(cfg, args.out, resume=args.resume)
+    print((Path(args.out) / "table2.md").read_text())
+    print((Path(args.out) / "table3.md").read_text())
+    print(f"cells run: {res['cells_run']}, resumed: {res['cells_skipped']}; wrote {args.out}/")
+    return 0
+
+
+# --- fit-hsmm ---------------------------------------------------------------------------------
+def _add_fit_hsmm(sub) -> None:
+    p = sub.add_parser("fit-hsmm", help="fit and cache the HSMM of a letter")
+    p.add_argument("--letter", required=True, choices=LETTERS)
+    p.add_argument(
+        "--config", default=None, help="policy config (default configs/policy/hsmm_<L>.yaml)"
+    )
+    p.add_argument(
+        "--cache-dir", default=None, help="default $SAFESHIELD_CACHE_DIR or ~/.cache/safeshield"
+    )
+    p.add_argument("--refit", action="store_true", help="fit again even if cached")
+    p.set_defaults(func=_fit_hsmm)
+
+
+def _fit_hsmm(args: argparse.Namespace) -> int:
+    from policies.models import default_cache_dir, get_model, load_demos, load_policy_config
+
+    cfg = load_policy_config(args.config or args.letter)
+    t0 = time.perf_counter()
+    model = get_model(args.letter, cfg, cache_dir=args.cache_dir, refit=args.refit)
+    demos = load_demos(cfg)
+    print(
+        f"HSMM {args.letter}: K={model.n_states}, d_max={model.d_max}, "
+        f"log-likelihood {model.log_likelihood_:.1f} over {len(demos)} demonstrations "
+        f"({time.perf_counter() - t0:.1f} s, cache {args.cache_dir or default_cache_dir()})"
+    )
+    return 0
+
+
+# --- train ------------------------------------------------------------------------------------
+def _add_train(sub) -> None:
+    t = sub.add_parser(
+        "train",
+        help="train an SB3 agent (PPO, SAC, TD3) with or without the shield",
+        description="Train an SB3 agent on SafeShield/DrawLetter-v0. Ctrl-C saves a checkpoint; "
+        "--resume --out RUN continues it to the same total step count.",
+    )
+    t.add_argument("--algo", required=True, choices=ALGO_NAMES)
+    t.add_argument(
+        "--config",
+        help="train config: a name under configs/train or a YAML path "
+        "(default configs/train/<algo>.yaml)",
+    )
+    _shield_flags(t, "train inside the shield (default: the config's shield.enabled)")
+    t.add_argument("--timesteps", type=int, help="total env steps (config: n_timesteps)")
+    t.add_argument("--seed", type=int, help="seed (config: train.seed)")
+    t.add_argument("--n-envs", type=int, help="parallel envs (config: n_envs)")
+    _env_options(t, " (config: env.letter)")
+    t.add_argument("--out", help="run folder (default runs/<algo>_<shield|noshield>_s<seed>)")
+    t.add_argument(
+        "--resume", action="store_true", help="continue the run in --out from its latest checkpoint"
+    )
+    t.add_argument("--no-progress-bar", action="store_true", help="no progress bar")
+    t.add_argument(
+        "--verbose",
+        type=int,
+        default=1,
+        choices=[0, 1, 2],
+        help="SB3 verbosity (default 1: training tables)",
+    )
+    t.set_defaults(func=_train)
+
+
+def _train(args: argparse.Namespace) -> int:
+    from policies.rl.train import train
+
+    res = train(
+        args.algo,
+        args.config,
+        shield=args.shield,
+        timesteps=args.timesteps,
+        seed=args.seed,
+        n_envs=args.n_envs,
+        out=args.out,
+        resume=args.resume,
+        env_overrides=_env_kwargs(args) or None,
+        progress_bar=not args.no_progress_bar,
+        verbose=args.verbose,
+    )
+    summary = {
+        "run_dir": str(res.run_dir),
+        "model": str(res.model_path),
+        "timesteps": res.num_timesteps,
+        "training": res.training,
+        "last_eval": res.last_eval,
+    }
+    print(json.dumps(summary, indent=2))
+    return 0
+
+
+# --- evaluate ---------------------------------------------------------------------------------
+def _add_evaluate(sub) -> None:
+    e = sub.add_parser(
+        "evaluate", help="evaluate a trained model or a named policy, with or without the shield"
+    )
+    which = e.add_mutually_exclusive_group(required=True)
+    which.add_argument("--model", help="SB3 model .zip (VecNormalize stats loaded from beside it)")
+    which.add_argument("--policy", choices=EVAL_POLICIES, help="a named policy")
+    _shield_flags(e, "run inside the shield (default: as trained; on for --policy)")
+    e.add_argument("--episodes", type=int, default=5, help="number of episodes (default 5)")
+    e.add_argument("--seed", type=int, default=0, help="episode i resets with seed + i")
+    _env_options(e)
+    e.add_argument("--stochastic", action="store_true", help="sample actions of an SB3 model")
+    e.add_argument("--json", action="store_true", help="print the summary as JSON on the last line")
+    e.add_argument("--out", help="also write per-episode figures and summary to this JSON file")
+    e.set_defaults(func=_evaluate)
+
+
+def _evaluate(args: argparse.Namespace) -> int:
+    from policies.rl.evaluate import evaluate, format_table
+    from safeshield_env.atomic import atomic_open
+
+    ev = evaluate(
+        model=args.model,
+        policy=args.policy,
+        shield=args.shield,
+        episodes=args.episodes,
+        seed=args.seed,
+        env_kwargs=_env_kwargs(args),
+        deterministic=not args.stochastic,
+    )
+    print(format_table(ev))
+    if args.out:
+        with atomic_open(args.out) as f:
+            json.dump(ev.as_dict(), f, indent=2)
+        print(f"wrote {args.out}")
+    if args.json:
+        print(json.dumps(ev.summary, sort_keys=True))
+    return 0
+
+
+#: Subcommand builders, in help order.
+COMMANDS: tuple[Callable[[Any], None], ...] = (
+    _add_demo,
+    _add_reproduce,
+    _add_fit_hsmm,
+    _add_train,
+    _add_evaluate,
 )
 
 
@@ -28,8 +250,8 @@ def build_parser() -> argparse.ArgumentParser:
         prog="safeshield", description="safeshield: formally safe robot motion beside people"
     )
     sub = ap.add_subparsers(dest="command", required=True)
-    for name in COMMAND_MODULES:
-        importlib.import_module(name).register(sub)
+    for add in COMMANDS:
+        add(sub)
     return ap
 
 

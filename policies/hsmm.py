@@ -58,8 +58,6 @@ from __future__ import annotations
 
 import json
 import math
-import os
-import tempfile
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
@@ -67,6 +65,7 @@ from typing import Any
 import numpy as np
 from scipy.linalg import solve_triangular
 
+from safeshield_env.atomic import atomic_open
 from safeshield_env.config import require
 from safeshield_env.errors import DemoDataError, SafeShieldError
 
@@ -1051,25 +1050,17 @@ class HSMM:
     def save(self, path: str | Path) -> Path:
         """Write the model to ``.npz`` (arrays + a JSON metadata string) or ``.json``.
 
-        Written atomically (temporary file, then rename); no pickle either way.
+        Written atomically (:func:`safeshield_env.atomic.atomic_open`); no pickle either way.
         """
         path = Path(path)
         data = self.to_dict()
-        path.parent.mkdir(parents=True, exist_ok=True)
-        fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-        try:
-            with os.fdopen(fd, "wb") as f:
-                if path.suffix == ".json":
-                    f.write(json.dumps(data).encode())
-                else:
-                    arrays = {a: getattr(self, a) for a in self._ARRAYS}
-                    meta = {kk: v for kk, v in data.items() if kk not in self._ARRAYS}
-                    np.savez(f, meta=np.array(json.dumps(meta)), **arrays)
-            os.replace(tmp, path)
-        except BaseException:
-            if os.path.exists(tmp):
-                os.unlink(tmp)
-            raise
+        with atomic_open(path, "wb") as f:
+            if path.suffix == ".json":
+                f.write(json.dumps(data).encode())
+            else:
+                arrays = {a: getattr(self, a) for a in self._ARRAYS}
+                meta = {kk: v for kk, v in data.items() if kk not in self._ARRAYS}
+                np.savez(f, meta=np.array(json.dumps(meta)), **arrays)
         return path
 
     @classmethod

@@ -1,4 +1,5 @@
-"""A scripted policy: PD tracking of the env's reference with acceleration feedforward."""
+"""Scripted and trivial policies (``obs -> action``): PD tracking of the env's reference, uniform
+random actions, and no action at all."""
 
 from __future__ import annotations
 
@@ -28,3 +29,29 @@ class TrackingController:
         e = obs[..., OBS["ref_pos"]] - obs[..., OBS["ee_pos"]]
         de = obs[..., OBS["ref_vel"]] - obs[..., OBS["ee_vel"]]
         return np.clip((self.kp * e + self.kd * de) / self.a_max, -1.0, 1.0).astype(np.float32)
+
+
+class RandomPolicy:
+    """Uniform random actions in ``[-1, 1]^dim`` (float32) from its own generator.
+
+    Parameters
+    ----------
+    seed : int
+        Seed of the generator (``numpy.random.default_rng``); two policies with one seed give
+        the same actions.
+    dim : int
+        Action dimension.
+    """
+
+    def __init__(self, seed: int = 0, dim: int = 3):
+        self.rng = np.random.default_rng(seed)
+        self.dim = int(dim)
+
+    def __call__(self, obs: np.ndarray) -> np.ndarray:
+        """The next random action (the observation is ignored)."""
+        return self.rng.uniform(-1.0, 1.0, self.dim).astype(np.float32)
+
+
+def zero_policy(obs: np.ndarray) -> np.ndarray:
+    """No acceleration: the EE keeps its (initially zero) velocity."""
+    return np.zeros(3, dtype=np.float32)

@@ -1,7 +1,14 @@
-"""Run any policy in the env (optionally under the shield) and collect per-episode figures.
+"""Run any policy in the env (optionally under the shield) and collect per-episode figures: the
+one episode loop that every job uses (evaluation, the paper's experiment, the demo, training's
+periodic evaluation).
 
-A *policy* is any of: a callable ``obs -> action``; a stable-baselines3 model; anything with
-SB3's ``predict(obs, state=None, episode_start=None, deterministic=True) -> (action, state)``.
+A *policy* is any of: a callable ``obs -> action`` (its ``reset()``, if it has one, is called at
+every episode start); a stable-baselines3 model; anything with SB3's
+``predict(obs, state=None, episode_start=None, deterministic=True) -> (action, state)``.
+
+What a job needs beyond the figures (trajectories, frames, its own end of an episode) it gets
+from a per-step hook: ``on_step(step: Step) -> bool | None``, called once after each reset
+(``step.t == 0``) and after every step; a true return ends the episode there.
 """
 
 from __future__ import annotations
@@ -16,6 +23,47 @@ import numpy as np
 from safeshield_env.errors import SafeShieldError
 
 Policy = Any  # callable, SB3 model, or object with .predict
+
+
+@dataclass(frozen=True)
+class Step:
+    """What :func:`run_episodes`' hook sees: the env and one step of an episode.
+
+    Attributes
+    ----------
+    env : gymnasium.Env
+        The env being run (the simulation behind it: ``env.unwrapped``).
+    episode, seed : int
+        Episode index and its reset seed.
+    t : int
+        Steps done in this episode: 0 right after the reset, then 1, 2, ...
+    obs : ndarray
+        The observation after the step (the reset's at ``t == 0``).
+    action : ndarray or None
+        The policy's action of this step, as given to ``env.step`` (None at ``t == 0``); what
+        the shield executed instead is in ``info["shield"]["executed_action"]``.
+    reward : float
+        The step's reward (0.0 at ``t == 0``).
+    terminated, truncated : bool
+        The step's flags (False at ``t == 0``).
+    info : dict
+        The step's info (the reset's at ``t == 0``).
+    """
+
+    env: gym.Env
+    episode: int
+    seed: int
+    t: int
+    obs: np.ndarray
+    action: np.ndarray | None
+    reward: float
+    terminated: bool
+    truncated: bool
+    info: dict[str, Any]
+
+
+#: ``on_step(step) -> bool | None``: a true return ends the episode after ``step``.
+StepHook = Callable[[Step], bool | None]
 
 
 @dataclass
@@ -95,14 +143,14 @@ def run_episodes(
     episodes: int = 1,
     seed: int = 0,
     deterministic: bool = True,
-    on_step: Callable[[int, np.ndarray, float, dict], None] | None = None,
+    on_step: StepHook | None = None,
 ) -> list[EpisodeStats]:
     """Run ``episodes`` episodes of ``policy`` in ``env`` (shielded or not: it is the env).
 
     Parameters
     ----------
     env : gymnasium.Env
-        E.g. ``ShieldWrapper(gym.make("SafeShield/DrawLetter-v0"))``.
+        E.g. ``make_env(shield=True)`` (:func:`safeshield_env.shield.factory.make_env`).
     policy : callable, SB3 model or predict-haver
         See the module docstring.
     episodes : int
@@ -112,7 +160,11 @@ def run_episodes(
     deterministic : bool
         Passed to ``predict``.
     on_step : callable, optional
-        ``on_step(episode, obs, reward, info)`` after every step (e.g. to record a trajectory).
+        ``on_step(step)`` with a :class:`Step` after each reset (``t == 0``) and after every
+        step. If it returns a true value the episode ends there, as if truncated (the figures
+        count the steps done so far; at ``t == 0``: none). Use it to record trajectories,
+        render frames, read the policy's or the simulation's state, or end an episode by a
+        rule of one's own.
 
     Returns
     -------
@@ -123,23 +175,31 @@ def run_episodes(
     act = as_policy(policy, deterministic)
     out = []
     for ep in range(episodes):
-        obs, info = env.reset(seed=seed + ep)
+        ep_seed = seed + ep
+        obs, info = env.reset(seed=ep_seed)
         if hasattr(act, "reset"):
             act.reset()
-        ret, steps, errs, done = 0.0, 0, [], False
+        ret, steps, errs = 0.0, 0, []
+        done = on_step is not None and bool(
+            on_step(Step(env, ep, ep_seed, 0, obs, None, 0.0, False, False, info))
+        )
         while not done:
-            obs, r, term, trunc, info = env.step(act(obs))
+            action = act(obs)
+            obs, r, term, trunc, info = env.step(action)
             ret += float(r)
             steps += 1
             errs.append(info.get("tracking_error", np.nan))
             done = bool(term or trunc)
             if on_step is not None:
-                on_step(ep, obs, float(r), info)
+                step = Step(
+                    env, ep, ep_seed, steps, obs, action, float(r), bool(term), bool(trunc), info
+                )
+                done = bool(on_step(step)) or done
         shield = info.get("shield", {})
         out.append(
             EpisodeStats(
                 episode=ep,
-                seed=seed + ep,
+                seed=ep_seed,
                 steps=steps,
                 return_=ret,
                 success=bool(info.get("is_success", False)),

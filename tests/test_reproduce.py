@@ -6,7 +6,12 @@ import csv
 
 import pytest
 
-from policies.reproduce import ExperimentConfig, load_experiment, reproduce, shape_deviation
+from policies.experiments.reproduce import (
+    ExperimentConfig,
+    load_experiment,
+    reproduce,
+    shape_deviation,
+)
 from safeshield_env.errors import ConfigError
 
 

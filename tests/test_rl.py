@@ -23,9 +23,11 @@ from stable_baselines3 import PPO, SAC
 from stable_baselines3.common.buffers import ReplayBuffer
 from stable_baselines3.common.callbacks import BaseCallback
 
-from policies import rl
 from policies.cli import main as cli_main
-from policies.evaluate import SUMMARY_KEYS
+from policies.rl import buffers, checkpoints, envs
+from policies.rl import config as rl_config
+from policies.rl import train as rl_train
+from policies.rl.evaluate import SUMMARY_KEYS
 from safeshield_env import ENV_ID, SHIELDED_ENV_ID
 from safeshield_env.errors import ConfigError, SafeShieldError
 
@@ -88,13 +90,13 @@ class RecordBufferWrites(BaseCallback):
 
 
 @pytest.fixture(scope="module")
-def ppo_run(tmp_path_factory) -> rl.TrainResult:
+def ppo_run(tmp_path_factory) -> rl_train.TrainResult:
     """Shielded PPO, 2 envs in subprocesses, VecNormalize, periodic eval and checkpoints."""
     d = tmp_path_factory.mktemp("ppo")
     cfg = write_config(d / "ppo.yaml", "ppo", {"n_timesteps": 2048, "n_envs": 2, "n_steps": 512,
                                                "normalize": True},
                        train={"eval_freq": 1024, "eval_episodes": 1, "checkpoint_freq": 1024})
-    return rl.train("ppo", cfg, out=d / "run")
+    return rl_train.train("ppo", cfg, out=d / "run")
 
 
 def test_ppo_shielded_run_writes_loadable_model(ppo_run):
@@ -105,7 +107,7 @@ def test_ppo_shielded_run_writes_loadable_model(ppo_run):
         assert (run / f).is_file(), f
     assert [h["timesteps"] for h in json.loads((run / "evaluations.json").read_text())] == [
         1024, 2048]
-    assert [c.steps for c in rl.list_checkpoints(run / "checkpoints")] == [1024, 2048]
+    assert [c.steps for c in checkpoints.list_checkpoints(run / "checkpoints")] == [1024, 2048]
     from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
 
     tags = set(EventAccumulator(str(run / "tb")).Reload().Tags()["scalars"])
@@ -113,9 +115,9 @@ def test_ppo_shielded_run_writes_loadable_model(ppo_run):
             "safety/contacts_while_moving_total", "rollout/success", "eval/return_mean",
             "eval/contacts_while_moving", "eval/interventions_mean"} <= tags
     header = (run / "monitor" / "0.monitor.csv").read_text().splitlines()[1]
-    assert header.split(",")[3:] == list(rl.EPISODE_KEYS)
+    assert header.split(",")[3:] == list(envs.EPISODE_KEYS)
 
-    trained = rl.load_trained(run / "final_model.zip")
+    trained = checkpoints.load_trained(run / "final_model.zip")
     assert trained.algo == "ppo" and isinstance(trained.policy.model, PPO)
     assert trained.vecnormalize == run / "final_model_vecnormalize.pkl"
     assert trained.config is not None and trained.config.shield.enabled
@@ -154,10 +156,11 @@ def test_evaluate_named_policy_and_out_file(tmp_path, capsys):
 def test_hsmm_mpc_policy_is_imported_lazily(monkeypatch):
     import types
 
-    from policies import evaluate as ev
+    from policies.rl import evaluate as ev
+    from policies.scripted import zero_policy
 
     monkeypatch.setitem(sys.modules, "policies.hsmm_mpc", None)  # import fails
-    with pytest.raises(SafeShieldError, match="needs policies.hsmm_mpc.HSMMMPCPolicy"):
+    with pytest.raises(ImportError, match="policies.hsmm_mpc"):
         ev.evaluate(policy="hsmm-mpc", shield=False, episodes=1)
 
     built = []
@@ -166,7 +169,7 @@ def test_hsmm_mpc_policy_is_imported_lazily(monkeypatch):
         @classmethod
         def from_env(cls, env):
             built.append(env.unwrapped.cfg.letter)
-            return ev.zero_policy
+            return zero_policy
 
     monkeypatch.setitem(sys.modules, "policies.hsmm_mpc", types.SimpleNamespace(HSMMMPCPolicy=Fake))
     res = ev.evaluate(policy="hsmm-mpc", shield=False, episodes=1, env_kwargs={"letter": "C"})
@@ -189,14 +192,14 @@ def test_rl_zoo3_model_folder_is_understood(ppo_run, tmp_path):
     from collections import OrderedDict
 
     src = ppo_run.run_dir
-    assert rl.detect_algo(src / "final_model.zip") == "ppo"
+    assert checkpoints.detect_algo(src / "final_model.zip") == "ppo"
     sub = tmp_path / "SafeShield-DrawLetter-v0"
     sub.mkdir()
     shutil.copy(src / "final_model.zip", tmp_path / "SafeShield-DrawLetter-v0.zip")
     shutil.copy(src / "final_model_vecnormalize.pkl", sub / "vecnormalize.pkl")
     args = OrderedDict(algo="ppo", env=ENV_ID, env_kwargs={"letter": "S"})
     (sub / "args.yml").write_text(yaml.dump(args))
-    trained = rl.load_trained(tmp_path / "SafeShield-DrawLetter-v0.zip")
+    trained = checkpoints.load_trained(tmp_path / "SafeShield-DrawLetter-v0.zip")
     assert trained.config is None and trained.algo == "ppo"
     assert trained.vecnormalize == sub / "vecnormalize.pkl"
     assert trained.env_kwargs == {"letter": "S"} and trained.shield is False
@@ -208,27 +211,27 @@ def test_model_without_its_vecnormalize_is_refused(ppo_run, tmp_path):
     shutil.copy(ppo_run.run_dir / "config.yaml", tmp_path / "config.yaml")
     shutil.copy(ppo_run.run_dir / "final_model.zip", tmp_path / "m.zip")
     with pytest.raises(SafeShieldError, match="vecnormalize.pkl is missing"):
-        rl.load_trained(tmp_path / "m.zip")
+        checkpoints.load_trained(tmp_path / "m.zip")
 
 
 def test_ppo_ctrl_c_checkpoint_and_resume_keeps_vecnormalize(tmp_path):
     cfg = write_config(tmp_path / "ppo.yaml", "ppo", {"n_timesteps": 1024, "normalize": True})
     run = tmp_path / "run"
     with pytest.raises(KeyboardInterrupt):
-        rl.train("ppo", cfg, out=run, callbacks=[InterruptAt(512)])
-    ckpts = rl.list_checkpoints(run / "checkpoints")
+        rl_train.train("ppo", cfg, out=run, callbacks=[InterruptAt(512)])
+    ckpts = checkpoints.list_checkpoints(run / "checkpoints")
     assert [c.steps for c in ckpts] == [512]
-    with open(rl.companion(ckpts[0].model, "vecnormalize.pkl"), "rb") as f:
+    with open(checkpoints.companion(ckpts[0].model, "vecnormalize.pkl"), "rb") as f:
         saved = pickle.load(f)
     assert saved.obs_rms.count > 512  # steps plus reset observations
 
     with pytest.raises(SafeShieldError, match="already holds a run"):
-        rl.train("ppo", cfg, out=run)
+        rl_train.train("ppo", cfg, out=run)
     with pytest.raises(SafeShieldError, match="cannot change"):
-        rl.train("ppo", out=run, resume=True, shield=False)
+        rl_train.train("ppo", out=run, resume=True, shield=False)
 
     probe = InterruptAt(10**9)
-    res = rl.train("ppo", out=run, resume=True, callbacks=[probe])
+    res = rl_train.train("ppo", out=run, resume=True, callbacks=[probe])
     assert res.num_timesteps == 1024
     # resumed with the checkpoint's statistics (plus the reset observation), not fresh ones
     expected = copy.deepcopy(saved.obs_rms)
@@ -251,18 +254,18 @@ def test_sac_shielded_executed_actions_and_resume_with_replay_buffer(tmp_path):
     run = tmp_path / "run"
     rec = RecordBufferWrites()
     with pytest.raises(KeyboardInterrupt):
-        rl.train("sac", cfg, out=run, callbacks=[rec, InterruptAt(300)])
-    ckpt = rl.list_checkpoints(run / "checkpoints")[-1]
+        rl_train.train("sac", cfg, out=run, callbacks=[rec, InterruptAt(300)])
+    ckpt = checkpoints.list_checkpoints(run / "checkpoints")[-1]
     assert ckpt.steps == 300
-    assert rl.companion(ckpt.model, "replay_buffer.pkl").is_file()
-    res = rl.train("sac", out=run, resume=True, callbacks=[rec])
+    assert checkpoints.companion(ckpt.model, "replay_buffer.pkl").is_file()
+    res = rl_train.train("sac", out=run, resume=True, callbacks=[rec])
     assert res.num_timesteps == 600
 
     model = SAC.load(run / "final_model.zip")
-    model.load_replay_buffer(rl.companion(rl.list_checkpoints(run / "checkpoints")[-1].model,
-                                          "replay_buffer.pkl"))
+    last = checkpoints.list_checkpoints(run / "checkpoints")[-1]
+    model.load_replay_buffer(checkpoints.companion(last.model, "replay_buffer.pkl"))
     buf = model.replay_buffer
-    assert isinstance(buf, rl.ExecutedActionReplayBuffer)
+    assert isinstance(buf, buffers.ExecutedActionReplayBuffer)
     # the interrupted step (300) was never stored; everything else was, across the resume
     assert buf.size() == 599
     intervened = 0
@@ -279,18 +282,18 @@ def test_sac_shielded_executed_actions_and_resume_with_replay_buffer(tmp_path):
 def test_td3_tiny_run_with_zoo_action_noise(tmp_path):
     cfg = write_config(tmp_path / "td3.yaml", "td3",
                        {"n_timesteps": 300, "noise_type": "normal", "noise_std": 0.1})
-    res = rl.train("td3", cfg, out=tmp_path / "run")
+    res = rl_train.train("td3", cfg, out=tmp_path / "run")
     assert res.num_timesteps == 300
-    trained = rl.load_trained(res.model_path)
+    trained = checkpoints.load_trained(res.model_path)
     assert trained.algo == "td3" and trained.vecnormalize is None
-    assert rl.detect_algo(res.model_path) == "td3"
+    assert checkpoints.detect_algo(res.model_path) == "td3"
 
 
 def test_default_learns_from_proposed_action(tmp_path):
-    cfg = rl.load_train_config("sac", write_config(tmp_path / "s.yaml", "sac", {}))
-    venv = rl.make_vec_env(cfg)
+    cfg = rl_config.load_train_config("sac", write_config(tmp_path / "s.yaml", "sac", {}))
+    venv = envs.make_vec_env(cfg)
     try:
-        assert rl.build_model(cfg, venv).replay_buffer_class is ReplayBuffer
+        assert rl_train.build_model(cfg, venv).replay_buffer_class is ReplayBuffer
     finally:
         venv.close()
 
@@ -300,10 +303,10 @@ def test_executed_buffer_actions_scaling():
     buffer = np.array([[0.1, 0.2, 0.3], [0.4, 0.5, 0.6]], dtype=np.float32)
     infos = [{"shield": {"intervened": True, "executed_action": np.array([1.0, 1.0, 5.0])}},
              {"shield": {"intervened": False, "executed_action": np.zeros(3)}}]
-    out = rl.executed_buffer_actions(buffer, infos, space)
+    out = buffers.executed_buffer_actions(buffer, infos, space)
     np.testing.assert_allclose(out[0], [0.5, -0.5, 1.0])  # SB3's scale_action, clipped
     np.testing.assert_array_equal(out[1], buffer[1])  # no intervention: unchanged
-    np.testing.assert_array_equal(rl.executed_buffer_actions(buffer, [{}, {}], space), buffer)
+    np.testing.assert_array_equal(buffers.executed_buffer_actions(buffer, [{}, {}], space), buffer)
 
 
 @pytest.mark.parametrize("algo", ["ppo", "sac", "td3"])
@@ -312,11 +315,11 @@ def test_shipped_configs_are_valid_and_zoo_shaped(algo):
     data = yaml.safe_load(path.read_text())
     assert data[ENV_ID] == data[SHIELDED_ENV_ID]  # rl_zoo3 finds either id
     for shield in (True, False):
-        cfg = rl.load_train_config(algo, shield=shield)
+        cfg = rl_config.load_train_config(algo, shield=shield)
         assert cfg.shield.enabled is shield and cfg.n_timesteps >= 10_000
         kw = cfg.algo_kwargs()
         assert kw["policy"] == "MlpPolicy" and isinstance(kw["policy_kwargs"], dict)
-    assert rl.load_train_config(algo).shield.config == "default"
+    assert rl_config.load_train_config(algo).shield.config == "default"
 
 
 @pytest.mark.parametrize(
@@ -344,7 +347,7 @@ def test_bad_train_config_names_file_and_field(tmp_path, hyper, extra, match):
     path = tmp_path / "bad.yaml"
     path.write_text(yaml.safe_dump(data))
     with pytest.raises(ConfigError, match=match) as err:
-        rl.load_train_config("ppo", path)
+        rl_config.load_train_config("ppo", path)
     assert str(path) in str(err.value)
 
 
@@ -352,7 +355,7 @@ def test_zoo_conventions_are_converted(tmp_path):
     hyper = {"learning_rate": "lin_1e-3", "train_freq": [2, "episode"], "noise_type": "normal",
              "noise_std": 0.2, "buffer_size": 1e4,
              "policy_kwargs": "dict(net_arch=[8], activation_fn=nn.Tanh)"}
-    cfg = rl.load_train_config("td3", write_config(tmp_path / "t.yaml", "td3", hyper))
+    cfg = rl_config.load_train_config("td3", write_config(tmp_path / "t.yaml", "td3", hyper))
     kw = cfg.algo_kwargs()
     assert kw["learning_rate"](1.0) == pytest.approx(1e-3)
     assert kw["learning_rate"](0.5) == pytest.approx(5e-4)
@@ -368,7 +371,7 @@ def test_policy_kwargs_as_mapping_and_normalize_as_mapping(tmp_path):
 
     hyper = {"policy_kwargs": {"net_arch": [8, 8], "activation_fn": "th.nn.ReLU"},
              "normalize": {"norm_obs": True, "norm_reward": False}, "gamma": 0.9}
-    cfg = rl.load_train_config("sac", write_config(tmp_path / "s.yaml", "sac", hyper))
+    cfg = rl_config.load_train_config("sac", write_config(tmp_path / "s.yaml", "sac", hyper))
     assert cfg.algo_kwargs()["policy_kwargs"] == {"net_arch": [8, 8],
                                                   "activation_fn": torch.nn.ReLU}
     # rl_zoo3's rule: VecNormalize discounts with the algorithm's gamma

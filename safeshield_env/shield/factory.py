@@ -1,19 +1,75 @@
-"""Entry point of ``SafeShield/DrawLetterShielded-v0``: the env inside :class:`ShieldWrapper`."""
+"""Building the env, with or without the shield: :func:`make_env` (the one way every job builds
+one) and :func:`make_shielded` (the entry point of ``SafeShield/DrawLetterShielded-v0``)."""
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from typing import Any
 
 import gymnasium as gym
 
+from safeshield_env import ENV_ID, SHIELDED_ENV_ID
 from safeshield_env.envs.draw_letter import DrawLetterEnv
+from safeshield_env.errors import ConfigError
 from safeshield_env.shield.wrapper import ShieldWrapper
 
 
-def make_shielded(shield: dict[str, Any] | None = None, **env_kwargs: Any) -> gym.Env:
-    """``DrawLetterEnv(**env_kwargs)`` wrapped in ``ShieldWrapper(**shield)``.
+def shield_options(shield: bool | Mapping[str, Any] | None) -> dict[str, Any] | None:
+    """The ``ShieldWrapper`` keyword arguments ``shield`` asks for, or None for no shield.
+
+    ``None`` or ``False``: no shield; ``True``: the wrapper's defaults; a mapping: its keyword
+    arguments (``config``, ``model``, ``ee_radius``, ``intervention_penalty``).
+    """
+    if shield is None or shield is False:
+        return None
+    if shield is True:
+        return {}
+    if isinstance(shield, Mapping):
+        return dict(shield)
+    raise ConfigError(
+        f"shield: expected true/false or a mapping of ShieldWrapper options, got {shield!r}"
+    )
+
+
+def make_env(shield: bool | Mapping[str, Any] | None = None, **env_kwargs: Any) -> gym.Env:
+    """``gym.make("SafeShield/DrawLetter-v0", **env_kwargs)``, inside ``ShieldWrapper`` if asked.
+
+    Parameters
+    ----------
+    shield : bool or mapping, optional
+        See :func:`shield_options`: None/False no shield, True the default shield, a mapping
+        the wrapper's keyword arguments (e.g. ``{"config": "paper"}``).
+    **env_kwargs
+        ``gym.make`` keyword arguments of the env (``letter``, ``human_motion``,
+        ``render_mode``, ...).
+
+    Returns
+    -------
+    gymnasium.Env
+        The ShieldWrapper is the outermost wrapper (around Gymnasium's own), so
+        ``isinstance(env, ShieldWrapper)`` tells a shielded env.
+    """
+    options = shield_options(shield)
+    env = gym.make(ENV_ID, **env_kwargs)
+    return env if options is None else _wrap(env, options)
+
+
+def make_shielded(shield: Mapping[str, Any] | None = None, **env_kwargs: Any) -> gym.Env:
+    """``DrawLetterEnv(**env_kwargs)`` wrapped in ``ShieldWrapper(**shield)``: the entry point of
+    ``SafeShield/DrawLetterShielded-v0`` (``gym.make`` adds its own wrappers around it).
 
     ``shield`` takes the wrapper's keyword arguments (``config``, ``model``, ``ee_radius``,
     ``intervention_penalty``); everything else goes to the env.
     """
-    return ShieldWrapper(DrawLetterEnv(**env_kwargs), **(shield or {}))
+    options = shield_options(shield) if shield is not None else {}
+    if options is None:
+        raise ConfigError(f"shield: {SHIELDED_ENV_ID} is the shielded env; use {ENV_ID} without it")
+    return _wrap(DrawLetterEnv(**env_kwargs), options)
+
+
+def _wrap(env: gym.Env, options: Mapping[str, Any]) -> ShieldWrapper:
+    try:
+        return ShieldWrapper(env, **options)
+    except BaseException:
+        env.close()  # a bad shield option must not leave a PyBullet client behind
+        raise

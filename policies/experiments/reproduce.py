@@ -19,18 +19,18 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-import gymnasium as gym
 import numpy as np
 
-from policies import plots
+from policies.experiments.plots import reproduction_figures
 from policies.hsmm_mpc import HSMMMPCPolicy
 from policies.models import load_policy_config
-from safeshield_env import ENV_ID
 from safeshield_env.atomic import atomic_open, atomic_path
 from safeshield_env.config import config_path, from_mapping, load_yaml, require
 from safeshield_env.envs.config import make_config
 from safeshield_env.envs.layout import OBS
+from safeshield_env.rollout import Step, run_episodes
 from safeshield_env.shield import ShieldWrapper
+from safeshield_env.shield.factory import make_env
 
 CONDITIONS = ("C0", "C1", "C2")
 
@@ -130,6 +130,49 @@ def _placement(cfg: ExperimentConfig, seed_index: int) -> dict[str, Any]:
     return pl
 
 
+class _CellRecorder:
+    """The per-step hook of one reproduction: records the trajectories and ends the episode by
+    the paper's rule (HSMM in its final state, EE at rest), the env's (at the letter's end
+    point, at rest) or the time limit."""
+
+    def __init__(self, policy: HSMMMPCPolicy, time_limit: float, rest_speed: float):
+        self.policy, self.time_limit, self.rest_speed = policy, time_limit, rest_speed
+        self.ee: list[list[float]] = []
+        self.t: list[float] = []
+        self.distance: list[float] = []
+        self.intervened: list[bool] = []
+        self.via_points: list[dict[str, Any]] = []
+        self.completed, self.termination = False, "time_limit"
+
+    def __call__(self, step: Step) -> bool:
+        obs, base = step.obs, step.env.unwrapped
+        self.ee.append(obs[OBS["ee_pos"]].tolist())
+        if step.t == 0:
+            return False
+        self.t.append(base.time)
+        self.intervened.append(bool(step.info.get("shield", {}).get("intervened", False)))
+        self.distance.append(base.human.distance() if base.human is not None else float("nan"))
+        vias = self.policy.last_via_points
+        if vias and base.human is not None:
+            self.via_points.append(
+                {
+                    "t": base.time,
+                    "points": {str(h): [a.tolist(), b.tolist()] for h, (a, b) in vias.items()},
+                    "arm": base.human.segments[:2].tolist(),
+                }
+            )
+        speed = float(np.linalg.norm(obs[OBS["ee_vel"]]))
+        model = self.policy.model_for(0)
+        if model.state_probabilities.argmax() == model.final_state and speed < self.rest_speed:
+            self.completed, self.termination = True, "final_state_at_rest"
+            return True
+        if step.terminated and step.info.get("is_success"):
+            # the env's own end: at the letter's end point, at rest, after the reference time
+            self.completed, self.termination = True, "end_point_at_rest"
+            return True
+        return base.time >= self.time_limit - 1e-9
+
+
 def run_cell(cfg: ExperimentConfig, letter: str, condition: str, seed_index: int = 0) -> dict:
     """Run one reproduction; returns metrics and trajectories (JSON-serialisable lists)."""
     kwargs: dict[str, Any] = {**cfg.env, "letter": letter, "terminate_on_collision": False}
@@ -141,73 +184,40 @@ def run_cell(cfg: ExperimentConfig, letter: str, condition: str, seed_index: int
     else:
         kwargs["human_motion"] = cfg.human_motion
         kwargs["human_placement"] = _placement(cfg, seed_index)
-    env = gym.make(ENV_ID, **kwargs)
-    base = env.unwrapped
-    pcfg = load_policy_config(letter, **cfg.policy)
-    policy = HSMMMPCPolicy.from_env(env, via_points=(condition == "C2"), policy_config=pcfg)
-    if condition != "C0":
-        env = ShieldWrapper(env, config=cfg.shield)
-    obs, info = env.reset(seed=cfg.seed + seed_index)
-    policy.reset()
-    model = policy.model_for(0)
-    ee, dist, interv, times, vias = [obs[OBS["ee_pos"]].tolist()], [], [], [], []
-    completed, termination = False, "time_limit"
-    steps = 0
-    while True:
-        obs, _, terminated, truncated, info = env.step(policy(obs))
-        steps += 1
-        ee.append(obs[OBS["ee_pos"]].tolist())
-        times.append(base.time)
-        sh = info.get("shield", {})
-        interv.append(bool(sh.get("intervened", False)))
-        dist.append(base.human.distance() if base.human is not None else float("nan"))
-        if policy.last_via_points and base.human is not None:
-            vias.append(
-                {
-                    "t": base.time,
-                    "points": {
-                        str(h): [a.tolist(), b.tolist()]
-                        for h, (a, b) in policy.last_via_points.items()
-                    },
-                    "arm": base.human.segments[:2].tolist(),
-                }
-            )
-        speed = float(np.linalg.norm(obs[OBS["ee_vel"]]))
-        if model.state_probabilities.argmax() == model.final_state and speed < cfg.rest_speed:
-            completed, termination = True, "final_state_at_rest"
-            break
-        if terminated and info.get("is_success"):
-            # the env's own end: at the letter's end point, at rest, after the reference time
-            completed, termination = True, "end_point_at_rest"
-            break
-        if base.time >= cfg.time_limit - 1e-9 or truncated or terminated:
-            break
-    shield_env = env if isinstance(env, ShieldWrapper) else None
-    env.close()
+    env = make_env(None if condition == "C0" else {"config": cfg.shield}, **kwargs)
+    try:
+        base = env.unwrapped
+        pcfg = load_policy_config(letter, **cfg.policy)
+        policy = HSMMMPCPolicy.from_env(env, via_points=(condition == "C2"), policy_config=pcfg)
+        rec = _CellRecorder(policy, cfg.time_limit, cfg.rest_speed)
+        (stats,) = run_episodes(env, policy, seed=cfg.seed + seed_index, on_step=rec)
+        verify_ns = env.verify_times_ns if isinstance(env, ShieldWrapper) else []
+    finally:
+        env.close()
     return {
         "letter": letter,
         "condition": condition,
         "seed": seed_index,
-        "steps": steps,
-        "stops": int(info.get("shield", {}).get("stops", 0)),
-        "interventions": int(info.get("shield", {}).get("interventions", 0)),
-        "contacts_while_moving": int(info["contacts_while_moving"]),
-        "completed": completed,
-        "termination": termination,
+        "steps": stats.steps,
+        "stops": stats.stops,
+        "interventions": stats.interventions,
+        "contacts_while_moving": stats.contacts_while_moving,
+        "completed": rec.completed,
+        "termination": rec.termination,
         "time_s": float(base.time),
-        "min_distance_m": float(np.nanmin(dist)) if condition != "C0" else None,
-        "verify_us": [t / 1e3 for t in shield_env.verify_times_ns] if shield_env else [],
+        "min_distance_m": float(np.nanmin(rec.distance)) if condition != "C0" else None,
+        "verify_us": [t / 1e3 for t in verify_ns],
         "predict_ms": [t / 1e6 for t in policy.step_times],
-        "ee": ee,
-        "t": times,
-        "distance": dist,
-        "intervened": interv,
-        "via_points": vias,
+        "ee": rec.ee,
+        "t": rec.t,
+        "distance": rec.distance,
+        "intervened": rec.intervened,
+        "via_points": rec.via_points,
     }
 
 
 # --------------------------------------------------------------------------------------------
-# tables and figures
+# tables
 
 
 def shape_deviation(path: np.ndarray, ref: np.ndarray) -> tuple[float, float]:
@@ -335,75 +345,6 @@ def write_table(
         f.write("\n".join(lines) + "\n")
 
 
-def figures(cells: list[dict], out: Path) -> list[Path]:
-    """Per letter: Fig. 5 (3-D paths of C0/C1/C2 and the human arm at the via-point times)
-    and the robot-human distance over time with the shield's interventions marked."""
-    import matplotlib.pyplot as plt
-
-    written = []
-    colours = {"C0": ("0.5", ":"), "C1": ("tab:green", "-"), "C2": ("tab:blue", "-")}
-    for letter in dict.fromkeys(c["letter"] for c in cells):
-        mine = {c["condition"]: c for c in cells if c["letter"] == letter and c["seed"] == 0}
-        fig = plt.figure(figsize=(7, 6))
-        ax = fig.add_subplot(projection="3d")
-        paths = []
-        for cond in ("C1", "C2", "C0"):  # C0 last so its dotted line stays visible
-            if cond not in mine:
-                continue
-            p = np.asarray(mine[cond]["ee"])
-            paths.append(p)
-            col, ls = colours[cond]
-            ax.plot(p[:, 0], p[:, 1], p[:, 2], ls, color=col, label=cond, lw=2)
-        vias = mine.get("C2", {}).get("via_points", [])
-        for i, v in enumerate(vias[:: max(1, len(vias) // 4)]):
-            for k, seg in enumerate(v["arm"]):
-                s_ = np.asarray(seg)
-                ax.plot(
-                    *s_.T,
-                    "-",
-                    color="tab:red",
-                    lw=5,
-                    alpha=0.35,
-                    label="human arm at via-point times" if i == 0 and k == 0 else None,
-                )
-            for j, (_original, moved) in enumerate(v["points"].values()):
-                ax.scatter(
-                    *moved,
-                    color="tab:cyan",
-                    s=14,
-                    label="via-points" if i == 0 and j == 0 else None,
-                )
-        arms = [np.asarray(seg) for v in vias for seg in v["arm"]]
-        pts = np.concatenate(paths + arms)
-        c, r = pts.mean(axis=0), 0.55 * float(np.ptp(pts, axis=0).max()) + 0.05
-        ax.set_xlim(c[0] - r, c[0] + r)
-        ax.set_ylim(c[1] - r, c[1] + r)
-        ax.set_zlim(c[2] - r, c[2] + r)
-        ax.set_xlabel("x [m]")
-        ax.set_ylabel("y [m]")
-        ax.set_zlabel("z [m]")
-        ax.set_title(f"letter {letter}: C0 (grey, dotted), C1 (green), C2 (blue)")
-        ax.legend(loc="upper left", fontsize=8)
-        written.append(plots.save(fig, out / f"fig5_{letter}.png"))
-
-        fig, ax = plt.subplots(figsize=(8, 3.5))
-        for cond in ("C1", "C2"):
-            c = mine.get(cond)
-            if c is None:
-                continue
-            t, d, iv = np.asarray(c["t"]), np.asarray(c["distance"]), np.asarray(c["intervened"])
-            col, _ = colours[cond]
-            ax.plot(t, d, color=col, label=f"{cond} distance")
-            if iv.any():
-                ax.scatter(t[iv], d[iv], color=col, marker="|", s=30, label=f"{cond} intervention")
-        ax.set_xlabel("time [s]")
-        ax.set_ylabel("robot-human distance [m]")
-        ax.set_title(f"letter {letter}: closest distance between robot and human capsules")
-        ax.legend(loc="upper right", fontsize=8)
-        written.append(plots.save(fig, out / f"distance_{letter}.png"))
-    return written
-
-
 # --------------------------------------------------------------------------------------------
 # the job
 
@@ -461,33 +402,7 @@ def reproduce(
         "table3",
         "Table III: computation times",
     )
-    figures(cells, out)
+    reproduction_figures(cells, out)
     with atomic_path(out / "summary.json") as tmp:
         tmp.write_text(json.dumps({"table2": t2, "table3": t3}, indent=2))
     return {"table2": t2, "table3": t3, "cells_run": ran, "cells_skipped": skipped}
-
-
-def register(sub) -> None:
-    """Add ``safeshield reproduce`` to the CLI."""
-    p = sub.add_parser("reproduce", help="the paper's experiment: Table II, Table III, Fig. 5")
-    p.add_argument(
-        "--config", default=None, help="experiment YAML (default configs/experiments/paper.yaml)"
-    )
-    p.add_argument("--out", default="results/paper")
-    p.add_argument("--human", default=None, help="human motion spec (overrides the config)")
-    p.add_argument("--seeds", type=int, default=None, help="number of placements (default: config)")
-    p.add_argument("--letters", default=None, help="comma-separated subset, e.g. M,C")
-    p.add_argument("--resume", action="store_true", help="skip cells already in <out>/cells")
-    p.set_defaults(func=_main)
-
-
-def _main(args) -> int:
-    over: dict[str, Any] = {"human_motion": args.human, "seeds": args.seeds}
-    if args.letters:
-        over["letters"] = [s.strip() for s in args.letters.split(",") if s.strip()]
-    cfg = load_experiment(args.config, **over)
-    res = reproduce(cfg, args.out, resume=args.resume)
-    print((Path(args.out) / "table2.md").read_text())
-    print((Path(args.out) / "table3.md").read_text())
-    print(f"cells run: {res['cells_run']}, resumed: {res['cells_skipped']}; wrote {args.out}/")
-    return 0

@@ -1,17 +1,16 @@
-"""``safeshield evaluate``: run a trained model or a named policy for N episodes, with or without
-the shield, and report per-episode and summary figures.
+"""``safeshield evaluate``'s engine: run a trained model or a named policy for N episodes, with or
+without the shield, and report per-episode and summary figures.
 
 Every policy goes through :func:`safeshield_env.rollout.run_episodes` (one loop for all), so the
 figures of an SB3 agent, the HSMM-MPC policy and the trivial ``zero``/``random`` policies are
-computed the same way. With ``--json`` the summary is one JSON object on the last line of stdout.
+computed the same way.
 
-Heavy imports (torch, stable-baselines3) happen only when a ``--model`` is evaluated, so the
-``safeshield`` command starts quickly.
+Heavy imports (torch, stable-baselines3) happen only when a model is evaluated, and the HSMM
+stack only for ``hsmm-mpc``, so evaluating a trivial policy starts quickly.
 """
 
 from __future__ import annotations
 
-import json
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -20,10 +19,10 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
-from safeshield_env import ENV_ID
-from safeshield_env.atomic import atomic_open
+from policies.scripted import RandomPolicy, zero_policy
 from safeshield_env.errors import SafeShieldError
 from safeshield_env.rollout import EpisodeStats, run_episodes, summarize
+from safeshield_env.shield.factory import make_env
 
 #: Named policies of ``--policy``.
 POLICIES: tuple[str, ...] = ("hsmm-mpc", "zero", "random")
@@ -39,68 +38,6 @@ SUMMARY_KEYS: tuple[str, ...] = (
 )
 
 
-def build_env(
-    env_kwargs: Mapping[str, Any] | None = None,
-    shield: bool = True,
-    shield_options: Mapping[str, Any] | None = None,
-) -> gym.Env:
-    """``gym.make("SafeShield/DrawLetter-v0", **env_kwargs)``, inside the shield if ``shield``.
-
-    Parameters
-    ----------
-    env_kwargs : mapping, optional
-        Env overrides (``letter``, ``human_motion``, ``config``, ...).
-    shield : bool
-        Wrap in :class:`safeshield_env.shield.ShieldWrapper`.
-    shield_options : mapping, optional
-        Keyword arguments of ``ShieldWrapper`` (``config``, ``model``, ``intervention_penalty``).
-
-    Returns
-    -------
-    gymnasium.Env
-    """
-    env = gym.make(ENV_ID, **dict(env_kwargs or {}))
-    if not shield:
-        return env
-    try:
-        from safeshield_env.shield import ShieldWrapper
-    except ImportError as exc:
-        env.close()
-        raise SafeShieldError(
-            f"the shield is not available ({exc}); run with --no-shield"
-        ) from None
-    return ShieldWrapper(env, **dict(shield_options or {}))
-
-
-class RandomPolicy:
-    """Uniform random actions in ``[-1, 1]^3`` from its own seeded generator."""
-
-    def __init__(self, seed: int = 0, dim: int = 3):
-        self.rng = np.random.default_rng(seed)
-        self.dim = dim
-
-    def __call__(self, obs: np.ndarray) -> np.ndarray:
-        return self.rng.uniform(-1.0, 1.0, self.dim).astype(np.float32)
-
-
-def zero_policy(obs: np.ndarray) -> np.ndarray:
-    """No acceleration: the EE keeps its (initially zero) velocity."""
-    return np.zeros(3, dtype=np.float32)
-
-
-def _hsmm_mpc(env: gym.Env) -> Any:
-    # Imported here: the module is another engineer's and may not exist yet.
-    try:
-        from policies.hsmm_mpc import HSMMMPCPolicy
-    except ImportError as exc:
-        raise SafeShieldError(
-            f"--policy hsmm-mpc needs policies.hsmm_mpc.HSMMMPCPolicy, which is not available "
-            f"({exc})"
-        ) from None
-    # the model of the env's letter, fitted on its demonstrations (cached after the first fit)
-    return HSMMMPCPolicy.from_env(env)
-
-
 def named_policy(name: str, env: gym.Env, seed: int = 0) -> Callable | Any:
     """The policy called ``name`` (one of :data:`POLICIES`) for ``env``."""
     if name == "zero":
@@ -108,7 +45,10 @@ def named_policy(name: str, env: gym.Env, seed: int = 0) -> Callable | Any:
     if name == "random":
         return RandomPolicy(seed, int(np.prod(env.action_space.shape)))
     if name == "hsmm-mpc":
-        return _hsmm_mpc(env)
+        from policies.hsmm_mpc import HSMMMPCPolicy  # the HSMM stack only when asked for
+
+        # the model of the env's letter, fitted on its demonstrations (cached after the first fit)
+        return HSMMMPCPolicy.from_env(env)
     raise SafeShieldError(f"--policy: unknown policy {name!r}; choose one of {list(POLICIES)}")
 
 
@@ -185,7 +125,7 @@ def evaluate(
     trained_shield = True
     agent = None
     if model is not None:
-        from policies.rl import load_trained  # torch/SB3 only when a model is evaluated
+        from policies.rl.checkpoints import load_trained  # torch/SB3 only for a model
 
         trained = load_trained(model)
         agent = trained.policy
@@ -198,7 +138,7 @@ def evaluate(
         label = str(policy)
     kwargs.update(env_kwargs or {})
     use_shield = trained_shield if shield is None else bool(shield)
-    env = build_env(kwargs, use_shield, shield_options)
+    env = make_env(shield_options if use_shield else None, **kwargs)
     try:
         if agent is None:
             agent = named_policy(str(policy), env, seed)
@@ -242,55 +182,3 @@ def format_table(ev: Evaluation) -> str:
         f"tracking error {s['tracking_error_mean']:.4f} m"
     )
     return "\n".join(out)
-
-
-def register(sub) -> None:
-    """Add ``safeshield evaluate`` to the CLI's subparsers."""
-    e = sub.add_parser(
-        "evaluate", help="evaluate a trained model or a named policy, with or without the shield"
-    )
-    which = e.add_mutually_exclusive_group(required=True)
-    which.add_argument("--model", help="SB3 model .zip (VecNormalize stats loaded from beside it)")
-    which.add_argument("--policy", choices=POLICIES, help="a named policy")
-    sh = e.add_mutually_exclusive_group()
-    sh.add_argument(
-        "--shield",
-        dest="shield",
-        action="store_true",
-        default=None,
-        help="run inside the shield (default: as trained; on for --policy)",
-    )
-    sh.add_argument("--no-shield", dest="shield", action="store_false")
-    e.add_argument("--episodes", type=int, default=5, help="number of episodes (default 5)")
-    e.add_argument("--seed", type=int, default=0, help="episode i resets with seed + i")
-    e.add_argument("--letter", choices=["S", "M", "C"])
-    e.add_argument("--human", help="motion spec (deepmimic:<clip>, a .csv/.bvh/.npz) or 'none'")
-    e.add_argument("--stochastic", action="store_true", help="sample actions of an SB3 model")
-    e.add_argument("--json", action="store_true", help="print the summary as JSON on the last line")
-    e.add_argument("--out", help="also write per-episode figures and summary to this JSON file")
-    e.set_defaults(func=_main)
-
-
-def _main(args) -> int:
-    kwargs: dict[str, Any] = {}
-    if args.letter:
-        kwargs["letter"] = args.letter
-    if args.human:
-        kwargs["human_motion"] = None if args.human == "none" else args.human
-    ev = evaluate(
-        model=args.model,
-        policy=args.policy,
-        shield=args.shield,
-        episodes=args.episodes,
-        seed=args.seed,
-        env_kwargs=kwargs,
-        deterministic=not args.stochastic,
-    )
-    print(format_table(ev))
-    if args.out:
-        with atomic_open(args.out) as f:
-            json.dump(ev.as_dict(), f, indent=2)
-        print(f"wrote {args.out}")
-    if args.json:
-        print(json.dumps(ev.summary, sort_keys=True))
-    return 0

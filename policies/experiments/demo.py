@@ -1,0 +1,75 @@
+"""``safeshield demo``: one episode of the env with the scripted tracking controller; writes a
+rendered frame, a 3-D plot of EE path, reference and human arm, and a JSON summary."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from policies.experiments import plots
+from policies.scripted import TrackingController
+from safeshield_env.atomic import atomic_open
+from safeshield_env.envs.layout import OBS
+from safeshield_env.rollout import Step, run_episodes
+from safeshield_env.shield.factory import make_env
+
+#: Every this many steps the human arm is drawn into ``paths.png`` (every third of them).
+ARM_EVERY = 20
+
+
+def run_demo(out: str | Path = "results/demo", seed: int = 0, **env_kwargs: Any) -> dict:
+    """Run the demo episode and write ``frame.png``, ``paths.png``, ``summary.json`` to ``out``.
+
+    The frame is rendered when half the reference time has passed (at the end if the episode
+    ends earlier). Returns the summary dict (steps, return, success, contacts while moving,
+    tracking errors).
+    """
+    out = Path(out)
+    env = make_env(render_mode="rgb_array", **env_kwargs)
+    base = env.unwrapped
+    ee: list[np.ndarray] = []
+    arms: list[np.ndarray] = []
+    errs: list[float] = []
+    frame: np.ndarray | None = None
+
+    def record(step: Step) -> None:
+        nonlocal frame
+        ee.append(step.obs[OBS["ee_pos"]].copy())
+        if step.t == 0:
+            return
+        errs.append(step.info["tracking_error"])
+        if step.t % ARM_EVERY == 0 and base.measurement is not None:
+            arms.append(step.obs[OBS["human_pos"]].reshape(3, 3).copy())
+        if frame is None and base.time >= 0.5 * base.ref_duration:
+            frame = env.render()
+
+    try:
+        policy = TrackingController(base.cfg.robot.a_max)
+        (stats,) = run_episodes(env, policy, seed=seed, on_step=record)
+        if frame is None:
+            frame = env.render()
+    finally:
+        env.close()
+    plots.save_image(frame, out / "frame.png")
+    fig = plots.path_figure(
+        {"reference": base.ref[:, :3], "EE": np.asarray(ee)},
+        arms[::3],
+        title=f"letter {base.cfg.letter}, human {base.cfg.human_motion}",
+    )
+    plots.save(fig, out / "paths.png")
+    summary = {
+        "letter": base.cfg.letter,
+        "human_motion": base.cfg.human_motion,
+        "steps": stats.steps,
+        "return": stats.return_,
+        "success": stats.success,
+        "contacts_while_moving": stats.contacts_while_moving,
+        "tracking_error_mean_m": float(np.mean(errs)),
+        "tracking_error_max_m": float(np.max(errs)),
+    }
+    with atomic_open(out / "summary.json") as f:
+        json.dump(summary, f, indent=2)
+    return summary

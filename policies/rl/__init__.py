@@ -1,0 +1,67 @@
+"""RL baselines: stable-baselines3 PPO, SAC and TD3 on ``SafeShield/DrawLetter-v0``, with and
+without the shield (``safeshield train`` / ``safeshield evaluate``).
+
+Modules (import them directly; this package imports nothing heavy, so the CLI starts fast):
+
+- :mod:`~policies.rl.hyperparams`: rl_zoo3-format hyperparameters -> SB3 keyword arguments;
+- :mod:`~policies.rl.config`: :class:`~policies.rl.config.TrainConfig`, read from
+  ``configs/train/<algo>.yaml``;
+- :mod:`~policies.rl.envs`: the training envs and VecEnv;
+- :mod:`~policies.rl.buffers`: the replay buffer that stores the shield's executed action;
+- :mod:`~policies.rl.callbacks`: training figures, periodic evaluation, checkpointing;
+- :mod:`~policies.rl.checkpoints`: model files, checkpoints, loading a trained model;
+- :mod:`~policies.rl.train`: :func:`~policies.rl.train.train`;
+- :mod:`~policies.rl.evaluate`: :func:`~policies.rl.evaluate.evaluate`.
+
+How the shield meets learning
+-----------------------------
+The shield (:class:`safeshield_env.shield.ShieldWrapper`) wraps the env, so for the agent it is
+part of the dynamics: the agent *proposes* an action, the shield executes it when it can verify
+it and otherwise the next input of its earlier-verified fail-safe stop, and the agent sees the
+observation and reward that followed. By default every algorithm learns from its own proposed
+action: the transition ``(obs, proposed, reward, next_obs)`` is what the shielded env did with
+that proposal, and PPO's likelihood-ratio update stays exact for the action it sampled. (The
+shielded env is only nearly Markov in the observation: the progress of a running stop is visible
+only as the ``shield_active`` slot, 1.0 while a stop runs.) ``shield.intervention_penalty``
+(default 0, so shielded and unshielded runs share one reward) subtracts a penalty per substituted
+step, teaching the agent to propose what the shield accepts.
+
+For the off-policy algorithms (SAC, TD3) ``shield.store_executed_action: true`` stores the action
+the shield actually executed in the replay buffer instead
+(:class:`~policies.rl.buffers.ExecutedActionReplayBuffer`, rescaled to [-1, 1] as SB3 stores its
+own actions). The critic then learns the value of the action that really produced each
+transition; the actor is still trained through the critic on its own proposals. Steps without an
+intervention are stored unchanged. PPO refuses the option: its update needs the log-probability
+of the action it sampled.
+
+Ctrl-C saves a checkpoint before exiting; ``--resume`` continues from the latest checkpoint
+(model, replay buffer, VecNormalize statistics, training figures) with
+``reset_num_timesteps=False`` up to the same total (PPO rounds up to a whole rollout).
+
+A run folder (``--out``, default ``runs/<algo>_<shield|noshield>_s<seed>``) holds ``config.yaml``
+(the effective config; ``--resume`` reads it), ``final_model.zip`` and ``best_model.zip`` (best
+periodic evaluation) with ``*_vecnormalize.pkl`` beside them, ``checkpoints/`` (model, VecNormalize
+statistics, replay buffer, training figures), ``monitor/`` (per-episode CSVs with success,
+contacts while moving, interventions, stops), ``logs/progress_*.csv``, ``tb/`` (TensorBoard:
+``shield/*``, ``safety/*``, ``eval/*``), ``evaluations.json`` and ``train_summary.json``.
+
+rl_zoo3
+-------
+The configs ``configs/train/<algo>.yaml`` keep the hyperparameters in rl-baselines3-zoo's format
+under the env ids (safeshield's own ``env``/``shield``/``train`` sections are ignored by the zoo),
+so they also serve as the zoo's ``--conf-file``; importing ``safeshield_env`` registers the ids::
+
+    python -m rl_zoo3.train --algo ppo --env SafeShield/DrawLetter-v0 \\
+        --gym-packages safeshield_env --conf-file configs/train/ppo.yaml
+    # shielded: --env SafeShield/DrawLetterShielded-v0 [--env-kwargs shield:"{'config':'paper'}"]
+    # env options: --env-kwargs letter:"'S'" (the zoo does not read the env: section)
+
+Without ``--conf-file`` the zoo stops with "Hyperparameters not found" (it has none for these
+ids). ``store_executed_action`` and the shield figures in TensorBoard are ``safeshield train``'s
+only. ``safeshield evaluate --model`` also loads a zoo model, with the zoo's ``vecnormalize.pkl``
+and the env kwargs of its ``args.yml``. rl_zoo3 itself is not a dependency: see
+:mod:`~policies.rl.hyperparams` for why the few conversions it would do are done here.
+"""
+
+#: Algorithms of ``--algo`` (the SB3 class of each is ``stable_baselines3.<NAME>``).
+ALGO_NAMES: tuple[str, ...] = ("ppo", "sac", "td3")
