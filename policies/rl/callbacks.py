@@ -7,7 +7,7 @@ from __future__ import annotations
 import json
 from collections import deque
 from collections.abc import Callable, Mapping
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields
 from pathlib import Path
 from typing import Any
 
@@ -73,19 +73,7 @@ class TrainingStats:
 
     def to_json(self) -> dict[str, Any]:
         """State for a checkpoint."""
-        d = {
-            k: getattr(self, k)
-            for k in (
-                "episodes",
-                "contacts_while_moving",
-                "episodes_with_contact",
-                "interventions",
-                "stops",
-                "successes",
-                "return_sum",
-                "wall_time_s",
-            )
-        }
+        d = {f.name: getattr(self, f.name) for f in fields(self) if f.name != "recent"}
         d["recent"] = [list(x) for x in self.recent]
         return d
 

@@ -8,7 +8,6 @@ import contextlib
 import json
 import sys
 import time
-import warnings
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -23,6 +22,7 @@ from stable_baselines3.common.logger import (
     HumanOutputFormat,
     KVWriter,
     Logger,
+    TensorBoardOutputFormat,
 )
 from stable_baselines3.common.vec_env import VecEnv
 
@@ -57,20 +57,6 @@ def build_model(cfg: TrainConfig, venv: VecEnv, verbose: int = 0) -> BaseAlgorit
         ) from None
 
 
-def _tensorboard_writer(folder: Path) -> KVWriter | None:
-    """SB3's TensorBoard writer, or None (with a warning) when tensorboard is not installed."""
-    try:
-        from stable_baselines3.common.logger import TensorBoardOutputFormat
-
-        return TensorBoardOutputFormat(str(folder))
-    except (ImportError, AssertionError):
-        warnings.warn(
-            "tensorboard is not installed: no TensorBoard logs (pip install tensorboard)",
-            stacklevel=2,
-        )
-        return None
-
-
 def _logger(run_dir: Path, start: int, verbose: int) -> Logger:
     # One CSV per training segment: SB3's CSV writer truncates its file, and a resumed run
     # must not lose the earlier segment's log. TensorBoard merges event files of one folder.
@@ -79,9 +65,7 @@ def _logger(run_dir: Path, start: int, verbose: int) -> Logger:
     formats: list[KVWriter] = [CSVOutputFormat(str(logs / f"progress_{start:09d}.csv"))]
     if verbose:
         formats.insert(0, HumanOutputFormat(sys.stdout))
-    tb = _tensorboard_writer(run_dir / "tb")
-    if tb is not None:
-        formats.append(tb)
+    formats.append(TensorBoardOutputFormat(str(run_dir / "tb")))
     return Logger(str(logs), formats)
 
 
