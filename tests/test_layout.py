@@ -26,7 +26,7 @@ def _import_graph() -> dict[str, set[str]]:
     for name, path in files.items():
         deps: set[str] = set()
         package = name if path.name == "__init__.py" else name.rpartition(".")[0]
-        for node in ast.walk(ast.parse(path.read_text())):
+        for node in _runtime_nodes(ast.parse(path.read_text())):
             if isinstance(node, ast.Import):
                 targets = [a.name for a in node.names]
             elif isinstance(node, ast.ImportFrom):
@@ -40,6 +40,15 @@ def _import_graph() -> dict[str, set[str]]:
             deps.update(t for t in targets if t in files and t != name)
         graph[name] = deps
     return graph
+
+
+def _runtime_nodes(tree: ast.AST) -> list[ast.AST]:
+    """Every node except those under ``if TYPE_CHECKING:`` (imports for annotations only)."""
+    skip: set[int] = set()
+    for node in ast.walk(tree):
+        if isinstance(node, ast.If) and "TYPE_CHECKING" in ast.unparse(node.test):
+            skip.update(id(n) for stmt in node.body for n in ast.walk(stmt))
+    return [n for n in ast.walk(tree) if id(n) not in skip]
 
 
 def _cycle(graph: dict[str, set[str]]) -> list[str] | None:
@@ -107,3 +116,39 @@ def test_package_inits_import_nothing_heavy(module):
     )
     assert out.returncode == 0, out.stderr
     assert out.stdout.strip() == "False"
+
+
+def test_no_import_cycle_anywhere():
+    graph = _import_graph()
+    assert _cycle(graph) is None, " -> ".join(_cycle(graph) or [])
+
+
+def _pybullet_imports(source: str) -> list[int]:
+    """Lines that import pybullet (or pybullet_data, pybullet_utils, ...), lazy imports too."""
+    lines = []
+    for node in ast.walk(ast.parse(source)):
+        names = []
+        if isinstance(node, ast.Import):
+            names = [a.name for a in node.names]
+        elif isinstance(node, ast.ImportFrom) and not node.level:
+            names = [node.module or ""]
+        if any(n.split(".")[0].startswith("pybullet") for n in names):
+            lines.append(node.lineno)
+    return lines
+
+
+def test_pybullet_is_imported_only_under_sim():
+    """The one door to PyBullet: no module outside ``safeshield_env/sim`` imports it."""
+    offenders = []
+    for folder in ("safeshield_env", "policies", "benchmarks"):
+        for path in (REPO / folder).rglob("*.py"):
+            rel = path.relative_to(REPO).as_posix()
+            if not rel.startswith("safeshield_env/sim/"):
+                offenders += [f"{rel}:{n}" for n in _pybullet_imports(path.read_text())]
+    assert offenders == []
+
+
+def test_the_scan_finds_lazy_and_aliased_imports():
+    src = "import numpy\ndef f():\n    import pybullet as p\n    from pybullet_data import x\n"
+    assert _pybullet_imports(src) == [3, 4]
+    assert _pybullet_imports("import numpy\nfrom .pybullet import x\n") == []

@@ -1,5 +1,5 @@
-"""End-to-end soundness of the shield against reactive adversarial humans within the model bounds
-(issue 3 item 7): zero contacts while moving under the shield, contacts without it, also with an
+"""End-to-end soundness of the shield against reactive adversarial humans within the model bounds:
+zero contacts while moving under the shield, contacts without it, also with an
 imperfect sensor; a NaN measurement stops the robot. The full version is
 ``benchmarks/shield_montecarlo.py``.
 
@@ -12,7 +12,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from policies.scripted import TrackingController
+from policies.scripted import RandomPolicy, TrackingController
 from safeshield_env.envs.draw_letter import DrawLetterEnv
 from safeshield_env.errors import SafeShieldError
 from safeshield_env.human.motion import KEYPOINT_CLASS, KEYPOINTS
@@ -33,16 +33,6 @@ from safeshield_env.testing.adversary import (
 STEPS = 60
 #: The default shield config's (whole body) reachable accelerations, the adversary's bounds.
 BODY = ShieldConfig.load("default").reachable.by_class()
-
-
-class RandomPolicy:
-    """Uniform random actions from its own seeded generator."""
-
-    def __init__(self, seed: int):
-        self.rng = np.random.default_rng(seed)
-
-    def __call__(self, obs: np.ndarray) -> np.ndarray:
-        return self.rng.uniform(-1.0, 1.0, 3)
 
 
 def _episode(env, policy, seed: int, steps: int = STEPS) -> tuple[dict, int]:

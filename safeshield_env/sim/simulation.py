@@ -20,12 +20,9 @@ from pathlib import Path
 
 import numpy as np
 import pybullet
-import pybullet_data
 
+from safeshield_env.assets import DATA_DIR
 from safeshield_env.errors import SafeShieldError
-
-#: Folder of the data shipped with the pybullet wheel (robot URDFs, humanoid, DeepMimic clips).
-DATA_DIR = Path(pybullet_data.getDataPath())
 
 Vec3 = Sequence[float]
 

@@ -21,9 +21,9 @@ from pathlib import Path
 
 import numpy as np
 
+from safeshield_env.assets import DATA_DIR
 from safeshield_env.errors import MotionFileError
 from safeshield_env.sim.humanoid import HUMANOID_URDF, posed_link_positions
-from safeshield_env.sim.simulation import DATA_DIR
 
 #: URDF scaling used by pybullet's DeepMimic env (``humanoid_stable_pd.py``).
 URDF_SCALE = 0.25
