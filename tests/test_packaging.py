@@ -41,7 +41,10 @@ def _source_tree(dst: Path) -> Path:
     """The files a clone would have (tracked, or new and not ignored), copied so that the build
     leaves the checkout alone."""
     files = subprocess.run(
-        ["git", "ls-files", "-z", "--cached", "--others", "--exclude-standard"], cwd=REPO, capture_output=True, check=True
+        ["git", "ls-files", "-z", "--cached", "--others", "--exclude-standard"],
+        cwd=REPO,
+        capture_output=True,
+        check=True,
     ).stdout.split(b"\0")
     for name in filter(None, files):
         src = REPO / os.fsdecode(name)
