@@ -24,14 +24,24 @@ def _nonneg(value: float | None, name: str) -> None:
         )
 
 
+#: Human occupancy models (each a sound set under its own bounds; see shield.occupancy).
+HUMAN_MODELS: tuple[str, ...] = ("acceleration", "velocity", "combined")
+#: Models that need a speed bound (``max_speed``), and those that need an acceleration bound.
+NEEDS_SPEED: tuple[str, ...] = ("velocity", "combined")
+#: Robot occupancy models: every link of the arm, or the paper's ball around the EE only.
+ROBOT_MODELS: tuple[str, ...] = ("links", "ee")
+#: Keypoint classes, each with its own bounds.
+CLASSES: tuple[str, ...] = ("hand", "elbow", "shoulder", "trunk", "head")
+
+
 @dataclass(frozen=True)
-class Accelerations:
-    """Acceleration bound per keypoint class, m/s^2.
+class ClassBounds:
+    """A bound per keypoint class: accelerations (m/s^2) or speeds (m/s).
 
     Attributes
     ----------
     hand, elbow : float
-        Wrist and elbow keypoints (paper Table I).
+        Wrist and elbow keypoints (paper Table I for accelerations).
     shoulder, trunk, head : float or None
         Shoulder, pelvis/neck and head keypoints; None means the elbow's value.
     """
@@ -47,13 +57,13 @@ class Accelerations:
             _nonneg(getattr(self, name), name)
 
     def of(self, kind: str) -> float:
-        """Acceleration of keypoint class ``kind`` (hand, elbow, shoulder, trunk, head)."""
+        """Bound of keypoint class ``kind`` (hand, elbow, shoulder, trunk, head)."""
         value = getattr(self, kind)
         return float(self.elbow if value is None else value)
 
     def by_class(self) -> dict[str, float]:
         """Every class's bound, ``{"hand": ..., "elbow": ..., "shoulder": ..., ...}``."""
-        return {k: self.of(k) for k in ("hand", "elbow", "shoulder", "trunk", "head")}
+        return {k: self.of(k) for k in CLASSES}
 
 
 @dataclass(frozen=True)
@@ -99,43 +109,86 @@ MODEL_PARTS: dict[str, tuple[BodyPart, ...]] = {"arm": ARM_PARTS, "body": BODY_P
 
 @dataclass(frozen=True)
 class ShieldConfig:
-    """Shield parameters, usually from ``configs/shield/paper.yaml`` (:meth:`load`).
+    """Shield parameters, usually a preset from ``configs/shield/`` (:meth:`load`).
 
     Attributes
     ----------
     model : {"arm", "body"}
-        Protected parts: the tracked arm (:data:`ARM_PARTS`) or the whole body (:data:`BODY_PARTS`).
+        Protected human parts: the tracked arm (:data:`ARM_PARTS`) or the whole body
+        (:data:`BODY_PARTS`).
+    robot_model : {"links", "ee"}
+        Robot occupancy: ``links`` (every link's capsule along the joint path the controller will
+        take; protects every part of the robot) or ``ee`` (the paper's ball around the end
+        effector, Prop. 1; does not protect against contact by the upper links).
+    human_models : tuple of str, or mapping of part name to tuple of str
+        Human occupancy models (:data:`HUMAN_MODELS`) for every part, or per part (a mapping
+        naming every part of ``model``). Each is a sound set under its own bounds, so a part is
+        avoided when the robot misses at least one of its models' sets; the guarantee then needs
+        the human within *all* the bounds the models use.
     dy : float
         Position error bound of every keypoint, m (>= the sensor's noise radius).
     dv : float or "auto"
-        Velocity error bound, m/s. ``"auto"``: per keypoint class and measurement,
-        :func:`~safeshield_env.human.sensor.velocity_error_bound` ``(dy, a, diff_dt)`` with that
-        class's acceleration ``a`` (maximum for the reachable, expected for the expected occupancy).
-    reachable, expected : Accelerations
+        Velocity error bound, m/s (``acceleration`` and ``combined`` models). ``"auto"``: per
+        keypoint class and measurement, :func:`~safeshield_env.human.sensor.velocity_error_bound`
+        ``(dy, a, diff_dt)`` with that class's acceleration ``a`` (maximum for the reachable,
+        expected for the expected occupancy).
+    reachable, expected : ClassBounds
         Maximum (paper Table I: hand 189, elbow 163) and expected (hand 10, elbow 5) m/s^2.
+    max_speed : ClassBounds or None
+        Maximum speed per class, m/s (``velocity`` and ``combined`` models; required by them).
     inflation : Inflations
         Body-part radii, m.
     ee_radius : float
-        Radius of the robot's end-effector sphere, m (gripper plus tracking margin).
+        Radius of the robot's end-effector sphere (``robot_model: ee``), m.
+    strict : bool
+        Refuse (instead of warning about) a recorded human that exceeds the bounds.
     """
 
     model: Literal["arm", "body"] = "arm"
+    robot_model: Literal["links", "ee"] = "links"
+    human_models: tuple[str, ...] | dict[str, tuple[str, ...]] = ("acceleration",)
     dy: float = 0.005
     dv: float | Literal["auto"] = "auto"
-    reachable: Accelerations = field(default_factory=lambda: Accelerations(189.0, 163.0))
-    expected: Accelerations = field(default_factory=lambda: Accelerations(10.0, 5.0))
+    reachable: ClassBounds = field(default_factory=lambda: ClassBounds(189.0, 163.0))
+    expected: ClassBounds = field(default_factory=lambda: ClassBounds(10.0, 5.0))
+    max_speed: ClassBounds | None = None
     inflation: Inflations = field(default_factory=Inflations)
     ee_radius: float = 0.12
+    strict: bool = False
 
     def __post_init__(self) -> None:
         require(self.model in MODEL_PARTS, "model", f"must be one of {list(MODEL_PARTS)}")
+        require(
+            self.robot_model in ROBOT_MODELS, "robot_model", f"must be one of {list(ROBOT_MODELS)}"
+        )
         _nonneg(self.dy, "dy")
         if self.dv != "auto":
             _nonneg(self.dv, "dv")
         _nonneg(self.ee_radius, "ee_radius")
+        names = [p.name for p in self.parts]
+        hm = self.human_models
+        if isinstance(hm, Mapping):
+            extra = sorted(set(hm) - set(names))
+            missing = [n for n in names if n not in hm]
+            require(not extra, "human_models", f"unknown parts {extra}; parts: {names}")
+            require(not missing, "human_models", f"parts {missing} have no model")
+            per_part = [(f"human_models.{n}", tuple(hm[n])) for n in names]
+        else:
+            per_part = [("human_models", tuple(hm))]
+        for where, models in per_part:
+            require(len(models) > 0, where, "needs at least one model")
+            bad = [m for m in models if m not in HUMAN_MODELS]
+            require(not bad, where, f"unknown models {bad}; known: {list(HUMAN_MODELS)}")
+            if any(m in NEEDS_SPEED for m in models):
+                require(
+                    self.max_speed is not None,
+                    "max_speed",
+                    f"{where} uses {[m for m in models if m in NEEDS_SPEED]}, which need speed "
+                    "bounds per class (max_speed: {hand: ..., elbow: ...})",
+                )
 
     @classmethod
-    def load(cls, name: str | Path = "paper", **overrides: Any) -> ShieldConfig:
+    def load(cls, name: str | Path = "default", **overrides: Any) -> ShieldConfig:
         """Load ``configs/shield/<name>.yaml`` (or a YAML path); keyword overrides win.
 
         Nested overrides are mappings, e.g. ``load(model="body", inflation={"torso": 0.3})``.
@@ -153,8 +206,32 @@ class ShieldConfig:
         """Body parts of the chosen model."""
         return MODEL_PARTS[self.model]
 
-    def accelerations(self, kind: Literal["reachable", "expected"]) -> Accelerations:
-        """The acceleration set of occupancy ``kind``."""
+    def part_models(self) -> tuple[tuple[str, ...], ...]:
+        """The human models of every part, in :attr:`parts` order."""
+        hm = self.human_models
+        if isinstance(hm, Mapping):
+            return tuple(tuple(hm[p.name]) for p in self.parts)
+        return tuple(tuple(hm) for _ in self.parts)
+
+    def used_models(self) -> tuple[str, ...]:
+        """The models any part uses, in :data:`HUMAN_MODELS` order."""
+        used = {m for ms in self.part_models() for m in ms}
+        return tuple(m for m in HUMAN_MODELS if m in used)
+
+    def accelerations(self, kind: Literal["reachable", "expected"]) -> ClassBounds:
+        """The acceleration bounds of occupancy ``kind``."""
         if kind not in ("reachable", "expected"):
             raise ValueError(f"occupancy kind must be 'reachable' or 'expected', got {kind!r}")
         return self.reachable if kind == "reachable" else self.expected
+
+    def bounds(self) -> dict[str, dict[str, float]]:
+        """What the guarantee assumes of the human, per keypoint class: ``{class: {"a_max":
+        ..., "v_max": ...}}`` (only the bounds the used models rely on)."""
+        used = self.used_models()
+        out: dict[str, dict[str, float]] = {c: {} for c in CLASSES}
+        for c in CLASSES:
+            if any(m in ("acceleration", "combined") for m in used):
+                out[c]["a_max"] = self.reachable.of(c)
+            if any(m in NEEDS_SPEED for m in used) and self.max_speed is not None:
+                out[c]["v_max"] = self.max_speed.of(c)
+        return out

@@ -1,13 +1,23 @@
-"""Human occupancy (paper Sec. III-A); pure numpy.
+"""Human occupancy: where a measured keypoint can be ``t`` seconds later; pure numpy.
 
-A keypoint measured at ``y0`` with velocity ``v0`` lies, ``t >= 0`` seconds after the
-measurement's stamp, in the ball ``B(y0 + v0 t, dy + dv t + a t^2 / 2)`` (:func:`reachable_ball`).
-Over an interval ``[ta, tb]`` it lies in the smallest sphere enclosing the balls at ``ta`` and
-``tb`` (:func:`interval_ball`, soundness proof there). A body part between two joints lies in the
-capsule over the two joints' interval spheres, inflated by the part's radius
-(:class:`HumanOccupancy`). Reachable occupancy uses maximum accelerations, expected occupancy the
-expected ones. Times are always counted from the measurement's stamp, so a stale measurement gives
-larger sets.
+Three models, each a sound set under its own bounds (DESIGN.md, "Occupancy"), for a keypoint
+measured at ``y0`` (error ``<= dy``) with velocity ``v0`` (error ``<= dv``):
+
+``acceleration`` (the paper, Sec. III-A)
+    ``|a| <= a_max``: the ball ``B(y0 + v0 t, dy + dv t + a_max t^2 / 2)`` (:func:`reachable_ball`).
+``velocity`` (SaRA)
+    ``|v| <= v_max``: the ball ``B(y0, dy + v_max t)``; needs no velocity estimate.
+``combined`` (SaRA)
+    both: starting at most at ``s0 = min(|v0| + dv, v_max)``, the keypoint accelerates at most
+    at ``a_max`` until ``v_max``: ``B(y0, dy + D(t))`` with ``D`` the distance covered
+    (:func:`combined_distance`).
+
+Over an interval ``[ta, tb]`` each model's sets are enclosed by one sphere (:func:`interval_ball`
+for the acceleration model, the ball at ``tb`` for the two centred ones; proofs there). A body
+part between two joints lies in the capsule over its joints' interval spheres, inflated by the
+part's radius (:class:`HumanOccupancy`). Reachable occupancy uses the maximum bounds, expected
+occupancy (for planning, acceleration model only) the expected accelerations. Times are always
+counted from the measurement's stamp, so a stale measurement gives larger sets.
 """
 
 from __future__ import annotations
@@ -21,7 +31,7 @@ from safeshield_env.errors import ConfigError
 from safeshield_env.geometry import Capsule, Sphere
 from safeshield_env.human.motion import KEYPOINT_CLASS
 from safeshield_env.human.sensor import Measurement, velocity_error_bound
-from safeshield_env.shield.config import ShieldConfig
+from safeshield_env.shield.config import HUMAN_MODELS, NEEDS_SPEED, ShieldConfig
 
 
 def reachable_ball(
@@ -78,15 +88,46 @@ def interval_ball(
     return enclosing_sphere(ra, rb)
 
 
+def velocity_ball(y0: np.ndarray, dy: float, v_max: np.ndarray, t: np.ndarray) -> Sphere:
+    """Velocity model: the ball ``B(y0, dy + v_max t)`` (broadcasts like :func:`reachable_ball`).
+
+    Sound because the keypoint was within ``dy`` of ``y0`` at the stamp and has covered at most
+    ``v_max t`` since. The radius grows with ``t`` and the centre is fixed, so the ball at ``tb``
+    contains every ball of ``[ta, tb]``: that ball is the interval's set.
+    """
+    radius = dy + np.asarray(v_max, dtype=float) * np.asarray(t, dtype=float)
+    y0 = np.asarray(y0, dtype=float)
+    radius = np.broadcast_to(radius, np.broadcast_shapes(radius.shape, y0.shape[:-1]))
+    return Sphere(np.broadcast_to(y0, radius.shape + (3,)), radius)
+
+
+def combined_distance(s0: np.ndarray, a_max: np.ndarray, v_max: np.ndarray, t: np.ndarray):
+    """Farthest a point starting at speed ``<= s0`` (``<= v_max``) gets in ``t`` s when it
+    accelerates at ``<= a_max`` and never exceeds ``v_max``: ``s0 t + a t^2 / 2`` until it reaches
+    ``v_max`` at ``t* = (v_max - s0) / a``, then ``v_max`` more per second.
+
+    Its speed at ``tau`` is at most ``min(s0 + a tau, v_max)``, whose integral this is; the
+    integrand does not decrease, so the distance is convex and increasing in ``t``, and with a
+    fixed centre the ball at ``tb`` contains every ball of ``[ta, tb]``.
+    """
+    s0, a, v, t = np.broadcast_arrays(*(np.asarray(z, dtype=float) for z in (s0, a_max, v_max, t)))
+    s0 = np.minimum(s0, v)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        t_star = np.where(a > 0, (v - s0) / np.where(a > 0, a, 1.0), np.inf)
+    ramp = np.minimum(t, t_star)
+    return s0 * ramp + 0.5 * a * ramp * ramp + v * np.maximum(t - t_star, 0.0)
+
+
 class HumanOccupancy:
     """Occupancy of the configured body parts from one :class:`Measurement`.
 
     Parameters
     ----------
     config : ShieldConfig
-        Model, error bounds, inflations.
+        Parts, models, error bounds, bounds, inflations.
     kind : {"reachable", "expected"}
-        Maximum accelerations (formal verification) or expected ones (planning).
+        Maximum bounds (formal verification) or expected accelerations (planning; the
+        acceleration model only).
 
     Attributes
     ----------
@@ -96,10 +137,14 @@ class HumanOccupancy:
         Keypoints the model needs, in first-use order.
     accel : ndarray, shape (J,)
         Acceleration bound per joint.
+    speed : ndarray, shape (J,)
+        Speed bound per joint (``inf`` without ``max_speed``).
     part_joints : ndarray of int, shape (P, 2)
         Indices into ``joints`` of each part's two joints.
     part_inflation : ndarray, shape (P,)
         Inflation radius per part.
+    part_models : ndarray of bool, shape (P, M)
+        Which of :data:`~safeshield_env.shield.config.HUMAN_MODELS` each part uses.
     """
 
     def __init__(self, config: ShieldConfig, kind: Literal["reachable", "expected"] = "reachable"):
@@ -114,11 +159,19 @@ class HumanOccupancy:
                     joints.append(j)
         self.joints: tuple[str, ...] = tuple(joints)
         self.accel = np.array([acc.of(KEYPOINT_CLASS[j]) for j in self.joints])
+        vmax = config.max_speed
+        self.speed = np.array(
+            [np.inf if vmax is None else vmax.of(KEYPOINT_CLASS[j]) for j in self.joints]
+        )
         self.part_joints = np.array(
             [[self.joints.index(j) for j in p.joints] for p in self.parts],
             dtype=np.int64,
         )
         self.part_inflation = np.array([getattr(config.inflation, p.inflation) for p in self.parts])
+        models = (
+            config.part_models() if kind == "reachable" else [("acceleration",)] * len(self.parts)
+        )
+        self.part_models = np.array([[m in ms for m in HUMAN_MODELS] for ms in models])
         self._rows: dict[tuple[str, ...], np.ndarray] = {}
 
     def rows(self, names: tuple[str, ...]) -> np.ndarray:
@@ -168,38 +221,81 @@ class HumanOccupancy:
             )
         return np.maximum(ta, 0.0), tb
 
-    def joint_balls(self, measurement: Measurement, t: np.ndarray) -> Sphere:
-        """Reachable ball of every joint at times ``t`` (...) after the stamp: batch (..., J)."""
+    def _model(self, model: str) -> str:
+        if model not in HUMAN_MODELS:
+            raise ValueError(f"unknown human model {model!r}; known: {list(HUMAN_MODELS)}")
+        if model in NEEDS_SPEED and not np.all(np.isfinite(self.speed)):
+            raise ValueError(f"the {model!r} model needs shield.max_speed")
+        if self.kind == "expected" and model != "acceleration":
+            raise ValueError("the expected occupancy has the acceleration model only")
+        return model
+
+    def joint_balls(
+        self, measurement: Measurement, t: np.ndarray, model: str = "acceleration"
+    ) -> Sphere:
+        """Every joint's set at times ``t`` (...) after the stamp under ``model``: (..., J)."""
         t, _ = self._times(t, t)
+        return self._balls(measurement, t[..., None], self._model(model))
+
+    def _balls(self, measurement: Measurement, t: np.ndarray, model: str) -> Sphere:
         pos, vel, _ = self.joint_state(measurement)
+        dy = self.config.dy
+        if model == "velocity":
+            return velocity_ball(pos, dy, self.speed, t)
         dv = self.velocity_bound(measurement.diff_dt)
-        return reachable_ball(pos, vel, self.config.dy, dv, self.accel, t[..., None])
+        if model == "acceleration":
+            return reachable_ball(pos, vel, dy, dv, self.accel, t)
+        s0 = np.linalg.norm(vel, axis=-1) + dv
+        dist = combined_distance(s0, self.accel, self.speed, t)
+        return Sphere(np.broadcast_to(pos, dist.shape + (3,)), dy + dist)
 
     def joint_interval_balls(
-        self, measurement: Measurement, ta: np.ndarray, tb: np.ndarray
+        self, measurement: Measurement, ta: np.ndarray, tb: np.ndarray, model: str = "acceleration"
     ) -> Sphere:
-        """:func:`interval_ball` of every joint over ``[ta, tb]`` (...): batch (..., J)."""
+        """One sphere per joint enclosing its sets over ``[ta, tb]`` (...) under ``model``:
+        :func:`interval_ball` for the acceleration model, the ball at ``tb`` for the centred
+        ones; batch (..., J)."""
         ta, tb = self._times(ta, tb)
+        model = self._model(model)
+        if model != "acceleration":
+            return self._balls(measurement, tb[..., None], model)
         pos, vel, _ = self.joint_state(measurement)
         dv = self.velocity_bound(measurement.diff_dt)
         return interval_ball(pos, vel, self.config.dy, dv, self.accel, ta[..., None], tb[..., None])
 
-    def capsules(self, measurement: Measurement, ta: np.ndarray, tb: np.ndarray) -> Capsule:
-        """Body-part capsules over ``[ta, tb]`` s after the stamp: batch (..., P), parts last.
+    def capsules(
+        self, measurement: Measurement, ta: np.ndarray, tb: np.ndarray, model: str = "acceleration"
+    ) -> Capsule:
+        """Body-part capsules over ``[ta, tb]`` s after the stamp under ``model``: batch
+        (..., P), parts last.
 
         Each part is the capsule between its joints' interval-sphere centres with radius the
         larger sphere radius plus the inflation: it contains the convex hull of the two spheres,
-        hence every segment between possible joint positions, inflated. If any needed keypoint
-        is NaN (human unknown), or ``dv`` is auto and ``diff_dt`` is not positive, every capsule
-        is "everything": radius ``inf``.
+        hence every segment between possible joint positions, inflated. If a keypoint the model
+        needs is NaN (human unknown: positions for every model, velocities for the acceleration
+        and combined ones), or ``dv`` is auto and ``diff_dt`` is not positive, every capsule is
+        "everything": radius ``inf``.
         """
         ta, tb = self._times(ta, tb)
-        _, _, known = self.joint_state(measurement)
+        model = self._model(model)
+        pos, vel, _ = self.joint_state(measurement)
         shape = ta.shape + (len(self.parts),)
-        if not known or not np.all(np.isfinite(self.velocity_bound(measurement.diff_dt))):
+        known = bool(np.all(np.isfinite(pos)))
+        if model != "velocity":
+            known = known and bool(np.all(np.isfinite(vel)))
+            known = known and bool(np.all(np.isfinite(self.velocity_bound(measurement.diff_dt))))
+        if not known:
             zero = np.zeros(shape + (3,))
             return Capsule(zero, zero, np.full(shape, np.inf))
-        balls = self.joint_interval_balls(measurement, ta, tb)
+        balls = self.joint_interval_balls(measurement, ta, tb, model)
         ia, ib = self.part_joints[:, 0], self.part_joints[:, 1]
         radius = np.maximum(balls.radius[..., ia], balls.radius[..., ib]) + self.part_inflation
         return Capsule(balls.center[..., ia, :], balls.center[..., ib, :], radius)
+
+    def model_capsules(
+        self, measurement: Measurement, ta: np.ndarray, tb: np.ndarray
+    ) -> dict[str, Capsule]:
+        """:meth:`capsules` of every model some part uses; a part avoids the robot when the
+        robot misses the capsule of at least one of *its* models (:attr:`part_models`)."""
+        used = [m for i, m in enumerate(HUMAN_MODELS) if self.part_models[:, i].any()]
+        return {m: self.capsules(measurement, ta, tb, m) for m in used}
