@@ -187,6 +187,8 @@ def test_bvh_shared_files(path):
 
 
 # --------------------------------------------------------------------------- tiny Vicon CSV
+# Parser tests that compare exact positions load with cleaning=None (the glitch rejection and
+# low-pass have their own tests, tests/test_cleaning.py).
 
 VICON_SEGMENTS = {
     "collar": "neck",
@@ -262,7 +264,7 @@ def _col(segment: str, axis: str, segments=None) -> int:
 def test_vicon_tiny_roundtrip_to_human_frame(tmp_path):
     truth = _person()
     rows = _vicon_rows(_to_file_frame(truth, yaw_deg=-90.0, offset=(0.4, -0.9, -0.7)))
-    m = load_motion(_write_csv(tmp_path / "a.csv", rows))
+    m = load_motion(_write_csv(tmp_path / "a.csv", rows), cleaning=None)
     assert set(m.keypoints) == EMITTED
     np.testing.assert_allclose(m.t, np.arange(50) / 100.0)
     for k, v in truth.items():
@@ -285,7 +287,7 @@ def test_vicon_left_right_hips_give_pelvis(tmp_path):
     f["rhip"] = f["pelvis"] - [0, 0.1, 0]
     segs = {k: v for k, v in VICON_SEGMENTS.items() if v != "pelvis"}
     segs |= {"left_hip": "lhip", "right_hip": "rhip"}
-    m = load_motion(_write_csv(tmp_path / "h.csv", _vicon_rows(f, segments=segs)))
+    m = load_motion(_write_csv(tmp_path / "h.csv", _vicon_rows(f, segments=segs)), cleaning=None)
     np.testing.assert_allclose(m.keypoints["pelvis"], truth["pelvis"], atol=1e-6)
 
 
@@ -302,7 +304,7 @@ def test_vicon_gaps_interpolated(tmp_path):
             rows[5 + i][_col("left_hand", a)] = ""
     for i in (0, 1, 50):
         rows[5 + i][_col("hip", "z")] = ""
-    m = load_motion(_write_csv(tmp_path / "g.csv", rows))
+    m = load_motion(_write_csv(tmp_path / "g.csv", rows), cleaning=None)
     assert m.t.size == 78
     np.testing.assert_allclose(m.t, np.arange(2, 80) / 100.0)
     shift = truth["pelvis"][2] - [0, 0, 0.95]  # canonical origin is now frame 2's pelvis
@@ -472,7 +474,7 @@ def test_bvh_drops_t_pose_lead_in(tmp_path):
         if k > 0:  # frame 0: T-pose; then the arm hangs down, moving slowly
             f[col] = -80.0 + 0.1 * k
         frames.append(f)
-    m = load_motion(_write(tmp_path, _bvh_text(frames)))
+    m = load_motion(_write(tmp_path, _bvh_text(frames)), cleaning=None)
     assert m.t.size == 40 - 7  # the rest frame, the first ordinary step and 0.05 s of settling
     d = m.keypoints["left_elbow"][0] - m.keypoints["left_shoulder"][0]
     ang = np.degrees(np.arctan2(d[2], d[1]))

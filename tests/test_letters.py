@@ -284,5 +284,6 @@ def test_loader_missing_or_unreadable_file(tmp_path):
     junk.write_text("not a zip")
     with pytest.raises(DemoDataError, match="junk.npz"):
         load_pbdlib_letters("S", junk)
-    with pytest.raises(DemoDataError, match="'Q'"):
-        load_pbdlib_letters("Q", junk)
+    good = _write_tiny(tmp_path / "good.npz", S_x=np.ones((1, 20, 2)))
+    with pytest.raises(DemoDataError, match=r"'Q_x' missing.*letters in the file: \['S'\]"):
+        load_pbdlib_letters("Q", good)

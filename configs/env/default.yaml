@@ -15,6 +15,12 @@ human_placement:
   speed: 0.9
   loop: true
   root_motion: false            # play the clip in place (punch steps ~1.2 m forward)
+# Cleaning of recorded motions (Vicon .csv, .bvh; DeepMimic clips and .npz are never changed):
+# marker-glitch rejection and a zero-phase Butterworth low-pass, -3 dB at cutoff_hz
+# (safeshield_env/human/loaders/cleaning.py). null or false: play the recording as it is.
+human_filter:
+  outliers: true
+  cutoff_hz: 8.0
 robot:
   name: panda
   a_max: 10.0                  # EE acceleration limit, m/s^2 (action 1.0)
@@ -31,3 +37,4 @@ time_limit_factor: 2.0
 time_limit_extra: 2.0
 success_tolerance: 0.03
 demo_seed: 0
+demos: null                    # .npz of demonstrations (any letter), "pbdlib"; null: generated

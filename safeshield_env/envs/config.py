@@ -6,6 +6,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from safeshield_env.config import config_path, from_mapping, load_yaml, merge, require
+from safeshield_env.human.loaders.cleaning import HumanFilterConfig
 from safeshield_env.human.motion import HumanPlacement
 from safeshield_env.human.sensor import SensorConfig
 from safeshield_env.sim.robot import RobotConfig
@@ -45,13 +46,18 @@ class EnvConfig:
     Attributes
     ----------
     letter : str
-        ``"S"``, ``"M"`` or ``"C"``.
+        ``"S"``, ``"M"`` or ``"C"`` (generated demonstrations); with ``demos``, any letter the
+        file holds.
     control_rate_hz : float
         Control rate (dt = 1 / rate; the paper's 60 Hz).
     human_motion : str or None
         Motion spec for :func:`safeshield_env.human.load_motion`; ``None``: no human (C0).
     human_placement : HumanPlacement or None
         Where the motion is played back; ``None`` takes the motion as world coordinates.
+    human_filter : HumanFilterConfig or None
+        Cleaning of recorded (Vicon, BVH) motions: glitch rejection and zero-phase low-pass
+        (:mod:`safeshield_env.human.loaders.cleaning`). ``true``: the defaults;
+        ``null``/``false``: as recorded. DeepMimic clips and ``.npz`` files are never changed.
     robot, sensor, task, reward
         Sub-configurations.
     terminate_on_collision : bool
@@ -62,12 +68,16 @@ class EnvConfig:
         Distance (m) to the letter's end point within which, at rest, the letter counts as done.
     demo_seed : int
         Seed of the demonstration generator (the reference is their mean).
+    demos : str or None
+        Demonstrations from an ``.npz`` file instead of the generator (``"pbdlib"``: the shared
+        handwriting file); formats in :func:`safeshield_env.task.letters.load_demo_file`.
     """
 
     letter: str = "M"
     control_rate_hz: float = 60.0
     human_motion: str | None = "deepmimic:punch"
     human_placement: HumanPlacement | None = None
+    human_filter: HumanFilterConfig | bool | None = field(default_factory=HumanFilterConfig)
     robot: RobotConfig = field(default_factory=RobotConfig)
     sensor: SensorConfig = field(default_factory=SensorConfig)
     task: LetterTaskConfig = field(default_factory=LetterTaskConfig)
@@ -77,8 +87,12 @@ class EnvConfig:
     time_limit_extra: float = 2.0
     success_tolerance: float = 0.03
     demo_seed: int = 0
+    demos: str | None = None
 
     def __post_init__(self) -> None:
+        if isinstance(self.human_filter, bool):  # true: the defaults, false: off
+            on = HumanFilterConfig() if self.human_filter else None
+            object.__setattr__(self, "human_filter", on)
         require(
             self.control_rate_hz > 0, "control_rate_hz", f"must be > 0, got {self.control_rate_hz}"
         )

@@ -50,7 +50,7 @@ class DrawLetterEnv(gym.Env):
     **overrides
         Any :class:`~safeshield_env.envs.config.EnvConfig` field (nested ones as dicts), e.g.
         ``letter="S"``, ``human_motion="deepmimic:kick"``, ``robot="iiwa"``,
-        ``sensor={"latency": 0.05}``.
+        ``sensor={"latency": 0.05}``, ``letter="A", demos="letters.npz"``.
     """
 
     metadata = {"render_modes": ["rgb_array", "human"], "render_fps": 60}
@@ -74,13 +74,16 @@ class DrawLetterEnv(gym.Env):
         self.observation_space = gym.spaces.Box(-OBS_BOUND, OBS_BOUND, (OBS_SIZE,), np.float32)
 
         task = dataclasses.replace(self.cfg.task, dt=self.dt)
-        self.demos = letters.generate_demos(self.cfg.letter, task, seed=self.cfg.demo_seed)
+        self.demos = letters.make_demos(
+            self.cfg.letter, task, source=self.cfg.demos, seed=self.cfg.demo_seed
+        )
         self.ref, self.ref_duration = letters.reference(self.demos, self.dt)
         self.time_limit = self.cfg.time_limit_factor * self.ref_duration + self.cfg.time_limit_extra
 
         self.motion: HumanMotion | None = motion
         if motion is None and self.cfg.human_motion is not None:
-            self.motion = place(load_motion(self.cfg.human_motion), self.cfg.human_placement)
+            raw = load_motion(self.cfg.human_motion, cleaning=self.cfg.human_filter)
+            self.motion = place(raw, self.cfg.human_placement)
         if self.motion is not None:
             missing = [n for n in ARM if n not in self.motion.keypoints]
             if missing:

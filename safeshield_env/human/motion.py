@@ -134,6 +134,21 @@ class HumanMotion:
             tt = np.clip(times, t0, float(self.t[-1]))
         return self._spline()(tt)
 
+    def derivatives_many(self, times: np.ndarray, nu: int) -> np.ndarray:
+        """Time derivative ``nu`` (1: velocity, 2: acceleration) of the played-back trajectory.
+
+        The derivative of :meth:`positions_many`'s spline, shape
+        ``(len(times), len(self.names), 3)``; times wrap as there when looping, and outside a
+        non-looping clip (where playback holds the end frame) it is zero.
+        """
+        times = np.asarray(times, dtype=float)
+        t0 = float(self.t[0])
+        if self.loop:
+            return self._spline()(t0 + (times - t0) % self.period, nu)
+        out = self._spline()(np.clip(times, t0, float(self.t[-1])), nu)
+        out[(times < t0) | (times > self.t[-1])] = 0.0
+        return out
+
     def max_acceleration(self) -> dict[str, float]:
         """Largest acceleration magnitude (m/s^2) of each keypoint's interpolated trajectory."""
         t1 = self.t[0] + (self.period if self.loop else self.duration)

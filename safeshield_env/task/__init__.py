@@ -1,27 +1,38 @@
-"""The drawing task: letter demonstrations (S, M, C) and the tracking reference."""
+"""The drawing task: letter demonstrations (generated S, M, C, or any letter from a file) and
+the tracking reference."""
 
 from safeshield_env.task.letters import (
     DT,
+    FILE_DT,
     LETTERS,
     PAPER_COUNTS,
+    PBDLIB_ALIAS,
     PBDLIB_FILE,
     Demos,
     LetterTaskConfig,
     check_letter,
+    file_letters,
     generate_demos,
+    load_demo_file,
     load_pbdlib_letters,
+    make_demos,
     reference,
 )
 
 __all__ = [
     "DT",
+    "FILE_DT",
     "LETTERS",
     "PAPER_COUNTS",
+    "PBDLIB_ALIAS",
     "PBDLIB_FILE",
     "Demos",
     "LetterTaskConfig",
     "check_letter",
+    "file_letters",
     "generate_demos",
+    "load_demo_file",
     "load_pbdlib_letters",
+    "make_demos",
     "reference",
 ]

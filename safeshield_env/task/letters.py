@@ -29,12 +29,14 @@ correctly in a plot of y (horizontal) against z, i.e. for a viewer facing the ro
 from __future__ import annotations
 
 import math
+import re
+import zipfile
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-from scipy.interpolate import BSpline, CubicSpline
+from scipy.interpolate import BSpline, CubicHermiteSpline, CubicSpline
 
 from safeshield_env.config import require
 from safeshield_env.errors import DemoDataError
@@ -397,7 +399,187 @@ def generate_demos(
     return Demos(demos, letter, [True] * nf + [False] * npart, cfg.dt, f"generated:{letter}")
 
 
-# --- pbdlib handwriting -----------------------------------------------------------------------
+# --- demonstrations from files ----------------------------------------------------------------
+
+#: ``demos=`` shorthand for :data:`PBDLIB_FILE`.
+PBDLIB_ALIAS = "pbdlib"
+#: Sample period (s) of a demonstration file without a ``dt`` array (pbdlib's).
+FILE_DT = 0.01
+_NAME = re.compile(r"[A-Za-z0-9]+")
+
+
+def _file_path(path: str | Path | None) -> Path:
+    if path is None or str(path) == PBDLIB_ALIAS:
+        return PBDLIB_FILE
+    return Path(path)
+
+
+def _read_arrays(path: Path) -> dict[str, np.ndarray]:
+    if not path.is_file():
+        raise DemoDataError(f"letter data file {path} not found")
+    try:
+        with np.load(path, allow_pickle=False) as data:
+            return {k: np.asarray(data[k]) for k in data.files}
+    except (OSError, ValueError, EOFError, zipfile.BadZipFile) as exc:
+        raise DemoDataError(f"{path}: not a readable .npz file ({exc})") from None
+
+
+def file_letters(path: str | Path | None = None) -> tuple[str, ...]:
+    """Letters a demonstration file holds (names ``L`` of its ``L_x`` / ``L_xi`` arrays)."""
+    arrays = _read_arrays(_file_path(path))
+    names = {k.rsplit("_", 1)[0] for k in arrays if k.endswith(("_x", "_xi"))}
+    return tuple(sorted(n for n in names if _NAME.fullmatch(n)))
+
+
+def _array(arrays: dict[str, np.ndarray], path: Path, key: str) -> np.ndarray:
+    """``arrays[key]`` as a finite float array."""
+    a = arrays[key]
+    if not (np.issubdtype(a.dtype, np.floating) or np.issubdtype(a.dtype, np.integer)):
+        raise DemoDataError(f"{path}: array {key!r} must be numeric, got {a.dtype}")
+    a = a.astype(float)
+    if not np.all(np.isfinite(a)):
+        raise DemoDataError(f"{path}: array {key!r} has NaN/inf values")
+    return a
+
+
+def _resample(
+    t0: np.ndarray, x: np.ndarray, v: np.ndarray | None, dt: float
+) -> tuple[np.ndarray, np.ndarray]:
+    """Positions and velocities at ``k dt`` over ``[0, t0[-1]]`` (Hermite when ``v`` given)."""
+    n = int(math.floor(t0[-1] / dt + 1e-9)) + 1
+    tq = np.arange(n) * dt
+    spl = CubicHermiteSpline(t0, x, v, axis=0) if v is not None else CubicSpline(t0, x, axis=0)
+    return spl(tq), spl(tq, 1)
+
+
+def load_demo_file(
+    letter: str,
+    path: str | Path | None = None,
+    config: LetterTaskConfig | None = None,
+    duration: float | None = None,
+) -> Demos:
+    """Demonstrations of ``letter`` from an ``.npz`` file, resampled to ``config.dt``.
+
+    Accepted arrays (``L`` is the letter's name, letters and digits, e.g. ``A``; looked up as
+    given, then upper-cased):
+
+    ``L_x`` of shape ``(N, T, 2)``, optional ``L_dx`` of the same shape
+        2-D handwriting, pbdlib's format (``/work/shared/data/letters``). Lifted into the
+        drawing plane of ``config``; all demonstrations get the same scale (their median
+        vertical extent becomes ``config.height``) and the same centre (of their common bounding
+        box), so their natural variation is kept; they share one time scale too (by default the
+        one that gives a mean speed of ``config.mean_speed``), so they stay time-aligned as in
+        the file. ``L_dx`` is only checked: velocities are the derivative of the position
+        spline, so ``x`` and ``xdot`` agree after resampling (pbdlib's ``dx`` are finite
+        differences).
+    ``L_x`` of shape ``(N, T, 3)`` (optional ``L_dx``, same shape), or ``L_xi`` ``(N, T, 6)``
+        3-D end-effector states ``[x, xdot]`` in the world frame (m, m/s), taken as they are:
+        no lift, no scaling, their own timing (unless ``duration`` is given). Velocities, when
+        given, are interpolated with the positions (cubic Hermite); otherwise they are the
+        derivative of the position spline.
+    ``dt``, a single number (optional)
+        The file's sample period in seconds; default :data:`FILE_DT` (0.01 s, pbdlib's).
+    ``L_full`` of shape ``(N,)`` (optional)
+        Which demonstrations are full drawings (start and end at rest) and make the env's
+        reference; default all.
+
+    Parameters
+    ----------
+    letter : str
+        The letter (any name the file has).
+    path : str or Path, optional
+        The file; default (or ``"pbdlib"``) :data:`PBDLIB_FILE`.
+    config : LetterTaskConfig, optional
+        Plane, size, speed and ``dt``.
+    duration : float, optional
+        Duration (s) of every demonstration (a common time stretch).
+
+    Returns
+    -------
+    Demos
+        Arrays ``(T', 6)`` at ``config.dt``.
+
+    Raises
+    ------
+    DemoDataError
+        Naming the file and the array: missing file or letter (listing the letters the file
+        has), wrong shape or dtype, NaN/inf, bad ``dt``, zero extent.
+    """
+    cfg = config if config is not None else LetterTaskConfig()
+    path = _file_path(path)
+    if not (isinstance(letter, str) and _NAME.fullmatch(letter)):
+        raise DemoDataError(f"{path}: letter must be a name of letters and digits, got {letter!r}")
+    arrays = _read_arrays(path)
+    name = next(
+        (n for n in (letter, letter.upper()) if f"{n}_x" in arrays or f"{n}_xi" in arrays), None
+    )
+    if name is None:
+        has = sorted({k.rsplit("_", 1)[0] for k in arrays if k.endswith(("_x", "_xi"))})
+        raise DemoDataError(
+            f"{path}: array {letter + '_x'!r} missing (no {letter + '_x'!r} or {letter + '_xi'!r};"
+            f" letters in the file: {has or 'none'}; arrays: {sorted(arrays)})"
+        )
+    dt0 = FILE_DT
+    if "dt" in arrays:
+        dt_arr = np.asarray(arrays["dt"], dtype=float)
+        if dt_arr.size != 1 or not np.isfinite(dt_arr).all() or float(dt_arr.ravel()[0]) <= 0:
+            raise DemoDataError(f"{path}: array 'dt' must be one positive number, got {dt_arr}")
+        dt0 = float(dt_arr.ravel()[0])
+    if f"{name}_xi" in arrays:
+        key = f"{name}_xi"
+        xi = _array(arrays, path, key)
+        if xi.ndim != 3 or xi.shape[2] != 6 or xi.shape[0] < 1 or xi.shape[1] < 4:
+            raise DemoDataError(
+                f"{path}: array {key!r} has shape {xi.shape}, expected (N, T>=4, 6)"
+            )
+        x, v = xi[..., :3], xi[..., 3:]
+    else:
+        key = f"{name}_x"
+        x = _array(arrays, path, key)
+        if x.ndim != 3 or x.shape[2] not in (2, 3) or x.shape[0] < 1 or x.shape[1] < 4:
+            raise DemoDataError(
+                f"{path}: array {key!r} has shape {x.shape}, expected (N, T>=4, 2) or (N, T>=4, 3)"
+            )
+        v = None
+        dkey = f"{name}_dx"
+        if dkey in arrays:
+            v = _array(arrays, path, dkey)
+            if v.shape != x.shape:
+                raise DemoDataError(
+                    f"{path}: array {dkey!r} has shape {v.shape}, expected {x.shape}"
+                )
+    full_key = f"{name}_full"
+    is_full = [True] * x.shape[0]
+    if full_key in arrays:
+        f = np.asarray(arrays[full_key])
+        if f.shape != (x.shape[0],) or f.dtype != bool:
+            raise DemoDataError(
+                f"{path}: array {full_key!r} must be {x.shape[0]} booleans, got {f.dtype} {f.shape}"
+            )
+        if not f.any():
+            raise DemoDataError(f"{path}: array {full_key!r} marks no demonstration as full")
+        is_full = f.tolist()
+    t0 = np.arange(x.shape[1]) * dt0
+    if x.shape[2] == 2:
+        extent_v = np.median(x[:, :, 1].max(axis=1) - x[:, :, 1].min(axis=1))
+        if extent_v <= 0:
+            raise DemoDataError(f"{path}: array {key!r} has zero vertical extent")
+        lo, hi = x.reshape(-1, 2).min(axis=0), x.reshape(-1, 2).max(axis=0)
+        uv = (x - 0.5 * (lo + hi)) * (cfg.height / extent_v)
+        if duration is None:
+            length = np.linalg.norm(np.diff(uv, axis=1), axis=2).sum(axis=1).mean()
+            duration = length / cfg.mean_speed
+        pos, vel = cfg.to_world(uv), None  # velocities: the derivative of the lifted spline
+    else:
+        pos, vel = x, v
+    if duration is not None and not duration > 0:
+        raise DemoDataError(f"duration must be > 0, got {duration}")
+    stretch = 1.0 if duration is None else duration / t0[-1]
+    demos = []
+    for n in range(x.shape[0]):
+        p, pv = _resample(t0 * stretch, pos[n], None if vel is None else vel[n] / stretch, cfg.dt)
+        demos.append(np.concatenate([p, pv], axis=1))
+    return Demos(demos, name, is_full, cfg.dt, f"{path}:{key}")
 
 
 def load_pbdlib_letters(
@@ -406,83 +588,34 @@ def load_pbdlib_letters(
     config: LetterTaskConfig | None = None,
     duration: float | None = None,
 ) -> Demos:
-    """Load pbdlib's 2-D handwritten letters and lift them into the drawing plane.
+    """pbdlib's 2-D handwritten letters lifted into the drawing plane (:func:`load_demo_file`
+    of :data:`PBDLIB_FILE` by default)."""
+    return load_demo_file(letter, path, config, duration)
 
-    The file holds ``{L}_x`` (and ``{L}_dx``) of shape ``(N, T, 2)`` sampled at ``dt`` (0.01 s,
-    200 samples). All demonstrations of the letter get the same spatial scale (the median vertical
-    extent becomes ``config.height``) and the same centre (of their common bounding box), so their
-    natural variation is kept; they share one time scale as well, so they stay time-aligned as in
-    the file. Velocities are the derivative of the position spline, so ``x`` and ``xdot`` agree
-    after resampling (the file's ``dx`` are finite differences of ``x``).
+
+def make_demos(
+    letter: str,
+    config: LetterTaskConfig | None = None,
+    source: str | Path | None = None,
+    seed: int | np.random.Generator = 0,
+) -> Demos:
+    """The demonstrations of a task: generated or from a file.
 
     Parameters
     ----------
-    letter : {"S", "M", "C"}
-        The letter.
-    path : str or Path, optional
-        The ``.npz`` file; default :data:`PBDLIB_FILE`.
+    letter : str
+        Without ``source`` one of :data:`LETTERS`; with it, any letter the file has.
     config : LetterTaskConfig, optional
-        Plane and size.
-    duration : float, optional
-        Duration (s) of every demonstration. By default chosen so that the mean speed over all
-        demonstrations is ``config.mean_speed`` (the raw handwriting is 2 s long).
-
-    Returns
-    -------
-    Demos
-        All demonstrations as full ones, arrays ``(T, 6)`` at ``config.dt``.
+        Plane, size, speed, ``dt``.
+    source : str or Path, optional
+        ``None``: :func:`generate_demos` (seeded); a path (or ``"pbdlib"``):
+        :func:`load_demo_file`.
+    seed : int or numpy.random.Generator
+        Seed of the generator (unused for files).
     """
-    letter = check_letter(letter)
-    cfg = config if config is not None else LetterTaskConfig()
-    path = Path(path) if path is not None else PBDLIB_FILE
-    if not path.is_file():
-        raise DemoDataError(f"letter data file {path} not found")
-    try:
-        data = np.load(path, allow_pickle=False)
-    except (OSError, ValueError) as exc:
-        raise DemoDataError(f"{path}: not a readable .npz file ({exc})") from None
-    with data:
-        key = f"{letter}_x"
-        if key not in data.files:
-            raise DemoDataError(f"{path}: array {key!r} missing (has {sorted(data.files)})")
-        x = np.asarray(data[key], dtype=float)
-        if x.ndim != 3 or x.shape[2] != 2 or x.shape[0] < 1 or x.shape[1] < 4:
-            raise DemoDataError(f"{path}: array {key!r} has shape {x.shape}, expected (N, T>=4, 2)")
-        if not np.all(np.isfinite(x)):
-            raise DemoDataError(f"{path}: array {key!r} has NaN/inf values")
-        dkey = f"{letter}_dx"
-        if dkey in data.files and np.shape(data[dkey]) != x.shape:
-            raise DemoDataError(
-                f"{path}: array {dkey!r} has shape {np.shape(data[dkey])}, expected {x.shape}"
-            )
-        dt0 = 0.01
-        if "dt" in data.files:
-            dt_arr = np.asarray(data["dt"], dtype=float)
-            if dt_arr.size != 1 or not np.isfinite(dt_arr).all() or float(dt_arr.ravel()[0]) <= 0:
-                raise DemoDataError(f"{path}: array 'dt' must be one positive number, got {dt_arr}")
-            dt0 = float(dt_arr.ravel()[0])
-    extent_v = np.median(x[:, :, 1].max(axis=1) - x[:, :, 1].min(axis=1))
-    if extent_v <= 0:
-        raise DemoDataError(f"{path}: array {key!r} has zero vertical extent")
-    scale = cfg.height / extent_v
-    lo, hi = x.reshape(-1, 2).min(axis=0), x.reshape(-1, 2).max(axis=0)
-    uv = (x - 0.5 * (lo + hi)) * scale
-    t0 = np.arange(x.shape[1]) * dt0
-    if duration is None:
-        length = np.linalg.norm(np.diff(uv, axis=1), axis=2).sum(axis=1).mean()
-        duration = length / cfg.mean_speed
-    if not duration > 0:
-        raise DemoDataError(f"duration must be > 0, got {duration}")
-    stretch = duration / t0[-1]
-    n_samples = int(math.floor(duration / cfg.dt + 1e-9)) + 1
-    tq = np.arange(n_samples) * cfg.dt
-    demos = []
-    for n in range(x.shape[0]):
-        spl = CubicSpline(t0 * stretch, uv[n], axis=0)
-        demos.append(
-            np.concatenate([cfg.to_world(spl(tq)), cfg.vectors_to_world(spl(tq, 1))], axis=1)
-        )
-    return Demos(demos, letter, [True] * len(demos), cfg.dt, f"{path}:{key}")
+    if source is None:
+        return generate_demos(letter, config, seed=seed)
+    return load_demo_file(letter, source, config)
 
 
 # --- reference --------------------------------------------------------------------------------

@@ -13,13 +13,17 @@ Specs
 
 Every source but ``.npz`` is returned in the human frame
 (:func:`~safeshield_env.human.motion.canonicalize`) with keypoints ``left_/right_{shoulder,
-elbow,wrist}`` plus ``pelvis``, ``neck``, ``head``. Any defect raises
+elbow,wrist}`` plus ``pelvis``, ``neck``, ``head``. Recorded motions (Vicon ``.csv``, ``.bvh``)
+are cleaned of marker glitches and low-passed (:mod:`~safeshield_env.human.loaders.cleaning`,
+on by default, ``cleaning=None`` switches it off); DeepMimic clips (already smooth, and looping)
+and ``.npz`` motions (scripted, taken as given) are never changed. Any defect raises
 :class:`~safeshield_env.errors.MotionFileError` naming the file or spec and the field or line.
 """
 
 from __future__ import annotations
 
 import hashlib
+import logging
 from collections import OrderedDict
 from collections.abc import Callable
 from pathlib import Path
@@ -28,6 +32,12 @@ import numpy as np
 
 from safeshield_env.errors import MotionFileError
 from safeshield_env.human.loaders.bvh import load_bvh
+from safeshield_env.human.loaders.cleaning import (
+    CleaningReport,
+    HumanFilterConfig,
+    clean_keypoints,
+    clean_motion,
+)
 from safeshield_env.human.loaders.deepmimic import CLIPS as DEEPMIMIC_CLIPS
 from safeshield_env.human.loaders.deepmimic import URDF_SCALE as DEEPMIMIC_URDF_SCALE
 from safeshield_env.human.loaders.deepmimic import load_deepmimic
@@ -35,11 +45,25 @@ from safeshield_env.human.loaders.npz import load_npz
 from safeshield_env.human.loaders.vicon import load_vicon_csv
 from safeshield_env.human.motion import HumanMotion, canonicalize
 
-__all__ = ["DEEPMIMIC_CLIPS", "DEEPMIMIC_URDF_SCALE", "SUFFIXES", "load_motion"]
+__all__ = [
+    "DEEPMIMIC_CLIPS",
+    "DEEPMIMIC_URDF_SCALE",
+    "DEFAULT_CLEANING",
+    "SUFFIXES",
+    "CleaningReport",
+    "HumanFilterConfig",
+    "clean_motion",
+    "load_motion",
+    "load_motion_with_report",
+]
+
+_log = logging.getLogger(__name__)
 
 DEEPMIMIC_PREFIX = "deepmimic:"
 #: File suffixes :func:`load_motion` understands.
 SUFFIXES: tuple[str, ...] = (".csv", ".bvh", ".npz")
+#: How :func:`load_motion` cleans recorded (Vicon, BVH) motions unless told otherwise.
+DEFAULT_CLEANING = HumanFilterConfig()
 
 _Raw = tuple[np.ndarray, dict[str, np.ndarray], float | None]
 
@@ -63,25 +87,36 @@ def _bvh(where: str, data: bytes) -> _Raw:
 _PARSERS: dict[str, Callable[[str, bytes], _Raw]] = {".csv": _csv, ".bvh": _bvh}
 
 
-_CACHE: OrderedDict[tuple[str, str, str], HumanMotion] = OrderedDict()
+_CacheKey = tuple[str, str, str, HumanFilterConfig | None]
+_Loaded = tuple[HumanMotion, CleaningReport | None]
+_CACHE: OrderedDict[_CacheKey, _Loaded] = OrderedDict()
 _CACHE_SIZE = 32
 
 
-def _parse_cached(suffix: str, where: str, data: bytes) -> HumanMotion:
-    # The env reloads its human on every reset: parse each file content once. Keyed on a
-    # content hash, so an edited file is parsed again; failures are never cached.
-    key = (suffix, where, hashlib.blake2b(data, digest_size=16).hexdigest())
+def _parse_cached(
+    suffix: str, where: str, data: bytes, cleaning: HumanFilterConfig | None
+) -> _Loaded:
+    # Every env made in a process loads its human again: parse and clean each file content
+    # once. Keyed on a content hash (and the cleaning), so an edited file is parsed again;
+    # failures are never cached.
+    key = (suffix, where, hashlib.blake2b(data, digest_size=16).hexdigest(), cleaning)
     if key in _CACHE:
         _CACHE.move_to_end(key)
         return _CACHE[key]
     t, kps, ground = _PARSERS[suffix](where, data)
+    # Clean before filling lost samples (a glitch may run into a gap) and before the change to
+    # the human frame (taken from the first frame, which may be a glitch).
+    t, kps, report = clean_keypoints(t, kps, cleaning, where)
+    if report is not None and report.total_rejected:
+        _log.info("%s: %d glitch samples rejected %s", where, report.total_rejected,
+                  {k: n for k, n in report.rejected.items() if n})  # fmt: skip
     motion = canonicalize(HumanMotion(t=t, keypoints=kps, source=where), ground=ground)
     for a in (motion.t, *motion.keypoints.values()):
         a.setflags(write=False)
-    _CACHE[key] = motion
+    _CACHE[key] = (motion, report)
     if len(_CACHE) > _CACHE_SIZE:
         _CACHE.popitem(last=False)
-    return motion
+    return motion, report
 
 
 def _fresh(motion: HumanMotion, source: str) -> HumanMotion:
@@ -101,13 +136,19 @@ def _load_deepmimic(spec: str) -> HumanMotion:
     return canonicalize(raw, ground=0.0)
 
 
-def load_motion(spec: str | Path) -> HumanMotion:
+def load_motion(
+    spec: str | Path, cleaning: HumanFilterConfig | None = DEFAULT_CLEANING
+) -> HumanMotion:
     """Load a human motion.
 
     Parameters
     ----------
     spec : str or Path
         ``"deepmimic:<clip>"`` or a path ending in ``.csv`` (Vicon), ``.bvh`` or ``.npz``.
+    cleaning : HumanFilterConfig or None
+        Glitch rejection and low-pass of Vicon and BVH motions (:data:`DEFAULT_CLEANING`);
+        ``None``: as recorded (lost Vicon samples are still filled). Ignored for DeepMimic
+        clips and ``.npz`` files.
 
     Returns
     -------
@@ -120,8 +161,15 @@ def load_motion(spec: str | Path) -> HumanMotion:
     MotionFileError
         Unknown clip, missing or unreadable file, unsupported suffix, malformed contents.
     """
+    return load_motion_with_report(spec, cleaning)[0]
+
+
+def load_motion_with_report(
+    spec: str | Path, cleaning: HumanFilterConfig | None = DEFAULT_CLEANING
+) -> tuple[HumanMotion, CleaningReport | None]:
+    """:func:`load_motion` and what the cleaning changed (``None`` if nothing was cleaned)."""
     if isinstance(spec, str) and spec.strip().lower().startswith(DEEPMIMIC_PREFIX):
-        return _load_deepmimic(spec.strip())
+        return _load_deepmimic(spec.strip()), None
     path = Path(spec)
     where = str(path)
     suffix = path.suffix.lower()
@@ -140,5 +188,6 @@ def load_motion(spec: str | Path) -> HumanMotion:
         raise MotionFileError(f"{where}: cannot read: {exc.strerror}") from None
     if suffix == ".npz":
         t, kps = load_npz(where, data)
-        return HumanMotion(t=t, keypoints=kps, source=where)
-    return _fresh(_parse_cached(suffix, where, data), where)
+        return HumanMotion(t=t, keypoints=kps, source=where), None
+    motion, report = _parse_cached(suffix, where, data, cleaning)
+    return _fresh(motion, where), report

@@ -27,7 +27,6 @@ import numpy as np
 from safeshield_env.errors import MotionFileError
 from safeshield_env.human.loaders._common import (
     dominant_axis,
-    fill_gaps,
     normalize_name,
     require_arms,
     resolve_keypoints,
@@ -167,7 +166,10 @@ def parse_vicon_csv(text: str, where: str) -> tuple[np.ndarray, dict[str, np.nda
 
 
 def load_vicon_csv(path: Path, text: str) -> tuple[np.ndarray, dict[str, np.ndarray]]:
-    """Times and keypoints (metres, z up, gaps filled) of a Vicon segment CSV.
+    """Times and keypoints (metres, z up) of a Vicon segment CSV; lost samples stay NaN.
+
+    :func:`~safeshield_env.human.loaders.load_motion` fills them
+    (:func:`~safeshield_env.human.loaders._common.fill_gaps`) after rejecting glitches.
 
     Parameters
     ----------
@@ -180,7 +182,8 @@ def load_vicon_csv(path: Path, text: str) -> tuple[np.ndarray, dict[str, np.ndar
     -------
     t : ndarray, shape (T,)
     keypoints : dict of str to ndarray, shape (T, 3)
-        Arm keypoints and ``pelvis``, ``neck``, ``head`` where the file has them.
+        Arm keypoints and ``pelvis``, ``neck``, ``head`` where the file has them; a row is NaN
+        where any coordinate of the sample is lost.
     """
     where = str(path)
     t, segments = parse_vicon_csv(text, where)
@@ -193,10 +196,10 @@ def load_vicon_csv(path: Path, text: str) -> tuple[np.ndarray, dict[str, np.ndar
         right = next((by_norm[n] for n in ("righthip", "rhip") if n in by_norm), None)
         if left and right:
             kps["pelvis"] = 0.5 * (segments[left] + segments[right])
-    t, kps = fill_gaps(t, kps, where)
+    kps = {k: np.where(np.isnan(a).any(axis=1, keepdims=True), np.nan, a) for k, a in kps.items()}
     top = kps.get("neck", kps.get("head"))
     if top is not None and "pelvis" in kps:
-        up = dominant_axis(np.median(top - kps["pelvis"], axis=0))
+        up = dominant_axis(np.nanmedian(top - kps["pelvis"], axis=0))
         rot = up_to_z(up)
         kps = {k: a @ rot.T for k, a in kps.items()}
     return t, kps
