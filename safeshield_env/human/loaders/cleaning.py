@@ -283,7 +283,7 @@ def lowpass(x: np.ndarray, fs: float, cutoff_hz: float, order: int = 2) -> np.nd
     if not fd < fs / 2:
         raise MotionFileError(
             f"human_filter.cutoff_hz: {cutoff_hz} Hz is too high for a recording at {fs:g} Hz "
-            f"(must be below about {0.4 * fs:g} Hz)"
+            f"(must be below the Nyquist frequency, {fs / 2:g} Hz)"
         )
     sos = butter(order, fd, btype="low", fs=fs, output="sos")
     n = x.shape[0]
