@@ -256,6 +256,12 @@ def main() -> None:
         "|---|---|---|---|---|---|---|---|---|",
         *summary,
         "",
+        *(
+            f"- within **{name}** on every keypoint: "
+            + (", ".join(m for m, c in checks_all.items() if c[name].ok) or "none")
+            for name in PRESETS
+        ),
+        "",
         "## Per keypoint",
         "",
         *tables,

@@ -1,6 +1,12 @@
-"""The human: motion loaders, placement in the world and the motion-capture sensor model."""
+"""The human: motion loaders (and the cleaning of recordings), placement in the world, motion
+statistics and the motion-capture sensor model."""
 
-from safeshield_env.human.loaders import DEEPMIMIC_CLIPS, load_motion
+from safeshield_env.human.loaders import (
+    DEEPMIMIC_CLIPS,
+    HumanFilterConfig,
+    load_motion,
+    load_motion_with_report,
+)
 from safeshield_env.human.motion import (
     ARM,
     KEYPOINTS,
@@ -12,6 +18,7 @@ from safeshield_env.human.motion import (
     place,
 )
 from safeshield_env.human.sensor import Measurement, Sensor, SensorConfig, velocity_error_bound
+from safeshield_env.human.stats import check_bounds, format_stats, motion_stats
 
 __all__ = [
     "ARM",
@@ -19,13 +26,18 @@ __all__ = [
     "KEYPOINTS",
     "OTHER_ARM",
     "TRUNK",
+    "HumanFilterConfig",
     "HumanMotion",
     "HumanPlacement",
     "Measurement",
     "Sensor",
     "SensorConfig",
     "canonicalize",
+    "check_bounds",
+    "format_stats",
     "load_motion",
+    "load_motion_with_report",
+    "motion_stats",
     "place",
     "velocity_error_bound",
 ]

@@ -1,4 +1,5 @@
-"""Demonstrations of the letters S, M and C drawn in a plane in front of the robot.
+"""Demonstrations of letters drawn in a plane in front of the robot: S, M, C generated, any
+letter from a file.
 
 Every demonstration is an array ``(T_n, 6)`` of the end-effector state ``xi = [x, xdot]`` (world
 frame, m and m/s) sampled at the control period ``dt`` (1/60 s by default), the format the HSMM
@@ -15,8 +16,12 @@ Two sources give the same format:
   full and partial demonstrations, S: (1, 6), M: (1, 6), C: (3, 3); a partial one is a
   contiguous slice of a full drawing that starts part-way or ends early (as pbdlib's partial
   demonstrations), so it does not start, or does not end, at rest.
-* :func:`load_pbdlib_letters`: pbdlib's 2-D handwriting file, lifted into the same plane, scaled
-  to the same height and resampled to ``dt``.
+* :func:`load_demo_file`: demonstrations of any letter from an ``.npz`` file, either 2-D
+  handwriting in pbdlib's format (``../shared/data/letters``; :func:`load_pbdlib_letters`),
+  lifted into the same plane, scaled to the same height and resampled to ``dt``, or 3-D
+  ``[x, xdot]`` arrays in the world frame, resampled to ``dt``.
+
+:func:`make_demos` picks one of the two (the env's ``demos`` option).
 
 :func:`reference` gives the time-aligned mean of the full demonstrations, the environment's
 tracking reference.

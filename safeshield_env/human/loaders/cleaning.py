@@ -4,7 +4,7 @@ Optical motion capture now and then loses or mislabels a marker; the exported se
 then jumps by centimetres for a few frames and jumps back. In the shared Vicon files
 (``CollaborativeHammering_0``, ``HumanRobotHandover_0``) the right wrist, the head and the
 pelvis jump by 4-11 cm for 1-15 frames, which the playback spline turns into accelerations of
-600-1,300 m/s^2 that no human produces. BVH positions come from forward kinematics of joint
+1,100-2,300 m/s^2 that no human produces. BVH positions come from forward kinematics of joint
 angles, whose frame-to-frame jitter the chain carries out to the wrist (median second
 difference 10-18 m/s^2 at 120 Hz in the shared CMU files).
 
@@ -13,12 +13,12 @@ Vicon and BVH files before it fills their lost samples) runs, per keypoint:
 
 1. **Glitch rejection** (``outliers``). A *jump* is found by a Hampel test on the frame-to-frame
    displacement ``d_k = x_{k+1} - x_k``: with ``m_k`` the running (per-axis) median of ``d``
-   over ``window_s``, ``e_k = |d_k - m_k|`` and the running scale
-   ``s_k = 1.4826 median(e)`` over the same window, ``k`` is a jump when
-   ``e_k > n_sigma * s_k`` **and** ``e_k > jump_accel * dt^2``. The second test keeps the
-   Hampel test from firing on millimetre noise while the body is still (``s_k`` is then tiny);
-   the first keeps it from firing on fast but smooth motion. A *glitch* is the run of samples the jump
-   displaced: from the sample after the jump until the accumulated excess displacement
+   over ``window_s``, ``e_k = |d_k - m_k|`` and the running scale ``s_k = 1.4826 median(e)``
+   over the same window, ``k`` is a jump when ``e_k > n_sigma * s_k`` **and**
+   ``e_k > jump_accel * dt^2``. The second test keeps the Hampel test from firing on
+   millimetre noise while the body is still (``s_k`` is then tiny); the first keeps it from
+   firing on fast but smooth motion. A *glitch* is the run of samples the jump displaced: from
+   the sample after the jump until the accumulated excess displacement
    ``sum_{i=j}^{k} (d_i - m_i)`` is back below ``return_fraction`` of the jump (the marker came
    back), for at most ``max_glitch_s``. A jump that does not come back in that time (a
    permanent offset: nothing to restore) rejects only the two samples on either side of it, so
@@ -27,19 +27,20 @@ Vicon and BVH files before it fills their lost samples) runs, per keypoint:
    within ``gap_margin_s`` of a lost one are rejected too: a marker fades in and out of view,
    and the reconstruction next to a gap is the least reliable (in ``CollaborativeHammering_0``
    the frames around the pelvis's 9-frame gap still gave it 26 m/s^2 after the low-pass, 2.7
-   with the 50 ms margin). Rejected samples are filled together with the lost ones
+   with the 50 ms margin).
+2. **Filling** of the rejected and the lost samples together
    (:func:`~safeshield_env.human.loaders._common.fill_gaps`: monotone cubic, relative to the
    nearest ancestor keypoint, so a wrist keeps moving with its elbow).
-2. **Filling** of the rejected and lost samples (above).
-3. **Low-pass** (``cutoff_hz``), on a uniform time grid: a Butterworth filter of ``order`` run forwards and backwards
-   (:func:`scipy.signal.sosfiltfilt`): zero phase, so the filtered motion does not lag the
-   recording. Two passes attenuate twice, so the design frequency is raised until the *pair* of
-   passes is -3 dB at ``cutoff_hz`` (Winter, *Biomechanics and Motor Control of Human
-   Movement*, 4th ed., 2009, Sec. 3.4.4: ``C = (2^(1/2) - 1)^(1/(2 order))``, here applied to
-   the pre-warped digital frequency, so the figure is exact). 8 Hz keeps human limb motion
-   (Winter: 6 Hz for walking; 8-12 Hz is the usual range for upper-limb and faster movements)
-   and removes the frame-to-frame jitter; ``/work/notes/motion_stats.md`` gives the residual
-   analysis on the shared files that this default was chosen from.
+3. **Low-pass** (``cutoff_hz``), on a uniform time grid: a Butterworth filter of ``order`` run
+   forwards and backwards (:func:`scipy.signal.sosfiltfilt`): zero phase, so the filtered
+   motion does not lag the recording. Two passes attenuate twice, so the design frequency is
+   raised until the *pair* of passes is -3 dB at ``cutoff_hz`` (Winter, *Biomechanics and
+   Motor Control of Human Movement*, 4th ed., 2009, Sec. 3.4.4:
+   ``C = (2^(1/2) - 1)^(1/(2 order))``, here applied to the pre-warped digital frequency, so
+   the figure is exact). 8 Hz keeps human limb motion (Winter: 6 Hz for walking; 6-12 Hz is
+   the usual range for upper limbs) and removes the frame-to-frame jitter; Winter's residual
+   analysis (:func:`residual_cutoff`) gives 6.5-8 Hz for the shared Vicon limbs
+   (``/work/notes/motion_stats.md`` has the figures, and the peaks at other cutoffs).
 
 What this does not do: it does not correct slow marker drift or a segment that is mislabelled
 for longer than ``max_glitch_s``, and the low-pass lowers true peaks of very abrupt motion
