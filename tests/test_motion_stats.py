@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from safeshield_env.errors import ConfigError
-from safeshield_env.human.motion import HumanMotion, HumanPlacement, place
+from safeshield_env.human.motion import KEYPOINT_CLASS, HumanMotion, HumanPlacement, place
 from safeshield_env.human.stats import (
     check_bounds,
     format_stats,
@@ -14,7 +14,6 @@ from safeshield_env.human.stats import (
     motion_stats,
     motion_stats_report,
 )
-from safeshield_env.occupancy import KEYPOINT_CLASS
 
 
 def _circle(r: float = 0.3, w: float = 4.0, rate: float = 100.0, dur: float = 3.0) -> HumanMotion:

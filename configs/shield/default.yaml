@@ -1,5 +1,20 @@
-# The shield's default: the paper's human model (Table I accelerations, 0.205 m / 0.08 m
-# inflations; every value not given here is the paper's, see paper.yaml) protecting the whole
-# body, i.e. both arms, the torso and the head: everything the env's contact monitor can touch.
-# paper.yaml protects the tracked arm only, as the paper's experiment does.
+# The default shield: the whole body (both arms, torso, head: everything the env's contact
+# monitor can touch), every link of the robot, and two human models whose bounds the shared
+# co-worker recordings respect (see the README's motion table):
+#   acceleration - the paper's Table I (hand 189, elbow 163 m/s^2; the elbow's for the rest)
+#   combined     - the same accelerations, and speeds at most max_speed (2.0 m/s: the hand/arm
+#                  approach speed of ISO 13855, also SaRA's and human-robot-gym's joint v_max)
+# A part is avoided when the robot misses either set. Over the ~50 ms of a short plan the
+# combined set is far smaller than the acceleration model's (a still hand: ~0.14 m vs ~0.4 m of
+# reach), which is what lets the robot work beside a person. The guarantee needs the human
+# within both bounds; the env warns when a recorded human is not (strict: true refuses).
+# Every key not given here is paper.yaml's / the dataclass default.
 model: body
+robot_model: links
+human_models: [acceleration, combined]
+max_speed:
+  hand: 2.0
+  elbow: 2.0
+  shoulder: 2.0
+  trunk: 2.0
+  head: 2.0

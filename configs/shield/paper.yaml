@@ -1,10 +1,20 @@
-# Safety shield: human occupancy model (paper Sec. III-A) and robot occupancy (Prop. 1).
-# Loaded by safeshield_env.occupancy.ShieldConfig.load("paper"); every key is optional.
+# The paper's human model (Sec. III-A, Table I): the tracked arm, acceleration-bounded.
+# Loaded by safeshield_env.shield.ShieldConfig.load("paper"); every key is optional (the
+# dataclass defaults are these values).
 
 # Which human parts the shield protects:
 #   arm  - tracked arm only: forearm (elbow-wrist) and upper arm (shoulder-elbow), as in the paper
 #   body - also the other arm, the torso (pelvis-neck) and the head
 model: arm
+
+# Robot occupancy: links (every link of the arm along the joint path the controller will take;
+# the default everywhere) or ee (the paper's Prop. 1 ball around the end effector, which does not
+# protect against contact by the upper links).
+robot_model: links
+
+# Human occupancy models: acceleration (the paper: |a| <= reachable), velocity (|v| <= max_speed),
+# combined (both). A part is avoided when the robot misses at least one model's set.
+human_models: [acceleration]
 
 # Bound on the position error of every measured keypoint, m. Must be >= the sensor's pos_noise.
 dy: 0.005
@@ -38,6 +48,6 @@ inflation:
   torso: 0.25       # half the shoulder width of a large adult, with clothes
   head: 0.15        # head radius around the head keypoint, with hair
 
-# Radius of the sphere around the robot's end effector, m: the gripper plus a margin for the
-# tracking error between the commanded double integrator and the arm's actual motion.
+# Radius of the sphere around the robot's end effector (robot_model: ee), m; the robot's own
+# ball (the hand and the last links, 0.19 m for the Panda) is used when larger.
 ee_radius: 0.12

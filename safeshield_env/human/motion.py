@@ -27,21 +27,32 @@ OTHER_ARM: tuple[str, ...] = ("other_shoulder", "other_elbow", "other_wrist")
 TRUNK: tuple[str, ...] = ("pelvis", "neck", "head")
 #: Every keypoint name a placed motion may carry, in the sensor's order.
 KEYPOINTS: tuple[str, ...] = ARM + OTHER_ARM + TRUNK
-#: Body-part class of every keypoint name: the human models give their bounds per class.
-KEYPOINT_CLASS: dict[str, str] = {
-    ARM[0]: "shoulder",
-    ARM[1]: "elbow",
-    ARM[2]: "hand",
-    OTHER_ARM[0]: "shoulder",
-    OTHER_ARM[1]: "elbow",
-    OTHER_ARM[2]: "hand",
-    TRUNK[0]: "trunk",
-    TRUNK[1]: "trunk",
-    TRUNK[2]: "head",
-}
 #: Names loaders emit for the two arms.
 SIDES = ("left", "right")
 JOINTS = ("shoulder", "elbow", "wrist")
+_JOINT_CLASS = {
+    "wrist": "hand",
+    "elbow": "elbow",
+    "shoulder": "shoulder",
+    "pelvis": "trunk",
+    "neck": "trunk",
+    "head": "head",
+}
+
+
+def keypoint_class(name: str) -> str | None:
+    """Bound class of a keypoint name, placed (``wrist``, ``other_elbow``) or as loaded
+    (``right_wrist``): hand, elbow, shoulder, trunk (pelvis, neck) or head; None if unknown.
+    The human models give their bounds per class."""
+    for prefix in ("other_", "left_", "right_"):
+        if name.startswith(prefix):
+            name = name[len(prefix) :]
+            break
+    return _JOINT_CLASS.get(name)
+
+
+#: Class of every placed keypoint name (:func:`keypoint_class`).
+KEYPOINT_CLASS: dict[str, str] = {n: str(keypoint_class(n)) for n in KEYPOINTS}
 #: Seconds a looping motion takes to blend from its last frame back to its first.
 LOOP_BLEND = 0.5
 

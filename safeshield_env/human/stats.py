@@ -27,7 +27,7 @@ import numpy as np
 
 from safeshield_env.errors import ConfigError
 from safeshield_env.human.loaders import load_motion
-from safeshield_env.human.motion import HumanMotion, HumanPlacement, place
+from safeshield_env.human.motion import HumanMotion, HumanPlacement, keypoint_class, place
 
 __all__ = [
     "BoundCheck",
@@ -46,26 +46,7 @@ __all__ = [
 #: keypoint name: ``{"v_max": m/s, "a_max": m/s^2}``, either key optional or None (unbounded).
 Bounds = Mapping[str, Mapping[str, float | None]]
 
-_JOINT_CLASS = {
-    "wrist": "hand",
-    "elbow": "elbow",
-    "shoulder": "shoulder",
-    "pelvis": "trunk",
-    "neck": "trunk",
-    "head": "head",
-}
 _QUANTITIES: dict[str, tuple[str, str]] = {"v_max": ("speed", "m/s"), "a_max": ("accel", "m/s^2")}
-
-
-def keypoint_class(name: str) -> str | None:
-    """Bound class of a keypoint name, placed (``wrist``, ``other_elbow``) or as loaded
-    (``right_wrist``): hand, elbow, shoulder, trunk (pelvis, neck) or head; None if unknown.
-    """
-    for prefix in ("other_", "left_", "right_"):
-        if name.startswith(prefix):
-            name = name[len(prefix) :]
-            break
-    return _JOINT_CLASS.get(name)
 
 
 @dataclass(frozen=True)
