@@ -6,6 +6,7 @@
 ``fit-hsmm``   :func:`policies.models.get_model` (fit and cache a letter's HSMM)
 ``train``      :func:`policies.rl.train.train`
 ``evaluate``   :func:`policies.rl.evaluate.evaluate`
+``motion-stats`` :func:`safeshield_env.human.stats.motion_stats_report` against shield presets
 =============  ==========================================================================
 
 Each job's library is imported only when its subcommand runs, so building the parser (and
@@ -235,12 +236,54 @@ def _evaluate(args: argparse.Namespace) -> int:
 
 
 #: Subcommand builders, in help order.
+# --- motion-stats -----------------------------------------------------------------------------
+def _add_motion_stats(sub) -> None:
+    p = sub.add_parser(
+        "motion-stats",
+        help="speed and acceleration of a human motion (as the env plays it) against the shield",
+    )
+    p.add_argument("spec", help="motion spec: deepmimic:<clip>, a .csv/.bvh/.npz file")
+    p.add_argument(
+        "--shield",
+        action="append",
+        help="shield preset or YAML to check against (repeatable; default: default)",
+    )
+    p.add_argument(
+        "--env-config",
+        default="default",
+        help="env config whose human_placement plays the motion (default: default)",
+    )
+    p.add_argument("--raw", action="store_true", help="no placement: the motion as loaded")
+    p.add_argument("--markdown", action="store_true", help="a markdown table")
+    p.set_defaults(func=_motion_stats)
+
+
+def _motion_stats(args: argparse.Namespace) -> int:
+    from safeshield_env.envs.config import make_config
+    from safeshield_env.human.stats import motion_stats_report
+    from safeshield_env.shield.config import ShieldConfig
+
+    env = make_config(args.env_config, human_motion=args.spec)
+    bounds = {name: ShieldConfig.load(name).bounds() for name in args.shield or ["default"]}
+    print(
+        motion_stats_report(
+            args.spec,
+            placement=None if args.raw else env.human_placement,
+            bounds=bounds,
+            fmt="markdown" if args.markdown else "text",
+            cleaning=env.human_filter,
+        )
+    )
+    return 0
+
+
 COMMANDS: tuple[Callable[[Any], None], ...] = (
     _add_demo,
     _add_reproduce,
     _add_fit_hsmm,
     _add_train,
     _add_evaluate,
+    _add_motion_stats,
 )
 
 

@@ -103,6 +103,9 @@ class ShieldableEnv(Protocol):
         The latest human measurement (None: no human, or none yet).
     human_present : bool
         Whether the scene has a human (without one there is nothing to protect).
+    motion : MotionSource or None
+        The human's motion (the ground truth), which the shield checks against its model's
+        bounds when it is a recording; the shield never reads positions from it.
     robot_config : RobotConfig
         Limits: the acceleration bound of the inputs, the braking deceleration of the stop.
     sensor_config : SensorConfig
@@ -113,6 +116,7 @@ class ShieldableEnv(Protocol):
     time: float
     measurement: Measurement | None
     human_present: bool
+    motion: MotionSource | None
     robot_config: RobotConfig
     sensor_config: SensorConfig
 

@@ -21,6 +21,7 @@ from safeshield_env.contracts import ShieldableEnv, missing_members
 from safeshield_env.envs.layout import SHIELD_ACTIVE
 from safeshield_env.errors import ConfigError, SafeShieldError
 from safeshield_env.shield.config import ShieldConfig
+from safeshield_env.shield.human_check import check_human
 from safeshield_env.shield.verifier import Verifier
 
 #: Slack on the action bounds [-1, 1] before a proposal counts as invalid (float rounding).
@@ -96,6 +97,13 @@ class ShieldWrapper(gym.Wrapper, gym.utils.RecordConstructorArgs):
         if ee_radius is None and cfg.ee_radius < ball_radius:
             cfg = _load_config(cfg, {"ee_radius": ball_radius})
         self.shield_config = cfg
+        if base.robot_config.control != "kinematic":
+            raise ConfigError(
+                f"robot.control: the shield needs 'kinematic' (got {base.robot_config.control!r}): "
+                "with PyBullet's motors the arm lags its command and settles 50-100 ms after a "
+                "commanded stop, which the verified plan does not contain"
+            )
+        check_human(cfg, base.motion)
         noise = base.sensor_config.pos_noise
         if self.shield_config.dy < noise:
             raise ConfigError(

@@ -1,0 +1,56 @@
+"""Is the human inside the shield's model? The guarantee holds only while every keypoint the
+shield protects stays within the bounds its human models assume (DESIGN.md, "Occupancy").
+
+A recorded motion is measured as the env plays it back (:mod:`safeshield_env.human.stats`) and
+compared with :meth:`ShieldConfig.bounds`; a reactive human (an adversary) cannot be measured
+ahead and is not checked here (the adversaries of :mod:`safeshield_env.testing` keep their bounds
+by construction).
+"""
+
+from __future__ import annotations
+
+import warnings
+
+from safeshield_env.contracts import MotionSource
+from safeshield_env.errors import ConfigError
+from safeshield_env.human.motion import HumanMotion
+from safeshield_env.human.stats import Exceedance, check_bounds, motion_stats
+from safeshield_env.shield.config import ShieldConfig
+
+
+class HumanOutsideModelWarning(UserWarning):
+    """The env's human exceeds a bound of the shield's human model: no guarantee where it does."""
+
+
+def exceedances(config: ShieldConfig, motion: MotionSource | None) -> list[Exceedance]:
+    """The bounds the (recorded) ``motion`` exceeds on the keypoints ``config`` protects."""
+    if not isinstance(motion, HumanMotion):
+        return []
+    used = {j for part in config.parts for j in part.joints}
+    check = check_bounds(motion_stats(motion), config.bounds(), "shield")
+    return [e for e in check.exceedances if e.keypoint in used]
+
+
+def describe(found: list[Exceedance], source: str) -> str:
+    """One message naming every exceeded bound."""
+    parts = [
+        f"{e.keypoint} {e.quantity} {e.max:.3g} > {e.bound:.3g} ({100 * e.time_fraction:.1f}% "
+        "of the time)"
+        for e in found
+    ]
+    return (
+        f"human {source!r} exceeds the shield's model ({'; '.join(parts)}): the guarantee does "
+        "not hold while it does (`safeshield motion-stats SPEC --shield CONFIG` shows the table)"
+    )
+
+
+def check_human(config: ShieldConfig, motion: MotionSource | None) -> list[Exceedance]:
+    """Warn (:class:`HumanOutsideModelWarning`) or, with ``config.strict``, raise
+    :class:`~safeshield_env.errors.ConfigError` when ``motion`` exceeds ``config``'s bounds."""
+    found = exceedances(config, motion)
+    if found:
+        msg = describe(found, getattr(motion, "source", "?"))
+        if config.strict:
+            raise ConfigError(f"shield.strict: {msg}")
+        warnings.warn(msg, HumanOutsideModelWarning, stacklevel=3)
+    return found
