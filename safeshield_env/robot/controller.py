@@ -1,0 +1,329 @@
+"""The task-space controller that moves the arm, shared by the env (to execute) and the shield
+(to predict): one deterministic numba kernel, no PyBullet.
+
+One control step maps the current joints ``q`` and the commanded EE position at the step's end
+``x_cmd`` (with the EE orientation held at ``R_target``) to ``q_next``, by a fixed number of
+damped-least-squares iterations, each from the current iterate ``q_c``::
+
+    e     = [x_cmd - p(q_c),  1/2 sum_c R(q_c)[:, c] x R_target[:, c]]     (6-D pose error)
+    g     = k_null (q_rest - q_c)                                          (posture pull)
+    dq    = J^T (J J^T + lambda^2 I)^-1 e  +  (g - J^T (J J^T + eps I)^-1 J g)
+    q_c  <- clip(q_c + dq, max(lower, q - qdot_max dt), min(upper, q + qdot_max dt))
+
+The second term is the posture pull projected onto the null space of ``J`` (``eps`` tiny, so the
+projection is exact up to ``eps / sigma^2`` yet bounded at singularities); because it does not
+act in the task directions, a fixed point of the iteration tracks ``x_cmd`` exactly (not up to
+the damping), and among the poses that do, the posture term keeps the arm's self-motion at the
+one nearest ``q_rest``: the arm cannot drift. Joint position limits and joint speed limits
+(``|q_next - q| <= qdot_max dt`` per joint) hold by the clip.
+
+How the env uses it (and so the shield predicts it):
+
+- a command at rest (``u = 0`` and ``v = 0``) does not call the controller: ``q`` is held exactly;
+- otherwise ``q_next = step(q, x_cmd)`` and the joints move on the straight line from ``q`` to
+  ``q_next`` within the step (set at each physics substep);
+- :meth:`Controller.rollout` is the same step applied to a sequence of commands (the plan);
+- :meth:`Controller.solve` iterates the same update without speed limits to convergence, for
+  placing the arm at reset (so a reset pose is a fixed point of the step).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from safeshield_env.config import require
+from safeshield_env.errors import SafeShieldError
+from safeshield_env.robot._jit import jit
+from safeshield_env.robot.kinematics import ChainArrays, ee_jacobian, ee_pose, fk_frames
+
+#: Layout of the controller's parameter vector ``prm`` (see :meth:`Controller.prm`).
+PRM_ITERATIONS, PRM_DAMPING2, PRM_NULL_GAIN, PRM_NULL_EPS = range(4)
+
+
+@dataclass(frozen=True)
+class ControllerConfig:
+    """Parameters of the task-space controller.
+
+    Attributes
+    ----------
+    dt : float
+        Control period (s).
+    iterations : int
+        DLS iterations per control step (fixed: the shield runs the step for every plan step).
+    damping : float
+        DLS damping ``lambda`` (m); bounds the step near singularities.
+    null_gain : float
+        Fraction of the posture error ``q_rest - q`` pulled back per iteration, in the null space.
+    null_eps : float
+        Regularisation of the null-space projector (m^2); tiny.
+    velocity_scale : float
+        Joint speed limits are the URDF's velocity limits times this.
+    """
+
+    dt: float = 1.0 / 60.0
+    iterations: int = 3
+    damping: float = 0.01
+    null_gain: float = 0.2
+    null_eps: float = 1e-9
+    velocity_scale: float = 1.0
+
+    def __post_init__(self) -> None:
+        require(self.dt > 0, "dt", f"must be > 0, got {self.dt}")
+        require(self.iterations >= 1, "iterations", f"must be >= 1, got {self.iterations}")
+        require(self.damping > 0, "damping", f"must be > 0, got {self.damping}")
+        require(0 <= self.null_gain <= 1, "null_gain", f"must be in [0, 1], got {self.null_gain}")
+        require(self.null_eps > 0, "null_eps", f"must be > 0, got {self.null_eps}")
+        require(
+            self.velocity_scale > 0,
+            "velocity_scale",
+            f"must be > 0, got {self.velocity_scale}",
+        )
+
+
+@jit
+def _chol_solve(a: np.ndarray, shift: float, b: np.ndarray, out: np.ndarray) -> None:
+    """``out = (a + shift I)^-1 b`` for symmetric positive (semi)definite ``a`` (Cholesky)."""
+    n = a.shape[0]
+    lo = np.empty((n, n))
+    for i in range(n):
+        for j in range(i + 1):
+            s = a[i, j] + (shift if i == j else 0.0)
+            for k in range(j):
+                s -= lo[i, k] * lo[j, k]
+            if i == j:
+                lo[i, i] = np.sqrt(s) if s > 0.0 else 1e-300
+            else:
+                lo[i, j] = s / lo[j, j]
+    for i in range(n):  # L y = b
+        s = b[i]
+        for k in range(i):
+            s -= lo[i, k] * out[k]
+        out[i] = s / lo[i, i]
+    for i in range(n - 1, -1, -1):  # L^T x = y
+        s = out[i]
+        for k in range(i + 1, n):
+            s -= lo[k, i] * out[k]
+        out[i] = s / lo[i, i]
+
+
+@jit
+def controller_step(
+    q: np.ndarray,
+    x_cmd: np.ndarray,
+    r_target: np.ndarray,
+    jp: np.ndarray,
+    jr: np.ndarray,
+    ja: np.ndarray,
+    ee: np.ndarray,
+    limits: np.ndarray,
+    q_rest: np.ndarray,
+    prm: np.ndarray,
+    out: np.ndarray,
+) -> None:
+    """One control step (module docstring) into ``out`` (n,).
+
+    ``jp, jr, ja, ee``: :class:`~safeshield_env.robot.kinematics.ChainArrays`;
+    ``limits`` (3, n): lower, upper position limits and the per-step joint change limit
+    ``qdot_max dt`` (``inf`` for none); ``prm``: :data:`PRM_ITERATIONS` ... (float array).
+    """
+    n = q.shape[0]
+    iterations = int(prm[PRM_ITERATIONS])
+    damping2 = prm[PRM_DAMPING2]
+    gain = prm[PRM_NULL_GAIN]
+    eps = prm[PRM_NULL_EPS]
+    for i in range(n):
+        out[i] = min(max(q[i], limits[0, i]), limits[1, i])
+    frames = np.empty((n + 1, 3, 4))
+    rot = np.empty((3, 3))
+    pos = np.empty(3)
+    jac = np.empty((6, n))
+    jjt = np.empty((6, 6))
+    err = np.empty(6)
+    g = np.empty(n)
+    jg = np.empty(6)
+    y = np.empty(6)
+    z = np.empty(6)
+    for _ in range(iterations):
+        fk_frames(out, jp, jr, frames)
+        ee_pose(frames, ee, rot, pos)
+        ee_jacobian(frames, ja, pos, jac)
+        for r in range(3):
+            err[r] = x_cmd[r] - pos[r]
+        ex, ey, ez = 0.0, 0.0, 0.0
+        for c in range(3):
+            ax, ay, az = rot[0, c], rot[1, c], rot[2, c]
+            bx, by, bz = r_target[0, c], r_target[1, c], r_target[2, c]
+            ex += ay * bz - az * by
+            ey += az * bx - ax * bz
+            ez += ax * by - ay * bx
+        err[3], err[4], err[5] = 0.5 * ex, 0.5 * ey, 0.5 * ez
+        for r in range(6):
+            for c in range(r + 1):
+                s = 0.0
+                for k in range(n):
+                    s += jac[r, k] * jac[c, k]
+                jjt[r, c] = s
+                jjt[c, r] = s
+        for k in range(n):
+            g[k] = gain * (q_rest[k] - out[k])
+        for r in range(6):
+            s = 0.0
+            for k in range(n):
+                s += jac[r, k] * g[k]
+            jg[r] = s
+        _chol_solve(jjt, eps, jg, y)
+        _chol_solve(jjt, damping2, err, z)
+        for k in range(n):
+            s = g[k]
+            for r in range(6):
+                s += jac[r, k] * (z[r] - y[r])
+            out[k] = min(max(out[k] + s, limits[0, k]), limits[1, k])
+    # Speed limit: scale the whole step (its direction kept, so a limited arm lags along the
+    # path instead of leaving it); q and q + dq are within the position limits, so is q + c dq.
+    c = 1.0
+    for k in range(n):
+        dk = abs(out[k] - q[k])
+        if dk * c > limits[2, k]:
+            c = limits[2, k] / dk
+    if c < 1.0:
+        for k in range(n):
+            out[k] = q[k] + c * (out[k] - q[k])
+
+
+@jit
+def controller_rollout(
+    q0: np.ndarray,
+    x_cmds: np.ndarray,
+    r_target: np.ndarray,
+    jp: np.ndarray,
+    jr: np.ndarray,
+    ja: np.ndarray,
+    ee: np.ndarray,
+    limits: np.ndarray,
+    q_rest: np.ndarray,
+    prm: np.ndarray,
+    out: np.ndarray,
+) -> None:
+    """:func:`controller_step` applied to each row of ``x_cmds`` (K, 3) into ``out`` (K, n)."""
+    q = q0
+    for k in range(x_cmds.shape[0]):
+        controller_step(q, x_cmds[k], r_target, jp, jr, ja, ee, limits, q_rest, prm, out[k])
+        q = out[k]
+
+
+class Controller:
+    """Python API of the controller for one chain (what :class:`RobotModel` builds).
+
+    Parameters
+    ----------
+    chain : ChainArrays
+        Packed kinematics.
+    lower, upper, velocity : ndarray, shape (n,)
+        Joint position limits and URDF velocity limits.
+    q_rest : ndarray, shape (n,)
+        Rest posture (the home pose).
+    r_target : ndarray, shape (3, 3)
+        EE orientation held fixed.
+    config : ControllerConfig
+        Gains and limits.
+    """
+
+    def __init__(
+        self,
+        chain: ChainArrays,
+        lower: np.ndarray,
+        upper: np.ndarray,
+        velocity: np.ndarray,
+        q_rest: np.ndarray,
+        r_target: np.ndarray,
+        config: ControllerConfig | None = None,
+    ):
+        self.config = config or ControllerConfig()
+        c = self.config
+        self.chain = chain
+        self.n = len(q_rest)
+        #: (3, n): lower, upper, and the largest joint change per step ``qdot_max dt``.
+        self.limits = np.ascontiguousarray(
+            np.stack([lower, upper, np.asarray(velocity) * c.velocity_scale * c.dt]), dtype=float
+        )
+        #: (3, n): the same without speed limits (for :meth:`solve`).
+        self.limits_unbounded = self.limits.copy()
+        self.limits_unbounded[2] = np.inf
+        self.q_rest = np.ascontiguousarray(q_rest, dtype=float)
+        self.r_target = np.ascontiguousarray(r_target, dtype=float)
+        self.prm = np.zeros(4)
+        self.prm[PRM_ITERATIONS] = c.iterations
+        self.prm[PRM_DAMPING2] = c.damping**2
+        self.prm[PRM_NULL_GAIN] = c.null_gain
+        self.prm[PRM_NULL_EPS] = c.null_eps
+        for a in (self.limits, self.limits_unbounded, self.q_rest, self.r_target, self.prm):
+            a.flags.writeable = False
+
+    def _args(self, limits: np.ndarray, prm: np.ndarray) -> tuple:
+        jp, jr, ja, ee = self.chain
+        return (self.r_target, jp, jr, ja, ee, limits, self.q_rest, prm)
+
+    def step(self, q: np.ndarray, x_cmd: np.ndarray) -> np.ndarray:
+        """``q_next`` (n,) for the commanded EE position ``x_cmd`` (3,) at the step's end."""
+        out = np.empty(self.n)
+        q = np.ascontiguousarray(q, dtype=float)
+        x = np.ascontiguousarray(x_cmd, dtype=float)
+        controller_step(q, x, *self._args(self.limits, self.prm), out)
+        return out
+
+    def rollout(self, q0: np.ndarray, x_cmds: np.ndarray) -> np.ndarray:
+        """Joints (K, n) after each of the K commanded EE positions ``x_cmds`` (K, 3)."""
+        x = np.ascontiguousarray(x_cmds, dtype=float).reshape(-1, 3)
+        out = np.empty((len(x), self.n))
+        q = np.ascontiguousarray(q0, dtype=float)
+        controller_rollout(q, x, *self._args(self.limits, self.prm), out)
+        return out
+
+    def solve(
+        self,
+        x: np.ndarray,
+        q_seed: np.ndarray | None = None,
+        tol: float = 1e-10,
+        max_steps: int = 2000,
+    ) -> np.ndarray:
+        """Joints placing the EE at ``x`` with orientation ``r_target``, iterated to convergence.
+
+        The update is the controller's without the speed limit, from ``q_seed`` (default the
+        rest posture), until the joints change by less than ``tol`` (rad) in a step.
+
+        Raises
+        ------
+        SafeShieldError
+            If it has not converged after ``max_steps`` steps or the EE misses ``x`` by more
+            than 1e-6 m (the point is out of reach with this orientation).
+        """
+        x = np.ascontiguousarray(x, dtype=float)
+        q = self.q_rest.copy() if q_seed is None else np.array(q_seed, dtype=float)
+        prm = self.prm.copy()
+        prm[PRM_ITERATIONS] = 1
+        out = np.empty(self.n)
+        args = self._args(self.limits_unbounded, prm)
+        for _ in range(max_steps):
+            controller_step(q, x, *args, out)
+            change = float(np.max(np.abs(out - q)))
+            q, out = out, q
+            if change < tol:
+                break
+        else:
+            raise SafeShieldError(
+                f"controller.solve: no convergence to EE {x.tolist()} after {max_steps} steps "
+                f"(last joint change {change:.2e} rad)"
+            )
+        frames = np.empty((self.n + 1, 3, 4))
+        rot, pos = np.empty((3, 3)), np.empty(3)
+        fk_frames(q, self.chain.jp, self.chain.jr, frames)
+        ee_pose(frames, self.chain.ee, rot, pos)
+        miss = float(np.linalg.norm(pos - x))
+        if miss > 1e-6:
+            raise SafeShieldError(
+                f"controller.solve: EE {x.tolist()} is out of reach with the held orientation "
+                f"(closest {pos.round(4).tolist()}, {miss:.4f} m away)"
+            )
+        return q

@@ -1,0 +1,228 @@
+"""``RobotModel.load("panda" | "iiwa")``: kinematics, link capsules, controller and the packed
+arrays the kernels take, for one arm from ``pybullet_data``."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from functools import lru_cache
+from pathlib import Path
+from typing import NamedTuple
+
+import numpy as np
+
+from safeshield_env.errors import ConfigError
+from safeshield_env.geometry import Capsule
+from safeshield_env.robot.capsules import PYBULLET_MARGIN, LinkCapsule, link_capsule
+from safeshield_env.robot.controller import Controller, ControllerConfig
+from safeshield_env.robot.kinematics import ChainArrays, Kinematics
+from safeshield_env.robot.swept import motion_bounds, swept_capsules
+from safeshield_env.robot.urdf import Chain, parse_urdf, serial_chain
+
+
+@dataclass(frozen=True)
+class RobotSpec:
+    """What :meth:`RobotModel.load` builds an arm from.
+
+    Attributes
+    ----------
+    urdf : str
+        URDF path inside ``pybullet_data``.
+    ee_link : str
+        End-effector link (the pen tip).
+    home : tuple of float
+        Home (rest) joint angles: the reset posture and the controller's posture target.
+    capsules : tuple of (str, tuple of str)
+        One capsule per entry: label and the links it encloses (all on one chain frame).
+    frozen : tuple of (str, float)
+        Joints held at a value (the Panda's fingers, closed).
+    """
+
+    urdf: str
+    ee_link: str
+    home: tuple[float, ...]
+    capsules: tuple[tuple[str, tuple[str, ...]], ...]
+    frozen: tuple[tuple[str, float], ...] = ()
+
+
+def _one_each(*names: str) -> tuple[tuple[str, tuple[str, ...]], ...]:
+    return tuple((n, (n,)) for n in names)
+
+
+#: The arms. Panda: EE ``panda_grasptarget`` (between the fingertips; PyBullet link 11), fingers
+#: closed at 0 (a pen, not a gripper); the fingers share one capsule, the hand and link 7 have
+#: their own (grouping hand, fingers and link 7 into one would take 4.1 l instead of 2.8 l).
+#: iiwa: EE ``lbr_iiwa_link_7`` (PyBullet link 6), no tool.
+ROBOT_SPECS: dict[str, RobotSpec] = {
+    "panda": RobotSpec(
+        urdf="franka_panda/panda.urdf",
+        ee_link="panda_grasptarget",
+        home=(0.0, -0.3, 0.0, -2.2, 0.0, 2.0, 0.785),
+        capsules=_one_each(*(f"panda_link{i}" for i in range(8)), "panda_hand")
+        + (("panda_fingers", ("panda_leftfinger", "panda_rightfinger")),),
+        frozen=(("panda_finger_joint1", 0.0), ("panda_finger_joint2", 0.0)),
+    ),
+    "iiwa": RobotSpec(
+        urdf="kuka_iiwa/model.urdf",
+        ee_link="lbr_iiwa_link_7",
+        home=(0.0, 0.6, 0.0, -1.4, 0.0, 1.0, 0.0),
+        capsules=_one_each(*(f"lbr_iiwa_link_{i}" for i in range(8))),
+    ),
+}
+
+
+class CapsuleArrays(NamedTuple):
+    """The link capsules as the kernels take them (``m`` capsules, ``n`` joints).
+
+    Attributes
+    ----------
+    frame : ndarray of int64, shape (m,)
+        Chain frame of each capsule.
+    a, b : ndarray, shape (m, 3)
+        Segment ends in that frame.
+    radius : ndarray, shape (m,)
+        Radii (m).
+    rho, lever : ndarray, shape (n, m)
+        Motion bounds (:func:`~safeshield_env.robot.swept.motion_bounds`).
+    """
+
+    frame: np.ndarray
+    a: np.ndarray
+    b: np.ndarray
+    radius: np.ndarray
+    rho: np.ndarray
+    lever: np.ndarray
+
+
+def pybullet_data_path() -> Path:
+    """The folder of the ``pybullet_data`` package (a plain data package)."""
+    import pybullet_data
+
+    return Path(pybullet_data.getDataPath())
+
+
+@dataclass(frozen=True, eq=False)
+class RobotModel:
+    """One arm in numpy: chain, kinematics, link capsules, controller, packed arrays.
+
+    Build it with :meth:`load`. The kernels take ``model.chain_arrays`` (``jp, jr, ja, ee``),
+    ``model.capsule_arrays`` and the controller's ``limits``, ``q_rest``, ``prm``.
+
+    Attributes
+    ----------
+    name : str
+        ``"panda"`` or ``"iiwa"``.
+    spec : RobotSpec
+        Its definition.
+    chain : Chain
+        Parsed serial chain.
+    kinematics : Kinematics
+        FK and Jacobian.
+    capsules : tuple of LinkCapsule
+        The link capsules.
+    controller : Controller
+        The task-space controller (EE orientation held at the home pose's).
+    home : ndarray, shape (n,)
+        Home joint angles.
+    ee_rotation : ndarray, shape (3, 3)
+        EE orientation at home (held fixed while drawing).
+    velocity_limits : ndarray, shape (n,)
+        URDF joint velocity limits (rad/s) before the controller's scale.
+    chain_arrays : ChainArrays
+    capsule_arrays : CapsuleArrays
+    """
+
+    name: str
+    spec: RobotSpec
+    chain: Chain
+    kinematics: Kinematics
+    capsules: tuple[LinkCapsule, ...]
+    controller: Controller
+    home: np.ndarray
+    ee_rotation: np.ndarray
+    velocity_limits: np.ndarray
+    chain_arrays: ChainArrays
+    capsule_arrays: CapsuleArrays
+
+    @staticmethod
+    def load(name: str, controller: ControllerConfig | None = None) -> RobotModel:
+        """The model of a known arm (cached per name and controller config).
+
+        Raises
+        ------
+        ConfigError
+            Unknown ``name`` (the message lists the known ones).
+        """
+        if name not in ROBOT_SPECS:
+            raise ConfigError(f"unknown robot {name!r}; known: {sorted(ROBOT_SPECS)}")
+        return _load(name, controller or ControllerConfig())
+
+    @property
+    def ee_link(self) -> str:
+        """End-effector link name."""
+        return self.chain.ee_link
+
+    @property
+    def dof(self) -> int:
+        """Number of arm joints."""
+        return self.chain.dof
+
+    def capsules_at(self, q: np.ndarray) -> Capsule:
+        """World link capsules (batch (m,)) at joint angles ``q``."""
+        return self.swept(q, q)
+
+    def swept(self, q_a: np.ndarray, q_b: np.ndarray) -> Capsule:
+        """Capsules (batch (m,)) enclosing each link over the straight joint path ``q_a -> q_b``
+        (:func:`~safeshield_env.robot.swept.swept_capsules`)."""
+        m = len(self.capsules)
+        out_a, out_b, out_r = np.empty((m, 3)), np.empty((m, 3)), np.empty(m)
+        c = self.capsule_arrays
+        swept_capsules(
+            np.ascontiguousarray(q_a, dtype=float),
+            np.ascontiguousarray(q_b, dtype=float),
+            self.chain_arrays.jp,
+            self.chain_arrays.jr,
+            *c,
+            out_a,
+            out_b,
+            out_r,
+        )
+        return Capsule(out_a, out_b, out_r)
+
+
+@lru_cache(maxsize=8)
+def _load(name: str, config: ControllerConfig) -> RobotModel:
+    spec = ROBOT_SPECS[name]
+    chain = serial_chain(parse_urdf(pybullet_data_path() / spec.urdf), spec.ee_link,
+                         dict(spec.frozen))  # fmt: skip
+    kin = Kinematics(chain)
+    capsules = tuple(link_capsule(chain, links, label, PYBULLET_MARGIN)
+                     for label, links in spec.capsules)  # fmt: skip
+    home = np.array(spec.home, dtype=float)
+    home.flags.writeable = False
+    _, ee_rot = kin.ee_pose(home)
+    ee_rot.flags.writeable = False
+    rho, lever = motion_bounds(kin.arrays, capsules)
+    caps = CapsuleArrays(
+        frame=np.array([c.frame for c in capsules], dtype=np.int64),
+        a=np.array([c.a for c in capsules]),
+        b=np.array([c.b for c in capsules]),
+        radius=np.array([c.radius for c in capsules]),
+        rho=rho,
+        lever=lever,
+    )
+    for arr in caps:
+        arr.flags.writeable = False
+    ctl = Controller(kin.arrays, chain.lower, chain.upper, chain.velocity, home, ee_rot, config)
+    return RobotModel(
+        name=name,
+        spec=spec,
+        chain=chain,
+        kinematics=kin,
+        capsules=capsules,
+        controller=ctl,
+        home=home,
+        ee_rotation=ee_rot,
+        velocity_limits=chain.velocity.copy(),
+        chain_arrays=kin.arrays,
+        capsule_arrays=caps,
+    )

@@ -1,0 +1,174 @@
+r"""Sound capsules around the volume a link capsule sweeps while the joints move on a straight
+line, ``q(s) = q_a + s (q_b - q_a)``, ``s`` in [0, 1] (one control step of the env).
+
+Construction, for a link capsule (axis ``A``-``B`` fixed in chain frame ``f``, radius ``r``), with
+``d_i = |q_b,i - q_a,i|``, ``rho_i`` a configuration-independent bound on the distance from joint
+``i``'s axis to any axis point of the capsule and ``L_i`` one on its distance from joint ``i``'s
+origin (:func:`motion_bounds`; both 0 for joints after frame ``f``)::
+
+    D   = sum_i d_i rho_i                                  (speed bound of any axis point)
+    M   = sum_i d_i (2 S_i L_i + T_i),  S_i = sum_{k<i} d_k,  T_i = sum_{k>=i} d_k rho_k
+    K   = min(2 D, M / 2)
+    A0, B0, A1, B1 = the axis ends at q_a and q_b;  M_A = (A0 + A1) / 2,  M_B = (B0 + B1) / 2
+    u   = (M_B - M_A) / |M_B - M_A|;  e = max(|dA . u|, |dB . u|) / 2 with dA = A1 - A0, dB = B1 - B0
+    w   = max(|dA - (dA . u) u|, |dB - (dB . u) u|)
+    enclosure: segment [M_A - e u, M_B + e u], radius r + g(K, w) with
+    g   = K / 4 + w^2 / (4 K)   if w <= K,   else w / 2.
+
+Proof. Let ``p(s)`` be a point of the axis (fixed link-frame coordinates), ``o_i``/``z_i`` joint
+``i``'s origin/unit axis. (1) ``p' = sum_i dq_i z_i x (p - o_i)``, so ``|p'| <= D`` and the chord
+error ``p(s) - [(1-s) p(0) + s p(1)] = (1-s)(p(s) - p(0)) + s (p(s) - p(1))`` is at most
+``2 s (1-s) D``. (2) Differentiating again, ``p'' = sum_i dq_i [z_i' x (p - o_i) + z_i x (p' - o_i')]``
+with ``|z_i'| <= S_i``, ``|p - o_i| <= L_i`` and ``p' - o_i' = sum_{k<i} dq_k z_k x (p - o_i) +
+sum_{k>=i} dq_k z_k x (p - o_k)``, so ``|p''| <= M`` and (interpolation error, applied to ``e . (p
+- chord)`` for the unit ``e`` along it) the chord error is at most ``s (1-s) M / 2``. Hence it is
+``<= s (1-s) K``. (3) The chord point of the axis point with parameter ``l`` is ``c = m_l + (s -
+1/2) w_l`` with ``m_l = (1-l) M_A + l M_B`` and ``w_l = (1-l) dA + l dB``; the part of ``(s - 1/2)
+w_l`` along ``u`` is at most ``e`` long, so ``m_l`` plus it lies on the extended segment, and the
+rest is at most ``|s - 1/2| w`` from it. (4) So every axis point is within ``s (1-s) K + |s - 1/2|
+w <= g(K, w)`` (the maximum over ``s``) of the enclosure's segment, and every point of the link
+capsule within ``r + g``. When ``|M_B - M_A|`` is below 1e-12 m the segment is ``[M_A, M_B]``
+with ``e = 0`` and ``w = max(|dA|, |dB|)``, which step (3) covers without ``u``. []
+
+``K`` is second order in the step (``M ~ |dq|^2``), so for a control step the enclosure is the
+link capsule stretched over its two end positions plus a sub-millimetre bound on the bulge.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+
+import numpy as np
+
+from safeshield_env.robot._jit import jit
+from safeshield_env.robot.capsules import LinkCapsule
+from safeshield_env.robot.kinematics import ChainArrays, fk_frames
+
+#: Shorter segments between the interval's midpoints count as points (m).
+DEGENERATE_LENGTH = 1e-12
+
+
+def motion_bounds(
+    chain: ChainArrays, capsules: Sequence[LinkCapsule]
+) -> tuple[np.ndarray, np.ndarray]:
+    """Configuration-independent lever arms ``rho`` and ``L`` (n, m) of joints on capsules.
+
+    ``rho[i, j]`` bounds the distance from joint ``i``'s axis to any axis point of capsule
+    ``j``, ``L[i, j]`` the distance from joint ``i``'s origin (the origin of frame ``i + 1``):
+    the exact distance for a capsule on joint ``i``'s own frame; otherwise the distance of the
+    next joint's origin from the axis (resp. origin) plus the lengths of the chain offsets after
+    it plus the farther capsule end from its frame's origin (triangle inequality). Zero for
+    joints that do not move the capsule.
+    """
+    n, m = chain.jp.shape[0], len(capsules)
+    rho, lever = np.zeros((n, m)), np.zeros((n, m))
+    offsets = np.linalg.norm(chain.jp, axis=1)
+    for j, cap in enumerate(capsules):
+        f = cap.frame
+        ends = np.stack([cap.a, cap.b])
+        reach = float(np.linalg.norm(ends, axis=1).max())
+        for i in range(f):
+            z = chain.ja[i]
+            if f == i + 1:
+                perp = ends - np.outer(ends @ z, z)
+                rho[i, j] = float(np.linalg.norm(perp, axis=1).max())
+                lever[i, j] = reach
+            else:
+                nxt = chain.jp[i + 1]
+                tail = float(offsets[i + 2 : f].sum()) + reach
+                rho[i, j] = float(np.linalg.norm(nxt - (nxt @ z) * z)) + tail
+                lever[i, j] = float(offsets[i + 1]) + tail
+    return rho, lever
+
+
+@jit
+def _to_world(frames: np.ndarray, f: int, x: np.ndarray, out: np.ndarray) -> None:
+    for r in range(3):
+        out[r] = (
+            frames[f, r, 0] * x[0] + frames[f, r, 1] * x[1] + frames[f, r, 2] * x[2] + frames[f, r, 3]
+        )
+
+
+@jit
+def swept_capsules(
+    q_a: np.ndarray,
+    q_b: np.ndarray,
+    jp: np.ndarray,
+    jr: np.ndarray,
+    frame: np.ndarray,
+    cap_a: np.ndarray,
+    cap_b: np.ndarray,
+    cap_r: np.ndarray,
+    rho: np.ndarray,
+    lever: np.ndarray,
+    out_a: np.ndarray,
+    out_b: np.ndarray,
+    out_r: np.ndarray,
+) -> None:
+    """World capsules ``[out_a, out_b]`` (m, 3), radius ``out_r`` (m,) enclosing each link
+    capsule over the straight joint path from ``q_a`` to ``q_b`` (module docstring).
+
+    ``q_a == q_b`` gives the link capsules at that configuration.
+    """
+    n = q_a.shape[0]
+    fa = np.empty((n + 1, 3, 4))
+    fb = np.empty((n + 1, 3, 4))
+    fk_frames(q_a, jp, jr, fa)
+    fk_frames(q_b, jp, jr, fb)
+    d = np.empty(n)
+    pre = np.empty(n)  # S_i
+    acc = 0.0
+    for i in range(n):
+        d[i] = abs(q_b[i] - q_a[i])
+        pre[i] = acc
+        acc += d[i]
+    a0, a1, b0, b1 = np.empty(3), np.empty(3), np.empty(3), np.empty(3)
+    for j in range(frame.shape[0]):
+        f = frame[j]
+        _to_world(fa, f, cap_a[j], a0)
+        _to_world(fb, f, cap_a[j], a1)
+        _to_world(fa, f, cap_b[j], b0)
+        _to_world(fb, f, cap_b[j], b1)
+        big_d = 0.0
+        for i in range(n):
+            big_d += d[i] * rho[i, j]
+        big_m = 0.0
+        tail = big_d  # T_i
+        for i in range(n):
+            big_m += d[i] * (2.0 * pre[i] * lever[i, j] + tail)
+            tail -= d[i] * rho[i, j]
+        k = min(2.0 * big_d, 0.5 * big_m)
+        ux = 0.5 * (b0[0] + b1[0] - a0[0] - a1[0])
+        uy = 0.5 * (b0[1] + b1[1] - a0[1] - a1[1])
+        uz = 0.5 * (b0[2] + b1[2] - a0[2] - a1[2])
+        length = math.sqrt(ux * ux + uy * uy + uz * uz)
+        dax, day, daz = a1[0] - a0[0], a1[1] - a0[1], a1[2] - a0[2]
+        dbx, dby, dbz = b1[0] - b0[0], b1[1] - b0[1], b1[2] - b0[2]
+        if length > DEGENERATE_LENGTH:
+            ux, uy, uz = ux / length, uy / length, uz / length
+            ta = dax * ux + day * uy + daz * uz
+            tb = dbx * ux + dby * uy + dbz * uz
+            e = 0.5 * max(abs(ta), abs(tb))
+            # perpendicular parts as vectors (no cancellation in |d|^2 - t^2)
+            px, py, pz = dax - ta * ux, day - ta * uy, daz - ta * uz
+            w = math.sqrt(px * px + py * py + pz * pz)
+            px, py, pz = dbx - tb * ux, dby - tb * uy, dbz - tb * uz
+            w = max(w, math.sqrt(px * px + py * py + pz * pz))
+        else:
+            e = 0.0
+            w = max(
+                math.sqrt(dax * dax + day * day + daz * daz),
+                math.sqrt(dbx * dbx + dby * dby + dbz * dbz),
+            )
+        out_a[j, 0] = 0.5 * (a0[0] + a1[0]) - e * ux
+        out_a[j, 1] = 0.5 * (a0[1] + a1[1]) - e * uy
+        out_a[j, 2] = 0.5 * (a0[2] + a1[2]) - e * uz
+        out_b[j, 0] = 0.5 * (b0[0] + b1[0]) + e * ux
+        out_b[j, 1] = 0.5 * (b0[1] + b1[1]) + e * uy
+        out_b[j, 2] = 0.5 * (b0[2] + b1[2]) + e * uz
+        if k > 0.0 and w <= k:
+            g = 0.25 * k + w * w / (4.0 * k)
+        else:
+            g = 0.5 * w
+        out_r[j] = cap_r[j] + g
