@@ -29,6 +29,7 @@ How the env uses it (and so the shield predicts it):
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -38,6 +39,8 @@ from safeshield_env.errors import SafeShieldError
 from safeshield_env.robot._jit import jit
 from safeshield_env.robot.kinematics import ChainArrays, ee_jacobian, ee_pose, fk_frames
 
+#: Largest joint change (rad) per iteration of :meth:`Controller.solve`.
+SOLVE_STEP = 0.2
 #: Layout of the controller's parameter vector ``prm`` (see :meth:`Controller.prm`).
 PRM_ITERATIONS, PRM_DAMPING2, PRM_NULL_GAIN, PRM_NULL_EPS = range(4)
 
@@ -52,6 +55,9 @@ class ControllerConfig:
         Control period (s).
     iterations : int
         DLS iterations per control step (fixed: the shield runs the step for every plan step).
+        One tracks the commanded EE to 0.65 mm (Panda; iiwa 1.2 mm) in a 20,000-step random
+        run at 1 m/s and 10 m/s^2, two to 0.01 mm (iiwa 1.1 mm, near a corner of its box)
+        at twice the cost.
     damping : float
         DLS damping ``lambda`` (m); bounds the step near singularities.
     null_gain : float
@@ -59,15 +65,21 @@ class ControllerConfig:
     null_eps : float
         Regularisation of the null-space projector (m^2); tiny.
     velocity_scale : float
-        Joint speed limits are the URDF's velocity limits times this.
+        Joint speed limits are the URDF's velocity limits times this. 2.5 by default: with the
+        pen held vertical, the Panda's URDF limits (2.175 rad/s on joints 1-4) cannot carry the
+        EE at the env's 1 m/s in every direction anywhere in reach (the worst direction needs
+        at least 1.55 times them, 2-3 times at the top of the workspace box; joint 4 reaches
+        5.0 rad/s in the random run), and the simulated arm is driven kinematically. At 2.5
+        the limit is a guarantee on ``|q_next - q|`` that does not bind in the box; the iiwa's
+        URDF limits (10 rad/s) never bind (3.6 rad/s at most).
     """
 
     dt: float = 1.0 / 60.0
-    iterations: int = 3
+    iterations: int = 1
     damping: float = 0.01
     null_gain: float = 0.2
     null_eps: float = 1e-9
-    velocity_scale: float = 1.0
+    velocity_scale: float = 2.5
 
     def __post_init__(self) -> None:
         require(self.dt > 0, "dt", f"must be > 0, got {self.dt}")
@@ -83,29 +95,43 @@ class ControllerConfig:
 
 
 @jit
-def _chol_solve(a: np.ndarray, shift: float, b: np.ndarray, out: np.ndarray) -> None:
-    """``out = (a + shift I)^-1 b`` for symmetric positive (semi)definite ``a`` (Cholesky)."""
-    n = a.shape[0]
-    lo = np.empty((n, n))
-    for i in range(n):
+def _chol_solve(
+    a: np.ndarray, shift: float, b: np.ndarray, lo: np.ndarray, inv: np.ndarray, out: np.ndarray
+) -> None:
+    """``out = (a + shift I)^-1 b`` for a symmetric positive (semi)definite 6x6 ``a`` stored
+    row-major in a flat array (Cholesky into the flat scratch ``lo``, reciprocal diagonal in
+    ``inv``: divisions are the slow part of so small a solve)."""
+    for i in range(6):
         for j in range(i + 1):
-            s = a[i, j] + (shift if i == j else 0.0)
-            for k in range(j):
-                s -= lo[i, k] * lo[j, k]
+            s = a[6 * i + j]
             if i == j:
-                lo[i, i] = np.sqrt(s) if s > 0.0 else 1e-300
+                s += shift
+            for k in range(j):
+                s -= lo[6 * i + k] * lo[6 * j + k]
+            if i == j:
+                d = math.sqrt(s) if s > 0.0 else 1e-150
+                lo[6 * i + i] = d
+                inv[i] = 1.0 / d
             else:
-                lo[i, j] = s / lo[j, j]
-    for i in range(n):  # L y = b
+                lo[6 * i + j] = s * inv[j]
+    for i in range(6):  # L y = b
         s = b[i]
         for k in range(i):
-            s -= lo[i, k] * out[k]
-        out[i] = s / lo[i, i]
-    for i in range(n - 1, -1, -1):  # L^T x = y
+            s -= lo[6 * i + k] * out[k]
+        out[i] = s * inv[i]
+    for i in range(5, -1, -1):  # L^T x = y
         s = out[i]
-        for k in range(i + 1, n):
-            s -= lo[k, i] * out[k]
-        out[i] = s / lo[i, i]
+        for k in range(i + 1, 6):
+            s -= lo[6 * k + i] * out[k]
+        out[i] = s * inv[i]
+
+
+@jit
+def controller_scratch(n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Scratch arrays for :func:`controller_step` with ``n`` joints: frames ``(n + 1, 3, 4)``,
+    Jacobian ``(6, n)``, EE rotation ``(3, 3)``, flat. The caller allocates them once
+    (allocating, or reshaping, inside kernels this small costs as much as the arithmetic)."""
+    return np.empty((n + 1, 3, 4)), np.empty((6, n)), np.empty((3, 3)), np.empty(105 + n)
 
 
 @jit
@@ -120,31 +146,29 @@ def controller_step(
     limits: np.ndarray,
     q_rest: np.ndarray,
     prm: np.ndarray,
+    scratch: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray],
     out: np.ndarray,
 ) -> None:
     """One control step (module docstring) into ``out`` (n,).
 
     ``jp, jr, ja, ee``: :class:`~safeshield_env.robot.kinematics.ChainArrays`;
     ``limits`` (3, n): lower, upper position limits and the per-step joint change limit
-    ``qdot_max dt`` (``inf`` for none); ``prm``: :data:`PRM_ITERATIONS` ... (float array).
+    ``qdot_max dt`` (``inf`` for none); ``prm``: :data:`PRM_ITERATIONS` ... (float array);
+    ``scratch``: :func:`controller_scratch`. The position limits hold for ``q`` within them.
     """
     n = q.shape[0]
     iterations = int(prm[PRM_ITERATIONS])
     damping2 = prm[PRM_DAMPING2]
     gain = prm[PRM_NULL_GAIN]
     eps = prm[PRM_NULL_EPS]
+    frames, jac, rot, flat = scratch
+    pos = flat[0:3]
+    jjt = flat[3:39]
+    lo = flat[39:75]
+    err, jg, y, z, inv = flat[75:81], flat[81:87], flat[87:93], flat[93:99], flat[99:105]
+    g = flat[105 : 105 + n]
     for i in range(n):
         out[i] = min(max(q[i], limits[0, i]), limits[1, i])
-    frames = np.empty((n + 1, 3, 4))
-    rot = np.empty((3, 3))
-    pos = np.empty(3)
-    jac = np.empty((6, n))
-    jjt = np.empty((6, 6))
-    err = np.empty(6)
-    g = np.empty(n)
-    jg = np.empty(6)
-    y = np.empty(6)
-    z = np.empty(6)
     for _ in range(iterations):
         fk_frames(out, jp, jr, frames)
         ee_pose(frames, ee, rot, pos)
@@ -159,13 +183,6 @@ def controller_step(
             ey += az * bx - ax * bz
             ez += ax * by - ay * bx
         err[3], err[4], err[5] = 0.5 * ex, 0.5 * ey, 0.5 * ez
-        for r in range(6):
-            for c in range(r + 1):
-                s = 0.0
-                for k in range(n):
-                    s += jac[r, k] * jac[c, k]
-                jjt[r, c] = s
-                jjt[c, r] = s
         for k in range(n):
             g[k] = gain * (q_rest[k] - out[k])
         for r in range(6):
@@ -173,8 +190,14 @@ def controller_step(
             for k in range(n):
                 s += jac[r, k] * g[k]
             jg[r] = s
-        _chol_solve(jjt, eps, jg, y)
-        _chol_solve(jjt, damping2, err, z)
+            for c in range(r + 1):
+                s = 0.0
+                for k in range(n):
+                    s += jac[r, k] * jac[c, k]
+                jjt[6 * r + c] = s
+                jjt[6 * c + r] = s
+        _chol_solve(jjt, eps, jg, lo, inv, y)
+        _chol_solve(jjt, damping2, err, lo, inv, z)
         for k in range(n):
             s = g[k]
             for r in range(6):
@@ -204,13 +227,22 @@ def controller_rollout(
     limits: np.ndarray,
     q_rest: np.ndarray,
     prm: np.ndarray,
+    scratch: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray],
     out: np.ndarray,
 ) -> None:
     """:func:`controller_step` applied to each row of ``x_cmds`` (K, 3) into ``out`` (K, n)."""
     q = q0
     for k in range(x_cmds.shape[0]):
-        controller_step(q, x_cmds[k], r_target, jp, jr, ja, ee, limits, q_rest, prm, out[k])
+        step_args = (r_target, jp, jr, ja, ee, limits, q_rest, prm, scratch)
+        controller_step(q, x_cmds[k], *step_args, out[k])
         q = out[k]
+
+
+def _frozen(a: np.ndarray) -> np.ndarray:
+    """A read-only contiguous float copy (every kernel call then has the same array types)."""
+    out = np.array(a, dtype=float, order="C")
+    out.flags.writeable = False
+    return out
 
 
 class Controller:
@@ -242,28 +274,36 @@ class Controller:
     ):
         self.config = config or ControllerConfig()
         c = self.config
-        self.chain = chain
+        self.chain = ChainArrays(*(_frozen(a) for a in chain))
         self.n = len(q_rest)
         #: (3, n): lower, upper, and the largest joint change per step ``qdot_max dt``.
         self.limits = np.ascontiguousarray(
             np.stack([lower, upper, np.asarray(velocity) * c.velocity_scale * c.dt]), dtype=float
         )
-        #: (3, n): the same without speed limits (for :meth:`solve`).
-        self.limits_unbounded = self.limits.copy()
-        self.limits_unbounded[2] = np.inf
-        self.q_rest = np.ascontiguousarray(q_rest, dtype=float)
-        self.r_target = np.ascontiguousarray(r_target, dtype=float)
-        self.prm = np.zeros(4)
-        self.prm[PRM_ITERATIONS] = c.iterations
-        self.prm[PRM_DAMPING2] = c.damping**2
-        self.prm[PRM_NULL_GAIN] = c.null_gain
-        self.prm[PRM_NULL_EPS] = c.null_eps
-        for a in (self.limits, self.limits_unbounded, self.q_rest, self.r_target, self.prm):
-            a.flags.writeable = False
+        #: (3, n): the same with a fixed step bound instead of the speed limit (for
+        #: :meth:`solve`: bounded steps converge from far away, at any speed limit).
+        self.limits_solve = self.limits.copy()
+        self.limits_solve[2] = SOLVE_STEP
+        self.q_rest = _frozen(q_rest)
+        self.r_target = _frozen(r_target)
+        prm = np.zeros(4)
+        prm[PRM_ITERATIONS] = c.iterations
+        prm[PRM_DAMPING2] = c.damping**2
+        prm[PRM_NULL_GAIN] = c.null_gain
+        prm[PRM_NULL_EPS] = c.null_eps
+        self.prm = _frozen(prm)
+        self.limits, self.limits_solve = _frozen(self.limits), _frozen(self.limits_solve)
 
     def _args(self, limits: np.ndarray, prm: np.ndarray) -> tuple:
         jp, jr, ja, ee = self.chain
-        return (self.r_target, jp, jr, ja, ee, limits, self.q_rest, prm)
+        scratch = controller_scratch(self.n)
+        return (self.r_target, jp, jr, ja, ee, limits, self.q_rest, prm, scratch)
+
+    @property
+    def kernel_args(self) -> tuple:
+        """``(r_target, jp, jr, ja, ee, limits, q_rest, prm)``: what :func:`controller_step`
+        takes after ``q, x_cmd`` (then ``scratch`` and ``out``)."""
+        return self._args(self.limits, self.prm)[:-1]
 
     def step(self, q: np.ndarray, x_cmd: np.ndarray) -> np.ndarray:
         """``q_next`` (n,) for the commanded EE position ``x_cmd`` (3,) at the step's end."""
@@ -290,8 +330,9 @@ class Controller:
     ) -> np.ndarray:
         """Joints placing the EE at ``x`` with orientation ``r_target``, iterated to convergence.
 
-        The update is the controller's without the speed limit, from ``q_seed`` (default the
-        rest posture), until the joints change by less than ``tol`` (rad) in a step.
+        The update is the controller's with a step bound of :data:`SOLVE_STEP` instead of the
+        speed limit, from ``q_seed`` (default the rest posture), until the joints change by
+        less than ``tol`` (rad) in a step.
 
         Raises
         ------
@@ -303,8 +344,9 @@ class Controller:
         q = self.q_rest.copy() if q_seed is None else np.array(q_seed, dtype=float)
         prm = self.prm.copy()
         prm[PRM_ITERATIONS] = 1
+        prm.flags.writeable = False  # the same array types as step's: no second compilation
         out = np.empty(self.n)
-        args = self._args(self.limits_unbounded, prm)
+        args = self._args(self.limits_solve, prm)
         for _ in range(max_steps):
             controller_step(q, x, *args, out)
             change = float(np.max(np.abs(out - q)))

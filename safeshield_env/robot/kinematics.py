@@ -74,24 +74,43 @@ def pack_chain(chain: Chain) -> ChainArrays:
 
 @jit
 def fk_frames(q: np.ndarray, jp: np.ndarray, jr: np.ndarray, out: np.ndarray) -> None:
-    """All chain frames at joint angles ``q`` into ``out`` (shape ``(n + 1, 3, 4)``)."""
+    """All chain frames at joint angles ``q`` into ``out`` (shape ``(n + 1, 3, 4)``).
+
+    The running frame is kept in scalars (reading it back from ``out`` while writing ``out``
+    would make the compiler reload it after every store) and no array views are taken (each
+    costs a reference-count update, as much as a joint's arithmetic)."""
     n = jp.shape[0]
+    r00, r01, r02, r10, r11, r12, r20, r21, r22 = 1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0
+    p0, p1, p2 = 0.0, 0.0, 0.0
     for r in range(3):
         for c in range(4):
             out[0, r, c] = 1.0 if r == c else 0.0
-    loc = np.empty((3, 3))
     for i in range(n):
         s = math.sin(q[i])
-        h = math.sin(0.5 * q[i])
-        vc = 2.0 * h * h  # 1 - cos q, without cancellation near 0
-        for r in range(3):
-            for c in range(3):
-                loc[r, c] = jr[i, 0, r, c] + s * jr[i, 1, r, c] + vc * jr[i, 2, r, c]
-        for r in range(3):
-            p0, p1, p2 = out[i, r, 0], out[i, r, 1], out[i, r, 2]
-            for c in range(3):
-                out[i + 1, r, c] = p0 * loc[0, c] + p1 * loc[1, c] + p2 * loc[2, c]
-            out[i + 1, r, 3] = out[i, r, 3] + p0 * jp[i, 0] + p1 * jp[i, 1] + p2 * jp[i, 2]
+        v = 1.0 - math.cos(q[i])  # absolute error ~1e-16: enough (it multiplies K^2)
+        l00 = jr[i, 0, 0, 0] + s * jr[i, 1, 0, 0] + v * jr[i, 2, 0, 0]
+        l01 = jr[i, 0, 0, 1] + s * jr[i, 1, 0, 1] + v * jr[i, 2, 0, 1]
+        l02 = jr[i, 0, 0, 2] + s * jr[i, 1, 0, 2] + v * jr[i, 2, 0, 2]
+        l10 = jr[i, 0, 1, 0] + s * jr[i, 1, 1, 0] + v * jr[i, 2, 1, 0]
+        l11 = jr[i, 0, 1, 1] + s * jr[i, 1, 1, 1] + v * jr[i, 2, 1, 1]
+        l12 = jr[i, 0, 1, 2] + s * jr[i, 1, 1, 2] + v * jr[i, 2, 1, 2]
+        l20 = jr[i, 0, 2, 0] + s * jr[i, 1, 2, 0] + v * jr[i, 2, 2, 0]
+        l21 = jr[i, 0, 2, 1] + s * jr[i, 1, 2, 1] + v * jr[i, 2, 2, 1]
+        l22 = jr[i, 0, 2, 2] + s * jr[i, 1, 2, 2] + v * jr[i, 2, 2, 2]
+        t0, t1, t2 = jp[i, 0], jp[i, 1], jp[i, 2]
+        p0 += r00 * t0 + r01 * t1 + r02 * t2
+        p1 += r10 * t0 + r11 * t1 + r12 * t2
+        p2 += r20 * t0 + r21 * t1 + r22 * t2
+        r00, r01, r02 = (r00 * l00 + r01 * l10 + r02 * l20, r00 * l01 + r01 * l11 + r02 * l21,
+                         r00 * l02 + r01 * l12 + r02 * l22)  # fmt: skip
+        r10, r11, r12 = (r10 * l00 + r11 * l10 + r12 * l20, r10 * l01 + r11 * l11 + r12 * l21,
+                         r10 * l02 + r11 * l12 + r12 * l22)  # fmt: skip
+        r20, r21, r22 = (r20 * l00 + r21 * l10 + r22 * l20, r20 * l01 + r21 * l11 + r22 * l21,
+                         r20 * l02 + r21 * l12 + r22 * l22)  # fmt: skip
+        k = i + 1
+        out[k, 0, 0], out[k, 0, 1], out[k, 0, 2], out[k, 0, 3] = r00, r01, r02, p0
+        out[k, 1, 0], out[k, 1, 1], out[k, 1, 2], out[k, 1, 3] = r10, r11, r12, p1
+        out[k, 2, 0], out[k, 2, 1], out[k, 2, 2], out[k, 2, 3] = r20, r21, r22, p2
 
 
 @jit
@@ -110,11 +129,12 @@ def ee_jacobian(frames: np.ndarray, ja: np.ndarray, pos: np.ndarray, out: np.nda
     """Geometric Jacobian (6, n) of the EE point ``pos``: rows 0-2 linear, 3-5 angular."""
     n = ja.shape[0]
     for i in range(n):
-        f = frames[i + 1]  # joint i's axis passes through this frame's origin
-        zx = f[0, 0] * ja[i, 0] + f[0, 1] * ja[i, 1] + f[0, 2] * ja[i, 2]
-        zy = f[1, 0] * ja[i, 0] + f[1, 1] * ja[i, 1] + f[1, 2] * ja[i, 2]
-        zz = f[2, 0] * ja[i, 0] + f[2, 1] * ja[i, 1] + f[2, 2] * ja[i, 2]
-        dx, dy, dz = pos[0] - f[0, 3], pos[1] - f[1, 3], pos[2] - f[2, 3]
+        k = i + 1  # joint i's axis passes through frame i + 1's origin
+        a0, a1, a2 = ja[i, 0], ja[i, 1], ja[i, 2]
+        zx = frames[k, 0, 0] * a0 + frames[k, 0, 1] * a1 + frames[k, 0, 2] * a2
+        zy = frames[k, 1, 0] * a0 + frames[k, 1, 1] * a1 + frames[k, 1, 2] * a2
+        zz = frames[k, 2, 0] * a0 + frames[k, 2, 1] * a1 + frames[k, 2, 2] * a2
+        dx, dy, dz = pos[0] - frames[k, 0, 3], pos[1] - frames[k, 1, 3], pos[2] - frames[k, 2, 3]
         out[0, i] = zy * dz - zz * dy
         out[1, i] = zz * dx - zx * dz
         out[2, i] = zx * dy - zy * dx

@@ -15,7 +15,7 @@ from safeshield_env.geometry import Capsule
 from safeshield_env.robot.capsules import PYBULLET_MARGIN, LinkCapsule, link_capsule
 from safeshield_env.robot.controller import Controller, ControllerConfig
 from safeshield_env.robot.kinematics import ChainArrays, Kinematics
-from safeshield_env.robot.swept import motion_bounds, swept_capsules
+from safeshield_env.robot.swept import motion_bounds, swept_capsules, swept_scratch
 from safeshield_env.robot.urdf import Chain, parse_urdf, serial_chain
 
 
@@ -182,6 +182,7 @@ class RobotModel:
             self.chain_arrays.jp,
             self.chain_arrays.jr,
             *c,
+            swept_scratch(self.dof),
             out_a,
             out_b,
             out_r,

@@ -2,33 +2,33 @@ r"""Sound capsules around the volume a link capsule sweeps while the joints move
 line, ``q(s) = q_a + s (q_b - q_a)``, ``s`` in [0, 1] (one control step of the env).
 
 Construction, for a link capsule (axis ``A``-``B`` fixed in chain frame ``f``, radius ``r``), with
-``d_i = |q_b,i - q_a,i|``, ``rho_i`` a configuration-independent bound on the distance from joint
-``i``'s axis to any axis point of the capsule and ``L_i`` one on its distance from joint ``i``'s
-origin (:func:`motion_bounds`; both 0 for joints after frame ``f``)::
+``d_i = |q_b,i - q_a,i|``, ``rho_i`` a configuration-independent bound on the distance from
+joint ``i``'s axis to any axis point of the capsule and ``L_i`` one on its distance from joint
+``i``'s origin (:func:`motion_bounds`; both 0 for joints that do not move the capsule)::
 
-    D   = sum_i d_i rho_i                                  (speed bound of any axis point)
-    M   = sum_i d_i (2 S_i L_i + T_i),  S_i = sum_{k<i} d_k,  T_i = sum_{k>=i} d_k rho_k
-    K   = min(2 D, M / 2)
-    A0, B0, A1, B1 = the axis ends at q_a and q_b;  M_A = (A0 + A1) / 2,  M_B = (B0 + B1) / 2
-    u   = (M_B - M_A) / |M_B - M_A|;  e = max(|dA . u|, |dB . u|) / 2 with dA = A1 - A0, dB = B1 - B0
-    w   = max(|dA - (dA . u) u|, |dB - (dB . u) u|)
-    enclosure: segment [M_A - e u, M_B + e u], radius r + g(K, w) with
-    g   = K / 4 + w^2 / (4 K)   if w <= K,   else w / 2.
+    D  = sum_i d_i rho_i                                     (speed bound of any axis point)
+    M  = sum_i d_i (2 S_i L_i + T_i),  S_i = sum_{k<i} d_k,  T_i = sum_{k>=i} d_k rho_k
+    K  = min(2 D, M / 2)
+    A0, B0, A1, B1: the axis ends at q_a and q_b;  dA = A1 - A0,  dB = B1 - B0
+    M_A = (A0 + A1) / 2,  M_B = (B0 + B1) / 2,  u = (M_B - M_A) / |M_B - M_A|
+    e  = max(|dA . u|, |dB . u|) / 2,   w = max(|dA - (dA . u) u|, |dB - (dB . u) u|)
+    enclosure: segment [M_A - e u, M_B + e u], radius r + g, where
+    g  = K / 4 + w^2 / (4 K)  if w <= K,  else  w / 2      (= max_s s (1-s) K + |s - 1/2| w)
 
-Proof. Let ``p(s)`` be a point of the axis (fixed link-frame coordinates), ``o_i``/``z_i`` joint
-``i``'s origin/unit axis. (1) ``p' = sum_i dq_i z_i x (p - o_i)``, so ``|p'| <= D`` and the chord
-error ``p(s) - [(1-s) p(0) + s p(1)] = (1-s)(p(s) - p(0)) + s (p(s) - p(1))`` is at most
-``2 s (1-s) D``. (2) Differentiating again, ``p'' = sum_i dq_i [z_i' x (p - o_i) + z_i x (p' - o_i')]``
-with ``|z_i'| <= S_i``, ``|p - o_i| <= L_i`` and ``p' - o_i' = sum_{k<i} dq_k z_k x (p - o_i) +
-sum_{k>=i} dq_k z_k x (p - o_k)``, so ``|p''| <= M`` and (interpolation error, applied to ``e . (p
-- chord)`` for the unit ``e`` along it) the chord error is at most ``s (1-s) M / 2``. Hence it is
-``<= s (1-s) K``. (3) The chord point of the axis point with parameter ``l`` is ``c = m_l + (s -
-1/2) w_l`` with ``m_l = (1-l) M_A + l M_B`` and ``w_l = (1-l) dA + l dB``; the part of ``(s - 1/2)
-w_l`` along ``u`` is at most ``e`` long, so ``m_l`` plus it lies on the extended segment, and the
-rest is at most ``|s - 1/2| w`` from it. (4) So every axis point is within ``s (1-s) K + |s - 1/2|
-w <= g(K, w)`` (the maximum over ``s``) of the enclosure's segment, and every point of the link
-capsule within ``r + g``. When ``|M_B - M_A|`` is below 1e-12 m the segment is ``[M_A, M_B]``
-with ``e = 0`` and ``w = max(|dA|, |dB|)``, which step (3) covers without ``u``. []
+Proof. Let ``p(s)`` be an axis point (fixed link-frame coordinates) and ``o_i``, ``z_i`` joint
+``i``'s origin and unit axis. (1) ``p' = sum_i dq_i z_i x (p - o_i)``, so ``|p'| <= D``; the
+chord error ``p(s) - [(1-s) p(0) + s p(1)] = (1-s) (p(s) - p(0)) + s (p(s) - p(1))`` is then at
+most ``2 s (1-s) D``. (2) ``p'' = sum_i dq_i [z_i' x (p - o_i) + z_i x (p' - o_i')]`` with
+``|z_i'| <= S_i``, ``|p - o_i| <= L_i`` and ``p' - o_i' = sum_{k<i} dq_k z_k x (p - o_i) +
+sum_{k>=i} dq_k z_k x (p - o_k)``, so ``|p''| <= M``; applied to the chord error's component
+along its own direction, the interpolation-error bound gives at most ``s (1-s) M / 2``. So the
+chord error is at most ``s (1-s) K``. (3) The chord point of the axis point with parameter
+``l`` is ``m_l + (s - 1/2) w_l``, ``m_l = (1-l) M_A + l M_B``, ``w_l = (1-l) dA + l dB``; the
+part of ``(s - 1/2) w_l`` along ``u`` is at most ``e`` long, so adding it to ``m_l`` stays on the
+extended segment, and the rest is at most ``|s - 1/2| w`` long. (4) Every axis point is thus
+within ``s (1-s) K + |s - 1/2| w <= g`` of the segment, and every point of the link capsule
+within ``r + g``. If ``|M_B - M_A|`` is below 1e-12 m, the segment is ``[M_A, M_B]`` with
+``e = 0`` and ``w = max(|dA|, |dB|)``; step (3) then holds without ``u``. []
 
 ``K`` is second order in the step (``M ~ |dq|^2``), so for a control step the enclosure is the
 link capsule stretched over its two end positions plus a sub-millimetre bound on the bulge.
@@ -85,9 +85,16 @@ def motion_bounds(
 @jit
 def _to_world(frames: np.ndarray, f: int, x: np.ndarray, out: np.ndarray) -> None:
     for r in range(3):
-        out[r] = (
-            frames[f, r, 0] * x[0] + frames[f, r, 1] * x[1] + frames[f, r, 2] * x[2] + frames[f, r, 3]
-        )
+        out[r] = frames[f, r, 3]
+        for c in range(3):
+            out[r] += frames[f, r, c] * x[c]
+
+
+@jit
+def swept_scratch(n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Scratch arrays for :func:`swept_capsules` with ``n`` joints: the frames at both ends
+    ``(n + 1, 3, 4)`` twice, and a flat one (the caller allocates them once)."""
+    return np.empty((n + 1, 3, 4)), np.empty((n + 1, 3, 4)), np.empty(2 * n + 12)
 
 
 @jit
@@ -102,6 +109,7 @@ def swept_capsules(
     cap_r: np.ndarray,
     rho: np.ndarray,
     lever: np.ndarray,
+    scratch: tuple[np.ndarray, np.ndarray, np.ndarray],
     out_a: np.ndarray,
     out_b: np.ndarray,
     out_r: np.ndarray,
@@ -109,21 +117,23 @@ def swept_capsules(
     """World capsules ``[out_a, out_b]`` (m, 3), radius ``out_r`` (m,) enclosing each link
     capsule over the straight joint path from ``q_a`` to ``q_b`` (module docstring).
 
+    ``frame, cap_a, cap_b, cap_r, rho, lever``: :class:`~safeshield_env.robot.model.
+    CapsuleArrays`; ``scratch``: :func:`swept_scratch`.
     ``q_a == q_b`` gives the link capsules at that configuration.
     """
     n = q_a.shape[0]
-    fa = np.empty((n + 1, 3, 4))
-    fb = np.empty((n + 1, 3, 4))
+    fa, fb, flat = scratch
+    d = flat[:n]
+    pre = flat[n : 2 * n]  # S_i
+    o = 2 * n
+    a0, a1, b0, b1 = flat[o : o + 3], flat[o + 3 : o + 6], flat[o + 6 : o + 9], flat[o + 9 : o + 12]
     fk_frames(q_a, jp, jr, fa)
     fk_frames(q_b, jp, jr, fb)
-    d = np.empty(n)
-    pre = np.empty(n)  # S_i
     acc = 0.0
     for i in range(n):
         d[i] = abs(q_b[i] - q_a[i])
         pre[i] = acc
         acc += d[i]
-    a0, a1, b0, b1 = np.empty(3), np.empty(3), np.empty(3), np.empty(3)
     for j in range(frame.shape[0]):
         f = frame[j]
         _to_world(fa, f, cap_a[j], a0)
