@@ -35,35 +35,33 @@ def _fk_loop(q, jp, jr, out, n):
 
 
 @numba.njit(cache=False)
-def _step_loop(q, x, rt, jp, jr, ja, ee, lim, qr, prm, w, out, n):
+def _step_loop(q, x, params, scratch, out, n):
     for _ in range(n):
-        controller_step(q, x, rt, jp, jr, ja, ee, lim, qr, prm, w, out)
+        controller_step(q, x, params, scratch, out)
 
 
 @numba.njit(cache=False)
-def _rollout_loop(q, xs, rt, jp, jr, ja, ee, lim, qr, prm, w, out, n):
+def _rollout_loop(q, xs, params, scratch, out, n):
     for _ in range(n):
-        controller_rollout(q, xs, rt, jp, jr, ja, ee, lim, qr, prm, w, out)
+        controller_rollout(q, xs, params, scratch, out)
 
 
 @numba.njit(cache=False)
-def _swept_loop(qa, qb, jp, jr, fr, ca, cb, cr, rho, lev, w, oa, ob, orad, n):
+def _swept_loop(qa, qb, jp, jr, caps, scratch, oa, ob, orad, n):
     for _ in range(n):
-        swept_capsules(qa, qb, jp, jr, fr, ca, cb, cr, rho, lev, w, oa, ob, orad)
+        swept_capsules(qa, qb, jp, jr, caps, scratch, oa, ob, orad)
 
 
 @numba.njit(cache=False)
-def _plan_loop(q, xs, ctl_args, sw_args, w, ws, qs, oa, ob, orad, n):
+def _plan_loop(q, xs, params, caps, scratch, sw_scratch, qs, oa, ob, orad, n):
     """The shield's prediction of a plan: joints after each step, then every interval's link
     enclosures (interval k from the joints before step k to those after it)."""
-    rt, jp, jr, ja, ee, lim, qr, prm = ctl_args
-    fr, ca, cb, cr, rho, lev = sw_args
+    jp, jr = params.jp, params.jr
     for _ in range(n):
-        controller_rollout(q, xs, rt, jp, jr, ja, ee, lim, qr, prm, w, qs)
-        swept_capsules(q, qs[0], jp, jr, fr, ca, cb, cr, rho, lev, ws, oa[0], ob[0], orad[0])
+        controller_rollout(q, xs, params, scratch, qs)
+        swept_capsules(q, qs[0], jp, jr, caps, sw_scratch, oa[0], ob[0], orad[0])
         for k in range(1, qs.shape[0]):
-            qa, qb = qs[k - 1], qs[k]
-            swept_capsules(qa, qb, jp, jr, fr, ca, cb, cr, rho, lev, ws, oa[k], ob[k], orad[k])
+            swept_capsules(qs[k - 1], qs[k], jp, jr, caps, sw_scratch, oa[k], ob[k], orad[k])
 
 
 def _calls(fn, n: int) -> list[int]:
@@ -87,8 +85,7 @@ def _batches(fn, n: int) -> list[float]:
 def measure(name: str, calls: int, batches: int) -> dict:
     model = RobotModel.load(name)
     ctl = model.controller
-    jp, jr, ja, ee = model.chain_arrays
-    caps = model.capsule_arrays
+    jp, jr = model.chain_arrays.jp, model.chain_arrays.jr
     m, n = len(model.capsules), model.dof
     x0 = model.kinematics.ee_pose(model.home)[0]
     q = ctl.solve(x0)
@@ -99,34 +96,32 @@ def measure(name: str, calls: int, batches: int) -> dict:
     xs = x0 + np.outer(t - 0.5 * 10.0 * t**2, [0.0, 1.0, 0.0])
     x1 = xs[0]
     q1 = ctl.step(q, x1)
-    w = controller_scratch(n)
-    ws = swept_scratch(n)
-    args = (*ctl.kernel_args, w)
+    params, caps = ctl.params, model.capsule_arrays
+    sc, ws = controller_scratch(n), swept_scratch(n)
     frames = np.empty((n + 1, 3, 4))
     out_q, out_qs = np.empty(n), np.empty((6, n))
     oa, ob, orad = np.empty((m, 3)), np.empty((m, 3)), np.empty(m)
     pa, pb, pr = np.empty((6, m, 3)), np.empty((6, m, 3)), np.empty((6, m))
-    sw = (jp, jr, *caps, ws)
     kernels = {
         "fk_all_links": (
             lambda: fk_frames(q, jp, jr, frames),
             lambda k: _fk_loop(q, jp, jr, frames, k),
         ),
         "controller_step": (
-            lambda: controller_step(q, x1, *args, out_q),
-            lambda k: _step_loop(q, x1, *args, out_q, k),
+            lambda: controller_step(q, x1, params, sc, out_q),
+            lambda k: _step_loop(q, x1, params, sc, out_q, k),
         ),
         "rollout_6_steps": (
-            lambda: controller_rollout(q, xs, *args, out_qs),
-            lambda k: _rollout_loop(q, xs, *args, out_qs, k),
+            lambda: controller_rollout(q, xs, params, sc, out_qs),
+            lambda k: _rollout_loop(q, xs, params, sc, out_qs, k),
         ),
         "swept_all_links": (
-            lambda: swept_capsules(q, q1, *sw, oa, ob, orad),
-            lambda k: _swept_loop(q, q1, *sw, oa, ob, orad, k),
+            lambda: swept_capsules(q, q1, jp, jr, caps, ws, oa, ob, orad),
+            lambda k: _swept_loop(q, q1, jp, jr, caps, ws, oa, ob, orad, k),
         ),
         "plan_6_steps_rollout_and_swept": (
             None,
-            lambda k: _plan_loop(q, xs, ctl.kernel_args, tuple(caps), w, ws, out_qs, pa, pb, pr, k),
+            lambda k: _plan_loop(q, xs, params, caps, sc, ws, out_qs, pa, pb, pr, k),
         ),
     }
     result: dict = {"links": m, "iterations": ctl.config.iterations}

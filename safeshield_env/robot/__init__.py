@@ -1,16 +1,26 @@
 """The robot model in numpy + numba (no PyBullet): URDF kinematics, link capsules, the task-space
 controller that the env and the shield share, and sound swept-volume capsules.
 
-``RobotModel.load("panda")`` bundles them; the kernels (:func:`fk_frames`,
-:func:`controller_step`, :func:`controller_rollout`, :func:`swept_capsules`) take plain arrays so
-other ``@njit`` code can call them.
+``RobotModel.load("panda")`` bundles them. The kernels take plain arrays and NamedTuples of
+arrays, so other ``@njit`` code can call them::
+
+    fk_frames(q, jp, jr, frames)                                     # kinematics
+    controller_step(q, x_cmd, params, scratch, q_next)               # controller
+    controller_rollout(q0, x_cmds, params, scratch, qs)
+    swept_capsules(q_a, q_b, jp, jr, caps, scratch, a, b, radius)    # swept
+
+with ``jp, jr = model.chain_arrays[:2]``, ``params = model.controller.params``,
+``caps = model.capsule_arrays`` and scratch from :func:`controller_scratch` /
+:func:`swept_scratch`.
 """
 
 from safeshield_env.robot.capsules import LinkCapsule, fit_capsule, fit_report
 from safeshield_env.robot.controller import (
     Controller,
     ControllerConfig,
+    ControllerParams,
     controller_rollout,
+    controller_scratch,
     controller_step,
 )
 from safeshield_env.robot.kinematics import (
@@ -20,8 +30,13 @@ from safeshield_env.robot.kinematics import (
     ee_pose,
     fk_frames,
 )
-from safeshield_env.robot.model import ROBOT_SPECS, CapsuleArrays, RobotModel, RobotSpec
-from safeshield_env.robot.swept import motion_bounds, swept_capsules
+from safeshield_env.robot.model import ROBOT_SPECS, RobotModel, RobotSpec
+from safeshield_env.robot.swept import (
+    CapsuleArrays,
+    motion_bounds,
+    swept_capsules,
+    swept_scratch,
+)
 from safeshield_env.robot.urdf import Chain, UrdfError, parse_urdf, serial_chain
 
 __all__ = [
@@ -31,12 +46,14 @@ __all__ = [
     "ChainArrays",
     "Controller",
     "ControllerConfig",
+    "ControllerParams",
     "Kinematics",
     "LinkCapsule",
     "RobotModel",
     "RobotSpec",
     "UrdfError",
     "controller_rollout",
+    "controller_scratch",
     "controller_step",
     "ee_jacobian",
     "ee_pose",
@@ -47,4 +64,5 @@ __all__ = [
     "parse_urdf",
     "serial_chain",
     "swept_capsules",
+    "swept_scratch",
 ]

@@ -31,6 +31,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 
@@ -94,6 +95,35 @@ class ControllerConfig:
         )
 
 
+class ControllerParams(NamedTuple):
+    """Everything :func:`controller_step` reads besides the joints and the command.
+
+    Attributes
+    ----------
+    r_target : ndarray, shape (3, 3)
+        EE orientation held fixed.
+    jp, jr, ja, ee : ndarray
+        The chain (:class:`~safeshield_env.robot.kinematics.ChainArrays`).
+    limits : ndarray, shape (3, n)
+        Lower and upper position limits, and the largest joint change per step
+        ``qdot_max dt`` (``inf`` for none).
+    q_rest : ndarray, shape (n,)
+        Posture target.
+    prm : ndarray, shape (4,)
+        Iterations, damping^2, null-space gain, null-space regularisation
+        (indices :data:`PRM_ITERATIONS` ...).
+    """
+
+    r_target: np.ndarray
+    jp: np.ndarray
+    jr: np.ndarray
+    ja: np.ndarray
+    ee: np.ndarray
+    limits: np.ndarray
+    q_rest: np.ndarray
+    prm: np.ndarray
+
+
 @jit
 def _chol_solve(
     a: np.ndarray, shift: float, b: np.ndarray, lo: np.ndarray, inv: np.ndarray, out: np.ndarray
@@ -138,24 +168,14 @@ def controller_scratch(n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.n
 def controller_step(
     q: np.ndarray,
     x_cmd: np.ndarray,
-    r_target: np.ndarray,
-    jp: np.ndarray,
-    jr: np.ndarray,
-    ja: np.ndarray,
-    ee: np.ndarray,
-    limits: np.ndarray,
-    q_rest: np.ndarray,
-    prm: np.ndarray,
+    params: ControllerParams,
     scratch: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray],
     out: np.ndarray,
 ) -> None:
-    """One control step (module docstring) into ``out`` (n,).
-
-    ``jp, jr, ja, ee``: :class:`~safeshield_env.robot.kinematics.ChainArrays`;
-    ``limits`` (3, n): lower, upper position limits and the per-step joint change limit
-    ``qdot_max dt`` (``inf`` for none); ``prm``: :data:`PRM_ITERATIONS` ... (float array);
-    ``scratch``: :func:`controller_scratch`. The position limits hold for ``q`` within them.
-    """
+    """One control step (module docstring) from joints ``q`` toward the commanded EE position
+    ``x_cmd`` into ``out`` (n,). ``scratch``: :func:`controller_scratch`. The position limits
+    hold for ``q`` within them."""
+    r_target, jp, jr, ja, ee, limits, q_rest, prm = params
     n = q.shape[0]
     iterations = int(prm[PRM_ITERATIONS])
     damping2 = prm[PRM_DAMPING2]
@@ -219,22 +239,14 @@ def controller_step(
 def controller_rollout(
     q0: np.ndarray,
     x_cmds: np.ndarray,
-    r_target: np.ndarray,
-    jp: np.ndarray,
-    jr: np.ndarray,
-    ja: np.ndarray,
-    ee: np.ndarray,
-    limits: np.ndarray,
-    q_rest: np.ndarray,
-    prm: np.ndarray,
+    params: ControllerParams,
     scratch: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray],
     out: np.ndarray,
 ) -> None:
     """:func:`controller_step` applied to each row of ``x_cmds`` (K, 3) into ``out`` (K, n)."""
     q = q0
     for k in range(x_cmds.shape[0]):
-        step_args = (r_target, jp, jr, ja, ee, limits, q_rest, prm, scratch)
-        controller_step(q, x_cmds[k], *step_args, out[k])
+        controller_step(q, x_cmds[k], params, scratch, out[k])
         q = out[k]
 
 
@@ -293,24 +305,19 @@ class Controller:
         prm[PRM_NULL_EPS] = c.null_eps
         self.prm = _frozen(prm)
         self.limits, self.limits_solve = _frozen(self.limits), _frozen(self.limits_solve)
-
-    def _args(self, limits: np.ndarray, prm: np.ndarray) -> tuple:
-        jp, jr, ja, ee = self.chain
-        scratch = controller_scratch(self.n)
-        return (self.r_target, jp, jr, ja, ee, limits, self.q_rest, prm, scratch)
-
-    @property
-    def kernel_args(self) -> tuple:
-        """``(r_target, jp, jr, ja, ee, limits, q_rest, prm)``: what :func:`controller_step`
-        takes after ``q, x_cmd`` (then ``scratch`` and ``out``)."""
-        return self._args(self.limits, self.prm)[:-1]
+        #: What the kernels take (:class:`ControllerParams`).
+        self.params = ControllerParams(self.r_target, *self.chain, self.limits, self.q_rest,
+                                       self.prm)  # fmt: skip
+        prm[PRM_ITERATIONS] = 1
+        #: :meth:`solve`'s: one iteration per update, bounded steps instead of speed limits.
+        self.params_solve = self.params._replace(limits=self.limits_solve, prm=_frozen(prm))
 
     def step(self, q: np.ndarray, x_cmd: np.ndarray) -> np.ndarray:
         """``q_next`` (n,) for the commanded EE position ``x_cmd`` (3,) at the step's end."""
         out = np.empty(self.n)
         q = np.ascontiguousarray(q, dtype=float)
         x = np.ascontiguousarray(x_cmd, dtype=float)
-        controller_step(q, x, *self._args(self.limits, self.prm), out)
+        controller_step(q, x, self.params, controller_scratch(self.n), out)
         return out
 
     def rollout(self, q0: np.ndarray, x_cmds: np.ndarray) -> np.ndarray:
@@ -318,7 +325,7 @@ class Controller:
         x = np.ascontiguousarray(x_cmds, dtype=float).reshape(-1, 3)
         out = np.empty((len(x), self.n))
         q = np.ascontiguousarray(q0, dtype=float)
-        controller_rollout(q, x, *self._args(self.limits, self.prm), out)
+        controller_rollout(q, x, self.params, controller_scratch(self.n), out)
         return out
 
     def solve(
@@ -342,13 +349,10 @@ class Controller:
         """
         x = np.ascontiguousarray(x, dtype=float)
         q = self.q_rest.copy() if q_seed is None else np.array(q_seed, dtype=float)
-        prm = self.prm.copy()
-        prm[PRM_ITERATIONS] = 1
-        prm.flags.writeable = False  # the same array types as step's: no second compilation
         out = np.empty(self.n)
-        args = self._args(self.limits_solve, prm)
+        scratch = controller_scratch(self.n)
         for _ in range(max_steps):
-            controller_step(q, x, *args, out)
+            controller_step(q, x, self.params_solve, scratch, out)
             change = float(np.max(np.abs(out - q)))
             q, out = out, q
             if change < tol:

@@ -6,7 +6,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 from functools import lru_cache
 from pathlib import Path
-from typing import NamedTuple
 
 import numpy as np
 
@@ -15,7 +14,12 @@ from safeshield_env.geometry import Capsule
 from safeshield_env.robot.capsules import PYBULLET_MARGIN, LinkCapsule, link_capsule
 from safeshield_env.robot.controller import Controller, ControllerConfig
 from safeshield_env.robot.kinematics import ChainArrays, Kinematics
-from safeshield_env.robot.swept import motion_bounds, swept_capsules, swept_scratch
+from safeshield_env.robot.swept import (
+    CapsuleArrays,
+    motion_bounds,
+    swept_capsules,
+    swept_scratch,
+)
 from safeshield_env.robot.urdf import Chain, parse_urdf, serial_chain
 
 
@@ -68,29 +72,6 @@ ROBOT_SPECS: dict[str, RobotSpec] = {
         capsules=_one_each(*(f"lbr_iiwa_link_{i}" for i in range(8))),
     ),
 }
-
-
-class CapsuleArrays(NamedTuple):
-    """The link capsules as the kernels take them (``m`` capsules, ``n`` joints).
-
-    Attributes
-    ----------
-    frame : ndarray of int64, shape (m,)
-        Chain frame of each capsule.
-    a, b : ndarray, shape (m, 3)
-        Segment ends in that frame.
-    radius : ndarray, shape (m,)
-        Radii (m).
-    rho, lever : ndarray, shape (n, m)
-        Motion bounds (:func:`~safeshield_env.robot.swept.motion_bounds`).
-    """
-
-    frame: np.ndarray
-    a: np.ndarray
-    b: np.ndarray
-    radius: np.ndarray
-    rho: np.ndarray
-    lever: np.ndarray
 
 
 def pybullet_data_path() -> Path:
@@ -175,13 +156,12 @@ class RobotModel:
         (:func:`~safeshield_env.robot.swept.swept_capsules`)."""
         m = len(self.capsules)
         out_a, out_b, out_r = np.empty((m, 3)), np.empty((m, 3)), np.empty(m)
-        c = self.capsule_arrays
         swept_capsules(
             np.ascontiguousarray(q_a, dtype=float),
             np.ascontiguousarray(q_b, dtype=float),
             self.chain_arrays.jp,
             self.chain_arrays.jr,
-            *c,
+            self.capsule_arrays,
             swept_scratch(self.dof),
             out_a,
             out_b,

@@ -38,12 +38,37 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
+from typing import NamedTuple
 
 import numpy as np
 
 from safeshield_env.robot._jit import jit
 from safeshield_env.robot.capsules import LinkCapsule
 from safeshield_env.robot.kinematics import ChainArrays, fk_frames
+
+
+class CapsuleArrays(NamedTuple):
+    """The link capsules as the kernels take them (``m`` capsules, ``n`` joints).
+
+    Attributes
+    ----------
+    frame : ndarray of int64, shape (m,)
+        Chain frame of each capsule.
+    a, b : ndarray, shape (m, 3)
+        Segment ends in that frame.
+    radius : ndarray, shape (m,)
+        Radii (m).
+    rho, lever : ndarray, shape (n, m)
+        Motion bounds (:func:`motion_bounds`).
+    """
+
+    frame: np.ndarray
+    a: np.ndarray
+    b: np.ndarray
+    radius: np.ndarray
+    rho: np.ndarray
+    lever: np.ndarray
+
 
 #: Shorter segments between the interval's midpoints count as points (m).
 DEGENERATE_LENGTH = 1e-12
@@ -103,12 +128,7 @@ def swept_capsules(
     q_b: np.ndarray,
     jp: np.ndarray,
     jr: np.ndarray,
-    frame: np.ndarray,
-    cap_a: np.ndarray,
-    cap_b: np.ndarray,
-    cap_r: np.ndarray,
-    rho: np.ndarray,
-    lever: np.ndarray,
+    caps: CapsuleArrays,
     scratch: tuple[np.ndarray, np.ndarray, np.ndarray],
     out_a: np.ndarray,
     out_b: np.ndarray,
@@ -117,10 +137,10 @@ def swept_capsules(
     """World capsules ``[out_a, out_b]`` (m, 3), radius ``out_r`` (m,) enclosing each link
     capsule over the straight joint path from ``q_a`` to ``q_b`` (module docstring).
 
-    ``frame, cap_a, cap_b, cap_r, rho, lever``: :class:`~safeshield_env.robot.model.
-    CapsuleArrays`; ``scratch``: :func:`swept_scratch`.
-    ``q_a == q_b`` gives the link capsules at that configuration.
+    ``jp, jr``: from :class:`~safeshield_env.robot.kinematics.ChainArrays`; ``scratch``:
+    :func:`swept_scratch`. ``q_a == q_b`` gives the link capsules at that configuration.
     """
+    frame, cap_a, cap_b, cap_r, rho, lever = caps
     n = q_a.shape[0]
     fa, fb, flat = scratch
     d = flat[:n]
