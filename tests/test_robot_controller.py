@@ -110,6 +110,7 @@ def test_speed_limit_scales_the_whole_step():
     x_far = np.array([0.45, 0.25, 0.4])
     slow = RobotModel.load("panda", ControllerConfig(velocity_scale=1e-3)).controller
     free = RobotModel.load("panda", ControllerConfig(velocity_scale=1e3)).controller
+    assert ctl.config.velocity_scale == 2.5  # the Panda's default (model.ROBOT_SPECS)
     d_slow, d_free = slow.step(q, x_far) - q, free.step(q, x_far) - q
     assert np.max(np.abs(d_slow) / slow.limits[2]) == pytest.approx(1.0)
     unit = [d / np.linalg.norm(d) for d in (d_slow, d_free)]

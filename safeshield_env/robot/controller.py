@@ -66,13 +66,8 @@ class ControllerConfig:
     null_eps : float
         Regularisation of the null-space projector (m^2); tiny.
     velocity_scale : float
-        Joint speed limits are the URDF's velocity limits times this. 2.5 by default: with the
-        pen held vertical, the Panda's URDF limits (2.175 rad/s on joints 1-4) cannot carry the
-        EE at the env's 1 m/s in every direction anywhere in reach (the worst direction needs
-        at least 1.55 times them, 2-3 times at the top of the workspace box; joint 4 reaches
-        5.0 rad/s in the random run), and the simulated arm is driven kinematically. At 2.5
-        the limit is a guarantee on ``|q_next - q|`` that does not bind in the box; the iiwa's
-        URDF limits (10 rad/s) never bind (3.6 rad/s at most).
+        Joint speed limits are the URDF's velocity limits times this (the robots' own defaults
+        are in :data:`~safeshield_env.robot.model.ROBOT_SPECS`).
     """
 
     dt: float = 1.0 / 60.0
@@ -80,7 +75,7 @@ class ControllerConfig:
     damping: float = 0.01
     null_gain: float = 0.2
     null_eps: float = 1e-9
-    velocity_scale: float = 2.5
+    velocity_scale: float = 1.0
 
     def __post_init__(self) -> None:
         require(self.dt > 0, "dt", f"must be > 0, got {self.dt}")

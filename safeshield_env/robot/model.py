@@ -39,6 +39,8 @@ class RobotSpec:
         One capsule per entry: label and the links it encloses (all on one chain frame).
     frozen : tuple of (str, float)
         Joints held at a value (the Panda's fingers, closed).
+    controller : ControllerConfig
+        The controller's default settings for this arm.
     """
 
     urdf: str
@@ -46,6 +48,7 @@ class RobotSpec:
     home: tuple[float, ...]
     capsules: tuple[tuple[str, tuple[str, ...]], ...]
     frozen: tuple[tuple[str, float], ...] = ()
+    controller: ControllerConfig = ControllerConfig()
 
 
 def _one_each(*names: str) -> tuple[tuple[str, tuple[str, ...]], ...]:
@@ -55,7 +58,13 @@ def _one_each(*names: str) -> tuple[tuple[str, tuple[str, ...]], ...]:
 #: The arms. Panda: EE ``panda_grasptarget`` (between the fingertips; PyBullet link 11), fingers
 #: closed at 0 (a pen, not a gripper); the fingers share one capsule, the hand and link 7 have
 #: their own (grouping hand, fingers and link 7 into one would take 4.1 l instead of 2.8 l).
-#: iiwa: EE ``lbr_iiwa_link_7`` (PyBullet link 6), no tool.
+#: Its joint speed limits are 2.5 times the URDF's: with the pen held vertical, the URDF's
+#: (2.175 rad/s on joints 1-4) cannot carry the EE at the env's 1 m/s in every direction anywhere
+#: in reach (the worst direction needs at least 1.55 times them, 2-3 times at the top of the
+#: workspace box; in a 20,000-step random run joint 4 needs up to 5.0 rad/s), and the simulated
+#: arm is driven kinematically; at 2.5 the limit still bounds ``|q_next - q|`` but does not bind
+#: in the box. iiwa: EE ``lbr_iiwa_link_7`` (PyBullet link 6), no tool; its URDF's 10 rad/s
+#: never bind (3.6 rad/s at most in the same run).
 ROBOT_SPECS: dict[str, RobotSpec] = {
     "panda": RobotSpec(
         urdf="franka_panda/panda.urdf",
@@ -64,6 +73,7 @@ ROBOT_SPECS: dict[str, RobotSpec] = {
         capsules=_one_each(*(f"panda_link{i}" for i in range(8)), "panda_hand")
         + (("panda_fingers", ("panda_leftfinger", "panda_rightfinger")),),
         frozen=(("panda_finger_joint1", 0.0), ("panda_finger_joint2", 0.0)),
+        controller=ControllerConfig(velocity_scale=2.5),
     ),
     "iiwa": RobotSpec(
         urdf="kuka_iiwa/model.urdf",
@@ -126,7 +136,8 @@ class RobotModel:
 
     @staticmethod
     def load(name: str, controller: ControllerConfig | None = None) -> RobotModel:
-        """The model of a known arm (cached per name and controller config).
+        """The model of a known arm (cached per name and controller config; the arm's own
+        default config, ``ROBOT_SPECS[name].controller``, when ``controller`` is None).
 
         Raises
         ------
@@ -135,7 +146,7 @@ class RobotModel:
         """
         if name not in ROBOT_SPECS:
             raise ConfigError(f"unknown robot {name!r}; known: {sorted(ROBOT_SPECS)}")
-        return _load(name, controller or ControllerConfig())
+        return _load(name, controller or ROBOT_SPECS[name].controller)
 
     @property
     def ee_link(self) -> str:
