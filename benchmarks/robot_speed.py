@@ -16,9 +16,17 @@ import time
 import numba
 import numpy as np
 
-from safeshield_env.robot import RobotModel, controller_rollout, controller_step, fk_frames
-from safeshield_env.robot.controller import controller_scratch
-from safeshield_env.robot.swept import swept_capsules, swept_scratch
+from safeshield_env.robot import (
+    RobotModel,
+    controller_rollout,
+    controller_scratch,
+    controller_step,
+    fk_frames,
+    plan_scratch,
+    predict_plan,
+    swept_capsules,
+    swept_scratch,
+)
 
 try:
     from _timing import emit, summary_us
@@ -53,15 +61,9 @@ def _swept_loop(qa, qb, jp, jr, caps, scratch, oa, ob, orad, n):
 
 
 @numba.njit(cache=False)
-def _plan_loop(q, xs, params, caps, scratch, sw_scratch, qs, oa, ob, orad, n):
-    """The shield's prediction of a plan: joints after each step, then every interval's link
-    enclosures (interval k from the joints before step k to those after it)."""
-    jp, jr = params.jp, params.jr
+def _plan_loop(q, xs, params, caps, scratch, qs, oa, ob, orad, n):
     for _ in range(n):
-        controller_rollout(q, xs, params, scratch, qs)
-        swept_capsules(q, qs[0], jp, jr, caps, sw_scratch, oa[0], ob[0], orad[0])
-        for k in range(1, qs.shape[0]):
-            swept_capsules(qs[k - 1], qs[k], jp, jr, caps, sw_scratch, oa[k], ob[k], orad[k])
+        predict_plan(q, xs, params, caps, scratch, qs, oa, ob, orad)
 
 
 def _calls(fn, n: int) -> list[int]:
@@ -97,7 +99,7 @@ def measure(name: str, calls: int, batches: int) -> dict:
     x1 = xs[0]
     q1 = ctl.step(q, x1)
     params, caps = ctl.params, model.capsule_arrays
-    sc, ws = controller_scratch(n), swept_scratch(n)
+    sc, ws, ps = controller_scratch(n), swept_scratch(n), plan_scratch(n)
     frames = np.empty((n + 1, 3, 4))
     out_q, out_qs = np.empty(n), np.empty((6, n))
     oa, ob, orad = np.empty((m, 3)), np.empty((m, 3)), np.empty(m)
@@ -119,18 +121,16 @@ def measure(name: str, calls: int, batches: int) -> dict:
             lambda: swept_capsules(q, q1, jp, jr, caps, ws, oa, ob, orad),
             lambda k: _swept_loop(q, q1, jp, jr, caps, ws, oa, ob, orad, k),
         ),
-        "plan_6_steps_rollout_and_swept": (
-            None,
-            lambda k: _plan_loop(q, xs, params, caps, sc, ws, out_qs, pa, pb, pr, k),
+        "predict_plan_6_steps": (
+            lambda: predict_plan(q, xs, params, caps, ps, out_qs, pa, pb, pr),
+            lambda k: _plan_loop(q, xs, params, caps, ps, out_qs, pa, pb, pr, k),
         ),
     }
     result: dict = {"links": m, "iterations": ctl.config.iterations}
     for key, (call, loop) in kernels.items():
         loop(10)  # warm-up (compiles)
-        entry = {}
-        if call is not None:
-            call()
-            entry["call"] = summary_us(_calls(call, calls))
+        call()
+        entry = {"call": summary_us(_calls(call, calls))}
         entry["in_kernel"] = summary_us(_batches(loop, batches))
         result[key] = entry
     return result

@@ -140,3 +140,21 @@ def test_realistic_step_enclosure_is_tight():
     extra = enc.radius - model.capsule_arrays.radius
     assert np.all(extra <= 0.5 * travel + 1e-3)
     assert travel.max() > 0.015  # the EE links did move about 17 mm
+
+
+@pytest.mark.parametrize("name", ROBOT_NAMES)
+def test_predict_plan_is_rollout_then_swept(name):
+    """The fused plan kernel gives bit for bit what the controller's rollout and the swept
+    enclosure of each interval give separately."""
+    model = RobotModel.load(name)
+    ctl = model.controller
+    q0 = ctl.solve(np.array([0.5, 0.0, 0.4]))
+    t = np.arange(1, 7) / 60.0
+    xs = model.kinematics.ee_pose(q0)[0] + np.outer(t - 5.0 * t**2, [0.0, 1.0, 0.3])
+    qs, enc = model.predict_plan(q0, xs)
+    np.testing.assert_array_equal(qs, ctl.rollout(q0, xs))
+    starts = np.vstack([q0, qs[:-1]])
+    for k in range(len(xs)):
+        ref = model.swept(starts[k], qs[k])
+        for got, want in ((enc.a[k], ref.a), (enc.b[k], ref.b), (enc.radius[k], ref.radius)):
+            np.testing.assert_array_equal(got, want)

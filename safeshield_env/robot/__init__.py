@@ -8,10 +8,11 @@ arrays, so other ``@njit`` code can call them::
     controller_step(q, x_cmd, params, scratch, q_next)               # controller
     controller_rollout(q0, x_cmds, params, scratch, qs)
     swept_capsules(q_a, q_b, jp, jr, caps, scratch, a, b, radius)    # swept
+    predict_plan(q0, x_cmds, params, caps, scratch, qs, a, b, radius)  # both, for a plan
 
 with ``jp, jr = model.chain_arrays[:2]``, ``params = model.controller.params``,
-``caps = model.capsule_arrays`` and scratch from :func:`controller_scratch` /
-:func:`swept_scratch`.
+``caps = model.capsule_arrays`` and scratch from :func:`controller_scratch`,
+:func:`swept_scratch`, :func:`plan_scratch`.
 """
 
 from safeshield_env.robot.capsules import LinkCapsule, fit_capsule, fit_report
@@ -31,10 +32,12 @@ from safeshield_env.robot.kinematics import (
     fk_frames,
 )
 from safeshield_env.robot.model import ROBOT_SPECS, RobotModel, RobotSpec
+from safeshield_env.robot.plan import plan_scratch, predict_plan
 from safeshield_env.robot.swept import (
     CapsuleArrays,
     motion_bounds,
     swept_capsules,
+    swept_from_frames,
     swept_scratch,
 )
 from safeshield_env.robot.urdf import Chain, UrdfError, parse_urdf, serial_chain
@@ -62,7 +65,10 @@ __all__ = [
     "fk_frames",
     "motion_bounds",
     "parse_urdf",
+    "plan_scratch",
+    "predict_plan",
     "serial_chain",
     "swept_capsules",
+    "swept_from_frames",
     "swept_scratch",
 ]

@@ -14,6 +14,7 @@ from safeshield_env.geometry import Capsule
 from safeshield_env.robot.capsules import PYBULLET_MARGIN, LinkCapsule, link_capsule
 from safeshield_env.robot.controller import Controller, ControllerConfig
 from safeshield_env.robot.kinematics import ChainArrays, Kinematics
+from safeshield_env.robot.plan import plan_scratch, predict_plan
 from safeshield_env.robot.swept import (
     CapsuleArrays,
     motion_bounds,
@@ -179,6 +180,27 @@ class RobotModel:
             out_r,
         )
         return Capsule(out_a, out_b, out_r)
+
+    def predict_plan(self, q0: np.ndarray, x_cmds: np.ndarray) -> tuple[np.ndarray, Capsule]:
+        """Joints (K, n) after each commanded EE position ``x_cmds`` (K, 3) from ``q0`` and
+        the link enclosures (batch (K, m)) of each interval
+        (:func:`~safeshield_env.robot.plan.predict_plan`)."""
+        x = np.ascontiguousarray(x_cmds, dtype=float).reshape(-1, 3)
+        k, m = len(x), len(self.capsules)
+        qs = np.empty((k, self.dof))
+        out_a, out_b, out_r = np.empty((k, m, 3)), np.empty((k, m, 3)), np.empty((k, m))
+        predict_plan(
+            np.ascontiguousarray(q0, dtype=float),
+            x,
+            self.controller.params,
+            self.capsule_arrays,
+            plan_scratch(self.dof),
+            qs,
+            out_a,
+            out_b,
+            out_r,
+        )
+        return qs, Capsule(out_a, out_b, out_r)
 
 
 @lru_cache(maxsize=8)

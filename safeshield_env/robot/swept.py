@@ -108,17 +108,22 @@ def motion_bounds(
 
 
 @jit
-def _to_world(frames: np.ndarray, f: int, x: np.ndarray, out: np.ndarray) -> None:
+def _to_world(frames: np.ndarray, f: int, pts: np.ndarray, j: int, out: np.ndarray) -> None:
+    """``out = frames[f] applied to pts[j]`` (indices, not views: views cost refcounts)."""
     for r in range(3):
-        out[r] = frames[f, r, 3]
-        for c in range(3):
-            out[r] += frames[f, r, c] * x[c]
+        out[r] = (
+            frames[f, r, 0] * pts[j, 0]
+            + frames[f, r, 1] * pts[j, 1]
+            + frames[f, r, 2] * pts[j, 2]
+            + frames[f, r, 3]
+        )
 
 
 @jit
 def swept_scratch(n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Scratch arrays for :func:`swept_capsules` with ``n`` joints: the frames at both ends
-    ``(n + 1, 3, 4)`` twice, and a flat one (the caller allocates them once)."""
+    ``(n + 1, 3, 4)`` twice, and the flat one :func:`swept_from_frames` needs (the caller
+    allocates them once)."""
     return np.empty((n + 1, 3, 4)), np.empty((n + 1, 3, 4)), np.empty(2 * n + 12)
 
 
@@ -140,15 +145,33 @@ def swept_capsules(
     ``jp, jr``: from :class:`~safeshield_env.robot.kinematics.ChainArrays`; ``scratch``:
     :func:`swept_scratch`. ``q_a == q_b`` gives the link capsules at that configuration.
     """
+    fa, fb, flat = scratch
+    fk_frames(q_a, jp, jr, fa)
+    fk_frames(q_b, jp, jr, fb)
+    swept_from_frames(fa, fb, q_a, q_b, caps, flat, out_a, out_b, out_r)
+
+
+@jit
+def swept_from_frames(
+    fa: np.ndarray,
+    fb: np.ndarray,
+    q_a: np.ndarray,
+    q_b: np.ndarray,
+    caps: CapsuleArrays,
+    flat: np.ndarray,
+    out_a: np.ndarray,
+    out_b: np.ndarray,
+    out_r: np.ndarray,
+) -> None:
+    """:func:`swept_capsules` with the chain frames at both ends given (``fa = FK(q_a)``,
+    ``fb = FK(q_b)``), so consecutive intervals of a plan share them; ``flat``: the last array
+    of :func:`swept_scratch`."""
     frame, cap_a, cap_b, cap_r, rho, lever = caps
     n = q_a.shape[0]
-    fa, fb, flat = scratch
     d = flat[:n]
     pre = flat[n : 2 * n]  # S_i
     o = 2 * n
     a0, a1, b0, b1 = flat[o : o + 3], flat[o + 3 : o + 6], flat[o + 6 : o + 9], flat[o + 9 : o + 12]
-    fk_frames(q_a, jp, jr, fa)
-    fk_frames(q_b, jp, jr, fb)
     acc = 0.0
     for i in range(n):
         d[i] = abs(q_b[i] - q_a[i])
@@ -156,10 +179,10 @@ def swept_capsules(
         acc += d[i]
     for j in range(frame.shape[0]):
         f = frame[j]
-        _to_world(fa, f, cap_a[j], a0)
-        _to_world(fb, f, cap_a[j], a1)
-        _to_world(fa, f, cap_b[j], b0)
-        _to_world(fb, f, cap_b[j], b1)
+        _to_world(fa, f, cap_a, j, a0)
+        _to_world(fb, f, cap_a, j, a1)
+        _to_world(fa, f, cap_b, j, b0)
+        _to_world(fb, f, cap_b, j, b1)
         big_d = 0.0
         for i in range(n):
             big_d += d[i] * rho[i, j]
