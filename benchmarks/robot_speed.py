@@ -5,7 +5,9 @@ capsules of every interval).
 Two figures each, after warm-up: ``call`` times single calls from Python (perf_counter_ns around
 each call: includes numba's dispatch, ~0.3-1 us), ``in_kernel`` the cost when called from
 another ``@njit`` kernel (as the shield will): per-call means of batches of 1,000 calls inside a
-compiled loop, median and p99 over the batches. Prints one JSON object last.
+compiled loop, median and p99 over the batches (``min_us`` is the least loaded batch).
+``calibration_ns_per_dependent_fma``: a chain of 1e7 dependent multiply-adds, to compare
+machines and loads (about 2 ns on an idle 2 GHz core). Prints one JSON object last.
 """
 
 from __future__ import annotations
@@ -64,6 +66,25 @@ def _swept_loop(qa, qb, jp, jr, caps, scratch, oa, ob, orad, n):
 def _plan_loop(q, xs, params, caps, scratch, qs, oa, ob, orad, n):
     for _ in range(n):
         predict_plan(q, xs, params, caps, scratch, qs, oa, ob, orad)
+
+
+@numba.njit(cache=False)
+def _fma_chain(n):
+    s, x = 0.0, 1.0000001
+    for _ in range(n):
+        s = s * x + 1e-9
+    return s
+
+
+def calibration_ns() -> float:
+    """Median ns per dependent multiply-add over 5 runs of 1e7."""
+    _fma_chain(10)
+    runs = []
+    for _ in range(5):
+        t = time.perf_counter_ns()
+        _fma_chain(10_000_000)
+        runs.append((time.perf_counter_ns() - t) / 1e7)
+    return float(np.median(runs))
 
 
 def _calls(fn, n: int) -> list[int]:
@@ -142,7 +163,10 @@ def main() -> None:
     ap.add_argument("--batches", type=int, default=200, help="batches of 1,000 in-kernel calls")
     ap.add_argument("--robots", default="panda,iiwa")
     a = ap.parse_args()
-    emit({name: measure(name, a.calls, a.batches) for name in a.robots.split(",")})
+    result: dict = {"calibration_ns_per_dependent_fma": calibration_ns()}
+    result.update({name: measure(name, a.calls, a.batches) for name in a.robots.split(",")})
+    result["calibration_ns_per_dependent_fma_after"] = calibration_ns()
+    emit(result)
 
 
 if __name__ == "__main__":

@@ -3,19 +3,22 @@
 
 One control step maps the current joints ``q`` and the commanded EE position at the step's end
 ``x_cmd`` (with the EE orientation held at ``R_target``) to ``q_next``, by a fixed number of
-damped-least-squares iterations, each from the current iterate ``q_c``::
+damped-least-squares iterations, each from the current iterate ``q_c`` (``q_c = q`` first)::
 
     e     = [x_cmd - p(q_c),  1/2 sum_c R(q_c)[:, c] x R_target[:, c]]     (6-D pose error)
     g     = k_null (q_rest - q_c)                                          (posture pull)
     dq    = J^T (J J^T + lambda^2 I)^-1 e  +  (g - J^T (J J^T + eps I)^-1 J g)
-    q_c  <- clip(q_c + dq, max(lower, q - qdot_max dt), min(upper, q + qdot_max dt))
+    q_c  <- clip(q_c + dq, lower, upper)
 
-The second term is the posture pull projected onto the null space of ``J`` (``eps`` tiny, so the
-projection is exact up to ``eps / sigma^2`` yet bounded at singularities); because it does not
-act in the task directions, a fixed point of the iteration tracks ``x_cmd`` exactly (not up to
-the damping), and among the poses that do, the posture term keeps the arm's self-motion at the
-one nearest ``q_rest``: the arm cannot drift. Joint position limits and joint speed limits
-(``|q_next - q| <= qdot_max dt`` per joint) hold by the clip.
+and then, if a joint would move faster than its limit, the whole step ``q_c - q`` is scaled
+down to the largest multiple with ``|q_next - q| <= qdot_max dt`` on every joint (the direction
+is kept, so a limited arm lags along its path instead of leaving it).
+
+The second term of ``dq`` is the posture pull projected onto the null space of ``J`` (``eps``
+tiny, so the projection is exact up to ``eps / sigma^2`` yet bounded at singularities); because
+it does not act in the task directions, a fixed point of the iteration tracks ``x_cmd`` exactly
+(not up to the damping), and among the poses that do, the posture term keeps the arm's
+self-motion at the one nearest ``q_rest``: the arm cannot drift.
 
 How the env uses it (and so the shield predicts it):
 
@@ -23,8 +26,9 @@ How the env uses it (and so the shield predicts it):
 - otherwise ``q_next = step(q, x_cmd)`` and the joints move on the straight line from ``q`` to
   ``q_next`` within the step (set at each physics substep);
 - :meth:`Controller.rollout` is the same step applied to a sequence of commands (the plan);
-- :meth:`Controller.solve` iterates the same update without speed limits to convergence, for
-  placing the arm at reset (so a reset pose is a fixed point of the step).
+- :meth:`Controller.solve` repeats the update (one iteration each, steps bounded by
+  :data:`SOLVE_STEP` instead of the speed limit) to convergence, for placing the arm at reset:
+  a reset pose is a fixed point of the step.
 """
 
 from __future__ import annotations
@@ -42,7 +46,7 @@ from safeshield_env.robot.kinematics import ChainArrays, ee_jacobian, ee_pose, f
 
 #: Largest joint change (rad) per iteration of :meth:`Controller.solve`.
 SOLVE_STEP = 0.2
-#: Layout of the controller's parameter vector ``prm`` (see :meth:`Controller.prm`).
+#: Layout of the controller's parameter vector :attr:`ControllerParams.prm`.
 PRM_ITERATIONS, PRM_DAMPING2, PRM_NULL_GAIN, PRM_NULL_EPS = range(4)
 
 
@@ -282,15 +286,13 @@ class Controller:
         self.config = config or ControllerConfig()
         c = self.config
         self.chain = ChainArrays(*(_frozen(a) for a in chain))
-        self.n = len(q_rest)
+        self.n = n = len(q_rest)
+        step = np.asarray(velocity, dtype=float) * c.velocity_scale * c.dt
         #: (3, n): lower, upper, and the largest joint change per step ``qdot_max dt``.
-        self.limits = np.ascontiguousarray(
-            np.stack([lower, upper, np.asarray(velocity) * c.velocity_scale * c.dt]), dtype=float
-        )
-        #: (3, n): the same with a fixed step bound instead of the speed limit (for
-        #: :meth:`solve`: bounded steps converge from far away, at any speed limit).
-        self.limits_solve = self.limits.copy()
-        self.limits_solve[2] = SOLVE_STEP
+        self.limits = _frozen(np.stack([lower, upper, step]))
+        #: (3, n): the same with :data:`SOLVE_STEP` instead of the speed limit (for
+        #: :meth:`solve`: bounded steps converge from far away, whatever the speed limit).
+        self.limits_solve = _frozen(np.stack([lower, upper, np.full(n, SOLVE_STEP)]))
         self.q_rest = _frozen(q_rest)
         self.r_target = _frozen(r_target)
         prm = np.zeros(4)
@@ -299,7 +301,6 @@ class Controller:
         prm[PRM_NULL_GAIN] = c.null_gain
         prm[PRM_NULL_EPS] = c.null_eps
         self.prm = _frozen(prm)
-        self.limits, self.limits_solve = _frozen(self.limits), _frozen(self.limits_solve)
         #: What the kernels take (:class:`ControllerParams`).
         self.params = ControllerParams(self.r_target, *self.chain, self.limits, self.q_rest,
                                        self.prm)  # fmt: skip

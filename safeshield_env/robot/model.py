@@ -97,7 +97,7 @@ class RobotModel:
     """One arm in numpy: chain, kinematics, link capsules, controller, packed arrays.
 
     Build it with :meth:`load`. The kernels take ``model.chain_arrays`` (``jp, jr, ja, ee``),
-    ``model.capsule_arrays`` and the controller's ``limits``, ``q_rest``, ``prm``.
+    ``model.capsule_arrays`` and ``model.controller.params`` (see :mod:`safeshield_env.robot`).
 
     Attributes
     ----------
@@ -120,7 +120,9 @@ class RobotModel:
     velocity_limits : ndarray, shape (n,)
         URDF joint velocity limits (rad/s) before the controller's scale.
     chain_arrays : ChainArrays
+        The chain as the kernels take it.
     capsule_arrays : CapsuleArrays
+        The link capsules as the kernels take them.
     """
 
     name: str
