@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import zlib
 
 import numpy as np
@@ -142,13 +143,22 @@ def test_realistic_step_enclosure_is_tight():
     assert travel.max() > 0.015  # the EE links did move about 17 mm
 
 
-@pytest.mark.parametrize("name", ROBOT_NAMES)
-def test_predict_plan_is_rollout_then_swept(name):
+@pytest.mark.parametrize(
+    "name, iterations, outside",
+    [("panda", None, False), ("iiwa", None, False), ("panda", 2, False), ("panda", None, True)],
+)
+def test_predict_plan_is_rollout_then_swept(name, iterations, outside):
     """The fused plan kernel gives bit for bit what the controller's rollout and the swept
-    enclosure of each interval give separately."""
+    enclosure of each interval give separately (also where it cannot reuse the controller's
+    frames: two iterations, or a start outside the joint limits)."""
     model = RobotModel.load(name)
+    if iterations is not None:
+        cfg = dataclasses.replace(model.spec.controller, iterations=iterations)
+        model = RobotModel.load(name, cfg)
     ctl = model.controller
     q0 = ctl.solve(np.array([0.5, 0.0, 0.4]))
+    if outside:
+        q0[3] = model.chain.upper[3] + 0.01
     t = np.arange(1, 7) / 60.0
     xs = model.kinematics.ee_pose(q0)[0] + np.outer(t - 5.0 * t**2, [0.0, 1.0, 0.3])
     qs, enc = model.predict_plan(q0, xs)

@@ -172,8 +172,9 @@ def controller_step(
     out: np.ndarray,
 ) -> None:
     """One control step (module docstring) from joints ``q`` toward the commanded EE position
-    ``x_cmd`` into ``out`` (n,). ``scratch``: :func:`controller_scratch`. The position limits
-    hold for ``q`` within them."""
+    ``x_cmd`` into ``out`` (n,). ``scratch``: :func:`controller_scratch`; on return its frames
+    (``scratch[0]``) are those of the last iteration's start (``q`` itself for one iteration
+    and ``q`` within its limits). The position limits hold for ``q`` within them."""
     r_target, jp, jr, ja, ee, limits, q_rest, prm = params
     n = q.shape[0]
     iterations = int(prm[PRM_ITERATIONS])
