@@ -73,7 +73,7 @@ def tracking_run(model: RobotModel, steps: int, seed: int, v_max: float, a_max: 
             travel = np.maximum(
                 np.linalg.norm(cb.a - ca.a, axis=1), np.linalg.norm(cb.b - ca.b, axis=1)
             )
-            big_d = np.abs(q_next - q) @ rho
+            big_d = rho @ np.abs(q_next - q)
             extra.append(enc.radius - model.capsule_arrays.radius)
             plain.append(0.5 * big_d + 0.5 * travel)
             speed = np.maximum(speed, np.abs(q_next - q) / dt)

@@ -7,7 +7,7 @@ each call: includes numba's dispatch, ~0.3-1 us), ``in_kernel`` the cost when ca
 another ``@njit`` kernel (as the shield will): per-call means of batches of 1,000 calls inside a
 compiled loop, median and p99 over the batches (``min_us`` is the least loaded batch).
 ``calibration_ns_per_dependent_fma``: a chain of 1e7 dependent multiply-adds, to compare
-machines and loads (about 2 ns on an idle 2 GHz core). Prints one JSON object last.
+machines and loads. Prints one JSON object last.
 """
 
 from __future__ import annotations

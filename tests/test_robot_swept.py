@@ -123,8 +123,8 @@ def test_motion_bounds_hold_at_random_configurations(name):
                     o = frames[i + 1, :, 3]
                     z = frames[i + 1, :, :3] @ model.chain_arrays.ja[i]
                     w = p - o
-                    assert np.linalg.norm(w - (w @ z) * z) <= c.rho[i, j] + 1e-12
-                    assert np.linalg.norm(w) <= c.lever[i, j] + 1e-12
+                    assert np.linalg.norm(w - (w @ z) * z) <= c.rho[j, i] + 1e-12
+                    assert np.linalg.norm(w) <= c.lever[j, i] + 1e-12
 
 
 def test_realistic_step_enclosure_is_tight():

@@ -58,8 +58,8 @@ class CapsuleArrays(NamedTuple):
         Segment ends in that frame.
     radius : ndarray, shape (m,)
         Radii (m).
-    rho, lever : ndarray, shape (n, m)
-        Motion bounds (:func:`motion_bounds`).
+    rho, lever : ndarray, shape (m, n)
+        Motion bounds (:func:`motion_bounds`), one row per capsule.
     """
 
     frame: np.ndarray
@@ -77,17 +77,17 @@ DEGENERATE_LENGTH = 1e-12
 def motion_bounds(
     chain: ChainArrays, capsules: Sequence[LinkCapsule]
 ) -> tuple[np.ndarray, np.ndarray]:
-    """Configuration-independent lever arms ``rho`` and ``L`` (n, m) of joints on capsules.
+    """Configuration-independent lever arms ``rho`` and ``L`` (m, n) of joints on capsules.
 
-    ``rho[i, j]`` bounds the distance from joint ``i``'s axis to any axis point of capsule
-    ``j``, ``L[i, j]`` the distance from joint ``i``'s origin (the origin of frame ``i + 1``):
+    ``rho[j, i]`` bounds the distance from joint ``i``'s axis to any axis point of capsule
+    ``j``, ``L[j, i]`` the distance from joint ``i``'s origin (the origin of frame ``i + 1``):
     the exact distance for a capsule on joint ``i``'s own frame; otherwise the distance of the
     next joint's origin from the axis (resp. origin) plus the lengths of the chain offsets after
     it plus the farther capsule end from its frame's origin (triangle inequality). Zero for
     joints that do not move the capsule.
     """
     n, m = chain.jp.shape[0], len(capsules)
-    rho, lever = np.zeros((n, m)), np.zeros((n, m))
+    rho, lever = np.zeros((m, n)), np.zeros((m, n))
     offsets = np.linalg.norm(chain.jp, axis=1)
     for j, cap in enumerate(capsules):
         f = cap.frame
@@ -97,26 +97,25 @@ def motion_bounds(
             z = chain.ja[i]
             if f == i + 1:
                 perp = ends - np.outer(ends @ z, z)
-                rho[i, j] = float(np.linalg.norm(perp, axis=1).max())
-                lever[i, j] = reach
+                rho[j, i] = float(np.linalg.norm(perp, axis=1).max())
+                lever[j, i] = reach
             else:
                 nxt = chain.jp[i + 1]
                 tail = float(offsets[i + 2 : f].sum()) + reach
-                rho[i, j] = float(np.linalg.norm(nxt - (nxt @ z) * z)) + tail
-                lever[i, j] = float(offsets[i + 1]) + tail
+                rho[j, i] = float(np.linalg.norm(nxt - (nxt @ z) * z)) + tail
+                lever[j, i] = float(offsets[i + 1]) + tail
     return rho, lever
 
 
 @jit
-def _to_world(frames: np.ndarray, f: int, pts: np.ndarray, j: int, out: np.ndarray) -> None:
-    """``out = frames[f] applied to pts[j]`` (indices, not views: views cost refcounts)."""
-    for r in range(3):
-        out[r] = (
-            frames[f, r, 0] * pts[j, 0]
-            + frames[f, r, 1] * pts[j, 1]
-            + frames[f, r, 2] * pts[j, 2]
-            + frames[f, r, 3]
-        )
+def _to_world(frames: np.ndarray, f: int, pts: np.ndarray, j: int) -> tuple[float, float, float]:
+    """``frames[f]`` applied to ``pts[j]``, as scalars (no views, no stores)."""
+    x, y, z = pts[j, 0], pts[j, 1], pts[j, 2]
+    return (
+        frames[f, 0, 0] * x + frames[f, 0, 1] * y + frames[f, 0, 2] * z + frames[f, 0, 3],
+        frames[f, 1, 0] * x + frames[f, 1, 1] * y + frames[f, 1, 2] * z + frames[f, 1, 3],
+        frames[f, 2, 0] * x + frames[f, 2, 1] * y + frames[f, 2, 2] * z + frames[f, 2, 3],
+    )
 
 
 @jit
@@ -124,7 +123,7 @@ def swept_scratch(n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Scratch arrays for :func:`swept_capsules` with ``n`` joints: the frames at both ends
     ``(n + 1, 3, 4)`` twice, and the flat one :func:`swept_from_frames` needs (the caller
     allocates them once)."""
-    return np.empty((n + 1, 3, 4)), np.empty((n + 1, 3, 4)), np.empty(2 * n + 12)
+    return np.empty((n + 1, 3, 4)), np.empty((n + 1, 3, 4)), np.empty(2 * n)
 
 
 @jit
@@ -170,8 +169,6 @@ def swept_from_frames(
     n = q_a.shape[0]
     d = flat[:n]
     pre = flat[n : 2 * n]  # S_i
-    o = 2 * n
-    a0, a1, b0, b1 = flat[o : o + 3], flat[o + 3 : o + 6], flat[o + 6 : o + 9], flat[o + 9 : o + 12]
     acc = 0.0
     for i in range(n):
         d[i] = abs(q_b[i] - q_a[i])
@@ -179,27 +176,29 @@ def swept_from_frames(
         acc += d[i]
     for j in range(frame.shape[0]):
         f = frame[j]
-        _to_world(fa, f, cap_a, j, a0)
-        _to_world(fb, f, cap_a, j, a1)
-        _to_world(fa, f, cap_b, j, b0)
-        _to_world(fb, f, cap_b, j, b1)
+        a0x, a0y, a0z = _to_world(fa, f, cap_a, j)
+        a1x, a1y, a1z = _to_world(fb, f, cap_a, j)
+        b0x, b0y, b0z = _to_world(fa, f, cap_b, j)
+        b1x, b1y, b1z = _to_world(fb, f, cap_b, j)
         big_d = 0.0
         for i in range(n):
-            big_d += d[i] * rho[i, j]
+            big_d += d[i] * rho[j, i]
         big_m = 0.0
         tail = big_d  # T_i
         for i in range(n):
-            big_m += d[i] * (2.0 * pre[i] * lever[i, j] + tail)
-            tail -= d[i] * rho[i, j]
+            big_m += d[i] * (2.0 * pre[i] * lever[j, i] + tail)
+            tail -= d[i] * rho[j, i]
         k = min(2.0 * big_d, 0.5 * big_m)
-        ux = 0.5 * (b0[0] + b1[0] - a0[0] - a1[0])
-        uy = 0.5 * (b0[1] + b1[1] - a0[1] - a1[1])
-        uz = 0.5 * (b0[2] + b1[2] - a0[2] - a1[2])
+        # M_A, M_B (midpoints of each end's two positions) and the ends' travel dA, dB
+        cax, cay, caz = 0.5 * (a0x + a1x), 0.5 * (a0y + a1y), 0.5 * (a0z + a1z)
+        cbx, cby, cbz = 0.5 * (b0x + b1x), 0.5 * (b0y + b1y), 0.5 * (b0z + b1z)
+        ux, uy, uz = cbx - cax, cby - cay, cbz - caz
         length = math.sqrt(ux * ux + uy * uy + uz * uz)
-        dax, day, daz = a1[0] - a0[0], a1[1] - a0[1], a1[2] - a0[2]
-        dbx, dby, dbz = b1[0] - b0[0], b1[1] - b0[1], b1[2] - b0[2]
+        dax, day, daz = a1x - a0x, a1y - a0y, a1z - a0z
+        dbx, dby, dbz = b1x - b0x, b1y - b0y, b1z - b0z
         if length > DEGENERATE_LENGTH:
-            ux, uy, uz = ux / length, uy / length, uz / length
+            il = 1.0 / length
+            ux, uy, uz = ux * il, uy * il, uz * il
             ta = dax * ux + day * uy + daz * uz
             tb = dbx * ux + dby * uy + dbz * uz
             e = 0.5 * max(abs(ta), abs(tb))
@@ -214,12 +213,8 @@ def swept_from_frames(
                 math.sqrt(dax * dax + day * day + daz * daz),
                 math.sqrt(dbx * dbx + dby * dby + dbz * dbz),
             )
-        out_a[j, 0] = 0.5 * (a0[0] + a1[0]) - e * ux
-        out_a[j, 1] = 0.5 * (a0[1] + a1[1]) - e * uy
-        out_a[j, 2] = 0.5 * (a0[2] + a1[2]) - e * uz
-        out_b[j, 0] = 0.5 * (b0[0] + b1[0]) + e * ux
-        out_b[j, 1] = 0.5 * (b0[1] + b1[1]) + e * uy
-        out_b[j, 2] = 0.5 * (b0[2] + b1[2]) + e * uz
+        out_a[j, 0], out_a[j, 1], out_a[j, 2] = cax - e * ux, cay - e * uy, caz - e * uz
+        out_b[j, 0], out_b[j, 1], out_b[j, 2] = cbx + e * ux, cby + e * uy, cbz + e * uz
         if k > 0.0 and w <= k:
             g = 0.25 * k + w * w / (4.0 * k)
         else:
