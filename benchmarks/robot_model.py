@@ -22,8 +22,8 @@ import argparse
 
 import numpy as np
 
-from safeshield_env.robot import RobotModel, fit_report
-from safeshield_env.sim.robot import ROBOTS, saturate
+from safeshield_env.robot import ROBOT_SPECS, RobotModel, saturate
+from safeshield_env.robot.capsules import fit_report
 
 try:
     from _timing import emit
@@ -56,7 +56,7 @@ def stats(a: np.ndarray) -> dict:
 def tracking_run(model: RobotModel, steps: int, seed: int, v_max: float, a_max: float) -> dict:
     ctl = model.controller
     dt = ctl.config.dt
-    lo, hi = (np.asarray(b, dtype=float) for b in ROBOTS[model.name]["workspace"])
+    lo, hi = (np.asarray(b, dtype=float) for b in ROBOT_SPECS[model.name].workspace)
     rng = np.random.default_rng(seed)
     x, v = 0.5 * (lo + hi), np.zeros(3)
     q = ctl.solve(x)

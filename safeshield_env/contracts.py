@@ -26,6 +26,7 @@ import numpy as np
 if TYPE_CHECKING:
     from safeshield_env.human.sensor import Measurement, SensorConfig
     from safeshield_env.robot.config import RobotConfig
+    from safeshield_env.robot.model import RobotModel
 
 
 class RobotView(Protocol):
@@ -108,6 +109,9 @@ class ShieldableEnv(Protocol):
         bounds when it is a recording; the shield never reads positions from it.
     robot_config : RobotConfig
         Limits: the acceleration bound of the inputs, the braking deceleration of the stop.
+    robot_model : RobotModel
+        The arm's kinematics, link capsules and the controller its joints follow: the shield
+        predicts every link with it, so it must be the one the env steps the arm with.
     sensor_config : SensorConfig
         The sensor's noise radius, against which the shield's ``dy`` is checked.
     """
@@ -118,10 +122,15 @@ class ShieldableEnv(Protocol):
     human_present: bool
     motion: MotionSource | None
     robot_config: RobotConfig
+    robot_model: RobotModel
     sensor_config: SensorConfig
 
     def plan_state(self) -> tuple[np.ndarray, np.ndarray]:
         """Commanded EE state ``(x, v)`` now: where the plan to verify starts."""
+        ...
+
+    def joint_positions(self) -> np.ndarray:
+        """The arm's joints now (rad): where the controller starts the next step."""
         ...
 
     def input_from_action(self, action: Any) -> np.ndarray:

@@ -7,7 +7,7 @@ import pytest
 from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
-from safeshield_env.robot import ROBOTS, DoubleIntegrator, RobotConfig, saturate
+from safeshield_env.robot import ROBOT_SPECS, DoubleIntegrator, RobotConfig, RobotModel, saturate
 from safeshield_env.sim.arm import Arm
 from safeshield_env.sim.simulation import Simulation
 
@@ -45,12 +45,12 @@ def test_double_integrator_is_exact():
     np.testing.assert_allclose(d.v, [1.2, 0, 0])
 
 
-@pytest.mark.parametrize("name", sorted(ROBOTS))
+@pytest.mark.parametrize("name", sorted(ROBOT_SPECS))
 @pytest.mark.parametrize("target", [(0.5, 0.1, 0.45), (0.4, -0.2, 0.3), (0.6, 0.2, 0.6)])
 def test_robot_ball_encloses_the_links_near_the_ee(name, target):
     """Probe points near the EE: every one touching a link of the ball lies in the ball."""
     with Simulation() as sim:
-        arm = Arm(sim, RobotConfig(name=name))
+        arm = Arm(sim, RobotConfig(name=name), RobotModel.load(name))
         arm.reset(np.array(target))
         ee, _ = arm.ee_state()
         centre = ee + arm.ball_offset
@@ -67,10 +67,10 @@ def test_robot_ball_encloses_the_links_near_the_ee(name, target):
         assert hits > 20  # the probe did find the hand
 
 
-@pytest.mark.parametrize("name", sorted(ROBOTS))
+@pytest.mark.parametrize("name", sorted(ROBOT_SPECS))
 def test_ik_tracks_everywhere_in_the_workspace_box(name):
     with Simulation() as sim:
-        arm = Arm(sim, RobotConfig(name=name))
+        arm = Arm(sim, RobotConfig(name=name), RobotModel.load(name))
         lo, hi = arm.workspace
         grid = np.stack(np.meshgrid(*[np.linspace(lo[i], hi[i], 4) for i in range(3)]), -1)
         for p in grid.reshape(-1, 3):

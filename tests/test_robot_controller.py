@@ -8,16 +8,14 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from safeshield_env.errors import SafeShieldError
-from safeshield_env.robot import Controller, ControllerConfig, RobotModel
-from safeshield_env.robot.model import ROBOT_SPECS
-from safeshield_env.sim.robot import ROBOTS, saturate
+from safeshield_env.robot import ROBOT_SPECS, Controller, ControllerConfig, RobotModel, saturate
 
 ROBOT_NAMES = sorted(ROBOT_SPECS)
 DT, A_MAX, V_MAX = 1.0 / 60.0, 10.0, 1.0
 
 
 def workspace(name: str) -> tuple[np.ndarray, np.ndarray]:
-    lo, hi = ROBOTS[name]["workspace"]
+    lo, hi = ROBOT_SPECS[name].workspace
     return np.asarray(lo, dtype=float), np.asarray(hi, dtype=float)
 
 

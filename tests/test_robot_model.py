@@ -9,17 +9,20 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from safeshield_env.assets import DATA_DIR
 from safeshield_env.errors import ConfigError
 from safeshield_env.geometry import point_segment_distance
-from safeshield_env.robot import RobotModel, UrdfError, fit_capsule, fit_report, parse_urdf
+from safeshield_env.robot import RobotModel
 from safeshield_env.robot.capsules import (
     PYBULLET_MARGIN,
     capsule_surface,
+    fit_capsule,
+    fit_report,
     geometry_balls,
     load_mesh_vertices,
 )
-from safeshield_env.robot.model import ROBOT_SPECS, pybullet_data_path
-from safeshield_env.robot.urdf import serial_chain
+from safeshield_env.robot.model import ROBOT_SPECS
+from safeshield_env.robot.urdf import UrdfError, parse_urdf, serial_chain
 
 ROBOTS = sorted(ROBOT_SPECS)
 
@@ -32,7 +35,7 @@ def pybullet_arm(name: str):
 
     client = BulletClient(pybullet.DIRECT)
     try:
-        client.setAdditionalSearchPath(str(pybullet_data_path()))
+        client.setAdditionalSearchPath(str(DATA_DIR))
         body = client.loadURDF(ROBOT_SPECS[name].urdf, useFixedBase=True)
         links = {
             client.getJointInfo(body, j)[12].decode(): j for j in range(client.getNumJoints(body))
@@ -221,7 +224,7 @@ def test_jacobian_matches_pybullet(name):
 
 
 def test_ascii_and_binary_stl_agree(tmp_path):
-    binary = pybullet_data_path() / "kuka_iiwa/meshes/link_7.stl"
+    binary = DATA_DIR / "kuka_iiwa/meshes/link_7.stl"
     verts = load_mesh_vertices(binary)
     lines = ["solid t"]
     for tri in verts.reshape(-1, 3, 3):

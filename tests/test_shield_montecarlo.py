@@ -19,6 +19,7 @@ from safeshield_env.human.motion import KEYPOINT_CLASS, KEYPOINTS
 from safeshield_env.human.sensor import velocity_error_bound
 from safeshield_env.shield import ShieldWrapper
 from safeshield_env.shield.config import ShieldConfig
+from safeshield_env.testing import model_bounds
 from safeshield_env.testing.adversary import (
     ARM_STRATEGIES,
     EXTRA_STRATEGIES,
@@ -31,8 +32,9 @@ from safeshield_env.testing.adversary import (
 
 #: Control steps per episode (1 s at 60 Hz): the adversaries reach the EE well within it.
 STEPS = 60
-#: The default shield config's (whole body) reachable accelerations, the adversary's bounds.
-BODY = ShieldConfig.load("default").reachable.by_class()
+#: The default shield's (whole body) bounds: reachable accelerations and speeds.
+MODEL = model_bounds(ShieldConfig.load("default"))
+BODY = MODEL["bounds"]
 
 
 def _episode(env, policy, seed: int, steps: int = STEPS) -> tuple[dict, int]:
@@ -55,7 +57,7 @@ def _policy(i: int, seed: int, a_max: float):
 
 @pytest.fixture(scope="module")
 def adversary() -> ChasingHuman:
-    return ChasingHuman(BODY)
+    return ChasingHuman(**MODEL)
 
 
 @pytest.fixture(scope="module")
@@ -96,7 +98,7 @@ def test_adversary_within_bounds_and_inside_the_model(unshielded, adversary, str
         obs, _ = env.reset(seed=seed)
         gap = np.inf  # the trunk, head and other arm to the robot
         aim = np.inf  # the wrist to the attacked robot link's box centre (elbow strategy)
-        for _ in range(40):
+        for _ in range(60):  # 1 s: enough for the elbow chase at the 2 m/s speed bound
             obs, *_ = env.step(tracking(obs))
             for part, body in zip(env.human.parts, env.human.bodies):
                 if part.name not in ("forearm", "upper_arm"):
@@ -114,6 +116,9 @@ def test_adversary_within_bounds_and_inside_the_model(unshielded, adversary, str
         tr = adversary.trajectory()
         acc = np.linalg.norm(tr["acc"], axis=-1)  # (N, 9)
         assert np.all(acc <= adversary.a_max * (1 + 1e-12))
+        # ... and within its speed bounds at every knot (hence between them: convexity)
+        speed = np.linalg.norm(tr["vel"], axis=-1)
+        assert np.all(speed <= adversary.v_max * (1 + 1e-12))
         # Exact piecewise quadratics: the second difference of positions on the knot grid is the
         # sub-interval's acceleration (a constant one is exact in the second difference).
         h = adversary.h
@@ -246,6 +251,43 @@ def test_shield_zero_contacts_while_moving(shielded, adversary):
     assert moving > 30 * 5 and interventions > 30 * 5
 
 
+def test_the_acceleration_model_holds_against_fast_humans():
+    """The acceleration model alone (no speed bound) against adversaries that reach 4 m/s."""
+    adv = ChasingHuman(BODY, speed_cap=(3.0, 4.0))
+    env = ShieldWrapper(
+        DrawLetterEnv(motion=adv, terminate_on_collision=False),
+        config={"human_models": ["acceleration"]},
+    )
+    a_max = env.unwrapped.cfg.robot.a_max
+    contacts, fastest = [], 0.0
+    for i in range(12):
+        adv.strategies = (STRATEGIES[i % len(STRATEGIES)],)
+        info, _ = _episode(env, _policy(i, 500 + i, a_max), seed=500 + i)
+        fastest = max(fastest, float(np.linalg.norm(adv.trajectory()["vel"], axis=-1).max()))
+        if info["contacts_while_moving"]:
+            contacts.append((adv.strategy, 500 + i, info["contacts_while_moving"]))
+    env.close()
+    assert contacts == [], contacts
+    assert fastest > 2.5  # faster than the default preset's speed bound
+
+
+def test_adversary_keeps_its_speed_bounds():
+    adv = ChasingHuman(BODY, speed_bounds={"hand": 1.2, "elbow": 1.0}, speed_cap=(4.0, 4.0))
+    env = DrawLetterEnv(motion=adv, terminate_on_collision=False)
+    tracking = TrackingController(env.cfg.robot.a_max)
+    top = 0.0
+    for seed, strategy in enumerate(STRATEGIES):
+        adv.strategies = (strategy,)
+        _episode(env, tracking, seed, steps=40)
+        speed = np.linalg.norm(adv.trajectory()["vel"], axis=-1)
+        assert np.all(speed <= adv.v_max * (1 + 1e-12))
+        top = max(top, float((speed / adv.v_max).max()))
+    env.close()
+    assert top > 0.95  # the bound is reached, so the check above could fail
+    with pytest.raises(SafeShieldError, match="speed_bounds"):
+        ChasingHuman(BODY, speed_bounds={"hand": -1.0, "elbow": 1.0})
+
+
 def test_no_shield_the_same_adversary_makes_contact(unshielded, adversary):
     """(b) The converse: without the shield the adversary does touch the moving robot."""
     a_max = unshielded.cfg.robot.a_max
@@ -260,9 +302,9 @@ def test_no_shield_the_same_adversary_makes_contact(unshielded, adversary):
 
 def test_shield_zero_contacts_with_latency_dropout_and_noise():
     """(c) Latency 0.05 s, dropout 0.3, position noise 0.004 m (shield dy 0.005): no contact."""
-    # Stale measurements grow the sets so much that a human starting within ~1.5 m keeps the
-    # robot still from the first step: start further off so that it moves, then must stop.
-    adv = ChasingHuman(BODY, start_distance=(2.0, 3.0))
+    # Stale measurements grow the sets: a human starting too near keeps the robot still from
+    # the first step, one too far off (at <= 2 m/s) never makes it stop; this range does both.
+    adv = ChasingHuman(**MODEL, start_distance=(1.0, 1.6))
     sensor = {"latency": 0.05, "dropout": 0.3, "pos_noise": 0.004}
     env = ShieldWrapper(
         DrawLetterEnv(motion=adv, terminate_on_collision=False, sensor=sensor),

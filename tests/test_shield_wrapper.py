@@ -64,8 +64,8 @@ def test_near_human_stops_the_robot_with_the_verified_failsafe(tmp_path):
 
 
 def test_moving_robot_brakes_to_rest_when_the_human_comes_close(tmp_path):
-    # human 0.9 m ahead along +y; drive at it until the shield refuses, then it must brake
-    env = _shielded(human_motion=_static_human(tmp_path, [0.0, 0.9, 0.0]))
+    # human 0.6 m ahead along +y; drive at it until the shield refuses, then it must brake
+    env = _shielded(human_motion=_static_human(tmp_path, [0.0, 0.6, 0.0]))
     env.reset(seed=0)
     a_brake = env.unwrapped.cfg.robot.a_brake
     speeds, refused = [], 0

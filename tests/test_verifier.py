@@ -1,5 +1,6 @@
-"""Verifier: soundness against adversarial humans, agreement with the numpy reference, and
-robustness to bad input."""
+"""Verifier with the paper's robot model (the EE ball, ``robot_model: ee``): soundness against
+adversarial humans, agreement with the numpy reference, and robustness to bad input. The whole
+robot (``links``) is tested in ``test_verifier_links.py``."""
 
 from __future__ import annotations
 
@@ -14,7 +15,6 @@ from safeshield_env.errors import ConfigError
 from safeshield_env.geometry import point_segment_distance
 from safeshield_env.human.sensor import Measurement
 from safeshield_env.shield import Verdict, Verifier
-from safeshield_env.shield import verifier as verifier_module
 from safeshield_env.shield.config import ShieldConfig
 from safeshield_env.shield.occupancy import HumanOccupancy
 from safeshield_env.shield.plan import rollout
@@ -27,8 +27,13 @@ BODY_NAMES = ARM_NAMES + ("other_shoulder", "other_elbow", "other_wrist", "pelvi
 STRATEGIES = ("toward", "toward_end", "random_pc", "still", "random_start")
 
 
+def paper(**overrides) -> ShieldConfig:
+    """The paper's human model with the paper's robot model (the EE ball)."""
+    return ShieldConfig.load("paper", robot_model="ee", **overrides)
+
+
 def make_verifier(model: str = "arm", a_brake: float = 10.0, **overrides) -> Verifier:
-    return Verifier(ShieldConfig.load("paper", model=model, **overrides), DT, a_brake, a_max=A_MAX)
+    return Verifier(paper(model=model, **overrides), DT, a_brake, a_max=A_MAX)
 
 
 VERIFIERS = {
@@ -212,7 +217,7 @@ def test_soundness_against_adversarial_humans(seed, key, dist, speed, u_mag, hum
 @settings(max_examples=60, deadline=None)
 @given(st.integers(0, 2**32 - 1), st.sampled_from([0.0, 0.4]))
 def test_soundness_with_fixed_dv(seed, dv):
-    ver = Verifier(ShieldConfig.load("paper", dv=dv, dy=0.02), DT, 10.0, a_max=A_MAX)
+    ver = Verifier(paper(dv=dv, dy=0.02), DT, 10.0, a_max=A_MAX)
     check_sound(ver, np.random.default_rng(seed), "arm")
 
 
@@ -236,7 +241,7 @@ def test_adversary_catches_an_unsound_verifier():
     """The soundness check has teeth: a verifier assuming 10x smaller human accelerations (and a
     tiny dv) verifies plans that a human within the true model defeats."""
     weak = Verifier(
-        ShieldConfig.load("paper", dv=0.0, reachable={"hand": 18.9, "elbow": 16.3}),
+        paper(dv=0.0, reachable={"hand": 18.9, "elbow": 16.3}),
         DT, 10.0, a_max=A_MAX,
     )  # fmt: skip
     truth = VERIFIERS[("arm", 10.0)].reachable
@@ -288,21 +293,44 @@ def test_compiled_kernel_agrees_with_numpy_reference(seed, key):
         assert verdict.verified == ref.verified
 
 
+NO_JIT = """
+import json, sys
+import numpy as np
+sys.path.insert(0, sys.argv[1])
+import test_verifier as tv
+out = []
+for key in (("arm", 10.0), ("body", 10.0)):
+    ver = tv.VERIFIERS[key]
+    rng = np.random.default_rng(3)
+    for _ in range(15):
+        x, v, u, meas, now = tv.scenario(rng, key[0])
+        d = ver.verify(x, v, u, meas, now)
+        out.append([d.reason, d.clearance, d.stop_inputs.tolist()])
+print(json.dumps(out))
+"""
+
+
 def test_pure_python_kernel_agrees():
     """The fallback without numba (the same source run by the interpreter) decides alike."""
-    kernel = getattr(verifier_module._verify_kernel, "py_func", None)
-    if kernel is None:
-        pytest.skip("numba not installed: verify() already runs the pure-Python kernel")
-    ver = VERIFIERS[("body", 10.0)]
-    rng = np.random.default_rng(3)
-    for _ in range(20):
-        x, v, u, meas, now = scenario(rng, "body")
-        rows = ver.reachable.rows(meas.names)
-        args = (x, v, u, meas.pos, meas.vel, rows, ver._acc, ver._pj, ver._infl, ver._prm,
-                now - meas.stamp, meas.diff_dt)  # fmt: skip
-        s1, c1, stop1 = kernel(*args)
-        s2, c2, stop2 = verifier_module._verify_kernel(*args)
-        assert s1 == s2 and math.isclose(c1, c2, abs_tol=1e-12) and np.allclose(stop1, stop2)
+    import json
+    import os
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    here = str(Path(__file__).parent)
+    runs = []
+    for disable in ("0", "1"):
+        env = {**os.environ, "NUMBA_DISABLE_JIT": disable}
+        res = subprocess.run(
+            [sys.executable, "-c", NO_JIT, here], env=env, capture_output=True, text=True,
+            timeout=600, cwd=Path(here).parent,
+        )  # fmt: skip
+        assert res.returncode == 0, res.stderr[-2000:]
+        runs.append(json.loads(res.stdout.strip().splitlines()[-1]))
+    assert len(runs[0]) == 30
+    for (r1, c1, s1), (r2, c2, s2) in zip(*runs):
+        assert r1 == r2 and math.isclose(c1, c2, abs_tol=1e-12) and np.allclose(s1, s2)
 
 
 def test_plan_stop_inputs_bring_the_robot_to_rest():
@@ -389,19 +417,21 @@ def test_missing_keypoints_for_the_model_raise_a_config_error():
 
 
 def test_too_long_stop_is_refused():
-    ver = Verifier(ShieldConfig.load("paper"), DT, 1.0, a_max=A_MAX, max_stop_steps=10)
+    ver = Verifier(paper(), DT, 1.0, a_max=A_MAX, max_stop_steps=10)
     far = Measurement(0.0, ARM_NAMES, np.full((3, 3), 10.0), np.zeros((3, 3)), DT)
     assert ver.verify(np.zeros(3), [1.0, 0, 0], np.zeros(3), far, 0.0).reason == "no_stop"
 
 
 def test_constructor_validates():
-    cfg = ShieldConfig.load("paper")
+    cfg = paper()
     with pytest.raises(ValueError, match="dt"):
         Verifier(cfg, 0.0, 10.0)
     with pytest.raises(ValueError, match="a_brake"):
         Verifier(cfg, DT, -1.0)
     with pytest.raises(ValueError, match="a_brake"):
         Verifier(cfg, DT, 20.0, a_max=10.0)
+    with pytest.raises(ValueError, match="links.*needs the robot"):
+        Verifier(ShieldConfig.load("paper"), DT, 10.0)
 
 
 # ------------------------------------------------------------------------------ staleness

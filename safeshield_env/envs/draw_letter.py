@@ -15,14 +15,16 @@ from safeshield_env.errors import SafeShieldError
 from safeshield_env.human.loaders import load_motion
 from safeshield_env.human.motion import ARM, place
 from safeshield_env.human.sensor import Measurement, Sensor, SensorConfig
-from safeshield_env.robot import DoubleIntegrator, RobotConfig, saturate
+from safeshield_env.robot import DoubleIntegrator, RobotConfig, RobotModel, saturate
 from safeshield_env.sim.arm import Arm
 from safeshield_env.sim.human_body import HumanBody
 from safeshield_env.sim.simulation import Simulation
 from safeshield_env.task import letters
 
-#: EE speed (m/s) above which the robot counts as moving for the contact monitor.
-MOVING_SPEED = 1e-3
+#: Joint speed (rad/s) above which the robot counts as moving for the contact monitor (about
+#: 1 mm/s at the links' ~1 m reach). Kinematic control moves the joints only while the command
+#: does, so there the arm is either exactly still or moving.
+MOVING_JOINT_SPEED = 1e-3
 #: Physics steps at reset for the arm to settle under gravity before the episode starts.
 SETTLE_STEPS = 48
 #: Bound of every observation slot.
@@ -142,7 +144,10 @@ class DrawLetterEnv(gym.Env):
         self.sim = Simulation(
             gui=render_mode == "human", time_step=self.dt / self.cfg.robot.substeps
         )
-        self.arm = Arm(self.sim, self.cfg.robot)
+        #: The robot in numpy: kinematics, link capsules and the controller the arm follows
+        #: (the shield predicts the arm with the same).
+        self.robot_model = RobotModel.load(self.cfg.robot.name)
+        self.arm = Arm(self.sim, self.cfg.robot, self.robot_model)
         self.human = (
             HumanBody(self.sim, self.motion, self.arm.body) if self.motion is not None else None
         )
@@ -177,6 +182,10 @@ class DrawLetterEnv(gym.Env):
     def plan_state(self) -> tuple[np.ndarray, np.ndarray]:
         """Commanded EE state ``(x, v)`` of the double integrator (what the shield verifies)."""
         return self.integrator.x.copy(), self.integrator.v.copy()
+
+    def joint_positions(self) -> np.ndarray:
+        """The arm's joint angles now (rad): where the controller starts the next step."""
+        return self.arm.q.copy()
 
     def ee_ball(self) -> tuple[np.ndarray, float]:
         """The robot ball of the EE model: centre offset from the commanded EE (m), radius."""
@@ -259,30 +268,33 @@ class DrawLetterEnv(gym.Env):
         n = r.substeps
         h = self.dt / n
         contact = False
-        q_prev = self.arm.q_target
+        q_prev = self.arm.q
         if self.human is not None:
             centres, quats, _ = self.human.poses(self.time + h * np.arange(1, n + 1))
-        # Commanded to stay at rest: keep the joint targets (fresh IK solutions would jitter by
-        # the IK tolerance and make a resting arm "move").
+        # Commanded to stay at rest: the joints stay exactly where they are (the shield's plans
+        # end at rest, and a robot at rest is safe by definition).
         hold = not (np.any(u) or np.any(self.integrator.v))
         kinematic = r.control == "kinematic"
-        if not hold:
-            # One IK solve per control step; the substeps interpolate in joint space, which
-            # departs from the commanded parabola by at most |u| dt^2 / 8 (0.35 mm at 10 m/s^2).
-            q_end = self.arm.ik(self.integrator.at(u, self.dt)[0])
-            dq = (q_end - q_prev) / n
-            qdot = dq / h
+        if hold:
+            q_end, qdot = q_prev, np.zeros(len(q_prev))
+        else:
+            # One controller step per control step (the shield predicts exactly this); the
+            # substeps move the joints on the straight line to its result.
+            q_end = self.robot_model.controller.step(q_prev, self.integrator.at(u, self.dt)[0])
+            qdot = (q_end - q_prev) / self.dt
+        moving = bool(np.any(q_end != q_prev))
         for i in range(1, n + 1):
-            if not hold:
-                self.arm.drive(q_prev + dq * i, qdot, kinematic)
-            elif kinematic and i == 1:
-                self.arm.drive(self.arm.q_target, np.zeros(len(self.arm.joints)), True)
+            if not hold or (kinematic and i == 1):
+                q_i = q_end if i == n else q_prev + (q_end - q_prev) * (i / n)
+                self.arm.drive(q_i, qdot, kinematic)
             if self.human is not None:
                 self.human.set_pose(centres[i - 1], quats[i - 1])
             if not kinematic:
                 self.sim.step()
-            if self.human is not None and not contact and self.human.in_contact():
-                contact = float(np.linalg.norm(self.arm.ee_state()[1])) > MOVING_SPEED
+                moving = bool(np.max(np.abs(self.arm.joint_speeds())) > MOVING_JOINT_SPEED)
+            if self.human is not None and not contact and moving and self.human.in_contact():
+                contact = True
+        self.arm.q = q_end
         self.integrator.step(u)
         self.time += self.dt
         self.step_count += 1

@@ -17,7 +17,7 @@ with ``jp, jr = model.chain_arrays[:2]``, ``params = model.controller.params``,
 """
 
 from safeshield_env.robot.command import DoubleIntegrator, saturate
-from safeshield_env.robot.config import ROBOTS, RobotConfig
+from safeshield_env.robot.config import RobotConfig
 from safeshield_env.robot.controller import (
     Controller,
     ControllerConfig,
@@ -32,7 +32,6 @@ from safeshield_env.robot.plan import plan_scratch, predict_plan
 from safeshield_env.robot.swept import CapsuleArrays, swept_capsules, swept_scratch
 
 __all__ = [
-    "ROBOTS",
     "ROBOT_SPECS",
     "CapsuleArrays",
     "ChainArrays",

@@ -1,4 +1,5 @@
-"""Robot parameters: which arm, its limits and the geometry the shield needs (pure data)."""
+"""Robot parameters: which arm (:data:`~safeshield_env.robot.model.ROBOT_SPECS`), its limits and
+how the simulation drives it."""
 
 from __future__ import annotations
 
@@ -6,43 +7,7 @@ from dataclasses import dataclass
 from typing import Literal
 
 from safeshield_env.config import require
-
-#: Per robot: URDF, EE link, home joint angles, EE point offset in the EE link frame.
-ROBOTS: dict[str, dict] = {
-    "panda": {
-        "urdf": "franka_panda/panda.urdf",
-        "ee_link": 11,  # panda_grasptarget: between the fingertips, our pen tip
-        "arm_joints": 7,
-        "home": (0.0, -0.3, 0.0, -2.2, 0.0, 2.0, 0.785),
-        "fingers": (9, 10),
-        # The robot ball of the shield: the EE orientation is held fixed, so the links after
-        # joint 7 only translate with the EE and the link before it (panda_link6) turns about
-        # joint 7's axis, which is fixed relative to the EE. A ball with a fixed offset from the
-        # EE point therefore encloses all of them: probing their collision shapes at 11 poses
-        # across the workspace gives centre (-0.034, -0.004, 0.143) m, radius 0.147 m; 0.19 m
-        # adds margin for the arm's error against the commanded EE (IK; kinematic control,
-        # 3000 steps of random full-scale actions: median 1.2 mm, p99 8.8 mm, max 12 mm).
-        # Box (m) the commanded EE is kept in: IK with the fixed EE orientation reaches every
-        # point inside within 2 mm (a grid checked in the tests); nearer the base it fails.
-        "workspace": ((0.36, -0.28, 0.22), (0.56, 0.28, 0.60)),
-        "ball_links": (5, 6, 7, 8, 9, 10, 11),
-        "ball_offset": (-0.034, -0.004, 0.143),
-        "ball_radius": 0.19,
-    },
-    "iiwa": {
-        "urdf": "kuka_iiwa/model.urdf",
-        "ee_link": 6,
-        "arm_joints": 7,
-        "home": (0.0, 0.6, 0.0, -1.4, 0.0, 1.0, 0.0),
-        "fingers": (),
-        "workspace": ((0.42, -0.30, 0.15), (0.62, 0.30, 0.62)),
-        # as for the Panda: links 6 and 7 probed, centre (-0.004, 0.009, 0.059), radius 0.108,
-        # plus the same 0.04 m tracking margin
-        "ball_links": (5, 6),
-        "ball_offset": (-0.004, 0.009, 0.059),
-        "ball_radius": 0.15,
-    },
-}
+from safeshield_env.robot.model import ROBOT_SPECS
 
 
 @dataclass(frozen=True)
@@ -82,7 +47,9 @@ class RobotConfig:
 
     def __post_init__(self) -> None:
         require(
-            self.name in ROBOTS, "name", f"unknown robot {self.name!r}; known: {sorted(ROBOTS)}"
+            self.name in ROBOT_SPECS,
+            "name",
+            f"unknown robot {self.name!r}; known: {sorted(ROBOT_SPECS)}",
         )
         require(self.a_max > 0, "a_max", f"must be > 0, got {self.a_max}")
         require(self.v_max > 0, "v_max", f"must be > 0, got {self.v_max}")

@@ -5,10 +5,10 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from functools import lru_cache
-from pathlib import Path
 
 import numpy as np
 
+from safeshield_env.assets import DATA_DIR
 from safeshield_env.errors import ConfigError
 from safeshield_env.geometry import Capsule
 from safeshield_env.robot.capsules import PYBULLET_MARGIN, LinkCapsule, link_capsule
@@ -42,12 +42,27 @@ class RobotSpec:
         Joints held at a value (the Panda's fingers, closed).
     controller : ControllerConfig
         The controller's default settings for this arm.
+    workspace : ((x, y, z), (x, y, z))
+        Box (m) the commanded EE is kept in (:func:`~safeshield_env.robot.saturate`): the
+        controller tracks every point inside it to within a millimetre.
+    ball_offset, ball_radius : (x, y, z), float
+        The paper's robot model (``robot_model: ee``): a ball of this radius centred at the EE
+        point plus this offset (world frame) encloses ``ball_links``. With the EE orientation
+        held fixed, those links only translate with the EE or turn about the last joint's axis,
+        which is fixed relative to the EE, so one ball with a fixed offset encloses them
+        (probed at 11 poses across the workspace; the radius adds margin).
+    ball_links : tuple of str
+        The links the ball encloses; the links above them are not in that model.
     """
 
     urdf: str
     ee_link: str
     home: tuple[float, ...]
     capsules: tuple[tuple[str, tuple[str, ...]], ...]
+    workspace: tuple[tuple[float, float, float], tuple[float, float, float]]
+    ball_offset: tuple[float, float, float]
+    ball_radius: float
+    ball_links: tuple[str, ...]
     frozen: tuple[tuple[str, float], ...] = ()
     controller: ControllerConfig = ControllerConfig()
 
@@ -75,21 +90,32 @@ ROBOT_SPECS: dict[str, RobotSpec] = {
         + (("panda_fingers", ("panda_leftfinger", "panda_rightfinger")),),
         frozen=(("panda_finger_joint1", 0.0), ("panda_finger_joint2", 0.0)),
         controller=ControllerConfig(velocity_scale=2.5),
+        workspace=((0.36, -0.28, 0.22), (0.56, 0.28, 0.60)),
+        # probed: centre (-0.034, -0.004, 0.143), radius 0.147; +0.04 m margin
+        ball_offset=(-0.034, -0.004, 0.143),
+        ball_radius=0.19,
+        ball_links=(
+            "panda_link6",
+            "panda_link7",
+            "panda_link8",
+            "panda_hand",
+            "panda_leftfinger",
+            "panda_rightfinger",
+            "panda_grasptarget",
+        ),  # fmt: skip
     ),
     "iiwa": RobotSpec(
         urdf="kuka_iiwa/model.urdf",
         ee_link="lbr_iiwa_link_7",
         home=(0.0, 0.6, 0.0, -1.4, 0.0, 1.0, 0.0),
         capsules=_one_each(*(f"lbr_iiwa_link_{i}" for i in range(8))),
+        workspace=((0.42, -0.30, 0.15), (0.62, 0.30, 0.62)),
+        # probed: centre (-0.004, 0.009, 0.059), radius 0.108; +0.04 m margin
+        ball_offset=(-0.004, 0.009, 0.059),
+        ball_radius=0.15,
+        ball_links=("lbr_iiwa_link_6", "lbr_iiwa_link_7"),
     ),
 }
-
-
-def pybullet_data_path() -> Path:
-    """The folder of the ``pybullet_data`` package (a plain data package)."""
-    import pybullet_data
-
-    return Path(pybullet_data.getDataPath())
 
 
 @dataclass(frozen=True, eq=False)
@@ -208,7 +234,7 @@ class RobotModel:
 @lru_cache(maxsize=8)
 def _load(name: str, config: ControllerConfig) -> RobotModel:
     spec = ROBOT_SPECS[name]
-    chain = serial_chain(parse_urdf(pybullet_data_path() / spec.urdf), spec.ee_link,
+    chain = serial_chain(parse_urdf(DATA_DIR / spec.urdf), spec.ee_link,
                          dict(spec.frozen))  # fmt: skip
     kin = Kinematics(chain)
     capsules = tuple(link_capsule(chain, links, label, PYBULLET_MARGIN)

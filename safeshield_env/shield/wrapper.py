@@ -113,7 +113,11 @@ class ShieldWrapper(gym.Wrapper, gym.utils.RecordConstructorArgs):
         r = base.robot_config
         # The env clips per axis to a_max; the verifier bounds the Euclidean norm.
         self.verifier = Verifier(
-            self.shield_config, base.dt, r.a_brake, a_max=float(np.sqrt(3.0)) * r.a_max
+            self.shield_config,
+            base.dt,
+            r.a_brake,
+            a_max=float(np.sqrt(3.0)) * r.a_max,
+            robot=base.robot_model,
         )
         self.verifier.warmup()
         self.intervention_penalty = float(intervention_penalty)
@@ -146,11 +150,14 @@ class ShieldWrapper(gym.Wrapper, gym.utils.RecordConstructorArgs):
         if u is None:  # NaN/inf (comparisons are False), out of bounds, wrong shape
             return False, "invalid_input", None, np.zeros((0, 3))
         x, v = base.plan_state()
-        x = x + self.ball_offset  # the ball translates with the EE (fixed orientation)
+        if self.shield_config.robot_model == "ee":
+            x = x + self.ball_offset  # the ball translates with the EE (fixed orientation)
         if not base.human_present:  # no human in the scene: nothing to protect
             return True, "verified", u, self.verifier.plan_inputs(x, v, u)[1:]
         t0 = time.perf_counter_ns()
-        verdict = self.verifier.verify(x, v, u, base.measurement, base.time)
+        verdict = self.verifier.verify(
+            x, v, u, base.measurement, base.time, q=base.joint_positions()
+        )
         self.verify_times_ns.append(time.perf_counter_ns() - t0)
         return verdict.verified, verdict.reason, u, verdict.stop_inputs
 

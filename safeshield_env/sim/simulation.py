@@ -269,6 +269,11 @@ class Simulation:
         for body, c, q in zip(bodies, positions.tolist(), rows):
             reset(body, c, q)
 
+    def joint_velocities(self, body: int, joints: Sequence[int]) -> np.ndarray:
+        """Joint velocities (rad/s)."""
+        states = pybullet.getJointStates(body, list(joints), physicsClientId=self._id)
+        return np.array([s[1] for s in states], dtype=float)
+
     def link_state(self, body: int, link: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """World position and quaternion of a link's URDF frame and its linear velocity."""
         s = self._link_state(body, link, computeLinkVelocity=1, computeForwardKinematics=1)
@@ -291,27 +296,6 @@ class Simulation:
             lo, hi = pybullet.getAABB(body, link, physicsClientId=self._id)
             out.append((np.asarray(lo, dtype=float), np.asarray(hi, dtype=float)))
         return out
-
-    def inverse_kinematics(
-        self,
-        body: int,
-        link: int,
-        position: np.ndarray,
-        orientation: Sequence[float],
-        iterations: int,
-        threshold: float,
-    ) -> np.ndarray:
-        """PyBullet's IK: joint angles of all movable joints placing ``link`` at the pose."""
-        q = pybullet.calculateInverseKinematics(
-            body,
-            link,
-            position.tolist(),
-            list(orientation),
-            maxNumIterations=iterations,
-            residualThreshold=threshold,
-            physicsClientId=self._id,
-        )
-        return np.asarray(q, dtype=float)
 
     def snapshot(self) -> int:
         """Save the whole physics state in memory (solver warm starts included)."""

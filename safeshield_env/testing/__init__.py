@@ -5,6 +5,7 @@ attacks the robot with accelerations at (or below) per-class bounds; pass it to 
 ``DrawLetterEnv(motion=ChasingHuman(...))`` and count ``info["contacts_while_moving"]``.
 """
 
+from safeshield_env.shield.config import ShieldConfig
 from safeshield_env.testing.adversary import (
     ARM_STRATEGIES,
     EXTRA_STRATEGIES,
@@ -13,4 +14,21 @@ from safeshield_env.testing.adversary import (
     ChasingHuman,
 )
 
-__all__ = ["ARM_STRATEGIES", "EXTRA_STRATEGIES", "STRATEGIES", "TABLE_I", "ChasingHuman"]
+__all__ = [
+    "ARM_STRATEGIES",
+    "EXTRA_STRATEGIES",
+    "STRATEGIES",
+    "TABLE_I",
+    "ChasingHuman",
+    "model_bounds",
+]
+
+
+def model_bounds(config: ShieldConfig) -> dict[str, dict[str, float]]:
+    """The keyword arguments that keep a :class:`ChasingHuman` inside a shield preset's human
+    model: ``ChasingHuman(**model_bounds(ShieldConfig.load("default")), ...)`` (its reachable
+    accelerations and, if it has them, its speed bounds)."""
+    out = {"bounds": config.reachable.by_class()}
+    if config.max_speed is not None:
+        out["speed_bounds"] = config.max_speed.by_class()
+    return out

@@ -139,18 +139,39 @@ _ROOT = np.array([i for i, n in enumerate(KEYPOINTS) if n not in ("elbow", "wris
 RobotState = Callable[[], tuple[float, np.ndarray, np.ndarray]]
 
 
-def _class_bounds(bounds: Mapping[str, float]) -> dict[str, float]:
+def _class_bounds(bounds: Mapping[str, float], what: str = "bounds") -> dict[str, float]:
     """Bounds of every keypoint class; classes not given take the elbow's."""
     unknown = sorted(set(bounds) - set(TABLE_I))
     if unknown or "hand" not in bounds or "elbow" not in bounds:
         raise SafeShieldError(
-            f"bounds need 'hand' and 'elbow' and take only {sorted(TABLE_I)}; got {dict(bounds)}"
+            f"{what} need 'hand' and 'elbow' and take only {sorted(TABLE_I)}; got {dict(bounds)}"
         )
     out = {k: float(bounds.get(k, bounds["elbow"])) for k in TABLE_I}
     bad = {k: v for k, v in out.items() if not (math.isfinite(v) and v > 0)}
     if bad:
-        raise SafeShieldError(f"bounds must be finite and > 0 (m/s^2), got {bad}")
+        raise SafeShieldError(f"{what} must be finite and > 0, got {bad}")
     return out
+
+
+def _keep_speed(v: np.ndarray, a: np.ndarray, v_max: float, h: float) -> np.ndarray:
+    """``a`` scaled by the largest ``c`` in [0, 1] with ``|v + c a h| <= v_max`` (``|v| <=
+    v_max``): the speed stays within the bound over the whole sub-interval (it is convex in
+    time along a constant acceleration)."""
+    if not math.isfinite(v_max):
+        return a
+    end = v + a * h
+    if float(end @ end) <= v_max * v_max:
+        return a
+    qa, qb, qc = float(a @ a) * h * h, 2.0 * float(v @ a) * h, float(v @ v) - v_max * v_max
+    c = (-qb + math.sqrt(max(qb * qb - 4.0 * qa * qc, 0.0))) / (2.0 * qa) if qa > 0 else 0.0
+    c = min(max(c, 0.0), 1.0) * (1.0 - 1e-12)
+    if float(np.sum((v + c * a * h) ** 2)) > v_max * v_max:
+        lo, hi = 0.0, c  # rounding left the end a hair above the bound: bisect below it
+        for _ in range(60):
+            mid = 0.5 * (lo + hi)
+            lo, hi = (mid, hi) if float(np.sum((v + mid * a * h) ** 2)) <= v_max**2 else (lo, mid)
+        c = lo
+    return a * c
 
 
 def _unit(v: np.ndarray, fallback: np.ndarray = _Z) -> np.ndarray:
@@ -213,6 +234,12 @@ class ChasingHuman(MotionSource):
     bounds : mapping of str to float, optional
         Acceleration bound (m/s^2) per keypoint class (``hand``, ``elbow``, ``shoulder``,
         ``trunk``, ``head``); classes not given take the elbow's. Default :data:`TABLE_I`.
+    speed_bounds : mapping of str to float, optional
+        Speed bound (m/s) per keypoint class, the same way (default: none). Every keypoint's
+        speed then stays within its bound at all times: a sub-interval's acceleration is scaled
+        down where its end speed would exceed it (the speed along a sub-interval of constant
+        acceleration is convex in time, so the ends bound it), and the strategies' speed cap is
+        at most the smallest bound.
     strategies : str or sequence of str
         One strategy for every episode, or several to draw one from per episode (uniformly, from
         the env's ``np_random``). Default: all of :data:`STRATEGIES`.
@@ -252,6 +279,7 @@ class ChasingHuman(MotionSource):
     def __init__(
         self,
         bounds: Mapping[str, float] | None = None,
+        speed_bounds: Mapping[str, float] | None = None,
         strategies: str | Sequence[str] = STRATEGIES,
         *,
         bound_scale: float = 1.0,
@@ -281,6 +309,11 @@ class ChasingHuman(MotionSource):
             raise SafeShieldError(f"substep must be > 0, got {substep}")
         self.names: tuple[str, ...] = KEYPOINTS
         self.a_max = np.array([bound_scale * acc[KEYPOINT_CLASS[n]] for n in KEYPOINTS])
+        #: Speed bound per keypoint (m/s; ``inf``: none).
+        self.v_max = np.full(len(KEYPOINTS), np.inf)
+        if speed_bounds is not None:
+            spd = _class_bounds(speed_bounds, "speed_bounds")
+            self.v_max = np.array([spd[KEYPOINT_CLASS[n]] for n in KEYPOINTS])
         self._a_root = float(self.a_max[_ROOT].min())
         self.speed_cap = (float(speed_cap[0]), float(speed_cap[1]))
         self.start_distance = (float(start_distance[0]), float(start_distance[1]))
@@ -352,7 +385,7 @@ class ChasingHuman(MotionSource):
         self._obs_x = [np.array(ee, dtype=float)]
         self._obs_v = [np.array(ee_v, dtype=float)]
         self._obs_boxes = [robot_boxes() if robot_boxes is not None else list(obstacles)]
-        self.v_cap = float(rng.uniform(*self.speed_cap))
+        self.v_cap = min(float(rng.uniform(*self.speed_cap)), float(self.v_max.min()))
         # Stand-off of the shoulder from the EE (horizontal, vertical) while attacking with the
         # arm: the arm (0.57 m plus the 0.19 m hand) reaches the EE, the trunk (0.13 m radius,
         # 0.2 m beside the shoulder) stays > 0.3 m off it.
@@ -560,9 +593,9 @@ class ChasingHuman(MotionSource):
             a = np.empty((len(KEYPOINTS), 3))
             a[_ROOT] = a_root
             a[_IE], a[_IW] = a_e, a_w
-        # The bound is enforced here whatever the strategy computed.
+        # The bounds are enforced here whatever the strategy computed.
         for k in range(len(KEYPOINTS)):
-            a[k] = _clip_norm(a[k], self.a_max[k])
+            a[k] = _keep_speed(v[k], _clip_norm(a[k], self.a_max[k]), self.v_max[k], self.h)
         return a
 
     def _keep_out(self, x: np.ndarray, v: np.ndarray, a_root: np.ndarray) -> np.ndarray:
