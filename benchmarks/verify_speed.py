@@ -1,12 +1,21 @@
 """Time ``Verifier.verify`` per call on realistic random scenes (paper Table III: 0.19 ms mean).
 
-Scenes: the robot EE moving at about 0.3 m/s with a proposal within the acceleration limit, the
-human's tracked wrist 0.4-1.0 m away with arm-like limb lengths and random keypoint velocities,
-60 Hz measurements up to two frames old. Two models: the paper's arm model and the whole body,
-both against the EE sphere.
+Scenes: the commanded EE somewhere in the Panda's workspace box moving at 0.2-0.4 m/s with a
+proposal within the acceleration limit, the human's tracked wrist 0.4-1.0 m from the EE with
+arm-like limb lengths and random keypoint velocities, 60 Hz measurements up to two frames old.
+Three set-ups:
 
-Prints a summary line per model, then ONE JSON object as the last line:
-``{"arm": {"median_us", "mean_us", "p99_us", "max_us", "n"}, "body": {...}}``.
+``arm``
+    the paper's human model (tracked arm, acceleration model) against the EE ball (``ee``);
+``body``
+    the whole human body, acceleration model, against the EE ball;
+``links``
+    the default shield: the whole body, acceleration and combined models, against every link
+    of the Panda, including the prediction of the plan's joint path by the controller.
+
+Prints a summary line per set-up, then ONE JSON object as the last line:
+``{"arm": {"median_us", "mean_us", "p99_us", "max_us", "n", "verified"}, "body": ...,
+"links": ...}``.
 """
 
 from __future__ import annotations
@@ -19,8 +28,16 @@ import time
 import numpy as np
 
 from safeshield_env.human.sensor import Measurement
+from safeshield_env.robot import RobotModel
 from safeshield_env.shield import Verifier
 from safeshield_env.shield.config import ShieldConfig
+
+#: Set-up name -> (shield preset, overrides, human keypoints).
+SETUPS: dict[str, tuple[str, dict, str]] = {
+    "arm": ("paper", {"robot_model": "ee"}, "arm"),
+    "body": ("paper", {"robot_model": "ee", "model": "body"}, "body"),
+    "links": ("default", {}, "body"),
+}
 
 DT = 1.0 / 60.0
 A_LIM = 10.0  # per-axis EE acceleration limit of the robot config
@@ -34,12 +51,15 @@ def _unit(rng: np.random.Generator) -> np.ndarray:
     return z / np.linalg.norm(z)
 
 
-def scenes(n: int, names: tuple[str, ...], seed: int) -> list[tuple]:
-    """``n`` random (x, v, u, measurement, now) tuples."""
+def scenes(n: int, names: tuple[str, ...], seed: int, robot: RobotModel) -> list[tuple]:
+    """``n`` random (x, v, u, measurement, now, q) tuples."""
     rng = np.random.default_rng(seed)
+    lo, hi = robot.spec.workspace
+    grid = [robot.controller.solve(np.asarray(p)) for p in rng.uniform(lo, hi, (50, 3))]
     out = []
-    for _ in range(n):
-        x = rng.uniform([0.3, -0.3, 0.8], [0.6, 0.3, 1.2])
+    for i in range(n):
+        q = grid[i % len(grid)]
+        x = robot.kinematics.ee_pose(q)[0]
         v = _unit(rng) * rng.uniform(0.2, 0.4)
         u = np.clip(rng.normal(0.0, 3.0, 3), -A_LIM, A_LIM)
         wrist = x + rng.uniform(0.4, 1.0) * _unit(rng)
@@ -55,24 +75,29 @@ def scenes(n: int, names: tuple[str, ...], seed: int) -> list[tuple]:
         vel = rng.normal(0.0, 0.5, (len(names), 3))
         stamp = float(rng.integers(0, 10_000)) * DT
         now = stamp + float(rng.integers(0, 3)) * DT
-        out.append((x, v, u, Measurement(stamp, names, np.array(pos), vel, DT), now))
+        out.append((x, v, u, Measurement(stamp, names, np.array(pos), vel, DT), now, q))
     return out
 
 
-def time_model(model: str, n: int, seed: int) -> tuple[dict[str, float], float]:
+def time_model(setup: str, n: int, seed: int) -> tuple[dict[str, float], float]:
     """Per-call timings (us) of ``verify`` and the fraction of verified plans."""
-    ver = Verifier(ShieldConfig.load("paper", model=model), DT, A_BRAKE, a_max=math.sqrt(3) * A_LIM)
+    preset, overrides, human = SETUPS[setup]
+    robot = RobotModel.load("panda")
+    ver = Verifier(
+        ShieldConfig.load(preset, **overrides), DT, A_BRAKE, a_max=math.sqrt(3) * A_LIM,
+        robot=robot,
+    )  # fmt: skip
     ver.warmup()
-    data = scenes(n, ARM if model == "arm" else BODY, seed)
-    for x, v, u, m, now in data[:200]:  # warm caches and branch predictors
-        ver.verify(x, v, u, m, now)
+    data = scenes(n, ARM if human == "arm" else BODY, seed, robot)
+    for x, v, u, m, now, q in data[:200]:  # warm caches and branch predictors
+        ver.verify(x, v, u, m, now, q)
     verify = ver.verify
     clock = time.perf_counter_ns
     ns = np.empty(n)
     ok = 0
-    for i, (x, v, u, m, now) in enumerate(data):
+    for i, (x, v, u, m, now, q) in enumerate(data):
         t0 = clock()
-        verdict = verify(x, v, u, m, now)
+        verdict = verify(x, v, u, m, now, q)
         ns[i] = clock() - t0
         ok += verdict.verified
     us = ns / 1000.0
@@ -82,6 +107,7 @@ def time_model(model: str, n: int, seed: int) -> tuple[dict[str, float], float]:
         "p99_us": round(float(np.percentile(us, 99)), 3),
         "max_us": round(float(np.max(us)), 3),
         "n": n,
+        "verified": round(ok / n, 3),
     }
     return stats, ok / n
 
@@ -92,7 +118,7 @@ def main() -> None:
     parser.add_argument("--seed", type=int, default=0)
     args = parser.parse_args()
     result = {}
-    for model in ("arm", "body"):
+    for model in SETUPS:
         stats, frac = time_model(model, args.n, args.seed)
         result[model] = stats
         print(

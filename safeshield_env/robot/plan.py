@@ -24,7 +24,7 @@ def plan_scratch(n: int) -> tuple:
 
 
 @jit
-def _within(q: np.ndarray, limits: np.ndarray) -> bool:
+def within_limits(q: np.ndarray, limits: np.ndarray) -> bool:
     for i in range(q.shape[0]):
         if not (limits[0, i] <= q[i] <= limits[1, i]):
             return False
@@ -58,7 +58,7 @@ def predict_plan(
     frames = ctl_scratch[0]
     jp, jr = params.jp, params.jr
     # controller outputs stay within the limits, so one check of q0 covers every state
-    reuse = int(params.prm[PRM_ITERATIONS]) == 1 and _within(q0, params.limits)
+    reuse = int(params.prm[PRM_ITERATIONS]) == 1 and within_limits(q0, params.limits)
     n_steps = x_cmds.shape[0]
     controller_step(q0, x_cmds[0], params, ctl_scratch, out_q[0])
     if reuse:

@@ -165,58 +165,84 @@ def swept_from_frames(
     """:func:`swept_capsules` with the chain frames at both ends given (``fa = FK(q_a)``,
     ``fb = FK(q_b)``), so consecutive intervals of a plan share them; ``flat``: the last array
     of :func:`swept_scratch`."""
-    frame, cap_a, cap_b, cap_r, rho, lever = caps
     n = q_a.shape[0]
     d = flat[:n]
-    pre = flat[n : 2 * n]  # S_i
+    pre = flat[n : 2 * n]
+    joint_steps(q_a, q_b, d, pre)
+    for j in range(caps.frame.shape[0]):
+        out_a[j, 0], out_a[j, 1], out_a[j, 2], out_b[j, 0], out_b[j, 1], out_b[j, 2], out_r[j] = (
+            swept_link(fa, fb, caps, j, d, pre)
+        )
+
+
+@jit
+def joint_steps(q_a: np.ndarray, q_b: np.ndarray, d: np.ndarray, pre: np.ndarray) -> None:
+    """``d_i = |q_b,i - q_a,i|`` and ``pre_i = S_i = sum_{k<i} d_k`` (module docstring)."""
     acc = 0.0
-    for i in range(n):
+    for i in range(q_a.shape[0]):
         d[i] = abs(q_b[i] - q_a[i])
         pre[i] = acc
         acc += d[i]
-    for j in range(frame.shape[0]):
-        f = frame[j]
-        a0x, a0y, a0z = _to_world(fa, f, cap_a, j)
-        a1x, a1y, a1z = _to_world(fb, f, cap_a, j)
-        b0x, b0y, b0z = _to_world(fa, f, cap_b, j)
-        b1x, b1y, b1z = _to_world(fb, f, cap_b, j)
-        big_d = 0.0
-        for i in range(n):
-            big_d += d[i] * rho[j, i]
-        big_m = 0.0
-        tail = big_d  # T_i
-        for i in range(n):
-            big_m += d[i] * (2.0 * pre[i] * lever[j, i] + tail)
-            tail -= d[i] * rho[j, i]
-        k = min(2.0 * big_d, 0.5 * big_m)
-        # M_A, M_B (midpoints of each end's two positions) and the ends' travel dA, dB
-        cax, cay, caz = 0.5 * (a0x + a1x), 0.5 * (a0y + a1y), 0.5 * (a0z + a1z)
-        cbx, cby, cbz = 0.5 * (b0x + b1x), 0.5 * (b0y + b1y), 0.5 * (b0z + b1z)
-        ux, uy, uz = cbx - cax, cby - cay, cbz - caz
-        length = math.sqrt(ux * ux + uy * uy + uz * uz)
-        dax, day, daz = a1x - a0x, a1y - a0y, a1z - a0z
-        dbx, dby, dbz = b1x - b0x, b1y - b0y, b1z - b0z
-        if length > DEGENERATE_LENGTH:
-            il = 1.0 / length
-            ux, uy, uz = ux * il, uy * il, uz * il
-            ta = dax * ux + day * uy + daz * uz
-            tb = dbx * ux + dby * uy + dbz * uz
-            e = 0.5 * max(abs(ta), abs(tb))
-            # perpendicular parts as vectors (no cancellation in |d|^2 - t^2)
-            px, py, pz = dax - ta * ux, day - ta * uy, daz - ta * uz
-            w = math.sqrt(px * px + py * py + pz * pz)
-            px, py, pz = dbx - tb * ux, dby - tb * uy, dbz - tb * uz
-            w = max(w, math.sqrt(px * px + py * py + pz * pz))
-        else:
-            e = 0.0
-            w = max(
-                math.sqrt(dax * dax + day * day + daz * daz),
-                math.sqrt(dbx * dbx + dby * dby + dbz * dbz),
-            )
-        out_a[j, 0], out_a[j, 1], out_a[j, 2] = cax - e * ux, cay - e * uy, caz - e * uz
-        out_b[j, 0], out_b[j, 1], out_b[j, 2] = cbx + e * ux, cby + e * uy, cbz + e * uz
-        if k > 0.0 and w <= k:
-            g = 0.25 * k + w * w / (4.0 * k)
-        else:
-            g = 0.5 * w
-        out_r[j] = cap_r[j] + g
+
+
+@jit
+def travel_bound(caps: CapsuleArrays, j: int, d: np.ndarray) -> float:
+    """``D = sum_i d_i rho_i`` of capsule ``j``: no point of it moves farther over the step."""
+    big_d = 0.0
+    for i in range(d.shape[0]):
+        big_d += d[i] * caps.rho[j, i]
+    return big_d
+
+
+@jit
+def swept_link(
+    fa: np.ndarray, fb: np.ndarray, caps: CapsuleArrays, j: int, d: np.ndarray, pre: np.ndarray
+) -> tuple[float, float, float, float, float, float, float]:
+    """The enclosure of capsule ``j`` (module docstring): its ends and radius, as scalars.
+    ``d``, ``pre``: :func:`joint_steps` of the interval."""
+    frame, cap_a, cap_b, cap_r, rho, lever = caps
+    n = d.shape[0]
+    f = frame[j]
+    a0x, a0y, a0z = _to_world(fa, f, cap_a, j)
+    a1x, a1y, a1z = _to_world(fb, f, cap_a, j)
+    b0x, b0y, b0z = _to_world(fa, f, cap_b, j)
+    b1x, b1y, b1z = _to_world(fb, f, cap_b, j)
+    big_d = travel_bound(caps, j, d)
+    big_m = 0.0
+    tail = big_d  # T_i
+    for i in range(n):
+        big_m += d[i] * (2.0 * pre[i] * lever[j, i] + tail)
+        tail -= d[i] * rho[j, i]
+    k = min(2.0 * big_d, 0.5 * big_m)
+    # M_A, M_B (midpoints of each end's two positions) and the ends' travel dA, dB
+    cax, cay, caz = 0.5 * (a0x + a1x), 0.5 * (a0y + a1y), 0.5 * (a0z + a1z)
+    cbx, cby, cbz = 0.5 * (b0x + b1x), 0.5 * (b0y + b1y), 0.5 * (b0z + b1z)
+    ux, uy, uz = cbx - cax, cby - cay, cbz - caz
+    length = math.sqrt(ux * ux + uy * uy + uz * uz)
+    dax, day, daz = a1x - a0x, a1y - a0y, a1z - a0z
+    dbx, dby, dbz = b1x - b0x, b1y - b0y, b1z - b0z
+    if length > DEGENERATE_LENGTH:
+        il = 1.0 / length
+        ux, uy, uz = ux * il, uy * il, uz * il
+        ta = dax * ux + day * uy + daz * uz
+        tb = dbx * ux + dby * uy + dbz * uz
+        e = 0.5 * max(abs(ta), abs(tb))
+        # perpendicular parts as vectors (no cancellation in |d|^2 - t^2)
+        px, py, pz = dax - ta * ux, day - ta * uy, daz - ta * uz
+        w = math.sqrt(px * px + py * py + pz * pz)
+        px, py, pz = dbx - tb * ux, dby - tb * uy, dbz - tb * uz
+        w = max(w, math.sqrt(px * px + py * py + pz * pz))
+    else:
+        e = 0.0
+        w = max(
+            math.sqrt(dax * dax + day * day + daz * daz),
+            math.sqrt(dbx * dbx + dby * dby + dbz * dbz),
+        )
+    if k > 0.0 and w <= k:
+        g = 0.25 * k + w * w / (4.0 * k)
+    else:
+        g = 0.5 * w
+    return (
+        cax - e * ux, cay - e * uy, caz - e * uz, cbx + e * ux, cby + e * uy, cbz + e * uz,
+        cap_r[j] + g,
+    )  # fmt: skip

@@ -12,11 +12,11 @@ Steps of a call:
    (same formula and operation order, the same snap of round-off speeds to rest), so the
    commanded positions the env will hand its controller are reproduced bit for bit;
 2. the robot's occupancy per step: the Prop. 1 capsule of the EE ball (``robot_model: ee``), or
-   (``links``) the joints the shared controller reaches after each step
-   (:func:`~safeshield_env.robot.plan.predict_plan`, the env's own controller code) and every
-   link's enclosure over each step's straight joint path;
-3. the human's occupancy per step and model, and the check: a part is avoided in a step when
-   every robot capsule misses the part's capsule of at least one of its models.
+   (``links``) the joints the shared controller reaches after each step (the env's own
+   controller code, as :func:`~safeshield_env.robot.plan.predict_plan` does) and every link's
+   enclosure over each step's straight joint path;
+3. the human's occupancy per step and model, and the check: a robot capsule avoids a part in a
+   step when it misses the part's capsule of at least one of the part's models.
 
 All arguments are plain arrays (numba's dispatcher costs about 0.2 us per argument, a
 NamedTuple more): the robot's arrays are packed once by :func:`pack_robot` and unpacked here as
@@ -32,10 +32,11 @@ import numpy as np
 
 from safeshield_env.geometry import PARALLEL_EPS, POINT_EPS2
 from safeshield_env.robot.command import REST_SPEED
-from safeshield_env.robot.controller import ControllerParams
+from safeshield_env.robot.controller import PRM_ITERATIONS, ControllerParams, controller_step
+from safeshield_env.robot.kinematics import fk_frames
 from safeshield_env.robot.model import RobotModel
-from safeshield_env.robot.plan import predict_plan
-from safeshield_env.robot.swept import CapsuleArrays
+from safeshield_env.robot.plan import within_limits
+from safeshield_env.robot.swept import CapsuleArrays, joint_steps, swept_link, travel_bound
 
 try:
     import numba
@@ -55,6 +56,8 @@ OK, COLLISION, INVALID, UNKNOWN, NO_STOP = range(5)
 BIG = 1e6
 #: Robot occupancy models (``ShieldConfig.robot_model``), by kernel code.
 ROBOT_CODES: dict[str, int] = {"ee": 0, "links": 1}
+#: Robot capsules the human check's scratch has room for (more are allocated per call).
+MAX_LINKS = 16
 #: Indices of the scalar parameters in ``prm``.
 P_DT, P_BRAKE, P_EE_R, P_DY, P_DV, P_ULIM, P_MAXSTEPS, P_EPS2, P_PAR, P_ROBOT, P_EXACT = range(11)
 
@@ -275,176 +278,333 @@ def _unpack(rf, ri, work):
     return params, caps, scratch, n, m
 
 
-@jit
-def link_capsules(q0, xs, rf, ri, work):
-    """Joints (K, n) after each plan step and every link's enclosure (K, m) per step."""
-    params, caps, scratch, n, m = _unpack(rf, ri, work)
-    k_steps = xs.shape[0] - 1
-    qs = np.empty((k_steps, n))
-    ra = np.empty((k_steps, m, 3))
-    rb = np.empty((k_steps, m, 3))
-    rr = np.empty((k_steps, m))
-    predict_plan(q0, xs[1:], params, caps, scratch, qs, ra, rb, rr)
-    return qs, ra, rb, rr
-
-
 # ------------------------------------------------------------------------------ the human
 
 
-@jit
-def human_check(  # noqa: C901
-    ra, rb, rr, pos, vel, rows, acc, spd, pj, infl, pm, prm, age, diff_dt
-):
-    """Status and clearance of robot capsules ``(ra, rb, rr)`` (K, L) against the human.
+def pack_human(acc, spd, infl, pj, pm) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The human model's arrays as one float and one int array, and its scratch.
 
-    Per step ``k`` (``[age + k dt, age + (k + 1) dt]`` after the measurement's stamp), per
-    model used, every joint's interval sphere (:mod:`~safeshield_env.shield.occupancy`); per
-    part, the largest over its models (``pm``) of the smallest gap to any robot capsule. The
-    clearance is the smallest of these. With ``prm[P_EXACT]`` every gap is computed, so it is
-    exact; without, a part is left as soon as one of its models avoids it and a part's capsule
-    whose box is apart from the robot's counts with the boxes' separation: the clearance is
-    then exact when the plan is not verified (every model of a part it hits is computed) and a
-    lower bound (> 0) when it is.
+    ``hf = [acc (J), spd (J), infl (P)]``, ``hi = [J, P, part joints (P, 2), part models
+    (P, 3)]``; the scratch holds the per-call joint states and spheres and the robot boxes.
     """
-    dt = prm[P_DT]
+    nj, np_ = len(acc), len(infl)
+    hf = np.concatenate([acc, spd, infl]).astype(np.float64)
+    hi = np.concatenate([[nj, np_], np.asarray(pj).reshape(-1), np.asarray(pm).reshape(-1)])
+    return hf, hi.astype(np.int64), np.zeros(20 * nj + 6 + 6 * MAX_LINKS + 6 * np_)
+
+
+# The human's arrays are flat and indexed by hand in the kernels below: numba's reshape costs
+# ~50 ns a call, as much as a distance check. Layout (nj joints, np_ parts):
+#   hf: acc[j] = hf[j], spd[j] = hf[nj + j], infl[p] = hf[2 nj + p]
+#   hi: hi[0] = nj, hi[1] = np_, joints of part p: hi[2 + 2 p + c],
+#       its models: hi[2 + 2 np_ + 3 p + m]
+#   hw: y[j, i] = hw[3 j + i], w: + 3 nj, dv[j] = hw[6 nj + j], s0[j] = hw[7 nj + j],
+#       centre[m, j, i] = hw[8 nj + 3 (m nj + j) + i], radius[m, j] = hw[17 nj + m nj + j],
+#       part box[m, p, side, i] = hw[20 nj + 3 (2 (m np_ + p) + side) + i]
+
+
+@jit
+def _human_state(pos, vel, rows, hf, hi, hw, prm, diff_dt):  # noqa: C901
+    """Joint states into the scratch; status (OK or UNKNOWN) and the usable models as bits
+    (1 acceleration, 2 velocity, 4 combined): the acceleration and combined ones need a
+    velocity estimate (without one their sets are "everything"), and every part needs one."""
     dy = prm[P_DY]
     dv_fixed = prm[P_DV]  # < 0: auto
-    point_eps2 = prm[P_EPS2]
-    parallel_eps = prm[P_PAR]
-    k_steps, nl = rr.shape[0], rr.shape[1]
-    nj = rows.shape[0]
-    np_ = pj.shape[0]
-    # which models are used, and whether the velocity estimate is needed and usable
-    used = np.zeros(3, dtype=np.bool_)
+    nj, np_ = hi[0], hi[1]
+    used = 0
     for p in range(np_):
         for mi in range(3):
-            if pm[p, mi]:
-                used[mi] = True
-    y = np.empty((nj, 3))
-    w = np.empty((nj, 3))
-    dv = np.empty(nj)
+            if hi[2 + 2 * np_ + 3 * p + mi]:
+                used |= 1 << mi
     vel_ok = True
     for j in range(nj):
         r = rows[j]
         for i in range(3):
-            y[j, i] = pos[r, i]
-            w[j, i] = vel[r, i]
-            if not (abs(y[j, i]) <= BIG):
-                return UNKNOWN, -np.inf
-            if not (abs(w[j, i]) <= BIG):
+            hw[3 * j + i] = pos[r, i]
+            hw[3 * nj + 3 * j + i] = vel[r, i]
+            if not (abs(pos[r, i]) <= BIG):
+                return UNKNOWN, 0
+            if not (abs(vel[r, i]) <= BIG):
                 vel_ok = False
         if dv_fixed >= 0.0:
-            dv[j] = dv_fixed
+            hw[6 * nj + j] = dv_fixed
         elif diff_dt > 0.0 and diff_dt <= BIG:
-            dv[j] = 2.0 * dy / diff_dt + 0.5 * acc[j] * diff_dt
+            hw[6 * nj + j] = 2.0 * dy / diff_dt + 0.5 * hf[j] * diff_dt
         else:
             vel_ok = False
-    # a model that needs the velocity estimate is "everything" without one
-    avail = np.zeros(3, dtype=np.bool_)
-    avail[0] = used[0] and vel_ok
-    avail[1] = used[1]
-    avail[2] = used[2] and vel_ok
+    avail = used if vel_ok else used & 2
     for p in range(np_):
         ok = False
         for mi in range(3):
-            if pm[p, mi] and avail[mi]:
+            if hi[2 + 2 * np_ + 3 * p + mi] and (avail >> mi) & 1:
                 ok = True
         if not ok:
-            return UNKNOWN, -np.inf
-    s0 = np.empty(nj)  # the combined model's largest start speed
+            return UNKNOWN, 0
+    for j in range(nj):  # the combined model's largest start speed
+        if vel_ok:
+            wj = 3 * nj + 3 * j
+            sp = _norm3(hw[wj], hw[wj + 1], hw[wj + 2]) + hw[6 * nj + j]
+            hw[7 * nj + j] = min(sp, hf[nj + j])
+        else:
+            hw[7 * nj + j] = hf[nj + j]
+    return OK, avail
+
+
+@jit
+def _interval_sets(hf, hi, hw, dy, ta, tb, avail):
+    """Every joint's sphere over ``[ta, tb]`` per usable model (:mod:`~.occupancy`), and every
+    part's box per model (the bounding box of its capsule), into the scratch."""
+    nj, np_ = hi[0], hi[1]
+    c0, r0, b0 = 8 * nj, 17 * nj, 20 * nj
     for j in range(nj):
-        s0[j] = min(_norm3(w[j, 0], w[j, 1], w[j, 2]) + dv[j], spd[j]) if vel_ok else spd[j]
+        yj, wj = 3 * j, 3 * nj + 3 * j
+        acc, spd, dv, s0 = hf[j], hf[nj + j], hw[6 * nj + j], hw[7 * nj + j]
+        if avail & 1:
+            # smallest sphere enclosing the balls at ta and tb (occupancy.interval_ball)
+            r_a = dy + dv * ta + 0.5 * acc * ta * ta
+            r_b = dy + dv * tb + 0.5 * acc * tb * tb
+            ax_, ay_, az_ = (
+                hw[yj] + hw[wj] * ta,
+                hw[yj + 1] + hw[wj + 1] * ta,
+                hw[yj + 2] + hw[wj + 2] * ta,
+            )
+            bx_, by_, bz_ = (
+                hw[yj] + hw[wj] * tb,
+                hw[yj + 1] + hw[wj + 1] * tb,
+                hw[yj + 2] + hw[wj + 2] * tb,
+            )
+            gx, gy, gz = bx_ - ax_, by_ - ay_, bz_ - az_
+            d = math.sqrt(gx * gx + gy * gy + gz * gz)
+            k = c0 + 3 * j
+            if d + r_a <= r_b:
+                hw[k], hw[k + 1], hw[k + 2], hw[r0 + j] = bx_, by_, bz_, r_b
+            elif d + r_b <= r_a:
+                hw[k], hw[k + 1], hw[k + 2], hw[r0 + j] = ax_, ay_, az_, r_a
+            else:
+                big = 0.5 * (d + r_a + r_b)
+                fr = (big - r_a) / d
+                hw[k], hw[k + 1], hw[k + 2] = ax_ + gx * fr, ay_ + gy * fr, az_ + gz * fr
+                hw[r0 + j] = big
+        if avail & 2:  # velocity: B(y0, dy + v_max tb)
+            k = c0 + 3 * (nj + j)
+            hw[k], hw[k + 1], hw[k + 2] = hw[yj], hw[yj + 1], hw[yj + 2]
+            hw[r0 + nj + j] = dy + spd * tb
+        if avail & 4:  # combined: B(y0, dy + D(tb)), occupancy.combined_distance
+            t_star = (spd - s0) / acc if acc > 0.0 else np.inf
+            ramp = min(tb, t_star)
+            k = c0 + 3 * (2 * nj + j)
+            hw[k], hw[k + 1], hw[k + 2] = hw[yj], hw[yj + 1], hw[yj + 2]
+            hw[r0 + 2 * nj + j] = (
+                dy + s0 * ramp + 0.5 * acc * ramp * ramp + spd * max(tb - t_star, 0.0)
+            )
+    for mi in range(3):
+        if not (avail >> mi) & 1:
+            continue
+        for p in range(np_):
+            i0, i1 = hi[2 + 2 * p], hi[3 + 2 * p]
+            hr = max(hw[r0 + mi * nj + i0], hw[r0 + mi * nj + i1]) + hf[2 * nj + p]
+            k0, k1 = c0 + 3 * (mi * nj + i0), c0 + 3 * (mi * nj + i1)
+            box = b0 + 6 * (mi * np_ + p)
+            for i in range(3):
+                hw[box + i] = min(hw[k0 + i], hw[k1 + i]) - hr
+                hw[box + 3 + i] = max(hw[k0 + i], hw[k1 + i]) + hr
+
+
+@jit
+def _box_gap(hw, box, lo, hi_) -> float:
+    """Separation of the part box at ``hw[box]`` from the box ``lo``-``hi_`` (> 0: apart; a
+    lower bound of the gap of what they hold)."""
+    return max(hw[box] - hi_[0], lo[0] - hw[box + 3], hw[box + 1] - hi_[1],
+               lo[1] - hw[box + 4], hw[box + 2] - hi_[2], lo[2] - hw[box + 5])  # fmt: skip
+
+
+@jit
+def _interval_gap(ra, rb, rr, use, rbox, hf, hi, hw, prm, avail):  # noqa: C901
+    """Smallest over the parts and the robot capsules ``(ra, rb, rr)`` (L) with ``use`` set of
+    the largest gap over the part's models, after :func:`_interval_sets` (NaN: a gap that is
+    not a number). A capsule avoids a part when it misses one model's set of it (each holds the
+    part), and different capsules may use different models. ``rbox``: each capsule's box
+    (L, 2, 3). With ``prm[P_EXACT]`` every gap is computed; without, a capsule is left once one
+    model clears it and a pair of apart boxes counts with their separation (a lower bound)."""
     exact = prm[P_EXACT] != 0.0
-    cen = np.empty((3, nj, 3))
-    rad = np.empty((3, nj))
-    lo = np.empty(3)
-    hi = np.empty(3)
+    point_eps2, parallel_eps = prm[P_EPS2], prm[P_PAR]
+    nj, np_ = hi[0], hi[1]
+    c0, r0, b0 = 8 * nj, 17 * nj, 20 * nj
+    minc = np.inf
+    for p in range(np_):
+        i0, i1 = hi[2 + 2 * p], hi[3 + 2 * p]
+        infl = hf[2 * nj + p]
+        for link in range(rr.shape[0]):
+            if not use[link]:
+                continue
+            best = -np.inf
+            # the combined set is usually the smallest, then the velocity model's: first
+            for mi in (2, 1, 0):
+                if not hi[2 + 2 * np_ + 3 * p + mi] or not (avail >> mi) & 1:
+                    continue
+                g = -np.inf
+                hr = max(hw[r0 + mi * nj + i0], hw[r0 + mi * nj + i1]) + infl
+                k0, k1 = c0 + 3 * (mi * nj + i0), c0 + 3 * (mi * nj + i1)
+                if not exact:
+                    g = _box_gap(hw, b0 + 6 * (mi * np_ + p), rbox[link, 0], rbox[link, 1])
+                    if not g > 0.0:
+                        # bounding spheres: the distance of the segments' midpoints less
+                        # their half lengths bounds the segment distance from below
+                        mx = 0.5 * (ra[link, 0] + rb[link, 0] - hw[k0] - hw[k1])
+                        my = 0.5 * (ra[link, 1] + rb[link, 1] - hw[k0 + 1] - hw[k1 + 1])
+                        mz = 0.5 * (ra[link, 2] + rb[link, 2] - hw[k0 + 2] - hw[k1 + 2])
+                        ex = ra[link, 0] - rb[link, 0]
+                        ey = ra[link, 1] - rb[link, 1]
+                        ez = ra[link, 2] - rb[link, 2]
+                        fx, fy, fz = (
+                            hw[k0] - hw[k1],
+                            hw[k0 + 1] - hw[k1 + 1],
+                            hw[k0 + 2] - hw[k1 + 2],
+                        )
+                        g = (
+                            math.sqrt(mx * mx + my * my + mz * mz)
+                            - 0.5 * math.sqrt(ex * ex + ey * ey + ez * ez)
+                            - 0.5 * math.sqrt(fx * fx + fy * fy + fz * fz)
+                            - rr[link]
+                            - hr
+                        )
+                if not g > 0.0:
+                    dd = seg_dist(
+                        ra[link, 0], ra[link, 1], ra[link, 2],
+                        rb[link, 0], rb[link, 1], rb[link, 2],
+                        hw[k0], hw[k0 + 1], hw[k0 + 2], hw[k1], hw[k1 + 1], hw[k1 + 2],
+                        point_eps2, parallel_eps,
+                    )  # fmt: skip
+                    g = dd - rr[link] - hr
+                    if not (g == g):
+                        return np.nan
+                best = max(best, g)
+                if best > 0.0 and not exact:
+                    break  # this capsule avoids the part
+            minc = min(minc, best)
+    return minc
+
+
+@jit
+def _capsule_boxes(ra, rb, rr, rbox):
+    """Each capsule's bounding box (L, 2, 3)."""
+    for link in range(rr.shape[0]):
+        for i in range(3):
+            rbox[link, 0, i] = min(ra[link, i], rb[link, i]) - rr[link]
+            rbox[link, 1, i] = max(ra[link, i], rb[link, i]) + rr[link]
+
+
+@jit
+def human_check(ra, rb, rr, pos, vel, rows, hf, hi, hw, prm, age, diff_dt):
+    """Status and clearance of given robot capsules ``(ra, rb, rr)`` (K, L) against the human:
+    per step ``k`` (``[age + k dt, age + (k + 1) dt]`` after the stamp), :func:`_interval_gap`.
+    The clearance is exact with ``prm[P_EXACT]``; without, it is exact when the plan is not
+    verified (every model of a part it hits is computed) and a lower bound (> 0) when it is."""
+    status, avail = _human_state(pos, vel, rows, hf, hi, hw, prm, diff_dt)
+    if status != OK:
+        return status, -np.inf
+    dt, dy = prm[P_DT], prm[P_DY]
+    nl = rr.shape[1]
+    use = np.ones(nl, dtype=np.bool_)
+    rbox = np.empty((nl, 2, 3))
+    minc = np.inf
+    for k in range(rr.shape[0]):
+        ta = age + k * dt
+        _interval_sets(hf, hi, hw, dy, ta, ta + dt, avail)
+        _capsule_boxes(ra[k], rb[k], rr[k], rbox)
+        g = _interval_gap(ra[k], rb[k], rr[k], use, rbox, hf, hi, hw, prm, avail)
+        if not (g == g):
+            return COLLISION, np.nan
+        minc = min(minc, g)
+    if minc > 0.0:
+        return OK, minc
+    return COLLISION, minc
+
+
+@jit
+def links_check(q0, xs, pos, vel, rows, hf, hi, hw, rf, ri, work, prm, age, diff_dt):  # noqa: C901
+    """Status and clearance of the whole robot along the plan ``xs`` (K + 1, 3) from joints
+    ``q0``: per step, the controller's next joints (the env's own step), then every link whose
+    box, grown by how far its points can travel in the step (:func:`~safeshield_env.robot.swept.
+    travel_bound`), meets a part's box gets its tight enclosure
+    (:func:`~safeshield_env.robot.swept.swept_link`) and the exact check; the others are apart
+    from every part by a positive margin, which is all the check needs of them."""
+    status, avail = _human_state(pos, vel, rows, hf, hi, hw, prm, diff_dt)
+    if status != OK:
+        return status, -np.inf
+    params, caps, scratch, n, m = _unpack(rf, ri, work)
+    ctl, (fa, fb, sflat) = scratch
+    frames = ctl[0]
+    d, pre = sflat[:n], sflat[n : 2 * n]
+    dt, dy = prm[P_DT], prm[P_DY]
+    nj, np_ = hi[0], hi[1]
+    ra, rb, rr = np.empty((m, 3)), np.empty((m, 3)), np.empty(m)
+    rbox = np.empty((m, 2, 3))
+    use = np.zeros(m, dtype=np.bool_)
+    k_steps = xs.shape[0] - 1
+    # the controller's frames are those of its start joints after one iteration (plan.py)
+    reuse = int(params.prm[PRM_ITERATIONS]) == 1 and within_limits(q0, params.limits)
+    q_a = q0.copy()
+    q_b = np.empty(n)
+    q_c = np.empty(n)
+    controller_step(q_a, xs[1], params, ctl, q_b)
+    if reuse:
+        fa[:] = frames
+    else:
+        fk_frames(q_a, params.jp, params.jr, fa)
     minc = np.inf
     for k in range(k_steps):
+        if k + 1 < k_steps:
+            controller_step(q_b, xs[k + 2], params, ctl, q_c)
+        if reuse and k + 1 < k_steps:
+            fb[:] = frames
+        else:
+            fk_frames(q_b, params.jp, params.jr, fb)
         ta = age + k * dt
-        tb = ta + dt
-        # the robot's bounding box over this step
-        for i in range(3):
-            lo[i], hi[i] = np.inf, -np.inf
-        for link in range(nl):
+        _interval_sets(hf, hi, hw, dy, ta, ta + dt, avail)
+        joint_steps(q_a, q_b, d, pre)
+        near = False
+        far = np.inf  # the smallest margin of the links left out
+        for j in range(m):
+            f = caps.frame[j]
+            grow = caps.radius[j] + travel_bound(caps, j, d)
             for i in range(3):
-                lo[i] = min(lo[i], ra[k, link, i] - rr[k, link], rb[k, link, i] - rr[k, link])
-                hi[i] = max(hi[i], ra[k, link, i] + rr[k, link], rb[k, link, i] + rr[k, link])
-        for j in range(nj):
-            if avail[0]:
-                # smallest sphere enclosing the balls at ta and tb (occupancy.interval_ball)
-                r_a = dy + dv[j] * ta + 0.5 * acc[j] * ta * ta
-                r_b = dy + dv[j] * tb + 0.5 * acc[j] * tb * tb
-                ax_ = y[j, 0] + w[j, 0] * ta
-                ay_ = y[j, 1] + w[j, 1] * ta
-                az_ = y[j, 2] + w[j, 2] * ta
-                bx_ = y[j, 0] + w[j, 0] * tb
-                by_ = y[j, 1] + w[j, 1] * tb
-                bz_ = y[j, 2] + w[j, 2] * tb
-                gx, gy, gz = bx_ - ax_, by_ - ay_, bz_ - az_
-                d = math.sqrt(gx * gx + gy * gy + gz * gz)
-                if d + r_a <= r_b:
-                    cen[0, j, 0], cen[0, j, 1], cen[0, j, 2], rad[0, j] = bx_, by_, bz_, r_b
-                elif d + r_b <= r_a:
-                    cen[0, j, 0], cen[0, j, 1], cen[0, j, 2], rad[0, j] = ax_, ay_, az_, r_a
-                else:
-                    big = 0.5 * (d + r_a + r_b)
-                    fr = (big - r_a) / d
-                    cen[0, j, 0] = ax_ + gx * fr
-                    cen[0, j, 1] = ay_ + gy * fr
-                    cen[0, j, 2] = az_ + gz * fr
-                    rad[0, j] = big
-            if avail[1]:  # velocity: B(y0, dy + v_max tb)
-                cen[1, j, 0], cen[1, j, 1], cen[1, j, 2] = y[j, 0], y[j, 1], y[j, 2]
-                rad[1, j] = dy + spd[j] * tb
-            if avail[2]:  # combined: B(y0, dy + D(tb)), occupancy.combined_distance
-                t_star = (spd[j] - s0[j]) / acc[j] if acc[j] > 0.0 else np.inf
-                ramp = min(tb, t_star)
-                dist = s0[j] * ramp + 0.5 * acc[j] * ramp * ramp + spd[j] * max(tb - t_star, 0.0)
-                cen[2, j, 0], cen[2, j, 1], cen[2, j, 2] = y[j, 0], y[j, 1], y[j, 2]
-                rad[2, j] = dy + dist
-        for p in range(np_):
-            i0 = pj[p, 0]
-            i1 = pj[p, 1]
-            best = -np.inf
-            for mi in range(3):
-                if not (pm[p, mi] and avail[mi]):
-                    continue
-                hr = max(rad[mi, i0], rad[mi, i1]) + infl[p]
-                c0x, c0y, c0z = cen[mi, i0, 0], cen[mi, i0, 1], cen[mi, i0, 2]
-                c1x, c1y, c1z = cen[mi, i1, 0], cen[mi, i1, 1], cen[mi, i1, 2]
-                # separation of the part capsule's box from the robot's: a lower bound of
-                # every gap, and enough when positive
-                sep = 0.0
+                pa = fa[f, i, 0] * caps.a[j, 0] + fa[f, i, 1] * caps.a[j, 1]
+                pa += fa[f, i, 2] * caps.a[j, 2] + fa[f, i, 3]
+                pb = fa[f, i, 0] * caps.b[j, 0] + fa[f, i, 1] * caps.b[j, 1]
+                pb += fa[f, i, 2] * caps.b[j, 2] + fa[f, i, 3]
+                rbox[j, 0, i] = min(pa, pb) - grow
+                rbox[j, 1, i] = max(pa, pb) + grow
+            # apart from every part under one of its models: out of this step's check
+            margin = np.inf
+            for p in range(np_):
+                part = -np.inf
+                for mi in (2, 1, 0):
+                    if hi[2 + 2 * np_ + 3 * p + mi] and (avail >> mi) & 1:
+                        box = 20 * nj + 6 * (mi * np_ + p)
+                        part = max(part, _box_gap(hw, box, rbox[j, 0], rbox[j, 1]))
+                        if part > 0.0:
+                            break
+                margin = min(margin, part)
+            use[j] = not margin > 0.0
+            if use[j]:
+                near = True
+                ra[j, 0], ra[j, 1], ra[j, 2], rb[j, 0], rb[j, 1], rb[j, 2], rr[j] = swept_link(
+                    fa, fb, caps, j, d, pre
+                )
                 for i in range(3):
-                    c0 = (c0x, c0y, c0z)[i]
-                    c1 = (c1x, c1y, c1z)[i]
-                    plo = min(c0, c1) - hr
-                    phi = max(c0, c1) + hr
-                    s = max(plo - hi[i], lo[i] - phi)
-                    if s > sep:
-                        sep = s
-                if sep > 0.0 and not exact:
-                    g = sep
-                else:
-                    g = np.inf
-                    for link in range(nl):
-                        dd = seg_dist(
-                            ra[k, link, 0], ra[k, link, 1], ra[k, link, 2],
-                            rb[k, link, 0], rb[k, link, 1], rb[k, link, 2],
-                            c0x, c0y, c0z, c1x, c1y, c1z, point_eps2, parallel_eps,
-                        )  # fmt: skip
-                        c = dd - rr[k, link] - hr
-                        if not (c == c):  # NaN: not verified
-                            return COLLISION, np.nan
-                        if c < g:
-                            g = c
-                if g > best:
-                    best = g
-                if best > 0.0 and not exact:
-                    break  # the part is avoided
-            if best < minc:
-                minc = best
+                    rbox[j, 0, i] = min(ra[j, i], rb[j, i]) - rr[j]
+                    rbox[j, 1, i] = max(ra[j, i], rb[j, i]) + rr[j]
+            else:
+                far = min(far, margin)
+        g = far
+        if near:
+            g = min(g, _interval_gap(ra, rb, rr, use, rbox, hf, hi, hw, prm, avail))
+            if not (g == g):
+                return COLLISION, np.nan
+        minc = min(minc, g)
+        fa, fb = fb, fa
+        q_a, q_b, q_c = q_b, q_c, q_a
     if minc > 0.0:
         return OK, minc
     return COLLISION, minc
@@ -454,8 +614,7 @@ def human_check(  # noqa: C901
 
 
 @jit
-def verify_kernel(x, v, u, q0, pos, vel, rows, acc, spd, pj, infl, pm, rf, ri, work, prm, age,
-                  diff_dt):  # fmt: skip
+def verify_kernel(x, v, u, q0, pos, vel, rows, hf, hi, hw, rf, ri, work, prm, age, diff_dt):
     """Status, clearance and stop inputs of one plan (module docstring)."""
     empty = np.zeros((0, 3))
     status, inputs, xs, vs = task_plan(x, v, u, prm)
@@ -470,12 +629,12 @@ def verify_kernel(x, v, u, q0, pos, vel, rows, acc, spd, pj, infl, pm, rf, ri, w
         age = 0.0
     if prm[P_ROBOT] == 0.0:
         ra, rb, rr = ee_capsules(xs, vs, inputs, prm[P_EE_R], prm[P_DT])
-    else:
-        for i in range(q0.shape[0]):
-            if not (abs(q0[i]) <= BIG):
-                return INVALID, -np.inf, empty
-        _, ra, rb, rr = link_capsules(q0, xs, rf, ri, work)
-    status, clearance = human_check(
-        ra, rb, rr, pos, vel, rows, acc, spd, pj, infl, pm, prm, age, diff_dt
+        status, clearance = human_check(ra, rb, rr, pos, vel, rows, hf, hi, hw, prm, age, diff_dt)
+        return status, clearance, stop
+    for i in range(q0.shape[0]):
+        if not (abs(q0[i]) <= BIG):
+            return INVALID, -np.inf, empty
+    status, clearance = links_check(
+        q0, xs, pos, vel, rows, hf, hi, hw, rf, ri, work, prm, age, diff_dt
     )
     return status, clearance, stop

@@ -5,8 +5,9 @@ The short-term plan from the commanded EE state ``(x, v)`` (and, for the whole r
 the fail-safe stop (:func:`~safeshield_env.shield.plan.fail_safe_stop`) from the resulting state.
 Step ``k`` of the plan (``k = 0`` the proposal) is one interval; counted from the measurement's
 stamp it is ``[now - stamp + k dt, now - stamp + (k + 1) dt]``. The plan is verified iff, for
-every step and every protected body part, every robot capsule of the step misses the part's
-capsule of the same interval under at least one of the part's human models. After the stop the
+every step, every protected body part and every robot capsule of the step, the capsule misses
+the part's capsule of the same interval under at least one of the part's human models (each
+model's set holds the part, so missing one of them is missing the part). After the stop the
 robot is at rest, which is safe by definition (Def. 2), so nothing after it is checked; a plan
 that never moves (``v = 0``, ``u = 0``) is verified without looking at the human.
 
@@ -31,12 +32,13 @@ import numpy as np
 from safeshield_env.geometry import PARALLEL_EPS, POINT_EPS2, Capsule
 from safeshield_env.human.sensor import Measurement
 from safeshield_env.robot.model import RobotModel
-from safeshield_env.shield.config import ShieldConfig
+from safeshield_env.shield.config import HUMAN_MODELS, ShieldConfig
 from safeshield_env.shield.kernel import (
     BIG,
     OK,
     REASONS,
     ROBOT_CODES,
+    pack_human,
     pack_robot,
     robot_work,
     verify_kernel,
@@ -105,8 +107,8 @@ class PlanCheck:
     human : dict of str to Capsule
         Human part capsules per model used, batch (K, P) (parts in ``Verifier.parts`` order).
     clearance : ndarray, shape (K, P)
-        Gap per step and part: the largest over the part's models of the smallest gap to any
-        robot capsule (``inf`` for steps where the robot is at rest).
+        Gap per step and part: the smallest over the robot capsules of the largest gap over the
+        part's models (``inf`` for steps where the robot is at rest).
     """
 
     verified: bool
@@ -230,11 +232,9 @@ class Verifier:
              float(config.robot_model == "ee")],
         )  # fmt: skip
         occ = self.reachable
-        self._acc = np.ascontiguousarray(occ.accel, dtype=np.float64)
-        self._spd = np.ascontiguousarray(occ.speed, dtype=np.float64)
-        self._pj = np.ascontiguousarray(occ.part_joints, dtype=np.int64)
-        self._infl = np.ascontiguousarray(occ.part_inflation, dtype=np.float64)
-        self._pm = np.ascontiguousarray(occ.part_models, dtype=np.bool_)
+        self._hf, self._hi, self._hw = pack_human(
+            occ.accel, occ.speed, occ.part_inflation, occ.part_joints, occ.part_models
+        )
         if self.robot is not None:
             self._rf, self._ri = pack_robot(self.robot)
             self._work = robot_work(self.robot)
@@ -323,8 +323,8 @@ class Verifier:
                     pos = vel = self._none_pos
                     rows = self._none_rows
         status, clearance, stop = verify_kernel(
-            xa, va, ua, qa, pos, vel, rows, self._acc, self._spd, self._pj, self._infl,
-            self._pm, self._rf, self._ri, self._work, self._prm, age, diff_dt,
+            xa, va, ua, qa, pos, vel, rows, self._hf, self._hi, self._hw, self._rf, self._ri,
+            self._work, self._prm, age, diff_dt,
         )  # fmt: skip
         return Verdict(status == OK, stop, clearance, REASONS[status])
 
@@ -389,14 +389,16 @@ class Verifier:
                 raise ValueError("robot_model 'links' needs the joints q")
             joints, robot = self.robot.predict_plan(np.asarray(q, dtype=float), positions[1:])
         human = self.reachable.model_capsules(measurement, intervals[:, 0], intervals[:, 1])
-        gaps = {  # (K, P): smallest gap over the robot capsules, per model
-            m: robot[:, :, None].clearance(c[:, None, :]).min(axis=1) for m, c in human.items()
-        }
-        clearance = np.full((len(inputs), len(self.parts)), -np.inf)
-        for i, name in enumerate(("acceleration", "velocity", "combined")):
-            if name in gaps:
+        # (K, L, P): per robot capsule and part, the largest gap over the part's models (a
+        # capsule that misses one model's set of a part misses the part); then the smallest
+        # over the robot capsules
+        best = np.full(robot.radius.shape + (len(self.parts),), -np.inf)
+        for i, name in enumerate(HUMAN_MODELS):
+            if name in human:
+                gap = robot[:, :, None].clearance(human[name][:, None, :])
                 use = self.reachable.part_models[:, i]
-                clearance = np.where(use[None, :], np.maximum(clearance, gaps[name]), clearance)
+                best = np.where(use[None, None, :], np.maximum(best, gap), best)
+        clearance = best.min(axis=1)
         moving = ~(np.all(velocities[:-1] == 0, axis=1) & np.all(inputs == 0, axis=1))
         clearance = np.where(moving[:, None], clearance, np.inf)
         verified = bool(np.all(clearance > 0))
@@ -412,6 +414,6 @@ class Verifier:
         x = self.robot.kinematics.ee_pose(q)[0] if self.robot is not None else np.zeros(3)
         verify_kernel(
             np.asarray(x, dtype=float), np.full(3, 0.1), np.zeros(3), q, pos, pos,
-            np.arange(nj, dtype=np.int64), self._acc, self._spd, self._pj, self._infl,
-            self._pm, self._rf, self._ri, self._work, self._prm, 0.0, 1.0,
+            np.arange(nj, dtype=np.int64), self._hf, self._hi, self._hw, self._rf, self._ri,
+            self._work, self._prm, 0.0, 1.0,
         )  # fmt: skip
