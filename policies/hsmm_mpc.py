@@ -21,6 +21,13 @@ import numpy as np
 from policies.hsmm import HSMM
 from policies.models import HSMMPolicyConfig, get_model, load_policy_config, make_mpc
 from policies.mpc import TrackingMPC
+from policies.replanning import (
+    MODES,
+    ShieldAwareReplanner,
+    hand_capsules,
+    ray_exit,
+    via_weight,
+)
 from safeshield_env.envs.layout import OBS, SHIELD_ACTIVE
 from safeshield_env.geometry import Capsule
 from safeshield_env.human.motion import ARM
@@ -56,10 +63,12 @@ class HSMMMPCPolicy:
         Radius of the robot's ball, m.
     ball_offset : array (3,), optional
         Offset of the robot ball's centre from the EE point (world frame), m.
-    via_points : bool
-        Plan around the human (condition C2) or not (C1: the shield alone keeps it safe).
+    replanning : {"none", "paper", "shield"}
+        C1, C2 or C3 (module notes).
+    shield_aware : ShieldAwareReplanner, optional
+        C3's planner (required for ``replanning="shield"``; :meth:`from_env` builds it).
     margin : float
-        Clearance (m) by which a moved via-point lies outside the expected occupancy.
+        Clearance (m) by which a moved via-point lies outside the expected occupancy (C2).
     """
 
     def __init__(
@@ -73,9 +82,14 @@ class HSMMMPCPolicy:
         occupancy: ShieldConfig | None = None,
         ee_radius: float = 0.19,
         ball_offset: np.ndarray | None = None,
-        via_points: bool = True,
+        replanning: str = "paper",
+        shield_aware: ShieldAwareReplanner | None = None,
         margin: float = 0.02,
     ):
+        if replanning not in MODES:
+            raise ValueError(f"replanning must be one of {list(MODES)}, got {replanning!r}")
+        if replanning == "shield" and shield_aware is None:
+            raise ValueError("replanning='shield' needs a ShieldAwareReplanner (see from_env)")
         self.model = model
         self.mpc = mpc
         self.config = config
@@ -86,7 +100,8 @@ class HSMMMPCPolicy:
         self.expected = HumanOccupancy(dataclasses.replace(occ, model="arm"), "expected")
         self.ee_radius = float(ee_radius)
         self.ball_offset = np.zeros(3) if ball_offset is None else np.asarray(ball_offset, float)
-        self.use_via_points = bool(via_points)
+        self.replanning = replanning
+        self.shield_aware = shield_aware
         self.margin = float(margin)
         self.horizon = int(config.horizon)
         self.via_steps = tuple(int(h) for h in config.via_steps)
@@ -102,19 +117,40 @@ class HSMMMPCPolicy:
     def from_env(
         cls,
         env: Any,
-        via_points: bool = True,
+        replanning: str = "paper",
         policy_config: HSMMPolicyConfig | None = None,
         cache_dir: str | None = None,
         **kwargs: Any,
     ) -> HSMMMPCPolicy:
         """The policy for a DrawLetter env: the model of its letter, fitted on demonstrations
-        of the env's task (cached), its dt, acceleration limit, sensor rate and EE ball."""
+        of the env's task (cached), its dt, acceleration limit, sensor rate and EE ball; for
+        C2/C3 the via-point weight derived from the plan (:func:`via_weight`), for C3 the
+        shield's model (the env's own shield's when it has one, else the default preset)."""
         base = env.unwrapped
         cfg = base.cfg
         pcfg = policy_config if policy_config is not None else load_policy_config(cfg.letter)
         task = dataclasses.replace(cfg.task, dt=base.dt)
         model = get_model(cfg.letter, pcfg, task=task, cache_dir=cache_dir)
         mpc = make_mpc(model, pcfg, dt=base.dt)
+        if replanning != "none" and pcfg.c_x_fraction is not None:
+            m = copy.deepcopy(model)
+            m.reset()
+            xi0 = np.concatenate([base.ref[0, :3], np.zeros(3)])
+            m.update(xi0)
+            mpc.c_x = via_weight(mpc, xi0, m.predict(pcfg.horizon), pcfg.via_steps,
+                                 pcfg.c_x_fraction)  # fmt: skip
+        shield_aware = None
+        if replanning == "shield":
+            shield = getattr(env, "shield_config", None) or ShieldConfig.load("default")
+            start = base.robot_model.controller.solve(base.ref[0, :3])
+            shield_aware = ShieldAwareReplanner(
+                shield,
+                base.dt,
+                cfg.robot.a_brake,
+                hand_capsules(base.robot_model, start),
+                base.arm.workspace,
+                cfg.task.axes()[2],
+            )
         return cls(
             model,
             mpc,
@@ -124,7 +160,8 @@ class HSMMMPCPolicy:
             sensor_rate_hz=cfg.sensor.rate_hz,
             ee_radius=base.arm.ball_radius,
             ball_offset=base.arm.ball_offset,
-            via_points=via_points,
+            replanning=replanning,
+            shield_aware=shield_aware,
             **kwargs,
         )
 
@@ -181,7 +218,8 @@ class HSMMMPCPolicy:
     def _act(self, model: HSMM, obs: np.ndarray) -> np.ndarray:
         t0 = time.perf_counter_ns()
         xi = np.concatenate([obs[OBS["ee_pos"]], obs[OBS["ee_vel"]]])
-        model.paused = bool(obs[SHIELD_ACTIVE] > 0.5)
+        holding = self.shield_aware is not None and self.shield_aware.holding
+        model.paused = bool(obs[SHIELD_ACTIVE] > 0.5) or holding
         model.update(xi)
         t1 = time.perf_counter_ns()
         seq = model.predict(self.horizon)
@@ -189,12 +227,19 @@ class HSMMMPCPolicy:
         u0, traj, _ = self.mpc.solve(xi, seq)
         t3 = time.perf_counter_ns()
         self.last_via_points = {}
-        if self.use_via_points:
-            via = self._via_points(obs, traj)
+        if self.replanning != "none":
+            if self.replanning == "paper":
+                via = self._via_points(obs, traj)
+            else:
+                meas = self.measurement_from_obs(obs)
+                via = self.shield_aware.via_points(meas, traj)
+                self.last_via_points = self.shield_aware.last_via_points
             if via:
                 u0, traj, _ = self.mpc.solve(
                     xi, seq, via_points={h: (p, None) for h, p in via.items()}
                 )
+            if self.replanning == "shield":
+                u0 = self.shield_aware.limit_speed(meas, xi[:3], xi[3:], u0)
         t4 = time.perf_counter_ns()
         self.last_plan = traj
         for name, dt_ns in zip(PARTS, (t1 - t0, t2 - t1, t3 - t2, t4 - t3)):
@@ -266,34 +311,9 @@ class HSMMMPCPolicy:
             if not np.any(inside):
                 return q
             for k in np.flatnonzero(inside):
-                lam = max(lam, _ray_exit(p, d, caps.a[k], caps.b[k], float(caps.radius[k]) + reach))
+                lam = max(lam, ray_exit(p, d, caps.a[k], caps.b[k], float(caps.radius[k]) + reach))
             lam += 1e-9  # step off the surface
         return None
-
-
-def _ray_exit(p: np.ndarray, d: np.ndarray, a: np.ndarray, b: np.ndarray, r: float) -> float:
-    """Largest ``lam`` with ``p + lam d`` on the capsule ``(a, b, r)`` (``d`` unit, ``p`` inside):
-    the last exit over its cylinder and its two end balls (the capsule is their convex union)."""
-    best = 0.0
-    for c in (a, b):
-        w = p - c
-        bb = float(d @ w)
-        disc = bb * bb - (float(w @ w) - r * r)
-        if disc >= 0.0:
-            best = max(best, -bb + disc**0.5)
-    axis = b - a
-    length = float(np.linalg.norm(axis))
-    if length > 1e-12:
-        e = axis / length
-        w = (p - a) - float((p - a) @ e) * e
-        dp = d - float(d @ e) * e
-        aa, bb, cc = float(dp @ dp), float(w @ dp), float(w @ w) - r * r
-        if aa > 1e-18 and bb * bb - aa * cc >= 0.0:
-            lam = (-bb + (bb * bb - aa * cc) ** 0.5) / aa
-            foot = float((p + lam * d - a) @ e)
-            if 0.0 <= foot <= length:
-                best = max(best, lam)
-    return best
 
 
 __all__ = ["HSMMMPCPolicy", "PARTS"]

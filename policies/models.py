@@ -57,6 +57,9 @@ class HSMMPolicyConfig:
         MPC horizon N_p (steps).
     R : float
         Input cost ``R * I``.
+    c_x_fraction : float or None
+        When set, ``c_x`` is derived from the plan (:func:`policies.replanning.via_weight`) so
+        that a via-point moves the plan by this fraction of the way asked; None keeps ``c_x``.
     c_x, c_xdot : float
         Via-point position / velocity weights.
     via_steps : tuple of int
@@ -79,6 +82,7 @@ class HSMMPolicyConfig:
     R: float = 1e-8
     c_x: float = 2e-3
     c_xdot: float = 0.0
+    c_x_fraction: float | None = 0.9
     via_steps: tuple[int, ...] = (10, 20)
 
     def __post_init__(self) -> None:
@@ -94,6 +98,11 @@ class HSMMPolicyConfig:
         require(self.R > 0, "R", f"must be > 0, got {self.R}")
         require(self.c_x >= 0, "c_x", f"must be >= 0, got {self.c_x}")
         require(self.c_xdot >= 0, "c_xdot", f"must be >= 0, got {self.c_xdot}")
+        require(
+            self.c_x_fraction is None or 0 < self.c_x_fraction < 1,
+            "c_x_fraction",
+            f"must be in (0, 1) or null, got {self.c_x_fraction}",
+        )
         require(
             all(1 <= s <= self.horizon for s in self.via_steps),
             "via_steps",

@@ -19,8 +19,8 @@ def setup(tmp_path_factory):
     cache = tmp_path_factory.mktemp("models")
     env = gym.make(safeshield_env.ENV_ID, letter="C", human_motion=None)
     # a via-point weight that matters in SI units (the paper's 2e-3 barely moves the plan)
-    cfg = dataclasses.replace(load_policy_config("C"), c_x=1e6, R=1e-2)
-    policy = HSMMMPCPolicy.from_env(env, via_points=True, policy_config=cfg, cache_dir=cache)
+    cfg = dataclasses.replace(load_policy_config("C"), c_x=1e6, R=1e-2, c_x_fraction=None)
+    policy = HSMMMPCPolicy.from_env(env, replanning="paper", policy_config=cfg, cache_dir=cache)
     yield env, policy
     env.close()
 

@@ -29,8 +29,8 @@ def short_run(tmp_path_factory):
 def test_no_contact_while_moving_under_the_shield(short_run):
     _, _, res = short_run
     rows = {r["condition"]: r for r in res["table2"]}
-    assert set(rows) == {"C0", "C1", "C2"}
-    assert rows["C1"]["contacts_while_moving"] == 0 and rows["C2"]["contacts_while_moving"] == 0
+    assert set(rows) == {"C0", "C1", "C2", "C3"}
+    assert all(rows[c]["contacts_while_moving"] == 0 for c in ("C1", "C2", "C3"))
     assert rows["C0"]["interventions"] == 0 and rows["C0"]["shape_dev_mean_m"] == 0.0
 
 
@@ -38,13 +38,13 @@ def test_tables_and_figures_are_well_formed(short_run):
     _, out, _ = short_run
     with open(out / "table2.csv") as f:
         rows = list(csv.DictReader(f))
-    assert [r["condition"] for r in rows] == ["C0", "C1", "C2"]
+    assert [r["condition"] for r in rows] == ["C0", "C1", "C2", "C3"]
     required = "letter condition stops interventions contacts_while_moving completed time_s"
     assert set(required.split()) | {"shape_dev_mean_m", "termination"} <= set(rows[0])
     ends = ("final_state_at_rest", "end_point_at_rest", "time_limit")
     assert all(r["termination"] in ends for r in rows)
     md = (out / "table2.md").read_text().splitlines()
-    assert md[0].startswith("# Table II") and len(md) == 4 + 3
+    assert md[0].startswith("# Table II") and len(md) == 4 + 4
     with open(out / "table3.csv") as f:
         t3 = {r["step"]: r for r in csv.DictReader(f)}
     assert set(t3) == {"verification", "prediction"} and int(t3["verification"]["n"]) > 0
@@ -56,10 +56,10 @@ def test_tables_and_figures_are_well_formed(short_run):
 def test_resume_skips_finished_cells(short_run):
     cfg, out, _ = short_run
     res = reproduce(cfg, out, resume=True, progress=False)
-    assert (res["cells_run"], res["cells_skipped"]) == (0, 3)
+    assert (res["cells_run"], res["cells_skipped"]) == (0, 4)
     (out / "cells" / "C_C1_s0.json").unlink()
     res = reproduce(cfg, out, resume=True, progress=False)
-    assert (res["cells_run"], res["cells_skipped"]) == (1, 2)
+    assert (res["cells_run"], res["cells_skipped"]) == (1, 3)
 
 
 def test_shape_deviation_metric():

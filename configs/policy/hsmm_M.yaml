@@ -14,6 +14,7 @@ demo_source: generated
 demo_seed: 0
 horizon: 50          # N_p (paper)
 R: 1.0e-8            # input cost R I (paper)
-c_x: 2.0e-3          # via-point position weight (paper)
+c_x: 2.0e-3          # via-point position weight (paper; used as given only with c_x_fraction: null)
+c_x_fraction: 0.9    # derive c_x from the plan: a via-point moves it 90% of the way asked
 c_xdot: 0.0          # via-point velocity weight (paper)
 via_steps: [10, 20]  # potential via-points at these horizon steps (paper)

@@ -1,7 +1,9 @@
 """``safeshield reproduce``: the paper's experiment (Table II, Table III, Fig. 5).
 
 Letters S, M, C x conditions C0 (no human, no shield), C1 (shield; nominal HSMM-MPC without
-via-points), C2 (shield + via-point replanning around the expected occupancy). A reproduction
+via-points), C2 (shield + the paper's via-point replanning around the expected occupancy), C3
+(shield + ours: via-points and speed scaling outside what the shield would reject,
+:mod:`policies.replanning`). A reproduction
 ends as in the paper when the HSMM is in its final state and the observed EE speed is about zero
 (``completed``, ``final_state_at_rest``), when the env ends it at the letter's end point at rest
 (``completed``, ``end_point_at_rest``), or at the time limit. Every cell is written to
@@ -33,7 +35,10 @@ from safeshield_env.rollout import Step, run_episodes
 from safeshield_env.shield import ShieldWrapper
 from safeshield_env.shield.factory import make_env
 
-CONDITIONS = ("C0", "C1", "C2")
+CONDITIONS = ("C0", "C1", "C2", "C3")
+#: Replanning of each condition with a human (policies.replanning): C1 none, C2 the paper's
+#: via-points around the expected occupancy, C3 ours (outside what the shield would reject).
+REPLANNING = {"C0": "none", "C1": "none", "C2": "paper", "C3": "shield"}
 
 
 @dataclass(frozen=True)
@@ -65,9 +70,9 @@ class ExperimentConfig:
     letters : tuple of str
         Letters to reproduce.
     conditions : tuple of str
-        Subset of C0, C1, C2.
+        Subset of C0, C1, C2, C3.
     human_motion : str
-        Motion spec of the human (C1, C2).
+        Motion spec of the human (C1-C3).
     env : dict
         Further env overrides (e.g. ``human_placement``), as ``gym.make`` kwargs.
     shield : str
@@ -189,7 +194,7 @@ def run_cell(cfg: ExperimentConfig, letter: str, condition: str, seed_index: int
     try:
         base = env.unwrapped
         pcfg = load_policy_config(letter, **cfg.policy)
-        policy = HSMMMPCPolicy.from_env(env, via_points=(condition == "C2"), policy_config=pcfg)
+        policy = HSMMMPCPolicy.from_env(env, replanning=REPLANNING[condition], policy_config=pcfg)
         rec = _CellRecorder(policy, cfg.time_limit, cfg.rest_speed)
         (stats,) = run_episodes(env, policy, seed=cfg.seed + seed_index, on_step=rec)
         verify_ns = env.verify_times_ns if isinstance(env, ShieldWrapper) else []

@@ -304,7 +304,7 @@ def pack_human(acc, spd, infl, pj, pm) -> tuple[np.ndarray, np.ndarray, np.ndarr
 
 
 @jit
-def _human_state(pos, vel, rows, hf, hi, hw, prm, diff_dt):  # noqa: C901
+def human_state(pos, vel, rows, hf, hi, hw, prm, diff_dt):  # noqa: C901
     """Joint states into the scratch; status (OK or UNKNOWN) and the usable models as bits
     (1 acceleration, 2 velocity, 4 combined): the acceleration and combined ones need a
     velocity estimate (without one their sets are "everything"), and every part needs one."""
@@ -351,7 +351,7 @@ def _human_state(pos, vel, rows, hf, hi, hw, prm, diff_dt):  # noqa: C901
 
 
 @jit
-def _interval_sets(hf, hi, hw, dy, ta, tb, avail):
+def interval_sets(hf, hi, hw, dy, ta, tb, avail):
     """Every joint's sphere over ``[ta, tb]`` per usable model (:mod:`~.occupancy`), and every
     part's box per model (the bounding box of its capsule), into the scratch."""
     nj, np_ = hi[0], hi[1]
@@ -421,7 +421,7 @@ def _box_gap(hw, box, lo, hi_) -> float:
 @jit
 def _interval_gap(ra, rb, rr, use, rbox, hf, hi, hw, prm, avail):  # noqa: C901
     """Smallest over the parts and the robot capsules ``(ra, rb, rr)`` (L) with ``use`` set of
-    the largest gap over the part's models, after :func:`_interval_sets` (NaN: a gap that is
+    the largest gap over the part's models, after :func:`interval_sets` (NaN: a gap that is
     not a number). A capsule avoids a part when it misses one model's set of it (each holds the
     part), and different capsules may use different models. ``rbox``: each capsule's box
     (L, 2, 3). With ``prm[P_EXACT]`` every gap is computed; without, a capsule is left once one
@@ -500,7 +500,7 @@ def human_check(ra, rb, rr, pos, vel, rows, hf, hi, hw, prm, age, diff_dt):
     per step ``k`` (``[age + k dt, age + (k + 1) dt]`` after the stamp), :func:`_interval_gap`.
     The clearance is exact with ``prm[P_EXACT]``; without, it is exact when the plan is not
     verified (every model of a part it hits is computed) and a lower bound (> 0) when it is."""
-    status, avail = _human_state(pos, vel, rows, hf, hi, hw, prm, diff_dt)
+    status, avail = human_state(pos, vel, rows, hf, hi, hw, prm, diff_dt)
     if status != OK:
         return status, -np.inf
     dt, dy = prm[P_DT], prm[P_DY]
@@ -510,7 +510,7 @@ def human_check(ra, rb, rr, pos, vel, rows, hf, hi, hw, prm, age, diff_dt):
     minc = np.inf
     for k in range(rr.shape[0]):
         ta = age + k * dt
-        _interval_sets(hf, hi, hw, dy, ta, ta + dt, avail)
+        interval_sets(hf, hi, hw, dy, ta, ta + dt, avail)
         _capsule_boxes(ra[k], rb[k], rr[k], rbox)
         g = _interval_gap(ra[k], rb[k], rr[k], use, rbox, hf, hi, hw, prm, avail)
         if not (g == g):
@@ -529,7 +529,7 @@ def links_check(q0, xs, pos, vel, rows, hf, hi, hw, rf, ri, work, prm, age, diff
     travel_bound`), meets a part's box gets its tight enclosure
     (:func:`~safeshield_env.robot.swept.swept_link`) and the exact check; the others are apart
     from every part by a positive margin, which is all the check needs of them."""
-    status, avail = _human_state(pos, vel, rows, hf, hi, hw, prm, diff_dt)
+    status, avail = human_state(pos, vel, rows, hf, hi, hw, prm, diff_dt)
     if status != OK:
         return status, -np.inf
     params, caps, scratch, n, m = _unpack(rf, ri, work)
@@ -561,7 +561,7 @@ def links_check(q0, xs, pos, vel, rows, hf, hi, hw, rf, ri, work, prm, age, diff
         else:
             fk_frames(q_b, params.jp, params.jr, fb)
         ta = age + k * dt
-        _interval_sets(hf, hi, hw, dy, ta, ta + dt, avail)
+        interval_sets(hf, hi, hw, dy, ta, ta + dt, avail)
         joint_steps(q_a, q_b, d, pre)
         near = False
         far = np.inf  # the smallest margin of the links left out

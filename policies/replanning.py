@@ -1,0 +1,389 @@
+"""Replanning around the human: the paper's via-points (C2) and ours (C3), which plan outside the
+region the shield would reject.
+
+C2 (paper Sec. III-A end, Alg. 1 lines 10-11)
+    At horizon steps 10 and 20 the predicted EE ball is checked against the human's *expected*
+    occupancy; where it meets it, the point is moved along the normal of the arm's plane until it
+    is just outside, and the MPC is solved again with those via-points. The via-point weight is
+    derived from the plan itself (:func:`via_weight`): ``c_x = f / (1 - f) S`` with ``S`` the
+    plan's measured stiffness at a via step, so that a via-point moves the plan by the fraction
+    ``f`` of the way asked (0.9 by default) whatever the units; the paper's ``c_x = 2e-3`` is inert
+    in SI units (README).
+
+C3 (ours, :class:`ShieldAwareReplanner`)
+    The shield rejects a plan when the robot's capsules over its short plan (one step and a
+    stop: about 30-70 ms) meet the human's *reachable* sets over the same time. C3 keeps the
+    robot's hand (the link capsules of the last two chain frames, which the fixed EE orientation
+    carries along with the EE: a simplification for link 6, which also turns a little) outside
+    that region at the time the robot gets there: at every ``steps``-th horizon step
+    the human is extrapolated at its measured velocity (for at most ``lookahead`` s) and the
+    shield's own sets over the plan duration the robot would then need are built around it
+    (every model the shield uses; per part the smallest, since the shield accepts a capsule that
+    misses any one of them). Predicted EE positions inside are moved out along the letter plane's
+    normal, away from the human (the letter keeps its shape in the plane: the pen is lifted
+    towards the robot), within the workspace box and at most ``max_detour``; the MPC then tracks
+    these via-points. Where no such detour exists, the speed is scaled as in speed-and-separation
+    monitoring: the proposal brakes in time to stop outside the region, and the robot waits (the
+    HSMM pauses) until the region clears, so that the shield does not have to stop it.
+
+Both are planning aids, not safety: the shield verifies whatever they propose.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from policies.mpc import TrackingMPC
+from safeshield_env.config import require
+from safeshield_env.geometry import Capsule
+from safeshield_env.human.sensor import Measurement
+from safeshield_env.robot.model import RobotModel
+from safeshield_env.shield.config import ShieldConfig
+from safeshield_env.shield.kernel import (
+    OK,
+    P_DV,
+    P_DY,
+    human_state,
+    interval_sets,
+    jit,
+    pack_human,
+    seg_dist,
+)
+from safeshield_env.shield.occupancy import HumanOccupancy
+
+#: Replanning modes: C1 none, C2 the paper's, C3 ours.
+MODES: tuple[str, ...] = ("none", "paper", "shield")
+
+
+def via_weight(
+    mpc: TrackingMPC,
+    xi: np.ndarray,
+    seq: np.ndarray,
+    steps: tuple[int, ...],
+    fraction: float = 0.9,
+    probe: float = 0.03,
+) -> float:
+    """Via-point weight ``c_x`` that moves the plan by ``fraction`` of a requested offset.
+
+    The MPC is linear-quadratic, so a via-point of weight ``c`` at step ``h`` pulls the plan's
+    position there by ``c / (c + S_h)`` of the offset asked, ``S_h`` being the plan's stiffness
+    at ``h`` (how much the tracking cost of all the other steps, through the dynamics, resists a
+    local deviation; the HSMM's precisions set it). One probe solve per step with a known
+    weight measures it: ``S_h = c (1 - f_0) / f_0``; the weight is then
+    ``fraction / (1 - fraction)`` times the median ``S_h``. The probe offset is taken across the
+    plan's velocity, where the tracking cost resists most.
+    """
+    require(0.0 < fraction < 1.0, "fraction", f"must be in (0, 1), got {fraction}")
+    _, base, _ = mpc.solve(xi, seq)
+    c_probe = 1e6
+    stiff = []
+    saved = mpc.c_x
+    try:
+        mpc.c_x = c_probe
+        for h in steps:
+            v = base[h, 3:]
+            e = np.cross(v, [0.0, 0.0, 1.0]) if np.linalg.norm(v) > 1e-6 else np.array([0, 1.0, 0])
+            e = e / np.linalg.norm(e)
+            target = base[h, :3] + probe * e
+            _, moved, _ = mpc.solve(xi, seq, via_points={h: (target, None)})
+            f0 = float((moved[h, :3] - base[h, :3]) @ e) / probe
+            if 0.0 < f0 < 1.0:
+                stiff.append(c_probe * (1.0 - f0) / f0)
+    finally:
+        mpc.c_x = saved
+    if not stiff:
+        return saved
+    return fraction / (1.0 - fraction) * float(np.median(stiff))
+
+
+@dataclass(frozen=True)
+class ShieldAwareConfig:
+    """Parameters of :class:`ShieldAwareReplanner` (C3).
+
+    Attributes
+    ----------
+    steps : int
+        Every ``steps``-th horizon step is checked (and may get a via-point).
+    margin : float
+        Clearance (m) kept between the EE ball and the region the shield would reject.
+    max_detour : float
+        Longest move (m) of a via-point off the letter's plane; farther means no detour.
+    lookahead : float
+        Longest time (s) the human is extrapolated at its measured velocity.
+    sensor_period : float
+        Age (s) a measurement may have when the shield uses it (one sensor period).
+    """
+
+    steps: int = 4
+    margin: float = 0.01
+    max_detour: float = 0.16
+    lookahead: float = 0.15
+    sensor_period: float = 1.0 / 60.0
+
+    def __post_init__(self) -> None:
+        require(self.steps >= 1, "steps", f"must be >= 1, got {self.steps}")
+        require(self.margin >= 0, "margin", f"must be >= 0, got {self.margin}")
+        require(self.max_detour >= 0, "max_detour", f"must be >= 0, got {self.max_detour}")
+        require(self.lookahead >= 0, "lookahead", f"must be >= 0, got {self.lookahead}")
+
+
+class ShieldAwareReplanner:
+    """C3: via-points and speed scaling that keep the EE ball out of what the shield rejects.
+
+    Parameters
+    ----------
+    shield : ShieldConfig
+        The shield's human model (its tracked-arm parts are used: the observation holds them).
+    dt, a_brake : float
+        Control period (s) and the fail-safe's braking deceleration (m/s^2).
+    ball_radius : float
+        hand : Capsule
+        The robot capsules that move with the EE, relative to the EE point (batch (L,)):
+        :func:`hand_capsules`.
+    workspace : (ndarray, ndarray)
+        Box the commanded EE stays in.
+    plane_normal : ndarray (3,)
+        Normal of the letter's drawing plane.
+    config : ShieldAwareConfig
+        Steps, margins.
+    """
+
+    def __init__(
+        self,
+        shield: ShieldConfig,
+        dt: float,
+        a_brake: float,
+        hand: Capsule,
+        workspace: tuple[np.ndarray, np.ndarray],
+        plane_normal: np.ndarray,
+        config: ShieldAwareConfig | None = None,
+    ):
+        self.config = config or ShieldAwareConfig()
+        self.occ = HumanOccupancy(dataclasses.replace(shield, model="arm"), "reachable")
+        self.dt, self.a_brake = float(dt), float(a_brake)
+        self.hand = hand
+        self._ha = np.ascontiguousarray(hand.a, dtype=float)
+        self._hb = np.ascontiguousarray(hand.b, dtype=float)
+        self._hr = np.ascontiguousarray(hand.radius, dtype=float)
+        occ = self.occ
+        self._hf, self._hi, self._hw = pack_human(
+            occ.accel, occ.speed, occ.part_inflation, occ.part_joints, occ.part_models
+        )
+        cfg = occ.config
+        self._prm = np.zeros(11)
+        self._prm[P_DY] = cfg.dy
+        self._prm[P_DV] = -1.0 if cfg.dv == "auto" else float(cfg.dv)
+        self.lo, self.hi = (np.asarray(b, dtype=float) for b in workspace)
+        n = np.asarray(plane_normal, dtype=float)
+        self.normal = n / np.linalg.norm(n)
+        #: Whether the last :meth:`limit_speed` held the robot back (the HSMM then pauses).
+        self.holding = False
+        #: Via-points of the last step: ``{h: (original, moved)}`` EE positions, for plotting.
+        self.last_via_points: dict[int, tuple[np.ndarray, np.ndarray]] = {}
+
+    # -- the region --------------------------------------------------------------------------
+    def plan_time(self, speed: np.ndarray) -> np.ndarray:
+        """Time (s) the shield's plan covers from EE ``speed`` (m/s): the measurement's age,
+        one step, the stop (whole steps at ``a_brake``)."""
+        stop = np.ceil(np.asarray(speed, dtype=float) / (self.a_brake * self.dt))
+        return self.config.sensor_period + (1.0 + stop) * self.dt
+
+    def region(self, meas: Measurement, t_ahead: np.ndarray, t_plan: np.ndarray) -> Capsule | None:
+        """The rejected region per part at ``t_ahead`` s from now (batch (H, P)): the shield's
+        sets over ``[0, t_plan]`` (its own kernel computes them) around the human extrapolated at
+        its measured velocity, the smallest of the part's models. None if the human is unknown."""
+        t_ahead = np.ascontiguousarray(t_ahead, dtype=float)
+        t_plan = np.ascontiguousarray(t_plan, dtype=float)
+        rows = self.occ.rows(meas.names)
+        h, p = len(t_plan), len(self.occ.parts)
+        ra, rb, rr = np.empty((h, p, 3)), np.empty((h, p, 3)), np.empty((h, p))
+        shift = np.minimum(t_ahead, self.config.lookahead)
+        pos = np.ascontiguousarray(meas.pos, dtype=float)
+        vel = np.ascontiguousarray(meas.vel, dtype=float)
+        ok = _region(
+            pos, vel, rows, self._hf, self._hi, self._hw, self._prm, t_plan, shift,
+            float(meas.diff_dt), ra, rb, rr,
+        )  # fmt: skip
+        return Capsule(ra, rb, rr) if ok else None
+
+    def gaps(self, ee: np.ndarray, caps: Capsule) -> np.ndarray:
+        """Smallest gap (m) between the hand placed at each EE point ``ee`` (N, 3) and the
+        region ``caps`` (batch (N, P), or (P,) for all points): (N,)."""
+        ee = np.ascontiguousarray(np.atleast_2d(ee), dtype=float)
+        ca, cb, cr = caps.a, caps.b, caps.radius
+        if cr.ndim == 1:
+            ca, cb, cr = (np.broadcast_to(z, (len(ee),) + z.shape) for z in (ca, cb, cr))
+        return _hand_gaps(
+            ee, self._ha, self._hb, self._hr, np.ascontiguousarray(ca),
+            np.ascontiguousarray(cb), np.ascontiguousarray(cr),
+        )  # fmt: skip
+
+    # -- via-points -----------------------------------------------------------------------
+    def via_points(self, meas: Measurement | None, traj: np.ndarray) -> dict[int, np.ndarray]:
+        """EE via-points moving the plan ``traj`` (N + 1, 6) out of the rejected region."""
+        self.last_via_points = {}
+        if meas is None:
+            return {}
+        steps = np.arange(self.config.steps, len(traj), self.config.steps)
+        speed = np.linalg.norm(traj[steps, 3:], axis=1)
+        caps = self.region(meas, steps * self.dt, self.plan_time(speed))
+        if caps is None:
+            return {}
+        ee = np.ascontiguousarray(traj[steps, :3])
+        near = self.gaps(ee, caps) < self.config.margin
+        out: dict[int, np.ndarray] = {}
+        lam = np.linspace(0.0, self.config.max_detour, 25)[1:]
+        for j in np.flatnonzero(near):
+            towards = 0.5 * (caps.a[j] + caps.b[j]).mean(axis=0) - ee[j]
+            d = -self.normal if float(towards @ self.normal) > 0.0 else self.normal
+            cand = ee[j] + lam[:, None] * d
+            inside = np.all((cand >= self.lo - 1e-9) & (cand <= self.hi + 1e-9), axis=1)
+            good = inside & (self.gaps(cand, caps[j]) >= self.config.margin)
+            if np.any(good):
+                moved = cand[int(np.argmax(good))]
+                out[int(steps[j])] = moved
+                self.last_via_points[int(steps[j])] = (ee[j], moved)
+        return out
+
+    # -- speed and separation -------------------------------------------------------------
+    def limit_speed(
+        self, meas: Measurement | None, x: np.ndarray, v: np.ndarray, u: np.ndarray
+    ) -> np.ndarray:
+        """``u`` (m/s^2) if the shield would accept it, as far as the hand is concerned: the
+        plan it starts (``u`` for one step, then the fail-safe stop) keeps the hand out of the
+        human's sets of every interval, as the shield checks it; else the first such of ``u``
+        without its component in the letter's plane (the detour alone), ``u`` scaled by 1/2,
+        1/4, 1/8; else braking along the velocity, or 0 at rest (the robot waits). Sets
+        :attr:`holding` when ``u`` was not kept as it is."""
+        self.holding = False
+        if meas is None:
+            return u
+        s = float(np.linalg.norm(v))
+        stop_u = -v / s * min(self.a_brake, s / self.dt) if s > 0.0 else np.zeros(3)
+        normal_part = (u @ self.normal) * self.normal
+        for cand in (u, normal_part, 0.5 * u, 0.25 * u, 0.125 * u):
+            if self._accepts(meas, x, v, cand):
+                return cand
+            self.holding = True
+        return stop_u
+
+    def _accepts(self, meas: Measurement, x: np.ndarray, v: np.ndarray, u: np.ndarray) -> bool:
+        """Whether the plan from ``(x, v)`` under ``u`` keeps the hand ``margin`` clear of the
+        human's sets interval by interval (the shield's check, for the hand alone)."""
+        dt = self.dt
+        v1 = v + u * dt
+        s1 = float(np.linalg.norm(v1))
+        m = int(math.ceil(s1 / (self.a_brake * dt) * (1.0 - 1e-12))) if s1 > 0.0 else 0
+        pts = [x, x + v * dt + 0.5 * u * dt * dt]
+        vel = v1
+        for _ in range(m):
+            sp = float(np.linalg.norm(vel))
+            brake = -vel / sp * min(self.a_brake, sp / dt) if sp > 0.0 else np.zeros(3)
+            pts.append(pts[-1] + vel * dt + 0.5 * brake * dt * dt)
+            vel = vel + brake * dt
+        pts = np.asarray(pts)
+        age = self.config.sensor_period
+        tb = age + dt * np.arange(1, len(pts))
+        caps = self.region(meas, np.zeros(len(tb)), tb)
+        if caps is None:
+            return True  # the human is unknown: the shield stops the robot anyway
+        travel = 0.5 * np.linalg.norm(np.diff(pts, axis=0), axis=1)
+        gap = np.minimum(self.gaps(pts[:-1], caps), self.gaps(pts[1:], caps)) - travel
+        return bool(np.all(gap > self.config.margin))
+
+
+@jit
+def _region(pos, vel, rows, hf, hi, hw, prm, t_plan, shift, diff_dt, ra, rb, rr):
+    """:meth:`ShieldAwareReplanner.region` with the shield kernel's own sets: per horizon step
+    ``h``, the sets over ``[0, t_plan[h]]``, per part the model of smallest radius, moved by
+    ``shift[h]`` times each joint's measured velocity. False if the human is unknown."""
+    status, avail = human_state(pos, vel, rows, hf, hi, hw, prm, diff_dt)
+    if status != OK:
+        return False
+    nj, np_ = hi[0], hi[1]
+    c0, r0 = 8 * nj, 17 * nj
+    for h in range(t_plan.shape[0]):
+        interval_sets(hf, hi, hw, prm[P_DY], 0.0, t_plan[h], avail)
+        for p in range(np_):
+            i0, i1 = hi[2 + 2 * p], hi[3 + 2 * p]
+            best, pick = np.inf, 0
+            for mi in range(3):
+                if hi[2 + 2 * np_ + 3 * p + mi] and (avail >> mi) & 1:
+                    r = max(hw[r0 + mi * nj + i0], hw[r0 + mi * nj + i1])
+                    if r < best:
+                        best, pick = r, mi
+            rr[h, p] = best + hf[2 * nj + p]
+            for i in range(3):
+                w0, w1 = hw[3 * nj + 3 * i0 + i], hw[3 * nj + 3 * i1 + i]
+                ra[h, p, i] = hw[c0 + 3 * (pick * nj + i0) + i] + shift[h] * w0
+                rb[h, p, i] = hw[c0 + 3 * (pick * nj + i1) + i] + shift[h] * w1
+    return True
+
+
+@jit
+def _hand_gaps(ee, ha, hb, hr, ca, cb, cr):
+    """Per EE point ``ee[n]``: the smallest gap between the hand capsules (relative to the EE)
+    and the region capsules ``(ca[n], cb[n], cr[n])`` (P,)."""
+    out = np.empty(ee.shape[0])
+    for n in range(ee.shape[0]):
+        g = np.inf
+        for k in range(hr.shape[0]):
+            ax, ay, az = ha[k, 0] + ee[n, 0], ha[k, 1] + ee[n, 1], ha[k, 2] + ee[n, 2]
+            bx, by, bz = hb[k, 0] + ee[n, 0], hb[k, 1] + ee[n, 1], hb[k, 2] + ee[n, 2]
+            for p in range(cr.shape[1]):
+                d = seg_dist(
+                    ax, ay, az, bx, by, bz, ca[n, p, 0], ca[n, p, 1], ca[n, p, 2],
+                    cb[n, p, 0], cb[n, p, 1], cb[n, p, 2],
+                )  # fmt: skip
+                g = min(g, d - hr[k] - cr[n, p])
+        out[n] = g
+    return out
+
+
+def hand_capsules(model: RobotModel, q: np.ndarray) -> Capsule:
+    """The link capsules of the last two chain frames at joints ``q``, relative to the EE point:
+    with the EE orientation held fixed they move with the EE (link 6 turns a little with the
+    last joint; the planner ignores that, the shield does not)."""
+    ee, _ = model.kinematics.ee_pose(np.asarray(q, dtype=float))
+    caps = model.capsules_at(q)
+    keep = np.array([c.frame >= model.dof - 1 for c in model.capsules])
+    return Capsule(caps.a[keep] - ee, caps.b[keep] - ee, caps.radius[keep])
+
+
+def ray_exit(p: np.ndarray, d: np.ndarray, a: np.ndarray, b: np.ndarray, r: float) -> float:
+    """Largest ``lam`` with ``p + lam d`` on the capsule ``(a, b, r)`` (``d`` unit, ``p`` inside):
+    the last exit over its cylinder and its two end balls (the capsule is their convex union)."""
+    best = 0.0
+    for c in (a, b):
+        w = p - c
+        bb = float(d @ w)
+        disc = bb * bb - (float(w @ w) - r * r)
+        if disc >= 0.0:
+            best = max(best, -bb + math.sqrt(disc))
+    axis = b - a
+    length = float(np.linalg.norm(axis))
+    if length > 1e-12:
+        e = axis / length
+        w = (p - a) - float((p - a) @ e) * e
+        dp = d - float(d @ e) * e
+        aa, bb, cc = float(dp @ dp), float(w @ dp), float(w @ w) - r * r
+        if aa > 1e-18 and bb * bb - aa * cc >= 0.0:
+            lam = (-bb + math.sqrt(bb * bb - aa * cc)) / aa
+            foot = float((p + lam * d - a) @ e)
+            if 0.0 <= foot <= length:
+                best = max(best, lam)
+    return best
+
+
+__all__ = [
+    "MODES",
+    "ShieldAwareConfig",
+    "ShieldAwareReplanner",
+    "hand_capsules",
+    "ray_exit",
+    "via_weight",
+]
