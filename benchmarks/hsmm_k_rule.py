@@ -88,7 +88,7 @@ def main() -> None:
     print("letter K  BIC         mean_mm max_mm cover_mm duration fit_s  (config K)")
     for letter in args.letters.split(","):
         cfg = load_policy_config(letter if letter in LETTERS else "M")
-        demos = make_demos(letter, source=args.demos, seed=cfg.demo_seed)
+        demos = make_demos(letter, source=args.demos)
         ref, _ = reference(demos)
         geo[letter] = geometry(ref, demos.dt)
         n = sum(len(d) for d in demos)

@@ -87,9 +87,10 @@ def run(
     """Closed-loop timing of ``stages``; returns the JSON-ready summary."""
     stages = stages if stages is not None else STAGES
     cfg = load_policy_config(letter)
-    hsmm = get_model(letter, cfg, cache_dir=cache_dir)
+    demos = generate_demos(letter)
+    hsmm = get_model(demos, cfg, cache_dir=cache_dir)
     mpc = make_mpc(hsmm, cfg)
-    ref, _ = reference(generate_demos(letter, seed=cfg.demo_seed))
+    ref, _ = reference(demos)
     a, b = mpc.A, mpc.B
     policy = HSMMMPCPolicy(hsmm, mpc, cfg, a_max=10.0, dt=mpc.dt)
     obs = np.zeros(OBS_SIZE)

@@ -17,6 +17,7 @@ naming it (exit code 2).
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import sys
 import time
@@ -32,9 +33,19 @@ LETTERS = ("S", "M", "C")
 EVAL_POLICIES = ("hsmm-mpc", "zero", "random")
 
 
+#: Help of ``--demos`` (every job that takes it).
+DEMOS_HELP = (
+    ".npz of demonstrations (2-D handwriting L_x [, L_dx] of shape (demos, T, 2), or 3-D "
+    "L_x / L_xi arrays; safeshield_env.task.letters.load_demo_file); default: generated S, M, C"
+)
+
+
 def _env_options(p: argparse.ArgumentParser, what: str = "") -> None:
-    """``--letter`` and ``--human``, the env options several jobs share."""
-    p.add_argument("--letter", choices=LETTERS, help=f"letter{what}")
+    """``--letter``, ``--demos`` and ``--human``, the env options several jobs share."""
+    p.add_argument(
+        "--letter", help=f"letter{what}: {', '.join(LETTERS)}, or with --demos any in the file"
+    )
+    p.add_argument("--demos", help=DEMOS_HELP)
     p.add_argument(
         "--human",
         help="motion spec (deepmimic:<clip>, a .csv/.bvh/.npz) or 'none'"
@@ -43,10 +54,12 @@ def _env_options(p: argparse.ArgumentParser, what: str = "") -> None:
 
 
 def _env_kwargs(args: argparse.Namespace) -> dict[str, Any]:
-    """The env keyword arguments of ``--letter`` / ``--human``."""
+    """The env keyword arguments of ``--letter`` / ``--demos`` / ``--human``."""
     kw: dict[str, Any] = {}
     if args.letter:
         kw["letter"] = args.letter
+    if args.demos:
+        kw["demos"] = args.demos
     if args.human:
         kw["human_motion"] = None if args.human == "none" else args.human
     return kw
@@ -63,16 +76,25 @@ def _add_demo(sub) -> None:
     d = sub.add_parser("demo", help="one episode with a scripted tracking controller")
     d.add_argument("--out", default="results/demo", help="output folder (default results/demo)")
     d.add_argument("--seed", type=int, default=0)
+    d.add_argument("--video", action="store_true", help=VIDEO_HELP.format("<out>/episode.mp4"))
     _env_options(d)
     d.set_defaults(func=_demo)
 
 
-def _demo(args: argparse.Namespace) -> int:
-    from policies.experiments.demo import run_demo
+#: Help of ``--video``.
+VIDEO_HELP = (
+    "also write {} (H.264): robot, human, the shield's reachable and the planner's expected "
+    "occupancy"
+)
 
-    summary = run_demo(args.out, seed=args.seed, **_env_kwargs(args))
+
+def _demo(args: argparse.Namespace) -> int:
+    from policies.experiments.demo import VIDEO_NAME, run_demo
+
+    summary = run_demo(args.out, seed=args.seed, video=args.video, **_env_kwargs(args))
     print(json.dumps(summary, indent=2))
-    print(f"wrote {args.out}/frame.png, {args.out}/paths.png, {args.out}/summary.json")
+    extra = f", {args.out}/{VIDEO_NAME}" if args.video else ""
+    print(f"wrote {args.out}/frame.png, {args.out}/paths.png, {args.out}/summary.json{extra}")
     return 0
 
 
@@ -85,19 +107,33 @@ def _add_reproduce(sub) -> None:
     p.add_argument("--out", default="results/paper")
     p.add_argument("--human", default=None, help="human motion spec (overrides the config)")
     p.add_argument("--seeds", type=int, default=None, help="number of placements (default: config)")
-    p.add_argument("--letters", default=None, help="comma-separated subset, e.g. M,C")
+    p.add_argument(
+        "--letters",
+        default=None,
+        help="comma-separated letters, e.g. M,C (default: the config's; with --demos every "
+        "letter of the file)",
+    )
+    p.add_argument("--demos", default=None, help=DEMOS_HELP)
     p.add_argument("--resume", action="store_true", help="skip cells already in <out>/cells")
+    p.add_argument(
+        "--video", action="store_true", help=VIDEO_HELP.format("<out>/videos/<L>_<C>_s<seed>.mp4")
+    )
     p.set_defaults(func=_reproduce)
 
 
 def _reproduce(args: argparse.Namespace) -> int:
     from policies.experiments.reproduce import load_experiment, reproduce
+    from safeshield_env.task.letters import file_letters
 
     over: dict[str, Any] = {"human_motion": args.human, "seeds": args.seeds}
     if args.letters:
         over["letters"] = [s.strip() for s in args.letters.split(",") if s.strip()]
+    elif args.demos:
+        over["letters"] = list(file_letters(args.demos))
     cfg = load_experiment(args.config, **over)
-    res = reproduce(cfg, args.out, resume=args.resume)
+    if args.demos:
+        cfg = dataclasses.replace(cfg, env={**cfg.env, "demos": args.demos})
+    res = reproduce(cfg, args.out, resume=args.resume, video=args.video)
     print((Path(args.out) / "table2.md").read_text())
     print((Path(args.out) / "table3.md").read_text())
     print(f"cells run: {res['cells_run']}, resumed: {res['cells_skipped']}; wrote {args.out}/")
@@ -107,9 +143,14 @@ def _reproduce(args: argparse.Namespace) -> int:
 # --- fit-hsmm ---------------------------------------------------------------------------------
 def _add_fit_hsmm(sub) -> None:
     p = sub.add_parser("fit-hsmm", help="fit and cache the HSMM of a letter")
-    p.add_argument("--letter", required=True, choices=LETTERS)
     p.add_argument(
-        "--config", default=None, help="policy config (default configs/policy/hsmm_<L>.yaml)"
+        "--letter", required=True, help=f"{', '.join(LETTERS)}, or with --demos any in the file"
+    )
+    p.add_argument("--demos", default=None, help=DEMOS_HELP)
+    p.add_argument(
+        "--config",
+        default=None,
+        help="policy config (default configs/policy/hsmm_<L>.yaml, else hsmm_default.yaml)",
     )
     p.add_argument(
         "--cache-dir", default=None, help="default $SAFESHIELD_CACHE_DIR or ~/.cache/safeshield"
@@ -119,12 +160,14 @@ def _add_fit_hsmm(sub) -> None:
 
 
 def _fit_hsmm(args: argparse.Namespace) -> int:
-    from policies.models import default_cache_dir, get_model, load_demos, load_policy_config
+    from policies.models import default_cache_dir, get_model, load_policy_config
+    from safeshield_env.envs.config import make_config
 
-    cfg = load_policy_config(args.config or args.letter)
+    # the demonstrations of the default env with this letter: the model from_env will load
+    demos = make_config(letter=args.letter, demos=args.demos).make_demos()
+    cfg = load_policy_config(args.config or demos.letter)
     t0 = time.perf_counter()
-    model = get_model(args.letter, cfg, cache_dir=args.cache_dir, refit=args.refit)
-    demos = load_demos(cfg)
+    model = get_model(demos, cfg, cache_dir=args.cache_dir, refit=args.refit)
     print(
         f"HSMM {args.letter}: K={model.n_states}, d_max={model.d_max}, "
         f"log-likelihood {model.log_likelihood_:.1f} over {len(demos)} demonstrations "

@@ -107,13 +107,15 @@ class HSMMMPCPolicy:
         cache_dir: str | None = None,
         **kwargs: Any,
     ) -> HSMMMPCPolicy:
-        """The policy for a DrawLetter env: the model of its letter, fitted on demonstrations
-        of the env's task (cached), its dt, acceleration limit, sensor rate and EE ball."""
+        """The policy for a DrawLetter env: the HSMM fitted on the env's own demonstrations
+        (``env.unwrapped.demos``, generated or from a file; cached), the letter's policy config
+        (:func:`~policies.models.load_policy_config`: K from ``hsmm_<L>.yaml``, else chosen from
+        the demonstrations), its dt, acceleration limit, sensor rate and EE ball."""
         base = env.unwrapped
         cfg = base.cfg
-        pcfg = policy_config if policy_config is not None else load_policy_config(cfg.letter)
-        task = dataclasses.replace(cfg.task, dt=base.dt)
-        model = get_model(cfg.letter, pcfg, task=task, cache_dir=cache_dir)
+        demos = base.demos
+        pcfg = policy_config if policy_config is not None else load_policy_config(demos.letter)
+        model = get_model(demos, pcfg, cache_dir=cache_dir)
         mpc = make_mpc(model, pcfg, dt=base.dt)
         return cls(
             model,

@@ -1,16 +1,18 @@
-"""Per-letter HSMM policy configs and fitted models, cached on disk.
+"""HSMM policy configs, the number of states K, and fitted models cached on disk.
 
-``configs/policy/hsmm_{S,M,C}.yaml`` hold :class:`HSMMPolicyConfig`; :func:`get_model` fits the
-HSMM on first use from the letter's demonstrations and caches it under
+``configs/policy/hsmm_<L>.yaml`` hold the :class:`HSMMPolicyConfig` of the letters S, M, C;
+every other letter (from a demonstration file) gets ``configs/policy/hsmm_default.yaml``, whose
+``n_states: auto`` chooses K from the demonstrations (:func:`default_n_states`). :func:`get_model`
+fits the HSMM on first use on the demonstrations it is given (the env's own,
+``env.unwrapped.demos``: generated or from a file) and caches it under
 ``$SAFESHIELD_CACHE_DIR`` (default ``~/.cache/safeshield/models``) or a given folder. The cache
-file name carries a hash of everything the fit depends on (policy config, task config, generator
-and model-format versions, and the data file's content for pbdlib data), so a changed config
-never returns a stale model. Files are written atomically (temporary file, then rename).
+file name carries a hash of everything the fit depends on (the demonstrations' content, the
+fit settings, K, the fit and model-format versions), so changed data or settings never return a
+stale model. Files are written atomically (temporary file, then rename).
 """
 
 from __future__ import annotations
 
-import dataclasses
 import hashlib
 import json
 import os
@@ -18,19 +20,13 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Literal
 
+import numpy as np
+
 from policies.hsmm import FIT_VERSION, HSMM, MODEL_FORMAT
 from policies.mpc import TrackingMPC
-from safeshield_env.config import config_path, from_mapping, load_yaml, require
+from safeshield_env.config import config_names, config_path, from_mapping, load_yaml, require
 from safeshield_env.errors import SafeShieldError
-from safeshield_env.task.letters import (
-    GENERATOR_VERSION,
-    LETTERS,
-    PBDLIB_FILE,
-    Demos,
-    LetterTaskConfig,
-    generate_demos,
-    load_pbdlib_letters,
-)
+from safeshield_env.task.letters import LETTER_NAME, Demos, reference
 
 #: Environment variable naming the model cache folder.
 CACHE_ENV = "SAFESHIELD_CACHE_DIR"
@@ -42,17 +38,15 @@ class HSMMPolicyConfig:
 
     Attributes
     ----------
-    letter : {"S", "M", "C"}
-    n_states : int
-        Number of HSMM states K (set per letter, empirically as in the paper).
+    letter : str
+        The letter's name (letters and digits: ``S``, ``A``, ``G2``...).
+    n_states : int or "auto"
+        Number of HSMM states K: set per letter (S, M, C empirically, as in the paper), or
+        ``"auto"``: :func:`default_n_states` of the demonstrations at fit time.
     n_restarts, max_iter, tol, reg, duration_reg, seed
         :class:`policies.hsmm.HSMM` learning parameters (``seed``: k-means restarts).
     observe, gate
         :class:`policies.hsmm.HSMM` online-update options (observation model, outlier gate).
-    demo_source : {"generated", "pbdlib"}
-        Demonstrations from :func:`generate_demos` (paper counts) or pbdlib's handwriting file.
-    demo_seed : int
-        Seed of the generated demonstrations.
     horizon : int
         MPC horizon N_p (steps).
     R : float
@@ -64,7 +58,7 @@ class HSMMPolicyConfig:
     """
 
     letter: str
-    n_states: int
+    n_states: int | Literal["auto"] = "auto"
     n_restarts: int = 8
     max_iter: int = 100
     tol: float = 1e-6
@@ -73,8 +67,6 @@ class HSMMPolicyConfig:
     seed: int = 0
     observe: Literal["position", "state"] = "position"
     gate: float | None = 8.0
-    demo_source: Literal["generated", "pbdlib"] = "generated"
-    demo_seed: int = 0
     horizon: int = 50
     R: float = 1e-8
     c_x: float = 2e-3
@@ -82,8 +74,16 @@ class HSMMPolicyConfig:
     via_steps: tuple[int, ...] = (10, 20)
 
     def __post_init__(self) -> None:
-        require(self.letter in LETTERS, "letter", f"{self.letter!r} is not one of {list(LETTERS)}")
-        require(self.n_states >= 2, "n_states", f"must be >= 2, got {self.n_states}")
+        require(
+            isinstance(self.letter, str) and LETTER_NAME.fullmatch(self.letter) is not None,
+            "letter",
+            f"must be a name of letters and digits, got {self.letter!r}",
+        )
+        require(
+            self.n_states == "auto" or (isinstance(self.n_states, int) and self.n_states >= 2),
+            "n_states",
+            f"must be an integer >= 2 or 'auto', got {self.n_states!r}",
+        )
         require(self.n_restarts >= 1, "n_restarts", f"must be >= 1, got {self.n_restarts}")
         require(self.max_iter >= 1, "max_iter", f"must be >= 1, got {self.max_iter}")
         require(self.tol >= 0, "tol", f"must be >= 0, got {self.tol}")
@@ -114,16 +114,68 @@ class HSMMPolicyConfig:
         }
 
 
-def load_policy_config(name: str, **overrides: Any) -> HSMMPolicyConfig:
-    """Load ``configs/policy/hsmm_<L>.yaml`` for a letter ``L``, or a named / path config.
+#: The policy config of letters without a ``configs/policy/hsmm_<L>.yaml`` of their own.
+DEFAULT_POLICY = "hsmm_default"
 
-    Keyword arguments override YAML values (validated the same way).
+
+def load_policy_config(name: str, **overrides: Any) -> HSMMPolicyConfig:
+    """The policy config of a letter, or a named / path config.
+
+    A letter's name ``L`` (letters and digits) loads ``configs/policy/hsmm_<L>.yaml`` (tried as
+    given, then upper-cased) when it is shipped, else :data:`DEFAULT_POLICY` for letter ``L``
+    (K chosen from the demonstrations). Anything else is a config name under
+    ``configs/policy`` or a YAML path. Keyword arguments override YAML values (validated the
+    same way).
     """
-    key = f"hsmm_{name.upper()}" if name.upper() in LETTERS else name
-    path = config_path("policy", key)
-    data = load_yaml(path)
+    data: dict[str, Any]
+    if isinstance(name, str) and LETTER_NAME.fullmatch(name):
+        shipped = config_names("policy")
+        key = next((f"hsmm_{n}" for n in (name, name.upper()) if f"hsmm_{n}" in shipped), None)
+        data = load_yaml(config_path("policy", key or DEFAULT_POLICY))
+        data.setdefault("letter", name)
+    else:
+        data = load_yaml(config_path("policy", name))
     data.update(overrides)
     return from_mapping(HSMMPolicyConfig, data, "policy")
+
+
+#: Path length (m) of the tracking reference per HSMM state in :func:`default_n_states`.
+PATH_PER_STATE = 0.08
+#: Range of K that :func:`default_n_states` keeps to.
+N_STATES_RANGE = (4, 16)
+
+
+def default_n_states(
+    demos: Demos,
+    per_state: float = PATH_PER_STATE,
+    bounds: tuple[int, int] = N_STATES_RANGE,
+) -> int:
+    """The number of HSMM states K for demonstrations without a configured K.
+
+    ``K = clip(round(L / per_state), *bounds)``: one state per 8 cm of the path of the
+    tracking reference (the time-aligned mean of the full demonstrations), i.e. at the default
+    drawing speed 0.25 m/s one state per 0.32 s (19 control steps).
+
+    Why (measured by ``benchmarks/hsmm_k_rule.py``, K in 4..16, closed loop HSMM + MPC without
+    a human, max distance to the reference): above a minimum (about 8 states for the generated
+    S and M, 4-6 for C and for pbdlib's handwriting) the error is flat within a few mm and not
+    monotone in K, while below it the generated M loses 21-23 mm and 45-61 % in duration. Plain
+    BIC does not choose (it keeps falling to K = 12-16, where the generated S and M lose their
+    timing: consecutive samples are not independent). The rule gives the shipped configs' K
+    for S (8) and M (12) and 7 for C (config 6; 5.0 vs 4.8 mm), and on pbdlib's S, M, C
+    9 / 12 / 9 with 4.1 / 4.9 / 7.9 mm (best K of the grid: 3.9 / 4.4 / 4.0 mm). It needs no
+    fitting and is deterministic. Caveat: it scales with the letter's size, which suits the
+    path's detail but not the duration model.
+    """
+    ref, _ = reference(demos)
+    length = float(np.linalg.norm(np.diff(ref[:, :3], axis=0), axis=1).sum())
+    lo, hi = bounds
+    return int(np.clip(round(length / per_state), lo, hi))
+
+
+def n_states_for(config: HSMMPolicyConfig, demos: Demos) -> int:
+    """K of ``config``, or :func:`default_n_states` of ``demos`` when it is ``"auto"``."""
+    return default_n_states(demos) if config.n_states == "auto" else int(config.n_states)
 
 
 def default_cache_dir() -> Path:
@@ -132,73 +184,63 @@ def default_cache_dir() -> Path:
     return Path(env) if env else Path.home() / ".cache" / "safeshield" / "models"
 
 
-def load_demos(config: HSMMPolicyConfig, task: LetterTaskConfig | None = None) -> Demos:
-    """The demonstrations a policy config learns from."""
-    task = task if task is not None else LetterTaskConfig()
-    if config.demo_source == "pbdlib":
-        return load_pbdlib_letters(config.letter, config=task)
-    return generate_demos(config.letter, task, seed=config.demo_seed)
+def demos_digest(demos: Demos) -> str:
+    """SHA-256 (hex) of the demonstrations' content: every array's values and shape, which
+    ones are full, and the sample period."""
+    h = hashlib.sha256()
+    h.update(json.dumps({"dt": demos.dt, "full": list(demos.is_full)}).encode())
+    for d in demos:
+        a = np.ascontiguousarray(d, dtype=np.float64)
+        h.update(repr(a.shape).encode())
+        h.update(a.tobytes())
+    return h.hexdigest()
 
 
-def model_key(config: HSMMPolicyConfig, task: LetterTaskConfig | None = None) -> str:
+def model_key(config: HSMMPolicyConfig, demos: Demos) -> str:
     """Hash of everything the fitted model depends on (hex, 16 characters)."""
-    task = task if task is not None else LetterTaskConfig()
-    fit_fields = {
-        "letter": config.letter,
-        "n_states": config.n_states,
-        "demo_source": config.demo_source,
-        "demo_seed": config.demo_seed,
-        **config.hsmm_kwargs(),
-    }
     payload: dict[str, Any] = {
-        "fit": fit_fields,
-        "task": dataclasses.asdict(task),
-        "generator_version": GENERATOR_VERSION,
+        "fit": {"n_states": n_states_for(config, demos), **config.hsmm_kwargs()},
+        "demos": demos_digest(demos),
         "fit_version": FIT_VERSION,
         "model_format": MODEL_FORMAT,
     }
-    if config.demo_source == "pbdlib":
-        try:
-            payload["data_sha256"] = hashlib.sha256(PBDLIB_FILE.read_bytes()).hexdigest()
-        except OSError:
-            payload["data_sha256"] = None  # load_demos will raise naming the file
     blob = json.dumps(payload, sort_keys=True, default=list).encode()
     return hashlib.sha256(blob).hexdigest()[:16]
 
 
 def get_model(
-    letter: str,
+    demos: Demos,
     config: HSMMPolicyConfig | None = None,
-    task: LetterTaskConfig | None = None,
     cache_dir: str | Path | None = None,
     refit: bool = False,
 ) -> HSMM:
-    """The fitted HSMM of ``letter``: loaded from the cache, or fitted and cached.
+    """The HSMM fitted on ``demos``: loaded from the cache, or fitted and cached.
 
     Parameters
     ----------
-    letter : {"S", "M", "C"}
+    demos : Demos
+        The demonstrations (e.g. ``env.unwrapped.demos``); their letter names the model.
     config : HSMMPolicyConfig, optional
-        Default ``load_policy_config(letter)``.
-    task : LetterTaskConfig, optional
-        Plane and demonstration generator parameters; default ``LetterTaskConfig()``.
+        Default ``load_policy_config(demos.letter)``; its letter must be the demonstrations'.
     cache_dir : path, optional
         Default :func:`default_cache_dir`.
     refit : bool
         Fit again even if a cached model exists (and overwrite it).
     """
-    letter = letter.upper() if isinstance(letter, str) else letter
-    config = config if config is not None else load_policy_config(str(letter))
+    letter = demos.letter
+    config = config if config is not None else load_policy_config(letter)
     if config.letter != letter:
-        raise SafeShieldError(f"get_model: config is for letter {config.letter!r}, not {letter!r}")
+        raise SafeShieldError(
+            f"get_model: config is for letter {config.letter!r}, demonstrations are of {letter!r}"
+        )
     cache = Path(cache_dir) if cache_dir is not None else default_cache_dir()
-    path = cache / f"hsmm_{letter}_{model_key(config, task)}.npz"
+    path = cache / f"hsmm_{letter}_{model_key(config, demos)}.npz"
     if path.is_file() and not refit:
         try:
             return HSMM.load(path)
         except SafeShieldError:
             pass  # unreadable (e.g. interrupted by an older writer): fit again, overwrite
-    model = HSMM(config.n_states, **config.hsmm_kwargs()).fit(load_demos(config, task))
+    model = HSMM(n_states_for(config, demos), **config.hsmm_kwargs()).fit(demos)
     model.save(path)
     return model
 

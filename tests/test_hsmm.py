@@ -15,7 +15,7 @@ from policies.models import (
     model_key,
 )
 from safeshield_env.errors import ConfigError, DemoDataError, SafeShieldError
-from safeshield_env.task.letters import LETTERS, LetterTaskConfig, generate_demos
+from safeshield_env.task.letters import LETTERS, Demos, LetterTaskConfig, generate_demos
 
 # A known left-to-right HSMM in 2-D: three well separated Gaussians, Gaussian durations.
 KNOWN = {
@@ -319,41 +319,46 @@ def test_policy_config_errors_name_the_field():
     with pytest.raises(ConfigError, match="via_steps"):
         HSMMPolicyConfig(letter="S", n_states=5, via_steps=(10, 60))
     with pytest.raises(ConfigError, match="letter"):
-        HSMMPolicyConfig(letter="Z", n_states=5)
+        HSMMPolicyConfig(letter="Z_1", n_states=5)
+    with pytest.raises(ConfigError, match="n_states"):
+        HSMMPolicyConfig(letter="Z", n_states=1)
     with pytest.raises(ConfigError, match="unknown policy config"):
         load_policy_config("nonexistent")
 
 
 def test_get_model_fits_once_then_loads_from_the_cache(tmp_path, monkeypatch):
     cfg = HSMMPolicyConfig(letter="C", n_states=5, n_restarts=1, max_iter=15)
-    first = get_model("C", cfg, cache_dir=tmp_path)
+    demos = generate_demos("C")
+    first = get_model(demos, cfg, cache_dir=tmp_path)
     files = sorted(tmp_path.iterdir())
-    assert len(files) == 1 and files[0].name == f"hsmm_C_{model_key(cfg)}.npz"
+    assert len(files) == 1 and files[0].name == f"hsmm_C_{model_key(cfg, demos)}.npz"
 
     def no_fit(self, *args, **kwargs):
         raise AssertionError("fitted again instead of loading the cache")
 
     monkeypatch.setattr(HSMM, "fit", no_fit)
-    again = get_model("C", cfg, cache_dir=tmp_path)
+    again = get_model(generate_demos("C"), cfg, cache_dir=tmp_path)  # equal content: cached
     assert np.array_equal(again.means, first.means)
     monkeypatch.undo()
     # Anything the fit depends on changes the key: another file, not a stale model.
-    other_task = LetterTaskConfig(height=0.2)
-    assert model_key(cfg, other_task) != model_key(cfg)
-    assert model_key(HSMMPolicyConfig(letter="C", n_states=6)) != model_key(cfg)
-    get_model(
-        "C", HSMMPolicyConfig(letter="C", n_states=4, n_restarts=1, max_iter=5), cache_dir=tmp_path
-    )
+    other_task = generate_demos("C", LetterTaskConfig(height=0.2))
+    assert model_key(cfg, other_task) != model_key(cfg, demos)
+    nudged = Demos([d.copy() for d in demos], "C", demos.is_full, demos.dt, "test")
+    nudged[1][5, 0] += 1e-9
+    assert model_key(cfg, nudged) != model_key(cfg, demos)
+    assert model_key(HSMMPolicyConfig(letter="C", n_states=6), demos) != model_key(cfg, demos)
+    quick = HSMMPolicyConfig(letter="C", n_states=4, n_restarts=1, max_iter=5)
+    get_model(demos, quick, cache_dir=tmp_path)
     assert len(list(tmp_path.iterdir())) == 2
     with pytest.raises(SafeShieldError, match="letter 'C'"):
-        get_model("S", cfg, cache_dir=tmp_path)
+        get_model(generate_demos("S"), cfg, cache_dir=tmp_path)
 
 
 def test_fit_on_the_real_handwriting(shared_data):
     """pbdlib's handwritten letters (../shared/data/letters) fit and decode like generated ones."""
-    from safeshield_env.task.letters import load_pbdlib_letters
+    from safeshield_env.task.letters import load_demo_file
 
-    demos = load_pbdlib_letters("C", path=shared_data / "letters" / "pbdlib_2Dletters_SMC.npz")
+    demos = load_demo_file("C", shared_data / "letters" / "pbdlib_2Dletters_SMC.npz")
     model = HSMM(6, n_restarts=1, max_iter=30, seed=0).fit(demos)
     assert np.isfinite(model.log_likelihood_)
     probs, loglik = model.forward(demos[0])

@@ -1,4 +1,4 @@
-"""Letter demonstrations: generator, pbdlib loader, reference."""
+"""Letter demonstrations: generator, loader of 2-D handwriting files, reference."""
 
 from __future__ import annotations
 
@@ -16,13 +16,12 @@ from safeshield_env.task.letters import (
     Demos,
     LetterTaskConfig,
     generate_demos,
-    load_pbdlib_letters,
+    load_demo_file,
     reference,
 )
 
-SHARED_LETTERS = (
-    Path(__file__).resolve().parents[2] / "shared" / "data" / "letters" / "pbdlib_2Dletters_SMC.npz"
-)
+#: The shared handwriting file, relative to the shared data folder.
+PBDLIB = ("letters", "pbdlib_2Dletters_SMC.npz")
 
 
 def _speed(d: np.ndarray) -> np.ndarray:
@@ -215,12 +214,11 @@ def test_reference_rejects_bad_input():
 # --- pbdlib loader ---------------------------------------------------------------------------
 
 
-def test_loader_on_the_shared_handwriting_file():
-    if not SHARED_LETTERS.is_file():
-        pytest.skip(f"shared data not found at {SHARED_LETTERS}")
+def test_loader_on_the_shared_handwriting_file(shared_data):
+    path = shared_data.joinpath(*PBDLIB)
     cfg = LetterTaskConfig()
     for letter, n in (("S", 15), ("M", 12), ("C", 14)):
-        demos = load_pbdlib_letters(letter, SHARED_LETTERS, cfg)
+        demos = load_demo_file(letter, path, cfg)
         assert len(demos) == n and all(demos.is_full)
         assert len({len(d) for d in demos}) == 1  # time-aligned: one common duration
         heights = [np.ptp(d[:, 2]) for d in demos]
@@ -251,7 +249,7 @@ def test_loader_lifts_scales_and_resamples_a_tiny_file(tmp_path):
         tmp_path / "tiny.npz", M_x=x, M_dx=np.gradient(x, 0.01, axis=1), dt=np.array(0.01)
     )
     cfg = LetterTaskConfig(center=(0.5, 0.0, 0.45), height=0.3)
-    demos = load_pbdlib_letters("M", path, cfg, duration=2.5)
+    demos = load_demo_file("M", path, cfg, duration=2.5)
     assert len(demos) == 2 and demos[0].shape == (int(2.5 / DT) + 1, 6)
     d0, d1 = demos
     assert np.ptp(d0[:, 2]) == pytest.approx(0.3, rel=1e-6)
@@ -276,17 +274,17 @@ def test_loader_lifts_scales_and_resamples_a_tiny_file(tmp_path):
 def test_loader_errors_name_the_file_and_array(tmp_path, arrays, match):
     path = _write_tiny(tmp_path / "bad.npz", **arrays)
     with pytest.raises(DemoDataError, match=match) as info:
-        load_pbdlib_letters("M", path)
+        load_demo_file("M", path)
     assert str(path) in str(info.value)
 
 
 def test_loader_missing_or_unreadable_file(tmp_path):
     with pytest.raises(DemoDataError, match="nope.npz not found"):
-        load_pbdlib_letters("S", tmp_path / "nope.npz")
+        load_demo_file("S", tmp_path / "nope.npz")
     junk = tmp_path / "junk.npz"
     junk.write_text("not a zip")
     with pytest.raises(DemoDataError, match="junk.npz"):
-        load_pbdlib_letters("S", junk)
+        load_demo_file("S", junk)
     good = _write_tiny(tmp_path / "good.npz", S_x=np.ones((1, 20, 2)))
     with pytest.raises(DemoDataError, match=r"'Q_x' missing.*letters in the file: \['S'\]"):
-        load_pbdlib_letters("Q", good)
+        load_demo_file("Q", good)

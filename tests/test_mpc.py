@@ -206,9 +206,10 @@ BOUNDS = {"S": (0.007, 0.02, 0.02), "M": (0.007, 0.014, 0.014), "C": (0.0035, 0.
 @pytest.mark.parametrize("letter", LETTERS)
 def test_closed_loop_reproduces_the_letter(tmp_path_factory, letter):
     cfg = load_policy_config(letter)
-    model = get_model(letter, cfg, cache_dir=tmp_path_factory.mktemp("models"))
+    demos = generate_demos(letter)
+    model = get_model(demos, cfg, cache_dir=tmp_path_factory.mktemp("models"))
     mpc = make_mpc(model, cfg)
-    ref, _ = reference(generate_demos(letter, seed=cfg.demo_seed))
+    ref, _ = reference(demos)
     xs = closed_loop(model, mpc, ref[0], cfg.horizon, max_steps=2 * len(ref))
     assert len(xs) < 2 * len(ref), "did not finish: final state at rest not reached"
     assert len(xs) > 0.8 * len(ref)  # it does not cut the letter short either

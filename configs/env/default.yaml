@@ -35,4 +35,4 @@ sensor:
 terminate_on_collision: true
 success_tolerance: 0.03
 demo_seed: 0
-demos: null                    # .npz of demonstrations (any letter), "pbdlib"; null: generated
+demos: null                    # path of an .npz of demonstrations (any letter); null: generated

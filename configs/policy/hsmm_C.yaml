@@ -10,8 +10,6 @@ duration_reg: 0.1    # relative spread added to the state durations
 seed: 0              # seed of the restarts
 observe: position    # online update observes x (see policies.hsmm.HSMM, 'observe')
 gate: 8.0            # ignore a measurement farther than 8 sigma from every state
-demo_source: generated
-demo_seed: 0
 horizon: 50          # N_p (paper)
 R: 1.0e-8            # input cost R I (paper)
 c_x: 2.0e-3          # via-point position weight (paper)

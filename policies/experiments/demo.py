@@ -10,18 +10,24 @@ from typing import Any
 import numpy as np
 
 from policies.experiments import plots
+from policies.experiments.video import episode_video
 from policies.scripted import TrackingController
 from safeshield_env.atomic import atomic_open
 from safeshield_env.envs.layout import OBS
 from safeshield_env.rollout import Step, run_episodes
 from safeshield_env.shield.factory import make_env
 
+#: The demo's video in its output folder.
+VIDEO_NAME = "episode.mp4"
 #: Every this many steps the human arm is drawn into ``paths.png`` (every third of them).
 ARM_EVERY = 20
 
 
-def run_demo(out: str | Path = "results/demo", seed: int = 0, **env_kwargs: Any) -> dict:
-    """Run the demo episode and write ``frame.png``, ``paths.png``, ``summary.json`` to ``out``.
+def run_demo(
+    out: str | Path = "results/demo", seed: int = 0, video: bool = False, **env_kwargs: Any
+) -> dict:
+    """Run the demo episode and write ``frame.png``, ``paths.png``, ``summary.json`` to ``out``
+    (with ``video`` also ``episode.mp4``: :mod:`policies.experiments.video`).
 
     The frame is rendered when half the reference time has passed (at the end if the episode
     ends earlier). Returns the summary dict (steps, return, success, contacts while moving,
@@ -48,7 +54,9 @@ def run_demo(out: str | Path = "results/demo", seed: int = 0, **env_kwargs: Any)
 
     try:
         policy = TrackingController(base.cfg.robot.a_max)
-        (stats,) = run_episodes(env, policy, seed=seed, on_step=record)
+        clip = out / VIDEO_NAME if video else None
+        with episode_video(clip, env, policy, record, title=f"demo {base.cfg.letter}") as hook:
+            (stats,) = run_episodes(env, policy, seed=seed, on_step=hook)
         if frame is None:
             frame = env.render()
     finally:

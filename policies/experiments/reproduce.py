@@ -23,6 +23,7 @@ from typing import Any
 import numpy as np
 
 from policies.experiments.plots import reproduction_figures
+from policies.experiments.video import episode_video
 from policies.hsmm_mpc import HSMMMPCPolicy
 from policies.models import load_policy_config
 from safeshield_env.atomic import atomic_open, atomic_path
@@ -174,8 +175,16 @@ class _CellRecorder:
         return base.time >= self.time_limit - 1e-9
 
 
-def run_cell(cfg: ExperimentConfig, letter: str, condition: str, seed_index: int = 0) -> dict:
-    """Run one reproduction; returns metrics and trajectories (JSON-serialisable lists)."""
+def run_cell(
+    cfg: ExperimentConfig,
+    letter: str,
+    condition: str,
+    seed_index: int = 0,
+    video: str | Path | None = None,
+) -> dict:
+    """Run one reproduction; returns metrics and trajectories (JSON-serialisable lists).
+    With ``video`` (a path) it also writes the reproduction's MP4 there
+    (:mod:`policies.experiments.video`)."""
     kwargs: dict[str, Any] = {**cfg.env, "letter": letter, "terminate_on_collision": False}
     # the experiment ends reproductions itself; the env's own truncation comes later
     kwargs["max_episode_steps"] = int(math.ceil((cfg.time_limit + 1.0) * 60.0))
@@ -191,7 +200,9 @@ def run_cell(cfg: ExperimentConfig, letter: str, condition: str, seed_index: int
         pcfg = load_policy_config(letter, **cfg.policy)
         policy = HSMMMPCPolicy.from_env(env, via_points=(condition == "C2"), policy_config=pcfg)
         rec = _CellRecorder(policy, cfg.time_limit, cfg.rest_speed)
-        (stats,) = run_episodes(env, policy, seed=cfg.seed + seed_index, on_step=rec)
+        title = f"{letter} {condition} seed {seed_index}"
+        with episode_video(video, env, policy, rec, title=title) as hook:
+            (stats,) = run_episodes(env, policy, seed=cfg.seed + seed_index, on_step=hook)
         verify_ns = env.verify_times_ns if isinstance(env, ShieldWrapper) else []
     finally:
         env.close()
@@ -355,9 +366,11 @@ def reproduce(
     out: str | Path = "results/paper",
     resume: bool = False,
     progress: bool = True,
+    video: bool = False,
 ) -> dict[str, Any]:
     """Run every cell (skipping finished ones with ``resume``), then write the tables and
-    figures. Returns ``{"table2": rows, "table3": rows, "cells_run": n, "cells_skipped": m}``."""
+    figures; with ``video`` each cell run also writes ``<out>/videos/<L>_<C>_s<seed>.mp4``.
+    Returns ``{"table2": rows, "table3": rows, "cells_run": n, "cells_skipped": m}``."""
     out = Path(out)
     cell_dir = out / "cells"
     todo = [
@@ -385,7 +398,8 @@ def reproduce(
                 pass  # a damaged cell is run again
         if bar:
             bar.set_postfix_str(f"{letter} {cond} seed {s}")
-        cell = run_cell(cfg, letter, cond, s)
+        clip = out / "videos" / f"{letter}_{cond}_s{s}.mp4" if video else None
+        cell = run_cell(cfg, letter, cond, s, video=clip)
         with atomic_open(path) as f:
             json.dump(cell, f)
         cells.append(cell)

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -10,7 +11,7 @@ from safeshield_env.human.loaders.cleaning import HumanFilterConfig
 from safeshield_env.human.motion import HumanPlacement
 from safeshield_env.human.sensor import SensorConfig
 from safeshield_env.robot.config import RobotConfig
-from safeshield_env.task.letters import LetterTaskConfig
+from safeshield_env.task.letters import Demos, LetterTaskConfig, make_demos
 
 
 @dataclass(frozen=True)
@@ -67,8 +68,9 @@ class EnvConfig:
     demo_seed : int
         Seed of the demonstration generator (the reference is their mean).
     demos : str or None
-        Demonstrations from an ``.npz`` file instead of the generator (``"pbdlib"``: the shared
-        handwriting file); formats in :func:`safeshield_env.task.letters.load_demo_file`.
+        Path of an ``.npz`` file of demonstrations to use instead of the generator (e.g. the
+        shared ``data/letters/pbdlib_2Dletters_SMC.npz``); formats in
+        :func:`safeshield_env.task.letters.load_demo_file`.
     """
 
     letter: str = "M"
@@ -102,6 +104,12 @@ class EnvConfig:
     def dt(self) -> float:
         """Control period (s)."""
         return 1.0 / self.control_rate_hz
+
+    def make_demos(self) -> Demos:
+        """The task's demonstrations (generated, or from :attr:`demos`) at the control period:
+        what the env tracks and what the nominal policy is fitted on."""
+        task = dataclasses.replace(self.task, dt=self.dt)
+        return make_demos(self.letter, task, source=self.demos, seed=self.demo_seed)
 
 
 def make_config(config: str | None = None, **overrides: Any) -> EnvConfig:

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import dataclasses
 from typing import Any
 
 import gymnasium as gym
@@ -17,6 +16,7 @@ from safeshield_env.human.motion import ARM, place
 from safeshield_env.human.sensor import Measurement, Sensor, SensorConfig
 from safeshield_env.robot import DoubleIntegrator, RobotConfig, RobotModel, saturate
 from safeshield_env.sim.arm import Arm
+from safeshield_env.sim.camera import Camera
 from safeshield_env.sim.human_body import HumanBody
 from safeshield_env.sim.simulation import Simulation
 from safeshield_env.task import letters
@@ -119,15 +119,14 @@ class DrawLetterEnv(gym.Env):
             )
         self.cfg: EnvConfig = make_config(config, **overrides)
         self.render_mode = render_mode
+        #: The camera of :meth:`render` (replace it for another view or size).
+        self.camera = Camera()
         self.dt = self.cfg.dt
         self.action_space = gym.spaces.Box(-1.0, 1.0, (3,), np.float32)
         # Finite but generous bounds (m, m/s): nothing in the scene comes near them.
         self.observation_space = gym.spaces.Box(-OBS_BOUND, OBS_BOUND, (OBS_SIZE,), np.float32)
 
-        task = dataclasses.replace(self.cfg.task, dt=self.dt)
-        self.demos = letters.make_demos(
-            self.cfg.letter, task, source=self.cfg.demos, seed=self.cfg.demo_seed
-        )
+        self.demos = self.cfg.make_demos()
         self.ref, self.ref_duration = letters.reference(self.demos, self.dt)
 
         self.motion: MotionSource | None = motion
@@ -366,7 +365,7 @@ class DrawLetterEnv(gym.Env):
     def render(self):
         if self.render_mode != "rgb_array":
             return None
-        return self.sim.render(480, 360, eye=(1.6, -1.4, 1.2), target=(0.5, 0.1, 0.45))
+        return self.sim.render(self.camera)
 
     def close(self):
         sim = getattr(self, "sim", None)

@@ -4,6 +4,7 @@ This is the only subpackage that imports ``pybullet`` (a test scans the package 
 """
 
 from safeshield_env.sim.arm import Arm
+from safeshield_env.sim.camera import Camera
 from safeshield_env.sim.human_body import HumanBody
 from safeshield_env.sim.humanoid import posed_link_positions
 from safeshield_env.sim.simulation import DATA_DIR, ContactPoint, JointInfo, Simulation
@@ -11,6 +12,7 @@ from safeshield_env.sim.simulation import DATA_DIR, ContactPoint, JointInfo, Sim
 __all__ = [
     "DATA_DIR",
     "Arm",
+    "Camera",
     "ContactPoint",
     "HumanBody",
     "JointInfo",

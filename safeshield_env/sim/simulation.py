@@ -23,6 +23,7 @@ import pybullet
 
 from safeshield_env.assets import DATA_DIR
 from safeshield_env.errors import SafeShieldError
+from safeshield_env.sim.camera import Camera
 
 Vec3 = Sequence[float]
 
@@ -329,25 +330,15 @@ class Simulation:
         return best
 
     # -- rendering --------------------------------------------------------------------------
-    def render(
-        self,
-        width: int,
-        height: int,
-        eye: Vec3,
-        target: Vec3,
-        up: Vec3 = (0.0, 0.0, 1.0),
-        fov_deg: float = 50.0,
-        near: float = 0.05,
-        far: float = 6.0,
-    ) -> np.ndarray:
-        """An RGB image ``(height, width, 3)`` uint8 from a pinhole camera (CPU renderer)."""
-        cid = self._id
-        view = pybullet.computeViewMatrix(list(eye), list(target), list(up), physicsClientId=cid)
-        proj = pybullet.computeProjectionMatrixFOV(
-            fov=fov_deg, aspect=width / height, nearVal=near, farVal=far, physicsClientId=cid
-        )
+    def render(self, camera: Camera) -> np.ndarray:
+        """An RGB image ``(camera.height, camera.width, 3)`` uint8 (CPU renderer, headless)."""
         img = pybullet.getCameraImage(
-            width, height, view, proj, renderer=pybullet.ER_TINY_RENDERER, physicsClientId=cid
+            camera.width,
+            camera.height,
+            camera.view_matrix(),
+            camera.projection_matrix(),
+            renderer=pybullet.ER_TINY_RENDERER,
+            physicsClientId=self._id,
         )
-        rgba = np.reshape(np.asarray(img[2], dtype=np.uint8), (height, width, 4))
+        rgba = np.reshape(np.asarray(img[2], dtype=np.uint8), (camera.height, camera.width, 4))
         return rgba[:, :, :3].copy()

@@ -16,10 +16,11 @@ Two sources give the same format:
   full and partial demonstrations, S: (1, 6), M: (1, 6), C: (3, 3); a partial one is a
   contiguous slice of a full drawing that starts part-way or ends early (as pbdlib's partial
   demonstrations), so it does not start, or does not end, at rest.
-* :func:`load_demo_file`: demonstrations of any letter from an ``.npz`` file, either 2-D
-  handwriting in pbdlib's format (``../shared/data/letters``; :func:`load_pbdlib_letters`),
-  lifted into the same plane, scaled to the same height and resampled to ``dt``, or 3-D
-  ``[x, xdot]`` arrays in the world frame, resampled to ``dt``.
+* :func:`load_demo_file`: demonstrations of any letter from an ``.npz`` file given by its
+  path, either 2-D handwriting in pbdlib's format (e.g. the shared
+  ``data/letters/pbdlib_2Dletters_SMC.npz``), lifted into the same plane, scaled to the same
+  height and resampled to ``dt``, or 3-D ``[x, xdot]`` arrays in the world frame, resampled
+  to ``dt``.
 
 :func:`make_demos` picks one of the two (the env's ``demos`` option).
 
@@ -52,10 +53,6 @@ DT: float = 1.0 / 60.0
 LETTERS: tuple[str, ...] = ("S", "M", "C")
 #: (full, partial) demonstration counts of the paper, Sec. IV.
 PAPER_COUNTS: dict[str, tuple[int, int]] = {"S": (1, 6), "M": (1, 6), "C": (3, 3)}
-#: Where the shared pbdlib handwriting file lives relative to the repository (``<repo>/../shared``).
-PBDLIB_FILE: Path = (
-    Path(__file__).resolve().parents[3] / "shared" / "data" / "letters" / "pbdlib_2Dletters_SMC.npz"
-)
 #: Bumped whenever the generator's output for given parameters changes (model caches key on it).
 GENERATOR_VERSION: int = 2
 
@@ -406,17 +403,10 @@ def generate_demos(
 
 # --- demonstrations from files ----------------------------------------------------------------
 
-#: ``demos=`` shorthand for :data:`PBDLIB_FILE`.
-PBDLIB_ALIAS = "pbdlib"
 #: Sample period (s) of a demonstration file without a ``dt`` array (pbdlib's).
 FILE_DT = 0.01
-_NAME = re.compile(r"[A-Za-z0-9]+")
-
-
-def _file_path(path: str | Path | None) -> Path:
-    if path is None or str(path) == PBDLIB_ALIAS:
-        return PBDLIB_FILE
-    return Path(path)
+#: What a letter's name may be in a file (and in a policy config): letters and digits.
+LETTER_NAME = re.compile(r"[A-Za-z0-9]+")
 
 
 def _read_arrays(path: Path) -> dict[str, np.ndarray]:
@@ -429,11 +419,11 @@ def _read_arrays(path: Path) -> dict[str, np.ndarray]:
         raise DemoDataError(f"{path}: not a readable .npz file ({exc})") from None
 
 
-def file_letters(path: str | Path | None = None) -> tuple[str, ...]:
+def file_letters(path: str | Path) -> tuple[str, ...]:
     """Letters a demonstration file holds (names ``L`` of its ``L_x`` / ``L_xi`` arrays)."""
-    arrays = _read_arrays(_file_path(path))
+    arrays = _read_arrays(Path(path))
     names = {k.rsplit("_", 1)[0] for k in arrays if k.endswith(("_x", "_xi"))}
-    return tuple(sorted(n for n in names if _NAME.fullmatch(n)))
+    return tuple(sorted(n for n in names if LETTER_NAME.fullmatch(n)))
 
 
 def _array(arrays: dict[str, np.ndarray], path: Path, key: str) -> np.ndarray:
@@ -459,7 +449,7 @@ def _resample(
 
 def load_demo_file(
     letter: str,
-    path: str | Path | None = None,
+    path: str | Path,
     config: LetterTaskConfig | None = None,
     duration: float | None = None,
 ) -> Demos:
@@ -469,7 +459,7 @@ def load_demo_file(
     given, then upper-cased):
 
     ``L_x`` of shape ``(N, T, 2)``, optional ``L_dx`` of the same shape
-        2-D handwriting, pbdlib's format (``/work/shared/data/letters``). Lifted into the
+        2-D handwriting, pbdlib's format (the shared ``data/letters`` files). Lifted into the
         drawing plane of ``config``; all demonstrations get the same scale (their median
         vertical extent becomes ``config.height``) and the same centre (of their common bounding
         box), so their natural variation is kept; they share one time scale too (by default the
@@ -492,8 +482,8 @@ def load_demo_file(
     ----------
     letter : str
         The letter (any name the file has).
-    path : str or Path, optional
-        The file; default (or ``"pbdlib"``) :data:`PBDLIB_FILE`.
+    path : str or Path
+        The ``.npz`` file.
     config : LetterTaskConfig, optional
         Plane, size, speed and ``dt``.
     duration : float, optional
@@ -511,8 +501,8 @@ def load_demo_file(
         has), wrong shape or dtype, NaN/inf, bad ``dt``, zero extent.
     """
     cfg = config if config is not None else LetterTaskConfig()
-    path = _file_path(path)
-    if not (isinstance(letter, str) and _NAME.fullmatch(letter)):
+    path = Path(path)
+    if not (isinstance(letter, str) and LETTER_NAME.fullmatch(letter)):
         raise DemoDataError(f"{path}: letter must be a name of letters and digits, got {letter!r}")
     arrays = _read_arrays(path)
     name = next(
@@ -587,17 +577,6 @@ def load_demo_file(
     return Demos(demos, name, is_full, cfg.dt, f"{path}:{key}")
 
 
-def load_pbdlib_letters(
-    letter: str,
-    path: str | Path | None = None,
-    config: LetterTaskConfig | None = None,
-    duration: float | None = None,
-) -> Demos:
-    """pbdlib's 2-D handwritten letters lifted into the drawing plane (:func:`load_demo_file`
-    of :data:`PBDLIB_FILE` by default)."""
-    return load_demo_file(letter, path, config, duration)
-
-
 def make_demos(
     letter: str,
     config: LetterTaskConfig | None = None,
@@ -613,8 +592,7 @@ def make_demos(
     config : LetterTaskConfig, optional
         Plane, size, speed, ``dt``.
     source : str or Path, optional
-        ``None``: :func:`generate_demos` (seeded); a path (or ``"pbdlib"``):
-        :func:`load_demo_file`.
+        ``None``: :func:`generate_demos` (seeded); a path: :func:`load_demo_file`.
     seed : int or numpy.random.Generator
         Seed of the generator (unused for files).
     """

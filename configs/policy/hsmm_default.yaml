@@ -1,0 +1,16 @@
+# HSMM-MPC policy of every letter without its own hsmm_<L>.yaml (policies.models.HSMMPolicyConfig),
+# e.g. the letters of a demonstration file; the same settings as hsmm_S/M/C.yaml but for K.
+n_states: auto       # K from the demonstrations: policies.models.default_n_states (8 cm of path per state)
+n_restarts: 8        # k-means initialisations; the best log-likelihood is kept
+max_iter: 100
+tol: 1.0e-6
+reg: 0.003         # covariance floor, relative to the position / velocity variance of the data
+duration_reg: 0.1    # relative spread added to the state durations
+seed: 0              # seed of the restarts
+observe: position    # online update observes x (see policies.hsmm.HSMM, 'observe')
+gate: 8.0            # ignore a measurement farther than 8 sigma from every state
+horizon: 50          # N_p (paper)
+R: 1.0e-8            # input cost R I (paper)
+c_x: 2.0e-3          # via-point position weight (paper)
+c_xdot: 0.0          # via-point velocity weight (paper)
+via_steps: [10, 20]  # potential via-points at these horizon steps (paper)
