@@ -122,15 +122,17 @@ class HSMMMPCPolicy:
         cache_dir: str | None = None,
         **kwargs: Any,
     ) -> HSMMMPCPolicy:
-        """The policy for a DrawLetter env: the model of its letter, fitted on demonstrations
-        of the env's task (cached), its dt, acceleration limit, sensor rate and EE ball; for
-        C2/C3 the via-point weight derived from the plan (:func:`via_weight`), for C3 the
-        shield's model (the env's own shield's when it has one, else the default preset)."""
+        """The policy for a DrawLetter env: the HSMM fitted on the env's own demonstrations
+        (``env.unwrapped.demos``, generated or from a file; cached), the letter's policy config
+        (:func:`~policies.models.load_policy_config`: K from ``hsmm_<L>.yaml``, else chosen from
+        the demonstrations), its dt, acceleration limit, sensor rate and EE ball; for C2/C3 the
+        via-point weight derived from the plan (:func:`~policies.replanning.via_weight`), for C3
+        the shield's model (the env's own shield's when it has one, else the default preset)."""
         base = env.unwrapped
         cfg = base.cfg
-        pcfg = policy_config if policy_config is not None else load_policy_config(cfg.letter)
-        task = dataclasses.replace(cfg.task, dt=base.dt)
-        model = get_model(cfg.letter, pcfg, task=task, cache_dir=cache_dir)
+        demos = base.demos
+        pcfg = policy_config if policy_config is not None else load_policy_config(demos.letter)
+        model = get_model(demos, pcfg, cache_dir=cache_dir)
         mpc = make_mpc(model, pcfg, dt=base.dt)
         if replanning != "none" and pcfg.c_x_fraction is not None:
             m = copy.deepcopy(model)
@@ -169,6 +171,8 @@ class HSMMMPCPolicy:
     def reset(self) -> None:
         """Start a new episode (single-env use of :meth:`__call__`)."""
         self._models.pop(0, None)
+        if self.shield_aware is not None:
+            self.shield_aware.reset()
 
     def __call__(self, obs: np.ndarray) -> np.ndarray:
         """Normalised action for one observation (state kept inside; see :meth:`reset`)."""

@@ -116,6 +116,12 @@ class ShieldAwareConfig:
         Longest time (s) the human is extrapolated at its measured velocity.
     sensor_period : float
         Age (s) a measurement may have when the shield uses it (one sensor period).
+    max_hold : float
+        Longest wait (s) for the region to clear; then the proposal is passed on unchanged for
+        ``yield_time`` s and the shield alone handles the human (as in C1), so that a person
+        who stays in the way does not stop the task for good.
+    yield_time : float
+        How long (s) the planner stands aside after a wait of ``max_hold``.
     """
 
     steps: int = 4
@@ -123,12 +129,16 @@ class ShieldAwareConfig:
     max_detour: float = 0.16
     lookahead: float = 0.15
     sensor_period: float = 1.0 / 60.0
+    max_hold: float = 0.5
+    yield_time: float = 0.5
 
     def __post_init__(self) -> None:
         require(self.steps >= 1, "steps", f"must be >= 1, got {self.steps}")
         require(self.margin >= 0, "margin", f"must be >= 0, got {self.margin}")
         require(self.max_detour >= 0, "max_detour", f"must be >= 0, got {self.max_detour}")
         require(self.lookahead >= 0, "lookahead", f"must be >= 0, got {self.lookahead}")
+        require(self.max_hold >= 0, "max_hold", f"must be >= 0, got {self.max_hold}")
+        require(self.yield_time >= 0, "yield_time", f"must be >= 0, got {self.yield_time}")
 
 
 class ShieldAwareReplanner:
@@ -184,6 +194,13 @@ class ShieldAwareReplanner:
         self.holding = False
         #: Via-points of the last step: ``{h: (original, moved)}`` EE positions, for plotting.
         self.last_via_points: dict[int, tuple[np.ndarray, np.ndarray]] = {}
+        self._held = 0  # consecutive steps held back
+        self._free = 0  # steps left standing aside after a wait of max_hold
+
+    def reset(self) -> None:
+        """Start a new episode."""
+        self.holding = False
+        self._held = self._free = 0
 
     # -- the region --------------------------------------------------------------------------
     def plan_time(self, speed: np.ndarray) -> np.ndarray:
@@ -258,10 +275,19 @@ class ShieldAwareReplanner:
         human's sets of every interval, as the shield checks it; else the first such of ``u``
         without its component in the letter's plane (the detour alone), ``u`` scaled by 1/2,
         1/4, 1/8; else braking along the velocity, or 0 at rest (the robot waits). Sets
-        :attr:`holding` when ``u`` was not kept as it is."""
+        :attr:`holding` when ``u`` was not kept as it is. After ``max_hold`` s of holding,
+        ``u`` passes unchanged for ``yield_time`` s (the shield then decides alone)."""
         self.holding = False
-        if meas is None:
+        if meas is None or self._free > 0:
+            self._free = max(self._free - 1, 0)
             return u
+        cand = self._limit(meas, x, v, u)
+        self._held = self._held + 1 if self.holding else 0
+        if self._held * self.dt > self.config.max_hold:
+            self._held, self._free = 0, int(round(self.config.yield_time / self.dt))
+        return cand
+
+    def _limit(self, meas: Measurement, x: np.ndarray, v: np.ndarray, u: np.ndarray) -> np.ndarray:
         s = float(np.linalg.norm(v))
         stop_u = -v / s * min(self.a_brake, s / self.dt) if s > 0.0 else np.zeros(3)
         normal_part = (u @ self.normal) * self.normal

@@ -2,13 +2,18 @@
 
 from __future__ import annotations
 
+import os
 from pathlib import Path
 
 import numpy as np
 import pytest
 
-#: ``<repo>/../shared/data``: CI clones the repo elsewhere with shared/ beside it.
-SHARED_DATA = Path(__file__).resolve().parents[2] / "shared" / "data"
+#: ``<repo>/../shared/data``: CI clones the repo elsewhere with shared/ beside it;
+#: ``$SAFESHIELD_SHARED_DATA`` points elsewhere (e.g. from a git worktree).
+SHARED_DATA = Path(
+    os.environ.get("SAFESHIELD_SHARED_DATA")
+    or Path(__file__).resolve().parents[2] / "shared" / "data"
+)
 
 
 @pytest.fixture
@@ -30,4 +35,28 @@ def write_static_arm(path: Path, shoulder, elbow, wrist, duration: float = 20.0)
         elbow=ones * np.asarray(elbow),
         wrist=ones * np.asarray(wrist),
     )
+    return path
+
+
+def write_letters_file(path: Path, n_demos: int = 3, n: int = 120, dt: float = 0.01) -> Path:
+    """A tiny 2-D handwriting file in pbdlib's format with two letters: ``A`` (up and down, an
+    inverted V) and ``G`` (an arc), ``n_demos`` demonstrations each, at rest at both ends."""
+    rng = np.random.default_rng(0)
+    tau = np.arange(n) * dt / ((n - 1) * dt)
+    s = 0.5 - 0.5 * np.cos(np.pi * tau)  # rest at both ends
+    arrays = {}
+    for name in ("A", "G"):
+        demos = []
+        for _ in range(n_demos):
+            a = 1.0 + 0.05 * rng.standard_normal()
+            if name == "A":
+                x = np.stack([2.0 * s - 1.0, 2.0 * (1.0 - np.abs(2.0 * s - 1.0))], axis=1) * a
+            else:
+                th = np.radians(40.0 + 260.0 * s)
+                x = np.stack([np.cos(th), np.sin(th)], axis=1) * a
+            demos.append(x)
+        x = np.stack(demos)
+        arrays[f"{name}_x"] = x
+        arrays[f"{name}_dx"] = np.gradient(x, dt, axis=1)
+    np.savez(path, dt=np.array(dt), **arrays)
     return path
