@@ -16,9 +16,9 @@ $(STAMP): $(BIN)/python pyproject.toml
 	$(BIN)/pip install --quiet -e '.[dev]'
 	touch $(STAMP)
 
-# The main job: the paper's experiment on the embedded defaults (Table II, III, Fig. 5).
+# The main job: the paper's experiment on the embedded default scenario, C0-C3 (Table II, III, Fig. 5).
 demo: $(STAMP)
-	$(BIN)/safeshield reproduce --out results/paper
+	$(BIN)/safeshield reproduce --out results/default
 
 test: $(STAMP)
 	$(BIN)/python -m pytest

@@ -102,9 +102,11 @@ def _demo(args: argparse.Namespace) -> int:
 def _add_reproduce(sub) -> None:
     p = sub.add_parser("reproduce", help="the paper's experiment: Table II, Table III, Fig. 5")
     p.add_argument(
-        "--config", default=None, help="experiment YAML (default configs/experiments/paper.yaml)"
+        "--config",
+        default=None,
+        help="experiment: a name under configs/experiments (default: default) or a YAML path",
     )
-    p.add_argument("--out", default="results/paper")
+    p.add_argument("--out", default="results/default")
     p.add_argument("--human", default=None, help="human motion spec (overrides the config)")
     p.add_argument("--seeds", type=int, default=None, help="number of placements (default: config)")
     p.add_argument(

@@ -209,12 +209,20 @@ class ShieldAwareReplanner:
         stop = np.ceil(np.asarray(speed, dtype=float) / (self.a_brake * self.dt))
         return self.config.sensor_period + (1.0 + stop) * self.dt
 
-    def region(self, meas: Measurement, t_ahead: np.ndarray, t_plan: np.ndarray) -> Capsule | None:
+    def region(
+        self,
+        meas: Measurement,
+        t_ahead: np.ndarray,
+        t_plan: np.ndarray,
+        t_from: np.ndarray | None = None,
+    ) -> Capsule | None:
         """The rejected region per part at ``t_ahead`` s from now (batch (H, P)): the shield's
-        sets over ``[0, t_plan]`` (its own kernel computes them) around the human extrapolated at
-        its measured velocity, the smallest of the part's models. None if the human is unknown."""
+        sets over ``[t_from, t_plan]`` (default ``t_from = 0``; its own kernel computes them)
+        around the human extrapolated at its measured velocity, the smallest of the part's
+        models. None if the human is unknown."""
         t_ahead = np.ascontiguousarray(t_ahead, dtype=float)
         t_plan = np.ascontiguousarray(t_plan, dtype=float)
+        t_from = np.zeros_like(t_plan) if t_from is None else np.ascontiguousarray(t_from, float)
         rows = self.occ.rows(meas.names)
         h, p = len(t_plan), len(self.occ.parts)
         ra, rb, rr = np.empty((h, p, 3)), np.empty((h, p, 3)), np.empty((h, p))
@@ -222,7 +230,7 @@ class ShieldAwareReplanner:
         pos = np.ascontiguousarray(meas.pos, dtype=float)
         vel = np.ascontiguousarray(meas.vel, dtype=float)
         ok = _region(
-            pos, vel, rows, self._hf, self._hi, self._hw, self._prm, t_plan, shift,
+            pos, vel, rows, self._hf, self._hi, self._hw, self._prm, t_from, t_plan, shift,
             float(meas.diff_dt), ra, rb, rr,
         )  # fmt: skip
         return Capsule(ra, rb, rr) if ok else None
@@ -313,8 +321,8 @@ class ShieldAwareReplanner:
             vel = vel + brake * dt
         pts = np.asarray(pts)
         age = self.config.sensor_period
-        tb = age + dt * np.arange(1, len(pts))
-        caps = self.region(meas, np.zeros(len(tb)), tb)
+        ta = age + dt * np.arange(len(pts) - 1)
+        caps = self.region(meas, np.zeros(len(ta)), ta + dt, ta)  # the verifier's intervals
         if caps is None:
             return True  # the human is unknown: the shield stops the robot anyway
         travel = 0.5 * np.linalg.norm(np.diff(pts, axis=0), axis=1)
@@ -323,9 +331,9 @@ class ShieldAwareReplanner:
 
 
 @jit
-def _region(pos, vel, rows, hf, hi, hw, prm, t_plan, shift, diff_dt, ra, rb, rr):
+def _region(pos, vel, rows, hf, hi, hw, prm, t_from, t_plan, shift, diff_dt, ra, rb, rr):
     """:meth:`ShieldAwareReplanner.region` with the shield kernel's own sets: per horizon step
-    ``h``, the sets over ``[0, t_plan[h]]``, per part the model of smallest radius, moved by
+    ``h``, the sets over ``[t_from[h], t_plan[h]]``, per part the model of smallest radius, moved by
     ``shift[h]`` times each joint's measured velocity. False if the human is unknown."""
     status, avail = human_state(pos, vel, rows, hf, hi, hw, prm, diff_dt)
     if status != OK:
@@ -333,7 +341,7 @@ def _region(pos, vel, rows, hf, hi, hw, prm, t_plan, shift, diff_dt, ra, rb, rr)
     nj, np_ = hi[0], hi[1]
     c0, r0 = 8 * nj, 17 * nj
     for h in range(t_plan.shape[0]):
-        interval_sets(hf, hi, hw, prm[P_DY], 0.0, t_plan[h], avail)
+        interval_sets(hf, hi, hw, prm[P_DY], t_from[h], t_plan[h], avail)
         for p in range(np_):
             i0, i1 = hi[2 + 2 * p], hi[3 + 2 * p]
             best, pick = np.inf, 0

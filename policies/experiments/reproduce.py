@@ -64,7 +64,7 @@ class Jitter:
 
 @dataclass(frozen=True)
 class ExperimentConfig:
-    """The experiment (``configs/experiments/paper.yaml``).
+    """The experiment (``configs/experiments/default.yaml``; others beside it).
 
     Attributes
     ----------
@@ -115,7 +115,7 @@ class ExperimentConfig:
 
 def load_experiment(path: str | None = None, **overrides: Any) -> ExperimentConfig:
     """Load an experiment config (name under ``configs/experiments`` or a path)."""
-    data = load_yaml(config_path("experiments", path or "paper"))
+    data = load_yaml(config_path("experiments", path or "default"))
     data.update({k: v for k, v in overrides.items() if v is not None})
     return from_mapping(ExperimentConfig, data, "experiment")
 
@@ -133,7 +133,8 @@ def _placement(cfg: ExperimentConfig, seed_index: int) -> dict[str, Any]:
         off = np.asarray(pl.get("offset", (0.0, 0.0, 0.0)), dtype=float)
         off[:2] += rng.uniform(-cfg.jitter.offset_xy, cfg.jitter.offset_xy, 2)
         pl["offset"] = off.tolist()
-        pl["time_offset"] = float(rng.uniform(0.0, cfg.jitter.time_offset))
+        start = float(pl.get("time_offset", 0.0))
+        pl["time_offset"] = start + float(rng.uniform(0.0, cfg.jitter.time_offset))
     return pl
 
 

@@ -4,6 +4,9 @@ Specs
 -----
 ``"deepmimic:<clip>"``
     A DeepMimic humanoid clip from the pybullet wheel (:data:`DEEPMIMIC_CLIPS`).
+``"embedded:<name>"``
+    A recording shipped inside the package (:data:`EMBEDDED_MOTIONS`; licence beside it in
+    ``safeshield_env/human/data/``), loaded like the file it is.
 ``*.csv``
     A Vicon Nexus global-segment CSV export.
 ``*.bvh``
@@ -26,6 +29,7 @@ import hashlib
 import logging
 from collections import OrderedDict
 from collections.abc import Callable
+from importlib import resources
 from pathlib import Path
 
 import numpy as np
@@ -49,6 +53,7 @@ __all__ = [
     "DEEPMIMIC_CLIPS",
     "DEEPMIMIC_URDF_SCALE",
     "DEFAULT_CLEANING",
+    "EMBEDDED_MOTIONS",
     "SUFFIXES",
     "CleaningReport",
     "HumanFilterConfig",
@@ -60,6 +65,9 @@ __all__ = [
 _log = logging.getLogger(__name__)
 
 DEEPMIMIC_PREFIX = "deepmimic:"
+EMBEDDED_PREFIX = "embedded:"
+#: Recordings shipped in the package: name -> file in ``safeshield_env/human/data``.
+EMBEDDED_MOTIONS: dict[str, str] = {"cmu_62_07": "cmu_62_07.bvh"}
 #: File suffixes :func:`load_motion` understands.
 SUFFIXES: tuple[str, ...] = (".csv", ".bvh", ".npz")
 #: How :func:`load_motion` cleans recorded (Vicon, BVH) motions unless told otherwise.
@@ -136,6 +144,18 @@ def _load_deepmimic(spec: str) -> HumanMotion:
     return canonicalize(raw, ground=0.0)
 
 
+def _embedded(spec: str) -> Path:
+    """The file of an ``embedded:<name>`` spec (other strings: the path they name)."""
+    if not spec.strip().lower().startswith(EMBEDDED_PREFIX):
+        return Path(spec)
+    name = spec.strip()[len(EMBEDDED_PREFIX) :].strip()
+    if name not in EMBEDDED_MOTIONS:
+        raise MotionFileError(
+            f"{spec}: unknown embedded motion; known: {sorted(EMBEDDED_MOTIONS)}"
+        )
+    return Path(str(resources.files("safeshield_env.human") / "data" / EMBEDDED_MOTIONS[name]))
+
+
 def load_motion(
     spec: str | Path, cleaning: HumanFilterConfig | None = DEFAULT_CLEANING
 ) -> HumanMotion:
@@ -144,7 +164,7 @@ def load_motion(
     Parameters
     ----------
     spec : str or Path
-        ``"deepmimic:<clip>"`` or a path ending in ``.csv`` (Vicon), ``.bvh`` or ``.npz``.
+        ``"deepmimic:<clip>"``, ``"embedded:<name>"`` or a path ending in ``.csv`` (Vicon), ``.bvh`` or ``.npz``.
     cleaning : HumanFilterConfig or None
         Glitch rejection and low-pass of Vicon and BVH motions (:data:`DEFAULT_CLEANING`);
         ``None``: as recorded (lost Vicon samples are still filled). Ignored for DeepMimic
@@ -170,7 +190,7 @@ def load_motion_with_report(
     """:func:`load_motion` and what the cleaning changed (``None`` if nothing was cleaned)."""
     if isinstance(spec, str) and spec.strip().lower().startswith(DEEPMIMIC_PREFIX):
         return _load_deepmimic(spec.strip()), None
-    path = Path(spec)
+    path = _embedded(spec) if isinstance(spec, str) else Path(spec)
     where = str(path)
     suffix = path.suffix.lower()
     if suffix not in SUFFIXES:
