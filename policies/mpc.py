@@ -22,10 +22,14 @@ linear term of the value function in the error ``xi - xi^`` (the paper typesets 
 the derivation gives ``xi^_{r+1}``); :meth:`TrackingMPC.gains` returns ``K_r`` and ``f_r``.
 
 Speed: the recursion runs in coordinates ``z = [x - dt/2 xdot, xdot]`` where ``B = [0, dt I]``
-and ``A`` is unchanged, so each step needs one 3x3 SPD solve (LAPACK ``posv``) and two small
-products; per-state costs ``[Q_z | Q_z z^]`` and the map ``Y -> A^T Y blkdiag(A, 1)`` (with the
-symmetrisation of ``P`` folded in) are precomputed, and the forward pass is one banded triangular
-solve. A block-diagonal-per-axis shortcut is not available: ``Sigma^{-1}`` couples the axes.
+and ``A`` is unchanged, so each step needs one 3x3 SPD solve and a few products with A's
+identity blocks; per-state costs ``[Q_z | Q_z z^]`` are precomputed once. Backward and forward
+pass run in one compiled kernel (:func:`riccati_kernel`, numba; plain Python without numba) with
+the 3x3 Cholesky factorisation, ``A^T P A`` and the symmetrisation of ``P`` written out, into
+scratch kept per horizon length. The previous implementation (LAPACK ``posv`` per step and a
+banded triangular forward solve) is kept as :class:`policies.mpc_lapack.LapackTrackingMPC`, the
+reference the kernel is tested and benchmarked against. A block-diagonal-per-axis shortcut is
+not available: ``Sigma^{-1}`` couples the axes.
 
 Units: in SI, ``Sigma^{-1}`` of a letter's states is ~1e4 per m^2 on position, so a via-point
 replacing it at one step with the paper's ``c_x = 2e-3`` moves the plan no more than ``c_x = 0``
@@ -41,10 +45,11 @@ from collections.abc import Mapping, Sequence
 from typing import Any, NamedTuple
 
 import numpy as np
-from scipy.linalg import lapack, solve_triangular
+from scipy.linalg import solve_triangular
 
 from safeshield_env.config import require
 from safeshield_env.errors import SafeShieldError
+from safeshield_env.robot._jit import jit
 
 #: Default control period (s).
 DT: float = 1.0 / 60.0
@@ -78,6 +83,205 @@ def _precision(cov: np.ndarray) -> np.ndarray:
     li = solve_triangular(L, np.eye(len(cov)), lower=True)
     p = li.T @ li
     return 0.5 * (p + p.T)
+
+
+# ------------------------------------------------------------------------------------- kernels
+# Kernel arguments are few plain arrays: numba's dispatcher costs ~0.2 us per argument (more on
+# a busy machine), as much as a tenth of the whole solve. Layouts:
+#   model (K, 6, 8): per state [Q_z | Q_z z^ | mu] (z coordinates, see the module docstring)
+#   prm (12,): [c_x, c_xdot, dt, (R / dt^2) row-major (9)]
+#   work (N, 28): row r = [J_r (3, 7) row-major | xi^_{r+1} (6) | via-point row or -1]
+# with J_r = (P22 + R/h^2)^-1 [P21 P22 q2] of step r.
+
+#: Input status codes of :func:`check_inputs` and :func:`riccati_kernel`.
+OK, BAD_XI, BAD_SEQ, BAD_STEP, TWICE, BAD_POS, BAD_VEL, NOT_PD = range(8)
+_TGT, _SLOT = 21, 27  # column offsets in ``work``
+
+
+@jit
+def check_inputs(xi, seq, n_states, via_idx, via_pos, via_vel):
+    """``(status, index)`` of the first bad input (status :data:`OK` when all are valid):
+    ``xi`` finite, ``seq`` in ``0..K-1``, via-point steps in ``1..N`` and distinct, positions
+    finite, velocity rows all finite or all NaN (no velocity target); ``via_vel`` may have no
+    rows (no velocities at all)."""
+    for i in range(6):
+        if not math.isfinite(xi[i]):
+            return BAD_XI, i
+    n = seq.shape[0]
+    for r in range(n):
+        if seq[r] < 0 or seq[r] >= n_states:
+            return BAD_SEQ, r
+    for j in range(via_idx.shape[0]):
+        if via_idx[j] < 1 or via_idx[j] > n:
+            return BAD_STEP, j
+        for i in range(j):
+            if via_idx[i] == via_idx[j]:
+                return TWICE, j
+        for i in range(3):
+            if not math.isfinite(via_pos[j, i]):
+                return BAD_POS, j
+        if via_vel.shape[0]:
+            nan = 0
+            for i in range(3):
+                if math.isnan(via_vel[j, i]):
+                    nan += 1
+                elif not math.isfinite(via_vel[j, i]):
+                    return BAD_VEL, j
+            if 0 < nan < 3:
+                return BAD_VEL, j
+    return OK, 0
+
+
+@jit
+def _add_stage_cost(y, r, seq, model, work, via_pos, via_vel, prm):
+    """``y += [Q_z | Q_z z^]`` of predicted state ``xi_{r+1}``: the state's precomputed block,
+    or at a via-point ``T^-T diag(c_x I, c_v I) T^-1`` and ``T^-T Q [p, v]`` written out
+    (``T^-1 = [[I, h/2 I], [0, I]]``; ``c_v = 0`` when the via-point has no velocity)."""
+    j = int(work[r, _SLOT])
+    if j < 0:
+        yr = model[seq[r]]
+        for i in range(6):
+            for c in range(7):
+                y[i, c] += yr[i, c]
+        return
+    c_x, hh = prm[0], 0.5 * prm[2]
+    has_v = via_vel.shape[0] > 0 and not math.isnan(via_vel[j, 0])
+    cv = prm[1] if has_v else 0.0
+    cxh = c_x * hh
+    for i in range(3):
+        p = via_pos[j, i]
+        y[i, i] += c_x
+        y[i, 3 + i] += cxh
+        y[3 + i, i] += cxh
+        y[3 + i, 3 + i] += cxh * hh + cv
+        y[i, 6] += c_x * p
+        y[3 + i, 6] += cxh * p + (cv * via_vel[j, i] if has_v else 0.0)
+
+
+@jit
+def riccati_kernel(xi, seq, model, prm, via_idx, via_pos, via_vel, work, traj, inputs):  # noqa: C901
+    """Backward Riccati recursion and forward pass of :meth:`TrackingMPC.solve_arrays`.
+
+    ``xi (6,)``, ``seq (N,)`` states, ``model``, ``prm`` and ``work`` as laid out above;
+    via-points ``via_idx (M,)`` (steps), ``via_pos (M, 3)``, ``via_vel (M, 3)`` or ``(0, 3)``.
+    Writes ``work`` and the outputs ``traj (N + 1, 6)``, ``inputs (N, 3)``. Returns ``(status,
+    index)``: :func:`check_inputs`'s, or ``(NOT_PD, r)`` when ``B^T P B + R`` is not positive
+    definite at step r (outputs invalid then).
+    """
+    status, where = check_inputs(xi, seq, model.shape[0], via_idx, via_pos, via_vel)
+    if status != OK:
+        return status, where
+    n = seq.shape[0]
+    h = prm[2]
+    for r in range(n):
+        work[r, _SLOT] = -1.0
+        for i in range(6):
+            work[r, _TGT + i] = model[seq[r], i, 7]
+    for j in range(via_idx.shape[0]):
+        r = via_idx[j] - 1
+        work[r, _SLOT] = j
+        for i in range(3):
+            work[r, _TGT + i] = via_pos[j, i]
+        if via_vel.shape[0] and not math.isnan(via_vel[j, 0]):
+            for i in range(3):
+                work[r, _TGT + 3 + i] = via_vel[j, i]
+    y = np.zeros((6, 7))  # [P_{r+1} | q_{r+1}]
+    m = np.empty((6, 7))
+    w = np.empty((3, 7))
+    _add_stage_cost(y, n - 1, seq, model, work, via_pos, via_vel, prm)
+    for r in range(n - 1, -1, -1):
+        # J_r = S^-1 y[3:], S = P22 + R/h^2 = L L^T (S is symmetric: so is P).
+        s00 = y[3, 3] + prm[3]
+        if not s00 > 0.0:
+            return NOT_PD, r
+        i00 = 1.0 / math.sqrt(s00)  # reciprocals: divisions dominate a step otherwise
+        l10 = (y[4, 3] + prm[6]) * i00
+        l20 = (y[5, 3] + prm[9]) * i00
+        d1 = y[4, 4] + prm[7] - l10 * l10
+        if not d1 > 0.0:
+            return NOT_PD, r
+        i11 = 1.0 / math.sqrt(d1)
+        l21 = (y[5, 4] + prm[10] - l20 * l10) * i11
+        d2 = y[5, 5] + prm[11] - l20 * l20 - l21 * l21
+        if not d2 > 0.0:
+            return NOT_PD, r
+        i22 = 1.0 / math.sqrt(d2)
+        jr = work[r]
+        for c in range(7):  # W = L^-1 y[3:], J_r = L^-T W
+            w0 = y[3, c] * i00
+            w1 = (y[4, c] - l10 * w0) * i11
+            w2 = (y[5, c] - l20 * w0 - l21 * w1) * i22
+            w[0, c], w[1, c], w[2, c] = w0, w1, w2
+            x2 = w2 * i22
+            x1 = (w1 - l21 * x2) * i11
+            jr[c] = (w0 - l10 * x1 - l20 * x2) * i00
+            jr[7 + c] = x1
+            jr[14 + c] = x2
+        if r == 0:
+            break
+        # m = y - y[:, 3:6] J_r = y - W^T W: [P - P B (.)^-1 B^T P | q - ...], its P block
+        # symmetric by form; then y = [A^T m_P A | A^T m_q] plus the stage cost of xi_r.
+        for i in range(6):
+            for c in range(i, 7):
+                v = y[i, c] - (w[0, i] * w[0, c] + w[1, i] * w[1, c] + w[2, i] * w[2, c])
+                m[i, c] = v
+                if c < 6:
+                    m[c, i] = v
+        for i in range(3):
+            for k in range(3):
+                s11, s12, s21 = m[i, k], m[i, 3 + k], m[3 + i, k]
+                y[i, k] = s11
+                y[i, 3 + k] = h * s11 + s12
+                y[3 + i, k] = h * s11 + s21
+                y[3 + i, 3 + k] = h * h * s11 + h * (s12 + s21) + m[3 + i, 3 + k]  # symmetric
+            y[i, 6] = m[i, 6]
+            y[3 + i, 6] = h * m[i, 6] + m[3 + i, 6]
+        _add_stage_cost(y, r - 1, seq, model, work, via_pos, via_vel, prm)
+    # Forward pass: z_{r+1} = A z_r + [0; dv_r], dv_r = Jq_r - JP_r A z_r, u_r = dv_r / h.
+    hh = 0.5 * h
+    z = np.empty(6)
+    for i in range(3):
+        z[i] = xi[i] - hh * xi[3 + i]
+        z[3 + i] = xi[3 + i]
+    for i in range(6):
+        traj[0, i] = xi[i]
+    for r in range(n):
+        jr = work[r]
+        for i in range(3):
+            z[i] += h * z[3 + i]
+        dv0, dv1, dv2 = jr[6], jr[13], jr[20]
+        for c in range(6):
+            dv0 -= jr[c] * z[c]
+            dv1 -= jr[7 + c] * z[c]
+            dv2 -= jr[14 + c] * z[c]
+        z[3] += dv0
+        z[4] += dv1
+        z[5] += dv2
+        inputs[r, 0], inputs[r, 1], inputs[r, 2] = dv0 / h, dv1 / h, dv2 / h
+        for i in range(3):
+            traj[r + 1, i] = z[i] + hh * z[3 + i]
+            traj[r + 1, 3 + i] = z[3 + i]
+    return OK, 0
+
+
+@jit
+def gains_kernel(work, h, K, f, k):
+    """Paper-form gains of the solve in ``work``: ``K_r = [JP_x, h/2 JP_x + JP_v] / h``
+    (``JP_r A T / h`` written out), ``k_r = Jq_r / h``, ``f_r = k_r - K_r xi^_r`` with
+    ``xi^_0 = xi^_1``; into ``K (N, 3, 6)``, ``f (N, 3)``, ``k (N, 3)``."""
+    for r in range(K.shape[0]):
+        t = work[r - 1 if r else 0, _TGT : _TGT + 6]
+        jr = work[r]
+        for a in range(3):
+            acc = 0.0
+            for i in range(3):
+                kx = jr[7 * a + i] / h
+                kv = (0.5 * h * jr[7 * a + i] + jr[7 * a + 3 + i]) / h
+                K[r, a, i] = kx
+                K[r, a, 3 + i] = kv
+                acc += kx * t[i] + kv * t[3 + i]
+            k[r, a] = jr[7 * a + 6] / h
+            f[r, a] = k[r, a] - acc
 
 
 class TrackingMPC:
@@ -145,8 +349,6 @@ class TrackingMPC:
         self.precisions = prec
         self.dt = float(dt)
         self.R = r_mat
-        self.c_x = float(c_x)
-        self.c_xdot = float(c_xdot)
         self.A, self.B = double_integrator(self.dt)
         h = self.dt
         eye = np.eye(3)
@@ -161,16 +363,13 @@ class TrackingMPC:
         lin = np.einsum("ij,kjl,kl->ki", tit, prec, means)
         self._Ys = np.concatenate([qz, lin[:, :, None]], axis=2)  # (K, 6, 7)
         self._Rh = self.R / (h * h)
-        # vec(A^T Y blkdiag(A, 1)) for a row-major (6, 7) Y, with the P block symmetrised.
-        a7 = np.eye(7)
-        a7[:6, :6] = self.A
-        mv = np.kron(self.A.T, a7.T)
-        perm = np.arange(42).reshape(6, 7)
-        swap = perm.copy()
-        swap[:, :6] = perm[:, :6].T
-        self._Mv = 0.5 * (mv + mv[swap.ravel()])
-        self._buffers: dict[int, dict[str, np.ndarray]] = {}
-        self._last: dict[str, Any] | None = None
+        # The kernel's arrays (layouts above riccati_kernel).
+        self._model = np.concatenate([self._Ys, means[:, :, None]], axis=2)
+        self._prm = np.concatenate([[c_x, c_xdot, h], self._Rh.ravel()])
+        self._work: dict[int, np.ndarray] = {}  # per horizon length, reused
+        self._no_steps = np.zeros(0, np.int64)
+        self._no_pos = np.zeros((0, 3))
+        self._last: np.ndarray | None = None
 
     @classmethod
     def from_hsmm(cls, hsmm: Any, **kwargs: Any) -> TrackingMPC:
@@ -182,61 +381,141 @@ class TrackingMPC:
         """Number of HSMM states K."""
         return int(self.means.shape[0])
 
-    # --- cost terms --------------------------------------------------------------------------
+    # --- weights -----------------------------------------------------------------------------
 
-    def _check(self, xi: np.ndarray, seq: Sequence[int]) -> tuple[np.ndarray, np.ndarray]:
-        xi = np.asarray(xi, dtype=float)
-        if xi.shape != (6,) or not np.all(np.isfinite(xi)):
+    @property
+    def c_x(self) -> float:
+        """Via-point position weight (may be changed between solves)."""
+        return float(self._prm[0])
+
+    @c_x.setter
+    def c_x(self, value: float) -> None:
+        require(math.isfinite(value) and value >= 0, "c_x", f"must be >= 0, got {value}")
+        self._prm[0] = value
+
+    @property
+    def c_xdot(self) -> float:
+        """Via-point velocity weight (may be changed between solves)."""
+        return float(self._prm[1])
+
+    @c_xdot.setter
+    def c_xdot(self, value: float) -> None:
+        require(math.isfinite(value) and value >= 0, "c_xdot", f"must be >= 0, got {value}")
+        self._prm[1] = value
+
+    # --- input checks ------------------------------------------------------------------------
+
+    def _arrays(
+        self, xi: Any, seq: Any, steps: Any, positions: Any, velocities: Any
+    ) -> tuple[np.ndarray, ...]:
+        """Inputs as the kernel's arrays; shapes and dtypes checked here, values by the kernel
+        (:func:`check_inputs`)."""
+        x = np.asarray(xi, dtype=float)
+        if x.shape != (6,):
             raise SafeShieldError(f"xi: expected 6 finite numbers [x, xdot], got {xi!r}")
         s = np.asarray(seq)
-        if s.ndim != 1 or s.size < 1 or not np.issubdtype(s.dtype, np.integer):
+        if s.ndim != 1 or s.size < 1 or s.dtype.kind not in "iu":
             raise SafeShieldError(f"seq: expected a non-empty 1-D integer array, got {seq!r}")
-        if s.min() < 0 or s.max() >= self.n_states:
-            raise SafeShieldError(
-                f"seq: states must be in 0..{self.n_states - 1}, got {s.min()}..{s.max()}"
-            )
-        return xi, s.astype(np.intp, copy=False)
+        if steps is None:
+            return x, s, self._no_steps, self._no_pos, self._no_pos
+        st = np.asarray(steps)
+        if st.ndim != 1 or (st.size and st.dtype.kind not in "iu"):
+            raise SafeShieldError(f"via_steps: expected a 1-D integer array, got {steps!r}")
+        m = st.size
+        p = np.asarray(positions, dtype=float)
+        if p.shape != (m, 3):
+            raise SafeShieldError(f"via_positions: shape {p.shape}, expected ({m}, 3)")
+        v = self._no_pos if velocities is None else np.asarray(velocities, dtype=float)
+        if velocities is not None and v.shape != (m, 3):
+            raise SafeShieldError(f"via_velocities: shape {v.shape}, expected ({m}, 3)")
+        return x, s, st.astype(np.int64, copy=False), p, v
 
-    def _via(
-        self, via_points: ViaPoints | None, seq: np.ndarray
-    ) -> list[tuple[int, np.ndarray, np.ndarray]]:
-        """Validated via-points as ``(index, Q (6, 6), target (6,))``, index = step - 1."""
+    def _raise(self, status: int, where: int, args: tuple[np.ndarray, ...]) -> None:
+        """The error of a kernel status (see :func:`check_inputs`)."""
+        x, s, steps = args[:3]
+        n = len(s)
+        step = steps[where] if status in (BAD_STEP, TWICE, BAD_POS, BAD_VEL) else None
+        msg = {
+            BAD_XI: f"xi: expected 6 finite numbers [x, xdot], got {x!r}",
+            BAD_SEQ: f"seq: states must be in 0..{self.n_states - 1}, got {s[where]} at {where}",
+            BAD_STEP: f"via_points: step {step} must be an integer in 1..{n}",
+            TWICE: f"via_points: step {step} given twice",
+            BAD_POS: f"via_points[{step}]: position must be 3 finite numbers",
+            BAD_VEL: f"via_points[{step}]: velocity must be 3 finite numbers (or 3 NaN: none)",
+            NOT_PD: f"MPC: B^T P B + R not positive definite at step {where}; "
+            "check R and the covariances",
+        }[status]
+        raise SafeShieldError(msg)
+
+    def _checked(self, *args: Any) -> tuple[np.ndarray, ...]:
+        """:meth:`_arrays` with every value checked (the paths without the solve kernel)."""
+        arr = self._arrays(*args)
+        status, where = check_inputs(arr[0], arr[1], self.n_states, *arr[2:])
+        if status != OK:
+            self._raise(status, where, arr)
+        return arr
+
+    def _via_arrays(
+        self, via_points: ViaPoints | None
+    ) -> tuple[np.ndarray | None, np.ndarray | None, np.ndarray | None]:
+        """``{h: (position, velocity or None)}`` as the arrays of :meth:`solve_arrays`."""
         if not via_points:
-            return []
-        out = []
-        n = len(seq)
-        for step, val in via_points.items():
-            is_int = isinstance(step, (int, np.integer)) and not isinstance(step, bool)
-            if not is_int or not 1 <= step <= n:
-                raise SafeShieldError(f"via_points: step {step!r} must be an integer in 1..{n}")
+            return None, None, None
+        m = len(via_points)
+        steps = np.empty(m, np.int64)
+        pos = np.empty((m, 3))
+        vel = None
+        for j, (step, val) in enumerate(via_points.items()):
+            if not isinstance(step, (int, np.integer)) or isinstance(step, bool):
+                raise SafeShieldError(f"via_points: step {step!r} must be an integer")
             try:
-                pos, vel = val
+                p, v = val
             except (TypeError, ValueError):
                 raise SafeShieldError(
                     f"via_points[{step}]: expected (position, velocity or None)"
                 ) from None
-            p = np.asarray(pos, float)
-            if p.shape != (3,) or not np.all(np.isfinite(p)):
+            steps[j] = step
+            p = np.asarray(p, float)
+            if p.shape != (3,):
                 raise SafeShieldError(f"via_points[{step}]: position must be 3 finite numbers")
-            if vel is None:
-                v, cv = self.means[seq[step - 1], 3:], 0.0
-            else:
-                v, cv = np.asarray(vel, float), self.c_xdot
+            pos[j] = p
+            if v is not None:
+                v = np.asarray(v, float)
                 if v.shape != (3,) or not np.all(np.isfinite(v)):
                     raise SafeShieldError(f"via_points[{step}]: velocity must be 3 finite numbers")
-            q = np.diag([self.c_x] * 3 + [cv] * 3)
-            out.append((int(step) - 1, q, np.concatenate([p, v])))
-        return out
+                if vel is None:
+                    vel = np.full((m, 3), np.nan)
+                vel[j] = v
+        return steps, pos, vel
+
+    # --- cost terms --------------------------------------------------------------------------
+
+    def _via_rows(
+        self, seq: np.ndarray, steps: np.ndarray, positions: np.ndarray, velocities: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Checked via-points as indices ``steps - 1``, weights ``Q (M, 6, 6)`` and targets
+        ``(M, 6)`` (the state's mean velocity, weight 0, where no velocity is given)."""
+        idx = steps - 1
+        target = self.means[seq[idx]]
+        target[:, :3] = positions
+        has_v = np.zeros(len(idx), bool)
+        if len(velocities):
+            has_v = ~np.isnan(velocities[:, 0])
+            target[has_v, 3:] = velocities[has_v]
+        w = np.empty((len(idx), 6))
+        w[:, :3] = self.c_x
+        w[:, 3:] = np.where(has_v, self.c_xdot, 0.0)[:, None]
+        return idx, w[:, :, None] * np.eye(6), target
 
     def targets(
         self, seq: Sequence[int], via_points: ViaPoints | None = None
     ) -> tuple[np.ndarray, np.ndarray]:
         """Cost targets ``xi^ (N, 6)`` and weights ``Q (N, 6, 6)`` of states ``xi_1..xi_N``."""
-        _, s = self._check(np.zeros(6), seq)
-        xh = self.means[s].copy()
-        q = self.precisions[s].copy()
-        for i, qv, tv in self._via(via_points, s):
-            xh[i], q[i] = tv, qv
+        _, s, *via = self._checked(np.zeros(6), seq, *self._via_arrays(via_points))
+        idx, qv, tv = self._via_rows(s, *via)
+        xh = self.means[s]
+        q = self.precisions[s]
+        xh[idx], q[idx] = tv, qv
         return xh, q
 
     def cost(
@@ -247,7 +526,7 @@ class TrackingMPC:
         via_points: ViaPoints | None = None,
     ) -> float:
         """The MPC cost ``J`` of applying ``inputs (N, 3)`` from ``xi``."""
-        xi, s = self._check(xi, seq)
+        xi, s, *_ = self._checked(xi, seq, None, None, None)
         u = np.asarray(inputs, float)
         if u.shape != (len(s), 3):
             raise SafeShieldError(f"inputs: shape {u.shape}, expected ({len(s)}, 3)")
@@ -265,20 +544,6 @@ class TrackingMPC:
         return x
 
     # --- solve -------------------------------------------------------------------------------
-
-    def _buf(self, n: int) -> dict[str, np.ndarray]:
-        b = self._buffers.get(n)
-        if b is None:
-            # Banded storage (lower, kd = 11) of the block-bidiagonal forward system
-            # z_{r+1} - Acl_r z_r = b_r; the diagonal is 1, the sub-diagonal blocks are -Acl_r.
-            ab = np.zeros((12, 6 * n), order="F")
-            ab[0] = 1.0
-            rr, aa, bb = np.meshgrid(np.arange(1, n), np.arange(6), np.arange(6), indexing="ij")
-            rows = (6 + aa - bb).ravel()
-            cols = (6 * (rr - 1) + bb).ravel()
-            b = {"J": np.empty((n, 3, 7)), "ab": ab, "rows": rows, "cols": cols}
-            self._buffers[n] = b
-        return b
 
     def solve(
         self,
@@ -307,67 +572,71 @@ class TrackingMPC:
             Predicted states, ``traj[0] = xi``.
         inputs : ndarray (N, 3)
             Predicted inputs, ``inputs[0] = u0``.
+
+        See Also
+        --------
+        solve_arrays : the same with the via-points as arrays (no mapping to convert).
         """
-        xi, s = self._check(xi, seq)
+        return self.solve_arrays(xi, seq, *self._via_arrays(via_points))
+
+    def solve_arrays(
+        self,
+        xi: np.ndarray,
+        seq: np.ndarray,
+        via_steps: np.ndarray | None = None,
+        via_positions: np.ndarray | None = None,
+        via_velocities: np.ndarray | None = None,
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """:meth:`solve` with the via-points as arrays: the policy's per-step call.
+
+        Parameters
+        ----------
+        xi : array (6,)
+            Current state ``[x, xdot]``.
+        seq : int array (N,)
+            HSMM state of each predicted state ``xi_1..xi_N``.
+        via_steps : int array (M,), optional
+            Distinct steps ``h`` in ``1..N`` (None: no via-points).
+        via_positions : array (M, 3)
+            Position target of each.
+        via_velocities : array (M, 3), optional
+            Velocity target of each (weight ``c_xdot``); a row of NaN, or None for all, means
+            none (weight 0).
+
+        Returns
+        -------
+        u0, traj, inputs
+            As in :meth:`solve`.
+        """
+        args = self._arrays(xi, seq, via_steps, via_positions, via_velocities)
+        return self._solve(*args)
+
+    def _solve(
+        self, xi: np.ndarray, s: np.ndarray, steps: np.ndarray, pos: np.ndarray, vel: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The kernel call on the arrays of :meth:`_arrays`."""
         n = len(s)
-        yc = self._Ys[s]
-        vias = self._via(via_points, s)
-        tit = self._Tinv.T
-        for i, qv, tv in vias:
-            qz = tit @ qv @ self._Tinv
-            yc[i, :, :6] = 0.5 * (qz + qz.T)
-            yc[i, :, 6] = tit @ (qv @ tv)
-        buf = self._buf(n)
-        jbuf = buf["J"]
-        rh, mv, posv = self._Rh, self._Mv, lapack.dposv
-        y = yc[n - 1]
-        for r in range(n - 1, -1, -1):
-            # y = [P_{r+1} | q_{r+1}] in z coordinates; J = (P22 + R/h^2)^-1 [P21 P22 q2].
-            _, jr, info = posv(y[3:, 3:6] + rh, y[3:])
-            if info != 0:
-                raise SafeShieldError(
-                    f"MPC: B^T P B + R not positive definite at step {r} "
-                    f"(LAPACK info {info}); check R and the covariances"
-                )
-            jbuf[r] = jr
-            if r:
-                y = yc[r - 1] + (mv @ (y - y[:, 3:6] @ jr).ravel()).reshape(6, 7)
-        # Forward pass: z_{r+1} = A z_r + [0; dv_r], dv_r = Jq_r - JP_r A z_r, solved at once as
-        # the block-bidiagonal system (banded triangular).
-        jpa = jbuf[:, :, :6] @ self.A  # (n, 3, 6)
-        z0 = self._T @ xi
-        rhs = np.zeros((n, 6))
-        rhs[:, 3:] = jbuf[:, :, 6]
-        acl0 = self.A.copy()
-        acl0[3:] -= jpa[0]
-        rhs[0] += acl0 @ z0
-        ab = buf["ab"]
-        if n > 1:
-            neg_acl = np.broadcast_to(-self.A, (n - 1, 6, 6)).copy()
-            neg_acl[:, 3:] += jpa[1:]
-            ab[buf["rows"], buf["cols"]] = neg_acl.ravel()
-        z, info = lapack.dtbtrs(ab, rhs.reshape(-1, 1), uplo="L")
-        if info != 0:
-            raise SafeShieldError(f"MPC: forward pass failed (LAPACK info {info})")
-        zz = np.empty((n + 1, 6))
-        zz[0] = z0
-        zz[1:] = z.reshape(n, 6)
-        traj = zz @ self._Tinv.T
-        inputs = np.diff(traj[:, 3:], axis=0) / self.dt
-        self._last = {"seq": s, "vias": vias, "jpa": jpa, "jq": jbuf[:, :, 6].copy()}
+        work = self._work.get(n)
+        if work is None:
+            work = self._work[n] = np.empty((n, 28))
+        traj = np.empty((n + 1, 6))
+        inputs = np.empty((n, 3))
+        self._last = None  # the scratch is overwritten even if the solve fails
+        status, where = riccati_kernel(
+            xi, s, self._model, self._prm, steps, pos, vel, work, traj, inputs
+        )
+        if status != OK:
+            self._raise(status, where, (xi, s, steps))
+        self._last = work
         return inputs[0].copy(), traj, inputs
 
     def gains(self) -> Gains:
-        """Feedback gains ``K_r``, feedforward ``f_r`` (paper form) of the last :meth:`solve`."""
+        """Feedback gains ``K_r``, feedforward ``f_r`` (paper form) of the last solve."""
         if self._last is None:
             raise SafeShieldError("gains(): call solve() first")
-        last = self._last
-        h = self.dt
-        k_mat = (last["jpa"] / h) @ self._T  # u = -(JP A / h) z + Jq / h, z = T xi
-        k_vec = last["jq"] / h
-        xh = self.means[last["seq"]].copy()
-        for i, _, tv in last["vias"]:
-            xh[i] = tv
-        targets = np.concatenate([xh[:1], xh])
-        f = k_vec - np.einsum("nij,nj->ni", k_mat, targets[:-1])
-        return Gains(k_mat, f, k_vec, targets)
+        work = self._last
+        n = len(work)
+        K, f, k = np.empty((n, 3, 6)), np.empty((n, 3)), np.empty((n, 3))
+        gains_kernel(work, self.dt, K, f, k)
+        xh = work[:, _TGT : _TGT + 6]
+        return Gains(K, f, k, np.concatenate([xh[:1], xh]))

@@ -216,3 +216,137 @@ def test_closed_loop_reproduces_the_letter(tmp_path_factory, letter):
     b_mean, b_max, b_cov = BOUNDS[letter]
     assert mean < b_mean and worst < b_max and coverage < b_cov, (mean, worst, coverage)
     assert np.linalg.norm(xs[-1, :3] - ref[-1, :3]) < b_max
+
+
+# --- the compiled kernel against the LAPACK reference ----------------------------------------
+
+
+def _random_problem(rng: np.random.Generator, k: int, n: int, n_via: int, with_vel: bool):
+    seq = np.sort(rng.integers(0, k, n))
+    xi = np.concatenate([rng.normal(0.0, 0.1, 3), rng.normal(0.0, 0.3, 3)])
+    steps = rng.choice(np.arange(1, n + 1), n_via, replace=False)
+    via = {}
+    for h in steps:
+        vel = rng.normal(0.0, 0.3, 3) if with_vel and rng.random() < 0.5 else None
+        via[int(h)] = (rng.normal(0.0, 0.1, 3), vel)
+    return xi, seq, via
+
+
+def _rel(x: np.ndarray, ref: np.ndarray) -> float:
+    return float(np.abs(x - ref).max() / np.abs(ref).max())
+
+
+@pytest.mark.parametrize("r", [1e-8, 1e-2])
+@pytest.mark.parametrize("n_via", [0, 3, 12])
+def test_kernel_equals_lapack_reference(r, n_via):
+    from policies.mpc_lapack import LapackTrackingMPC
+
+    means, covs = _random_model(k=8, seed=5)
+    kw = {"R": r, "c_x": 1e4, "c_xdot": 3.0}
+    fast, ref = TrackingMPC(means, covs, **kw), LapackTrackingMPC(means, covs, **kw)
+    rng = np.random.default_rng(int(1e4 * r) + n_via)
+    worst = 0.0
+    for _ in range(20):
+        xi, seq, via = _random_problem(rng, 8, 50, n_via, with_vel=True)
+        u0, traj, inputs = fast.solve(xi, seq, via)
+        u0_r, traj_r, inputs_r = ref.solve(xi, seq, via)
+        g, g_r = fast.gains(), ref.gains()
+        assert np.array_equal(traj[0], xi) and np.array_equal(u0, inputs[0])
+        np.testing.assert_array_equal(g.targets, g_r.targets)
+        errs = [_rel(traj, traj_r), _rel(inputs, inputs_r), _rel(g.K, g_r.K), _rel(g.f, g_r.f)]
+        worst = max(worst, *errs, _rel(g.k, g_r.k))
+    # Measured: 1e-14 without via-points; with R = 1e-8 and via-points up to 2e-12 here (3e-11
+    # on other random models: R = 1e-8 makes the problem ill-conditioned); two solvers with
+    # different rounding cannot agree much better.
+    assert worst < 1e-9
+
+
+def test_kernel_python_fallback_gives_the_compiled_result():
+    import policies.mpc as mpc_mod
+
+    kernel = mpc_mod.riccati_kernel
+    if not hasattr(kernel, "py_func"):
+        pytest.skip("numba not installed: the kernel is plain Python already")
+    means, covs = _random_model()
+    mpc = TrackingMPC(means, covs, c_x=50.0, c_xdot=2.0)
+    xi, seq, via = _random_problem(np.random.default_rng(7), 4, 12, 3, with_vel=True)
+    args = mpc._arrays(xi, seq, *mpc._via_arrays(via))
+    outs = []
+    for f in (kernel, kernel.py_func):
+        work, traj, inputs = np.empty((12, 28)), np.empty((13, 6)), np.empty((12, 3))
+        assert f(args[0], args[1], mpc._model, mpc._prm, *args[2:], work, traj, inputs)[0] == 0
+        outs.append((traj, inputs))
+    np.testing.assert_allclose(outs[1][0], outs[0][0], rtol=1e-12, atol=1e-14)
+    np.testing.assert_allclose(outs[1][1], outs[0][1], rtol=1e-12, atol=1e-12)
+
+
+def test_solve_arrays_is_solve_with_a_mapping():
+    means, covs = _random_model()
+    mpc = TrackingMPC(means, covs, c_x=50.0, c_xdot=2.0)
+    xi = np.random.default_rng(8).normal(0.0, 0.1, 6)
+    seq = np.array([0, 0, 1, 1, 2, 2, 3, 3], dtype=np.int32)  # any integer dtype
+    via = {2: (np.array([0.1, 0.0, 0.0]), None), 5: (np.zeros(3), np.array([0.0, 0.1, 0.0]))}
+    _, traj, _ = mpc.solve(xi, seq, via)
+    vel = np.array([[np.nan] * 3, [0.0, 0.1, 0.0]])
+    pos = np.array([[0.1, 0.0, 0.0], [0.0, 0.0, 0.0]])
+    _, traj2, _ = mpc.solve_arrays(xi, seq, np.array([2, 5]), pos, vel)
+    np.testing.assert_array_equal(traj, traj2)
+    _, free, _ = mpc.solve(xi, seq)
+    _, free2, _ = mpc.solve_arrays(xi, seq, np.array([], dtype=int), np.zeros((0, 3)))
+    np.testing.assert_array_equal(free, free2)
+    assert not np.allclose(free, traj)
+
+
+def test_via_weight_can_change_between_solves():
+    means, covs = _random_model()
+    mpc = TrackingMPC(means, covs, c_x=0.0)
+    xi = np.zeros(6)
+    seq = np.repeat([0, 1, 2, 3], 5)
+    via = {10: (np.array([0.3, 0.3, 0.3]), None)}
+    _, loose, _ = mpc.solve(xi, seq, via)
+    mpc.c_x = 1e8
+    _, tight, _ = mpc.solve(xi, seq, via)
+    assert mpc.c_x == 1e8
+    assert np.linalg.norm(tight[10, :3] - 0.3) < 0.1 * np.linalg.norm(loose[10, :3] - 0.3)
+    np.testing.assert_allclose(tight, _batch_rollout(mpc, xi, seq, via), atol=1e-9)
+    with pytest.raises(ConfigError, match="c_x"):
+        mpc.c_x = -1.0
+    with pytest.raises(ConfigError, match="c_xdot"):
+        mpc.c_xdot = float("nan")
+
+
+def _batch_rollout(mpc: TrackingMPC, xi, seq, via) -> np.ndarray:
+    return mpc.rollout(xi, _batch_solution(mpc, xi, seq, via))
+
+
+def test_solve_arrays_rejects_bad_via_points():
+    means, covs = _random_model()
+    mpc = TrackingMPC(means, covs)
+    xi, seq = np.zeros(6), np.zeros(10, dtype=int)
+    pos = np.zeros((2, 3))
+    with pytest.raises(SafeShieldError, match="step 11"):
+        mpc.solve_arrays(xi, seq, np.array([3, 11]), pos)
+    with pytest.raises(SafeShieldError, match="step 3 given twice"):
+        mpc.solve_arrays(xi, seq, np.array([3, 3]), pos)
+    with pytest.raises(SafeShieldError, match=r"via_points\[4\]: position"):
+        mpc.solve_arrays(xi, seq, np.array([3, 4]), np.array([[0.0] * 3, [np.inf, 0, 0]]))
+    with pytest.raises(SafeShieldError, match=r"via_points\[3\]: velocity"):
+        mpc.solve_arrays(xi, seq, np.array([3, 4]), pos, np.array([[np.nan, 0, 0], [0.0] * 3]))
+    with pytest.raises(SafeShieldError, match="via_positions"):
+        mpc.solve_arrays(xi, seq, np.array([3, 4]), np.zeros((3, 3)))
+    with pytest.raises(SafeShieldError, match="via_steps"):
+        mpc.solve_arrays(xi, seq, np.array([3.0, 4.0]), pos)
+    with pytest.raises(SafeShieldError, match="seq"):
+        mpc.solve_arrays(xi, np.array([0, 1, -1]))
+
+
+def test_failed_solve_raises_and_forgets_the_last_gains():
+    means, covs = _random_model()
+    mpc = TrackingMPC(means, covs)
+    mpc.solve(np.zeros(6), np.zeros(5, dtype=int))
+    mpc.gains()
+    mpc._prm[3:] = -1e12  # R / h^2 made negative definite: B^T P B + R is not PD
+    with pytest.raises(SafeShieldError, match="not positive definite at step 4"):
+        mpc.solve(np.zeros(6), np.zeros(5, dtype=int))
+    with pytest.raises(SafeShieldError, match="solve"):
+        mpc.gains()
