@@ -150,9 +150,7 @@ def _embedded(spec: str) -> Path:
         return Path(spec)
     name = spec.strip()[len(EMBEDDED_PREFIX) :].strip()
     if name not in EMBEDDED_MOTIONS:
-        raise MotionFileError(
-            f"{spec}: unknown embedded motion; known: {sorted(EMBEDDED_MOTIONS)}"
-        )
+        raise MotionFileError(f"{spec}: unknown embedded motion; known: {sorted(EMBEDDED_MOTIONS)}")
     return Path(str(resources.files("safeshield_env.human") / "data" / EMBEDDED_MOTIONS[name]))
 
 
@@ -164,7 +162,8 @@ def load_motion(
     Parameters
     ----------
     spec : str or Path
-        ``"deepmimic:<clip>"``, ``"embedded:<name>"`` or a path ending in ``.csv`` (Vicon), ``.bvh`` or ``.npz``.
+        ``"deepmimic:<clip>"``, ``"embedded:<name>"`` or a path ending in ``.csv`` (Vicon),
+        ``.bvh`` or ``.npz``.
     cleaning : HumanFilterConfig or None
         Glitch rejection and low-pass of Vicon and BVH motions (:data:`DEFAULT_CLEANING`);
         ``None``: as recorded (lost Vicon samples are still filled). Ignored for DeepMimic
