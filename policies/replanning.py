@@ -220,9 +220,13 @@ class ShieldAwareReplanner:
         sets over ``[t_from, t_plan]`` (default ``t_from = 0``; its own kernel computes them)
         around the human extrapolated at its measured velocity, the smallest of the part's
         models. None if the human is unknown."""
-        t_ahead = np.ascontiguousarray(t_ahead, dtype=float)
-        t_plan = np.ascontiguousarray(t_plan, dtype=float)
-        t_from = np.zeros_like(t_plan) if t_from is None else np.ascontiguousarray(t_from, float)
+        t_from = 0.0 if t_from is None else t_from
+        t_ahead, t_plan, t_from = (
+            np.ascontiguousarray(z, dtype=float)
+            for z in np.broadcast_arrays(
+                *(np.atleast_1d(np.asarray(z, float)) for z in (t_ahead, t_plan, t_from))
+            )
+        )
         rows = self.occ.rows(meas.names)
         h, p = len(t_plan), len(self.occ.parts)
         ra, rb, rr = np.empty((h, p, 3)), np.empty((h, p, 3)), np.empty((h, p))

@@ -1,20 +1,23 @@
 # DrawLetter env defaults (SI units). Every key can be overridden by a gym.make kwarg.
 letter: M
 control_rate_hz: 60.0          # the paper's 16.7 ms control/sensor period
-human_motion: "deepmimic:punch" # real motion capture shipped in the pybullet wheel
+# A person working beside the letter: CMU subject 62 trial 07 (construction work), shipped in
+# the package (safeshield_env/human/data/LICENSE-CMU.md). The left arm works slowly in front of
+# the body (wrist 0.11 m/s mean, 0.94 m/s max in its working window; looped in place at most
+# 1.5 m/s and 15 m/s^2: inside the default shield's model). The stress scenario (the DeepMimic
+# punch, thrown at the robot in a loop) is configs/experiments/punch.yaml.
+human_motion: "embedded:cmu_62_07"
 human_placement:
-  # Human frame origin (the floor below the pelvis): the robot stands on a 0.45 m pedestal,
-  # so the punching arm passes just above the letter's plane, as in the paper's Fig. 5; 1.3 m
-  # in front of the robot the standing human is 0.29 m clear of the arm (at 1.05 m: 0.05 m).
-  offset: [1.3, 0.35, -0.45]
+  # Human frame origin (the floor below the pelvis): the robot stands on a 0.45 m pedestal.
+  # The person faces the robot across the letter, on its +y side; 1.25 m in front of the
+  # robot the working hand comes 0.20-0.26 m from the robot while it draws S, M and C.
+  offset: [1.25, 0.18, -0.45]
   yaw_deg: 180.0                # facing the robot (-x)
-  arm: right
-  time_offset: 0.0
-  # 0.9 keeps the clip within the shield's model: played in place at full speed the right
-  # wrist peaks at 216 m/s^2 (> 189, Table I); at 0.9 at 175 m/s^2.
-  speed: 0.9
+  arm: left                     # the tracked (working) arm
+  time_offset: 1.77             # start of the working window
+  speed: 1.0
   loop: true
-  root_motion: false            # play the clip in place (punch steps ~1.2 m forward)
+  root_motion: false            # play the clip in place
 # Cleaning of recorded motions (Vicon .csv, .bvh; DeepMimic clips and .npz are never changed):
 # marker-glitch rejection and a zero-phase Butterworth low-pass, -3 dB at cutoff_hz
 # (safeshield_env/human/loaders/cleaning.py). null or false: play the recording as it is.

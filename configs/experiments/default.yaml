@@ -10,17 +10,7 @@ conditions: [C0, C1, C2, C3]
 # default preset's model). The person faces the robot across the letter, on the letter's +y
 # side, and plays the clip in place from its working window (t = 1.77 s), looped.
 human_motion: "embedded:cmu_62_07"
-env:
-  human_placement:
-    # 1.25 m in front of the robot the working hand comes 0.20-0.26 m from the robot during
-    # S, M and C (the shield alone intervenes 15/59/3 times); at 1.30 m it never conflicts.
-    offset: [1.25, 0.18, -0.45]
-    yaw_deg: 180.0
-    arm: left
-    time_offset: 1.77
-    speed: 1.0
-    loop: true
-    root_motion: false
+env: {}              # the placement is configs/env/default.yaml's
 # The whole body, every robot link, acceleration + combined models (configs/shield/default.yaml).
 shield: default
 policy: {}            # overrides of configs/policy/hsmm_<L>.yaml

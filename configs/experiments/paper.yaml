@@ -1,10 +1,11 @@
 # The paper's experiment (Table II, Table III, Fig. 5): letters x conditions.
-#   C0: no human, no shield; C1: shield, nominal HSMM-MPC; C2: shield + via-point replanning.
+#   C0: no human, no shield; C1: shield, nominal HSMM-MPC; C2: shield + the paper's via-point
+#   replanning; C3: shield + ours (policies/replanning.py).
 letters: [S, M, C]
-conditions: [C0, C1, C2]
-# Real motion capture shipped in the pybullet wheel; its placement (in place, in front of the
-# robot, punching arm passing just above the letters) is configs/env/default.yaml's.
-human_motion: "deepmimic:punch"
+conditions: [C0, C1, C2, C3]
+# The default scenario's co-worker (configs/env/default.yaml, placement included) under the
+# paper's own shield: the tracked arm only, Table I accelerations, every robot link.
+human_motion: "embedded:cmu_62_07"
 env: {}
 # The paper's model: the tracked arm (forearm + upper arm), Table I accelerations.
 shield: paper

@@ -26,7 +26,6 @@ SafeShield/DrawLetterShielded-v0: *hyperparams
 # gym.make kwargs of SafeShield/DrawLetter-v0 (defaults: configs/env/default.yaml)
 env:
   letter: M
-  human_motion: "deepmimic:punch"
 
 # ShieldWrapper options (--shield / --no-shield override enabled)
 shield:

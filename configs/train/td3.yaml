@@ -25,7 +25,6 @@ SafeShield/DrawLetterShielded-v0: *hyperparams
 
 env:
   letter: M
-  human_motion: "deepmimic:punch"
 
 shield:
   enabled: true

@@ -77,7 +77,8 @@ class ExperimentConfig:
     env : dict
         Further env overrides (e.g. ``human_placement``), as ``gym.make`` kwargs.
     shield : str
-        Shield config name or path (``paper``: the tracked arm, as in the paper).
+        Shield config name or path (default ``default``; ``paper``: the tracked arm, as in the
+        paper).
     policy : dict
         Overrides of the letters' HSMM-MPC configs (``configs/policy/hsmm_<L>.yaml``).
     time_limit : float
@@ -94,9 +95,9 @@ class ExperimentConfig:
 
     letters: tuple[str, ...] = ("S", "M", "C")
     conditions: tuple[str, ...] = CONDITIONS
-    human_motion: str = "deepmimic:punch"
+    human_motion: str = "embedded:cmu_62_07"
     env: dict[str, Any] = field(default_factory=dict)
-    shield: str = "paper"
+    shield: str = "default"
     policy: dict[str, Any] = field(default_factory=dict)
     time_limit: float = 12.0
     rest_speed: float = 0.01

@@ -75,7 +75,7 @@ class EnvConfig:
 
     letter: str = "M"
     control_rate_hz: float = 60.0
-    human_motion: str | None = "deepmimic:punch"
+    human_motion: str | None = "embedded:cmu_62_07"
     human_placement: HumanPlacement | None = None
     human_filter: HumanFilterConfig | bool | None = field(default_factory=HumanFilterConfig)
     robot: RobotConfig = field(default_factory=RobotConfig)
