@@ -1,34 +1,34 @@
 """Monte-Carlo soundness of the shield against reactive adversarial humans within the model bounds
-(issue 3 item 7, the full version of ``tests/test_shield_montecarlo.py``).
+(the full version of ``tests/test_shield_montecarlo.py``).
 
-Conditions, each with its own episodes (episode ``i`` uses strategy ``i mod S`` and alternates the
-policy, a :class:`~policies.scripted.TrackingController` or uniform random actions, by rounds of
-the strategies):
+Every episode runs through the one episode loop (:func:`safeshield_env.rollout.run_episodes`,
+a hook records the contacts) for ``--steps`` control steps (default 90: 1.5 s at 60 Hz; the
+adversaries start 0.75-1.3 m from the EE and reach it well within that). Episode ``i`` of a
+condition uses strategy ``i mod S`` and alternates the robot's policy (a
+:class:`~policies.scripted.TrackingController` or uniform random actions) by rounds of the
+strategies. Shielded episodes do not terminate on contact, so every contact step is counted.
+
+Conditions (all adversaries within the shield preset's bounds, :func:`model_bounds`):
 
 ``body``
-    The default shield (whole-body model) against every strategy of
-    :class:`~safeshield_env.testing.adversary.ChasingHuman`, ``--episodes`` of them.
+    The default shield (whole body, every robot link, acceleration + combined models) against
+    every strategy of :class:`~safeshield_env.testing.adversary.ChasingHuman` at the bounds
+    (``--episodes``).
+``links``
+    The default shield against ``elbow``, the arm chasing a robot link other than the EE: the
+    target cycles over the Panda's links 1-6 (``--links-episodes``).
+``slow``
+    The default shield against the same strategies at a fifth of the acceleration bounds and
+    0.1-0.3 m/s: slow humans, the dangerous ones for a partial robot model (``--slow-episodes``).
 ``arm``
-    The arm-only shield (``paper``) against the strategies that attack with the tracked arm only
-    (:data:`~safeshield_env.testing.adversary.ARM_STRATEGIES`): the arm model does not protect the
-    trunk, head and other arm, so the whole-body ``lunge`` is not meaningful for it.
+    The paper's shield (tracked arm, acceleration model) against the strategies that attack with
+    the tracked arm only (``--arm-episodes``).
 ``noisy``
     The default shield with sensor latency 0.05 s, dropout 0.3 and position noise 0.004 m.
 ``unshielded``
-    The same adversary without a shield (the converse: contacts must happen).
-``robot_elbow``
-    The default shield against ``elbow``: the arm chases the robot's elbow link instead of the
-    EE. The shield's robot model is a ball around the hand and the last links; this condition
-    measures what that leaves unprotected and is reported apart from the headline figures.
+    The body and link adversaries without a shield (the converse: contacts must happen).
 
-Shielded episodes do not terminate on contact, so every contact step is counted. Each contact step
-is classified by the commanded (double-integrator) motion: ``commanded_moving`` (the plan moved
-during the step) or ``settling`` (commanded at rest, but the physical arm's EE still faster than
-the monitor's 1 mm/s at the substep of the contact), with the number of commanded-rest steps
-before it and the measured EE speed at the step's start and end. The robot links and human parts
-within 5 mm at the end of the step are recorded, and the first contacts are listed as reproducers
-(``--reproduce condition:strategy:seed:policy`` replays one with a per-step log on stderr).
-
+The headline is the shielded total of ``body``, ``links`` and ``slow`` (1,000 by default).
 Progress goes to stderr; the last line of stdout is one JSON object.
 """
 
@@ -42,141 +42,123 @@ from typing import Any
 
 import numpy as np
 
-from policies.scripted import TrackingController
-from safeshield_env.envs.draw_letter import MOVING_SPEED, DrawLetterEnv
+from policies.scripted import RandomPolicy, TrackingController
+from safeshield_env.envs.draw_letter import DrawLetterEnv
+from safeshield_env.rollout import Step, run_episodes
 from safeshield_env.shield import ShieldWrapper
 from safeshield_env.shield.config import ShieldConfig
-from safeshield_env.testing.adversary import (
-    ARM_STRATEGIES,
-    FOREARM,
-    STRATEGIES,
-    ChasingHuman,
-)
+from safeshield_env.testing import model_bounds
+from safeshield_env.testing.adversary import ARM_STRATEGIES, STRATEGIES, ChasingHuman
 
 try:
     import _timing
 except ImportError:  # run as a module from the repo root
     from benchmarks import _timing
 
-#: Per condition: shield config (None: no shield), strategies, sensor, seed offset.
+#: PyBullet link indices of the Panda's links 1-6 (``elbow``'s ``target_link``).
+TARGET_LINKS: tuple[int, ...] = (0, 1, 2, 3, 4, 5)
+_NOISY = {"latency": 0.05, "dropout": 0.3, "pos_noise": 0.004}
+#: Per condition: shield preset (None: no shield), strategies, adversary options, sensor, seed
+#: offset, and whether ``elbow`` cycles its target link.
 CONDITIONS: dict[str, dict[str, Any]] = {
-    "body": {"shield": "default", "strategies": STRATEGIES, "sensor": {}, "seed": 0},
-    "arm": {"shield": "paper", "strategies": ARM_STRATEGIES, "sensor": {}, "seed": 100_000},
+    "body": {"shield": "default", "strategies": STRATEGIES, "seed": 0},
+    "links": {"shield": "default", "strategies": ("elbow",), "links": True, "seed": 100_000},
+    "slow": {
+        "shield": "default",
+        "strategies": STRATEGIES,
+        "adversary": {"bound_scale": 0.2, "speed_cap": (0.1, 0.3)},
+        "seed": 200_000,
+    },
+    "arm": {"shield": "paper", "strategies": ARM_STRATEGIES, "seed": 300_000},
     "noisy": {
         "shield": "default",
         "strategies": STRATEGIES,
-        "sensor": {"latency": 0.05, "dropout": 0.3, "pos_noise": 0.004},
-        "seed": 200_000,
+        "sensor": _NOISY,
         # Stale measurements grow the sets so much that a human starting within ~1.5 m keeps the
         # robot still from the first step: start further off so that it moves, then must stop.
         "adversary": {"start_distance": (2.0, 3.0)},
+        "seed": 400_000,
     },
-    "unshielded": {"shield": None, "strategies": STRATEGIES, "sensor": {}, "seed": 300_000},
-    # Not part of the headline figures: the robot ball covers the hand and the last links only.
-    "robot_elbow": {"shield": "default", "strategies": ("elbow",), "sensor": {}, "seed": 400_000},
+    "unshielded": {
+        "shield": None,
+        "strategies": STRATEGIES + ("elbow",),
+        "links": True,
+        "seed": 500_000,
+    },
 }
 #: Reproducers listed per condition.
 MAX_REPRODUCERS = 10
 
 
-class RandomPolicy:
-    """Uniform random actions from a generator seeded with the episode's seed."""
-
-    def __init__(self, seed: int):
-        self.rng = np.random.default_rng(seed)
-
-    def __call__(self, obs: np.ndarray) -> np.ndarray:
-        return self.rng.uniform(-1.0, 1.0, 3)
-
-
 def make_env(condition: str) -> tuple[Any, ChasingHuman]:
     """The env of ``condition`` (shielded or not) and its adversary."""
     c = CONDITIONS[condition]
-    shield_cfg = ShieldConfig.load(c["shield"] or "default")
-    # The adversary always takes the whole-body config's bounds (the same for the arm parts).
-    adv = ChasingHuman(
-        ShieldConfig.load("default").reachable.by_class(), c["strategies"], **c.get("adversary", {})
+    preset = ShieldConfig.load(c["shield"] or "default")
+    adv = ChasingHuman(**model_bounds(preset), strategies=c["strategies"], **c.get("adversary", {}))
+    env = DrawLetterEnv(
+        motion=adv, sensor=c.get("sensor", {}), terminate_on_collision=c["shield"] is None
     )
-    env = DrawLetterEnv(motion=adv, sensor=c["sensor"], terminate_on_collision=c["shield"] is None)
     if c["shield"] is not None:
-        env = ShieldWrapper(env, config=shield_cfg)
+        env = ShieldWrapper(env, config=preset)
     return env, adv
 
 
-def policy_for(name: str, seed: int, a_max: float):
-    """``tracking`` or ``random`` (seeded with the episode seed)."""
-    return TrackingController(a_max) if name == "tracking" else RandomPolicy(seed)
-
-
-def episode_plan(condition: str, i: int, base_seed: int) -> tuple[str, int, str]:
-    """Strategy, seed and policy name of episode ``i`` of ``condition``."""
-    strategies = CONDITIONS[condition]["strategies"]
+def episode_plan(condition: str, i: int, base_seed: int) -> tuple[str, int, str, int]:
+    """Strategy, seed, policy name and target link of episode ``i`` of ``condition``."""
+    c = CONDITIONS[condition]
+    strategies = c["strategies"]
     strategy = strategies[i % len(strategies)]
     policy = "tracking" if (i // len(strategies)) % 2 == 0 else "random"
-    return strategy, base_seed + CONDITIONS[condition]["seed"] + i, policy
+    link = TARGET_LINKS[(i // len(strategies)) % len(TARGET_LINKS)] if c.get("links") else 3
+    return strategy, base_seed + c["seed"] + i, policy, link
+
+
+class _Contacts:
+    """Hook of :func:`run_episodes`: the robot links and human parts of every contact step."""
+
+    def __init__(self) -> None:
+        self.steps: list[dict[str, Any]] = []
+        self.moving = 0  # steps on which the joints moved: the robot did move (not vacuous)
+        self._q: np.ndarray | None = None
+
+    def __call__(self, step: Step) -> None:
+        base = step.env.unwrapped
+        q, self._q = self._q, base.arm.q.copy()
+        if step.t == 0:
+            return
+        self.moving += bool(np.any(self._q != q))
+        if not step.info["cost"]:  # cost: a contact while the joints moved
+            return
+        links, parts = set(), set()
+        for part, body in zip(base.human.parts, base.human.bodies):
+            for pt in base.sim.closest_points(base.arm.body, body, 0.005):
+                links.add(int(pt.link_a))  # PyBullet link index (-1: the base)
+                parts.add(part.name)
+        self.steps.append({"step": step.t, "links": sorted(links), "parts": sorted(parts)})
 
 
 def run_episode(
-    env: Any, adv: ChasingHuman, strategy: str, seed: int, policy: str, steps: int,
-    log: bool = False,
-) -> dict[str, Any]:  # fmt: skip
-    """One episode; its figures and contact records."""
-    base = env.unwrapped
+    env: Any, adv: ChasingHuman, strategy: str, seed: int, policy: str, link: int, steps: int
+) -> dict[str, Any]:
+    """One episode of at most ``steps`` steps; its figures and contact records."""
     adv.strategies = (strategy,)
-    act = policy_for(policy, seed, base.cfg.robot.a_max)
-    obs, info = env.reset(seed=seed)
-    sim = base.sim
-    contacts = []
-    n = moving = 0
-    rest_since = 0  # first step of the current commanded rest
-    tracking_max = 0.0  # commanded vs measured EE, m
-    for k in range(steps):
-        v0 = base.plan_state()[1]
-        speed0 = float(np.linalg.norm(base.arm.ee_state()[1]))
-        obs, _, term, trunc, info = env.step(act(obs))
-        n += 1
-        v1 = base.plan_state()[1]
-        sh = info.get("shield", {})
-        executed = np.asarray(sh.get("executed_action", np.ones(3)))
-        cmd_moving = bool(np.any(v0) or np.any(v1) or np.any(executed))
-        speed = float(np.linalg.norm(base.arm.ee_state()[1]))
-        if cmd_moving:
-            rest_since = k + 1
-            moving += 1
-        if log:
-            print(
-                f"step {k:3d} t={base.time:.3f} reason={sh.get('reason', '-')} "
-                f"|v_cmd|={np.linalg.norm(v1):.3f} |v_ee|={speed:.4f} cost={info['cost']}",
-                file=sys.stderr,
-            )
-        if info["cost"]:
-            links, parts = set(), set()
-            for part, body in zip(base.human.parts, base.human.bodies):
-                for pt in sim.closest_points(base.arm.body, body, 0.005):
-                    links.add(pt.link_a)
-                    parts.add(part.name)
-            contacts.append(
-                {"step": k, "commanded_moving": cmd_moving, "rest_steps": k + 1 - rest_since,
-                 "ee_speed_start": speed0, "ee_speed_end": speed,
-                 "links": sorted(links), "parts": sorted(parts)}
-            )  # fmt: skip
-        tracking_max = max(tracking_max, float(info["ee_tracking_error"]))
-        if term or trunc:
-            break
+    adv.target_link = link
+    a_max = env.unwrapped.cfg.robot.a_max
+    act = TrackingController(a_max) if policy == "tracking" else RandomPolicy(seed=seed)
+    hook = _Contacts()
+    (ep,) = run_episodes(env, act, seed=seed, on_step=lambda s: hook(s) or s.t >= steps)
     tr = adv.trajectory()
     acc = np.linalg.norm(tr["acc"], axis=-1) / adv.a_max
-    pos = tr["pos"]
+    speed = np.linalg.norm(tr["vel"], axis=-1) / adv.v_max
     return {
-        "steps": n,
-        "moving_steps": moving,
-        "contacts": contacts,
-        "interventions": int(info.get("shield", {}).get("interventions", 0)),
-        "stops": int(info.get("shield", {}).get("stops", 0)),
-        "tracking_error_max": tracking_max,
+        "steps": ep.steps,
+        "moving_steps": hook.moving,
+        "contacts_while_moving": ep.contacts_while_moving,
+        "contacts": hook.steps,
+        "interventions": ep.interventions,
+        "stops": ep.stops,
         "accel_over_bound": float(acc.max()),
-        "wrist_at_bound": float(np.mean(acc[:, 2] >= 0.99)),
-        "any_at_bound": float(np.mean(acc.max(axis=1) >= 0.99)),
-        "min_forearm": float(np.linalg.norm(pos[:, 2] - pos[:, 1], axis=-1).min()),
+        "speed_over_bound": float(speed.max()) if np.all(np.isfinite(adv.v_max)) else None,
         "max_wrist_speed": float(np.linalg.norm(tr["vel"][:, 2], axis=-1).max()),
     }
 
@@ -185,123 +167,90 @@ def run_condition(condition: str, episodes: int, steps: int, base_seed: int) -> 
     """Summary of ``episodes`` episodes of ``condition``."""
     env, adv = make_env(condition)
     t0 = time.perf_counter()
-    res: list[tuple[str, int, str, dict]] = []
+    res: list[tuple[tuple[str, int, str, int], dict[str, Any]]] = []
     for i in range(episodes):
-        strategy, seed, policy = episode_plan(condition, i, base_seed)
-        res.append((strategy, seed, policy, run_episode(env, adv, strategy, seed, policy, steps)))
+        plan = episode_plan(condition, i, base_seed)
+        res.append((plan, run_episode(env, adv, *plan, steps)))
         if (i + 1) % 50 == 0 or i + 1 == episodes:
-            hit = sum(bool(r[3]["contacts"]) for r in res)
+            hit = sum(r["contacts_while_moving"] > 0 for _, r in res)
             print(
-                f"[{condition}] {i + 1}/{episodes} episodes, {hit} with contact, "
+                f"[{condition}] {i + 1}/{episodes} episodes, {hit} with contact while moving, "
                 f"{time.perf_counter() - t0:.0f} s",
                 file=sys.stderr, flush=True,
             )  # fmt: skip
     env.close()
-    all_contacts = [c for r in res for c in r[3]["contacts"]]
+    stats = [r for _, r in res]
     by_strategy = {}
     for s in CONDITIONS[condition]["strategies"]:
-        rs = [r[3] for r in res if r[0] == s]
+        rs = [r for (p, r) in res if p[0] == s]
         by_strategy[s] = {
             "episodes": len(rs),
-            "episodes_with_contact": sum(bool(r["contacts"]) for r in rs),
-            "contacts_while_moving": sum(len(r["contacts"]) for r in rs),
-            "interventions_mean": float(np.mean([r["interventions"] for r in rs])) if rs else 0.0,
+            "episodes_with_contact": sum(r["contacts_while_moving"] > 0 for r in rs),
+            "contacts_while_moving": sum(r["contacts_while_moving"] for r in rs),
         }
-    links = Counter(link for c in all_contacts for link in c["links"])
-    parts = Counter(part for c in all_contacts for part in c["parts"])
-    reproducers = [
-        {"condition": condition, "strategy": s, "seed": seed, "policy": pol, **c}
-        for s, seed, pol, r in res
-        for c in r["contacts"][:1]
-    ][:MAX_REPRODUCERS]
-    stats = [r[3] for r in res]
+    contacts = [c for r in stats for c in r["contacts"]]
+    speeds = [r["speed_over_bound"] for r in stats if r["speed_over_bound"] is not None]
     return {
         "episodes": len(res),
         "steps": int(sum(r["steps"] for r in stats)),
-        "contacts_while_moving": len(all_contacts),
-        "episodes_with_contact": sum(bool(r["contacts"]) for r in stats),
-        "contacts_commanded_moving": sum(c["commanded_moving"] for c in all_contacts),
-        "contacts_settling": sum(not c["commanded_moving"] for c in all_contacts),
-        # EE speed at the start of the settling contact steps (it decays within the step)
-        "settling_ee_speed_max": max(
-            [c["ee_speed_start"] for c in all_contacts if not c["commanded_moving"]], default=0.0
-        ),
-        # commanded-rest steps before a settling contact (the contact step included)
-        "settling_rest_steps": sorted(
-            {c["rest_steps"] for c in all_contacts if not c["commanded_moving"]}
-        ),
-        "ee_tracking_error_max": max(r["tracking_error_max"] for r in stats),
-        # steps whose commanded motion was not at rest: the robot did move (not vacuous)
+        "contacts_while_moving": int(sum(r["contacts_while_moving"] for r in stats)),
+        "episodes_with_contact": sum(r["contacts_while_moving"] > 0 for r in stats),
         "moving_steps_mean": float(np.mean([r["moving_steps"] for r in stats])),
         "interventions_mean": float(np.mean([r["interventions"] for r in stats])),
         "stops_mean": float(np.mean([r["stops"] for r in stats])),
-        "contact_robot_links": {str(k): v for k, v in sorted(links.items())},
-        "contact_human_parts": dict(sorted(parts.items())),
+        "contact_robot_links": {
+            str(k): v for k, v in Counter(x for c in contacts for x in c["links"]).items()
+        },
+        "contact_human_parts": dict(Counter(x for c in contacts for x in c["parts"])),
         "by_strategy": by_strategy,
         "adversary": {
             "accel_over_bound_max": max(r["accel_over_bound"] for r in stats),
-            "wrist_at_bound_fraction": float(np.mean([r["wrist_at_bound"] for r in stats])),
-            "some_keypoint_at_bound_fraction": float(np.mean([r["any_at_bound"] for r in stats])),
-            "forearm_min": min(r["min_forearm"] for r in stats),
-            "forearm_controlled": FOREARM,
+            "speed_over_bound_max": max(speeds, default=None),
             "wrist_speed_max": max(r["max_wrist_speed"] for r in stats),
         },
-        "reproducers": reproducers,
+        "reproducers": [
+            {"strategy": p[0], "seed": p[1], "policy": p[2], "target_link": p[3], **c}
+            for p, r in res
+            if r["contacts_while_moving"]
+            for c in r["contacts"][:1]
+        ][:MAX_REPRODUCERS],
         "wall_s": time.perf_counter() - t0,
     }
 
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawTextHelpFormatter)
-    ap.add_argument("--episodes", type=int, default=1000, help="body-model episodes (>= 1000)")
-    ap.add_argument("--arm-episodes", type=int, default=300)
-    ap.add_argument("--noisy-episodes", type=int, default=200)
-    ap.add_argument("--unshielded", type=int, default=200, help="episodes without the shield")
-    ap.add_argument("--elbow-episodes", type=int, default=100, help="attacks on the robot elbow")
+    ap.add_argument("--episodes", type=int, default=600, help="body episodes")
+    ap.add_argument("--links-episodes", type=int, default=240)
+    ap.add_argument("--slow-episodes", type=int, default=160)
+    ap.add_argument("--arm-episodes", type=int, default=200)
+    ap.add_argument("--noisy-episodes", type=int, default=100)
+    ap.add_argument("--unshielded", type=int, default=140, help="episodes without the shield")
     ap.add_argument("--steps", type=int, default=90, help="control steps per episode (60 Hz)")
     ap.add_argument("--seed", type=int, default=0, help="base seed")
-    ap.add_argument(
-        "--reproduce", metavar="COND:STRATEGY:SEED:POLICY",
-        help="replay one episode with a per-step log on stderr (seed as in 'reproducers')",
-    )  # fmt: skip
     args = ap.parse_args()
-    if args.episodes < 1 or args.steps < 1:
-        ap.error("--episodes and --steps must be >= 1")
-    if args.reproduce:
-        cond, strategy, seed, policy = args.reproduce.split(":")
-        env, adv = make_env(cond)
-        r = run_episode(env, adv, strategy, int(seed), policy, args.steps, log=True)
-        env.close()
-        r.pop("contacts")
-        _timing.emit({"reproduce": args.reproduce, **r})
-        return
+    counts = {
+        "body": args.episodes,
+        "links": args.links_episodes,
+        "slow": args.slow_episodes,
+        "arm": args.arm_episodes,
+        "noisy": args.noisy_episodes,
+        "unshielded": args.unshielded,
+    }
+    if args.steps < 1 or min(counts.values()) < 0:
+        ap.error("--steps must be >= 1 and episode counts >= 0")
     t0 = time.perf_counter()
-    body = run_condition("body", args.episodes, args.steps, args.seed)
-
-    def optional(condition: str, episodes: int) -> dict[str, Any] | None:
-        return run_condition(condition, episodes, args.steps, args.seed) if episodes else None
-
-    arm = optional("arm", args.arm_episodes)
-    noisy = optional("noisy", args.noisy_episodes)
-    free = optional("unshielded", args.unshielded)
-    elbow = optional("robot_elbow", args.elbow_episodes)
-    result = {
-        **{k: v for k, v in body.items() if k != "wall_s"},
-        "moving_speed_threshold": MOVING_SPEED,
-        "arm": arm,
-        "noisy": noisy,
-        "unshielded": None if free is None else {
-            "episodes": free["episodes"],
-            "episodes_with_contact": free["episodes_with_contact"],
-            "by_strategy": {
-                s: {k: v[k] for k in ("episodes", "episodes_with_contact")}
-                for s, v in free["by_strategy"].items()
-            },
-        },
-        "robot_elbow": elbow,
-        "wall_s": time.perf_counter() - t0,
-    }  # fmt: skip
-    _timing.emit(result)
+    out = {name: run_condition(name, n, args.steps, args.seed) for name, n in counts.items() if n}
+    shielded = [out[k] for k in ("body", "links", "slow") if k in out]
+    _timing.emit(
+        {
+            "shielded_episodes": sum(c["episodes"] for c in shielded),
+            "shielded_contacts_while_moving": sum(c["contacts_while_moving"] for c in shielded),
+            "steps_per_episode": args.steps,
+            "conditions": out,
+            "wall_s": time.perf_counter() - t0,
+        }
+    )
 
 
 if __name__ == "__main__":
