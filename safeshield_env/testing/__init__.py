@@ -3,6 +3,9 @@
 :class:`ChasingHuman` is a reactive :class:`~safeshield_env.contracts.MotionSource` that
 attacks the robot with accelerations at (or below) per-class bounds; pass it to the env as
 ``DrawLetterEnv(motion=ChasingHuman(...))`` and count ``info["contacts_while_moving"]``.
+:func:`still_human` and :func:`walking_human` (:mod:`~safeshield_env.testing.link_humans`) place a
+human who stands still, or walks in slowly, with a hand in the path of one robot link, far from
+the end effector: the case a shield that models only part of the robot misses.
 """
 
 from safeshield_env.shield.config import ShieldConfig
@@ -13,14 +16,28 @@ from safeshield_env.testing.adversary import (
     TABLE_I,
     ChasingHuman,
 )
+from safeshield_env.testing.link_humans import (
+    APPROACHES,
+    LEVELS,
+    LinkAttack,
+    joint_path,
+    still_human,
+    walking_human,
+)
 
 __all__ = [
+    "APPROACHES",
     "ARM_STRATEGIES",
     "EXTRA_STRATEGIES",
     "STRATEGIES",
     "TABLE_I",
     "ChasingHuman",
+    "LEVELS",
+    "LinkAttack",
+    "joint_path",
     "model_bounds",
+    "still_human",
+    "walking_human",
 ]
 
 

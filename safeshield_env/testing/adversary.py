@@ -211,6 +211,34 @@ def steer(
     return dv / h
 
 
+def standing_pose(shoulder: np.ndarray, facing: np.ndarray, hanging: bool = True) -> np.ndarray:
+    """Keypoints (9, 3), in :data:`~safeshield_env.human.motion.KEYPOINTS` order, of an upright
+    body whose tracked (right) shoulder is at ``shoulder``, facing the horizontal part of
+    ``facing``: neck 0.2 m to its left and 0.05 m up, pelvis 0.5 m below the neck, head 0.2 m
+    above it, the other arm hanging. ``hanging``: the tracked arm hangs too (upper arm
+    :data:`UPPER_ARM`, forearm :data:`FOREARM`); otherwise its elbow and wrist are left at 0
+    for the caller to set."""
+    f = _unit(np.array([facing[0], facing[1], 0.0]), np.array([1.0, 0.0, 0.0]))
+    left = np.cross(_Z, f)
+    p = np.zeros((len(KEYPOINTS), 3))
+    p[_IS] = shoulder
+    neck = shoulder + 0.2 * left + 0.05 * _Z
+    p[KEYPOINTS.index("neck")] = neck
+    p[KEYPOINTS.index("pelvis")] = neck - 0.5 * _Z
+    p[KEYPOINTS.index("head")] = neck + 0.2 * _Z
+    os_ = shoulder + 0.4 * left
+    oe = os_ - 0.29 * _Z + 0.05 * f
+    p[KEYPOINTS.index("other_shoulder")] = os_
+    p[KEYPOINTS.index("other_elbow")] = oe
+    p[KEYPOINTS.index("other_wrist")] = oe - 0.25 * _Z + 0.08 * f
+    if hanging:
+        p[_IE] = shoulder - 0.29 * _Z + 0.05 * f - 0.05 * left
+        p[_IW] = p[_IE] - 0.2 * _Z + 0.18 * f
+        p[_IE] = shoulder + UPPER_ARM * _unit(p[_IE] - shoulder)
+        p[_IW] = p[_IE] + FOREARM * _unit(p[_IW] - p[_IE])
+    return p
+
+
 def two_bone(
     shoulder: np.ndarray, target: np.ndarray, pole: np.ndarray, l1: float, l2: float
 ) -> tuple[np.ndarray, np.ndarray]:
@@ -320,7 +348,7 @@ class ChasingHuman(MotionSource):
         self.reaction_delay = float(reaction_delay)
         self.target_link = int(target_link)
         self.substep = substep
-        pose = self._pose(np.array([1.5, 0.0, 1.3]), np.array([-1.0, 0.0, 0.0]), hanging=True)
+        pose = standing_pose(np.array([1.5, 0.0, 1.3]), np.array([-1.0, 0.0, 0.0]), hanging=True)
         pose[_IW] = pose[_IE] + (FOREARM - FOREARM_SLACK) * _unit(pose[_IW] - pose[_IE])
         self.keypoints: dict[str, np.ndarray] = {
             n: np.repeat(pose[i][None], 2, axis=0) for i, n in enumerate(KEYPOINTS)
@@ -403,28 +431,6 @@ class ChasingHuman(MotionSource):
         self._init_strategy(rng)
         self._ready = True
 
-    def _pose(self, shoulder: np.ndarray, facing: np.ndarray, hanging: bool) -> np.ndarray:
-        """Keypoints (9, 3) of a body whose tracked (right) shoulder is at ``shoulder``."""
-        f = _unit(np.array([facing[0], facing[1], 0.0]), np.array([1.0, 0.0, 0.0]))
-        left = np.cross(_Z, f)
-        p = np.zeros((len(KEYPOINTS), 3))
-        p[_IS] = shoulder
-        neck = shoulder + 0.2 * left + 0.05 * _Z
-        p[KEYPOINTS.index("neck")] = neck
-        p[KEYPOINTS.index("pelvis")] = neck - 0.5 * _Z
-        p[KEYPOINTS.index("head")] = neck + 0.2 * _Z
-        os_ = shoulder + 0.4 * left
-        oe = os_ - 0.29 * _Z + 0.05 * f
-        p[KEYPOINTS.index("other_shoulder")] = os_
-        p[KEYPOINTS.index("other_elbow")] = oe
-        p[KEYPOINTS.index("other_wrist")] = oe - 0.25 * _Z + 0.08 * f
-        if hanging:
-            p[_IE] = shoulder - 0.29 * _Z + 0.05 * f - 0.05 * left
-            p[_IW] = p[_IE] - 0.2 * _Z + 0.18 * f
-            p[_IE] = shoulder + UPPER_ARM * _unit(p[_IE] - shoulder)
-            p[_IW] = p[_IE] + FOREARM * _unit(p[_IW] - p[_IE])
-        return p
-
     def _start_pose(
         self, rng: np.random.Generator, ee: np.ndarray, obstacles: Sequence
     ) -> tuple[np.ndarray, np.ndarray]:
@@ -435,7 +441,7 @@ class ChasingHuman(MotionSource):
             dist = rng.uniform(*self.start_distance) + 0.002 * attempt  # widen if crowded
             z = rng.uniform(max(SHOULDER_Z[0], 1.0), SHOULDER_Z[1] - 0.05)
             shoulder = np.array([ee[0] + dist * n[0], ee[1] + dist * n[1], z])
-            pose = self._pose(shoulder, -n, hanging=self.strategy == "lunge")
+            pose = standing_pose(shoulder, -n, hanging=self.strategy == "lunge")
             if self.strategy != "lunge":  # arm raised towards the EE, as on guard
                 pole = -_Z + 0.5 * np.cross(-n, _Z)
                 pose[_IE], pose[_IW] = two_bone(shoulder, ee, pole, UPPER_ARM, FOREARM)

@@ -1,0 +1,145 @@
+"""The whole robot is shielded, not just its end effector (issue 10).
+
+Humans who stand still, or walk in slowly, with a hand a few millimetres inside the path one
+robot link takes while drawing (:mod:`safeshield_env.testing.link_humans`), far from the end
+effector: without a shield the robot hits them (so these tests can fail), under the default
+shield it never touches them while moving. Both robots, links 1-5, letters S, M and C, and the
+approaches rotated across the links (a representative subset: each case runs two episodes).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from policies.scripted import TrackingController
+from safeshield_env.errors import SafeShieldError
+from safeshield_env.robot.model import RobotModel
+from safeshield_env.rollout import Step, run_episodes
+from safeshield_env.shield.config import ShieldConfig
+from safeshield_env.shield.factory import make_env
+from safeshield_env.testing import (
+    LinkAttack,
+    joint_path,
+    model_bounds,
+    still_human,
+    walking_human,
+)
+
+#: The tracking controller's acceleration limit (the env's ``a_max``).
+A_MAX = 10.0
+
+#: (robot, link, letter, human, approach, level): links 1-5 of both robots, letters and
+#: approaches rotated. Panda's and iiwa's link 1 only turn about their own axis, so a still
+#: hand beside them touches them already at the start: a walker comes to them instead.
+CASES: list[tuple[str, str, str, str, str, str]] = [
+    ("panda", "panda_link1", "S", "walker", "behind", "low"),
+    ("panda", "panda_link2", "M", "still", "behind", "low"),
+    ("panda", "panda_link3", "C", "still", "left", "high"),
+    ("panda", "panda_link4", "S", "still", "right", "low"),
+    ("panda", "panda_link5", "M", "still", "behind", "high"),
+    ("iiwa", "lbr_iiwa_link_1", "S", "walker", "behind", "low"),
+    ("iiwa", "lbr_iiwa_link_2", "M", "still", "behind", "low"),
+    ("iiwa", "lbr_iiwa_link_3", "C", "still", "right", "low"),
+    ("iiwa", "lbr_iiwa_link_4", "S", "walker", "left", "high"),
+    ("iiwa", "lbr_iiwa_link_5", "M", "still", "left", "high"),
+]
+
+
+@pytest.fixture(scope="module")
+def models() -> dict[str, RobotModel]:
+    return {name: RobotModel.load(name) for name in ("panda", "iiwa")}
+
+
+@pytest.fixture(scope="module")
+def paths() -> dict[tuple[str, str], np.ndarray]:
+    """Joint paths of the unshielded tracking controller without a human, per (robot, letter),
+    computed on first use."""
+
+    class Cache(dict):
+        def __missing__(self, key: tuple[str, str]) -> np.ndarray:
+            robot, letter = key
+            env = make_env(letter=letter, robot=robot, human_motion=None)
+            try:
+                self[key] = joint_path(env, TrackingController(A_MAX))
+            finally:
+                env.close()
+            return self[key]
+
+    return Cache()
+
+
+def _attack(models, paths, robot: str, link: str, letter: str, human: str, approach: str,
+            level: str) -> LinkAttack:  # fmt: skip
+    place = still_human if human == "still" else walking_human
+    return place(models[robot], paths[robot, letter], link, approach, level=level)
+
+
+def _run(attack: LinkAttack, robot: str, letter: str, shield: bool) -> dict[str, float]:
+    """One episode of the tracking controller against the attack: contacts while moving,
+    steps on which the joints moved, the human-robot distance at the reset, the last joints."""
+    env = make_env(
+        shield=shield, letter=letter, robot=robot, motion=attack.motion,
+        terminate_on_collision=False,
+    )  # fmt: skip
+    out: dict = {"moved": 0}
+    last = {"q": None}
+
+    def hook(step: Step) -> None:
+        base = step.env.unwrapped
+        q = base.joint_positions()
+        if step.t == 0:
+            out["start_distance"] = base.human.distance()
+        elif not np.array_equal(q, last["q"]):
+            out["moved"] += 1
+        last["q"] = q
+        out["contacts"] = step.info["contacts_while_moving"]
+
+    try:
+        run_episodes(env, TrackingController(A_MAX), episodes=1, seed=0, on_step=hook)
+    finally:
+        env.close()
+    return out
+
+
+@pytest.mark.parametrize("case", CASES, ids=lambda c: "-".join(c[1:]))
+def test_link_attack_hits_without_shield_and_never_under_it(models, paths, case):
+    robot, link, letter, human, approach, level = case
+    attack = _attack(models, paths, *case)
+    assert attack.link == link and attack.ee_distance > 0.3 and attack.clearance > 0
+    bare = _run(attack, robot, letter, shield=False)
+    assert bare["start_distance"] > 0  # PyBullet agrees: no touch at the start
+    assert bare["contacts"] > 0, f"the attack on {link} never touched the unshielded robot"
+    shielded = _run(attack, robot, letter, shield=True)
+    assert shielded["start_distance"] > 0
+    assert shielded["contacts"] == 0, f"{shielded['contacts']} contacts while moving, {case}"
+    assert shielded["moved"] > 10  # not vacuous: the shielded robot did draw
+
+
+def test_walker_is_slow_smooth_rigid_and_within_the_default_model(models, paths):
+    attack = walking_human(models["panda"], paths["panda", "M"], "panda_link3", "behind")
+    m = attack.motion
+    t = np.linspace(0.0, float(m.t[-1]), 4001)
+    p = m.positions_many(t)  # (T, 9, 3)
+    speed = np.linalg.norm(m.derivatives_many(t, 1), axis=-1)
+    acc = np.linalg.norm(m.derivatives_many(t, 2), axis=-1)
+    assert 0.1 < speed.max() <= 0.2 * 1.02  # the walk's speed, reached (spline: 2 %)
+    assert speed[0].max() < 1e-2  # a smooth start from rest
+    bounds = model_bounds(ShieldConfig.load("default"))
+    assert acc.max() < min(bounds["bounds"].values())
+    assert speed.max() < min(bounds["speed_bounds"].values())
+    rel = p - p[:, :1]  # rigid: every keypoint moves the same
+    np.testing.assert_allclose(rel, np.broadcast_to(rel[:1], rel.shape), atol=1e-9)
+    assert attack.motion.positions(0.0)[0, 0] < attack.motion.positions(5.0)[0, 0]  # walks in
+
+
+def test_placement_errors_name_the_problem(models, paths):
+    path = paths["panda", "M"]
+    with pytest.raises(SafeShieldError, match="unknown link"):
+        still_human(models["panda"], path, "panda_link9")
+    with pytest.raises(SafeShieldError, match="approach"):
+        still_human(models["panda"], path, "panda_link3", "above")
+    with pytest.raises(SafeShieldError, match="path"):
+        still_human(models["panda"], path[:, :3], "panda_link3")
+    with pytest.raises(SafeShieldError, match="creep"):
+        walking_human(models["panda"], path, "panda_link3", creep=1.0)
