@@ -80,7 +80,7 @@ SHOULDER_HEIGHT: tuple[float, float] = (0.8, 1.5)
 #: Sample rate (Hz) of the returned motions (a cubic spline interpolates between samples).
 SAMPLE_RATE = 120.0
 #: Most candidates examined in full before giving up.
-MAX_CANDIDATES = 400
+MAX_CANDIDATES = 120
 
 _HAND = next(p for p in PARTS if p.name == "forearm")
 #: Shoulder to the centre of the hand's tip on the straight arm, m.
@@ -446,7 +446,7 @@ def _try(
         s_out = -(depth + 2.0 * float(lp.touch.max()) + 0.5)
         if reach(s_out).max() >= depth:
             return None, "too deep"
-        for _ in range(30):
+        for _ in range(22):  # to < 1 um
             mid = 0.5 * (s_in + s_out)
             s_in, s_out = (mid, s_out) if reach(mid).max() >= depth else (s_in, mid)
         pen = reach(s_in)
@@ -456,9 +456,6 @@ def _try(
     first = int(hits[0])
     if first < math.ceil(walk.arrival / (times[1] - times[0])) or not lp.moving[first]:
         return None, "contact while walking in or at rest"
-    gap0 = lp.hull_gap(elbows[0], tips[0], 0)
-    if gap0 < clearance:
-        return None, "touching at t = 0"
     if lp.other_penetration(elbows[: first + 1], tips[: first + 1], np.arange(first + 1)) > 0:
         return None, "another link first"
     ee = float(np.linalg.norm(tips[hits] - lp.ee[hits], axis=1).min())
@@ -472,6 +469,9 @@ def _try(
     )  # fmt: skip
     if body < body_clearance:
         return None, "body near the robot"
+    gap0 = lp.hull_gap(elbows[0], tips[0], 0)  # last: the most expensive check
+    if gap0 < clearance:
+        return None, "touching a link's shape at t = 0"
     motion = _motion(poses[0], times, walked, n_h, walk, duration, link, approach, level)
     attack = LinkAttack(
         motion=motion, link=link, approach=approach, level=level, contact_step=first,
