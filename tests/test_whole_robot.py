@@ -43,7 +43,7 @@ CASES: list[tuple[str, str, str, str, str, str]] = [
     ("iiwa", "lbr_iiwa_link_2", "M", "still", "behind", "low"),
     ("iiwa", "lbr_iiwa_link_3", "C", "still", "right", "low"),
     ("iiwa", "lbr_iiwa_link_4", "S", "still", "right", "low"),
-    ("iiwa", "lbr_iiwa_link_5", "M", "still", "right", "low"),
+    ("iiwa", "lbr_iiwa_link_5", "M", "still", "left", "high"),
 ]
 #: The hand's least distance from the EE while it touches the link (the module's default: 0.3).
 EE_DISTANCE = {"lbr_iiwa_link_5": 0.2}
