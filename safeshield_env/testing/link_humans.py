@@ -24,15 +24,18 @@ low links). The hand's tip is placed so that it reaches ``depth`` into the link'
 deepest penetration of the hand capsule into a vertex over all steps: with ``depth > 0`` the
 contact monitor sees a contact at that step, because PyBullet's shape contains the vertex).
 
-Candidates are the vertices of the link's path; ``level`` ``"low"`` tries the lowest ones
-first, ``"high"`` the highest (or, with ``rng``, random ones from the lower or upper half). A
-candidate is kept when
+Candidates are the vertices of the link's path (one per 5 mm cell of hand-tip positions);
+``level`` ``"low"`` tries the lowest ones first, ``"high"`` the highest (or, with ``rng``, random
+ones from the lower or upper half), at most :data:`MAX_CANDIDATES` in full. A candidate is kept
+when
 
-- at ``t = 0`` the hand capsule is at least ``clearance`` from every link capsule of the robot
-  model (the capsules enclose the meshes: the hand does not touch the robot at the start);
-- until the hand first meets the link's vertices, it keeps clear of every other link's capsule
-  (so the first contact is with the attacked link), and that contact is on a step where the
-  robot moves;
+- at ``t = 0`` the hand capsule is at least ``clearance`` from every link's collision shape
+  (the convex hull of its vertices plus PyBullet's margin, a lower bound on the gap to within
+  1 mm; PyBullet's shapes are inside those hulls): the hand does not touch the robot at the
+  start (a first batch test uses the vertices only);
+- until the hand first meets the link's vertices, no other link's vertex enters the hand
+  capsule (so the first contact is, up to faces between vertices, with the attacked link), and
+  that contact is on a step where the robot moves;
 - the hand's tip stays more than ``ee_distance`` from the end effector on every step it meets
   the link (the hand is nowhere near the EE: an EE-only model never sees it);
 - the rest of the body (upper arms, other forearm, torso, head; :func:`standing_pose`, facing
