@@ -9,6 +9,8 @@ approaches rotated across the links (a representative subset: each case runs two
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 import pytest
 
@@ -80,14 +82,15 @@ def _attack(models, paths, robot: str, link: str, letter: str, human: str, appro
     return place(models[robot], path, link, approach, level=level, ee_distance=ee)
 
 
-def _run(attack: LinkAttack, robot: str, letter: str, shield: bool) -> dict[str, float]:
-    """One episode of the tracking controller against the attack: contacts while moving,
-    steps on which the joints moved, the human-robot distance at the reset, the last joints."""
+def _run(attack: LinkAttack, robot: str, letter: str, shield: bool) -> dict[str, Any]:
+    """One episode of the tracking controller against the attack: contacts while moving, the
+    first step with one, steps on which the joints moved, the human-robot distance at the
+    reset, the joints at the reset and after every step."""
     env = make_env(
         shield=shield, letter=letter, robot=robot, motion=attack.motion,
         terminate_on_collision=False,
     )  # fmt: skip
-    out: dict = {"moved": 0}
+    out: dict[str, Any] = {"moved": 0}
     last = {"q": None}
 
     def hook(step: Step) -> None:
@@ -98,7 +101,10 @@ def _run(attack: LinkAttack, robot: str, letter: str, shield: bool) -> dict[str,
         elif not np.array_equal(q, last["q"]):
             out["moved"] += 1
         last["q"] = q
+        out.setdefault("joints", []).append(q)
         out["contacts"] = step.info["contacts_while_moving"]
+        if out["contacts"] and "first_contact" not in out:
+            out["first_contact"] = step.t
 
     try:
         run_episodes(env, TrackingController(A_MAX), episodes=1, seed=0, on_step=hook)
@@ -116,6 +122,9 @@ def test_link_attack_hits_without_shield_and_never_under_it(models, paths, case)
     bare = _run(attack, robot, letter, shield=False)
     assert bare["start_distance"] > 0  # PyBullet agrees: no touch at the start
     assert bare["contacts"] > 0, f"the attack on {link} never touched the unshielded robot"
+    # the attack was built on this path, and PyBullet sees the contact by the planned step
+    np.testing.assert_array_equal(np.array(bare["joints"]), paths[robot, letter])
+    assert bare["first_contact"] <= attack.contact_step
     shielded = _run(attack, robot, letter, shield=True)
     print(
         f"{case}: contacts while moving unshielded {bare['contacts']}, shielded "

@@ -278,7 +278,8 @@ class _LinkPath:
         self.r = caps[0].radius.copy()  # (m,)
         frames = np.array([model.kinematics.frames(q) for q in path])  # (K, n + 1, 3, 4)
         verts, touch, owner = [], [], []
-        #: Per link: hull triangles (F, 3, 3) and planes (F, 4) in its frame, and its frame.
+        #: Per link: hull triangles (F, 3, 3) and planes (F, 4) in its frame, the frame, and
+        #: the largest ball radius of its points.
         self.hulls: list[tuple[np.ndarray, np.ndarray, int, float]] = []
         for j, cap in enumerate(model.capsules):
             hull = ConvexHull(cap.points)
