@@ -21,6 +21,7 @@ from safeshield_env.rollout import Step, run_episodes
 from safeshield_env.shield.config import ShieldConfig
 from safeshield_env.shield.factory import make_env
 from safeshield_env.testing import (
+    ChasingHuman,
     LinkAttack,
     joint_path,
     model_bounds,
@@ -30,6 +31,8 @@ from safeshield_env.testing import (
 
 #: The tracking controller's acceleration limit (the env's ``a_max``).
 A_MAX = 10.0
+#: Control steps of a chase (1 s: the elbow chase reaches its link well within it).
+CHASE_STEPS = 60
 
 #: (robot, link, letter, human, approach, level): links 1-5 of both robots, letters and
 #: approaches rotated. Link 1 turns only about its own (vertical) axis, so a still hand beside it
@@ -165,3 +168,32 @@ def test_placement_errors_name_the_problem(models, paths):
         still_human(models["panda"], path[:, :3], "panda_link3")
     with pytest.raises(SafeShieldError, match="creep"):
         walking_human(models["panda"], path, "panda_link3", creep=1.0)
+
+
+def _stop_after_chase(step: Step) -> bool:
+    return step.t >= CHASE_STEPS
+
+
+@pytest.mark.parametrize("robot", ["panda", "iiwa"])
+def test_chasing_each_link_within_the_default_model(robot):
+    """The reactive adversary's ``elbow`` strategy aimed at links 1-5 (within the default
+    preset's bounds): contacts without the shield, none under it."""
+    adversary = ChasingHuman(**model_bounds(ShieldConfig.load("default")), strategies="elbow")
+    hits, contacts = 0, []
+    for shield in (False, True):
+        env = make_env(shield=shield, robot=robot, letter="C", motion=adversary,
+                       terminate_on_collision=False)  # fmt: skip
+        try:
+            for link in range(1, 6):
+                adversary.target_link = link - 1  # robot box ``link``
+                stats = run_episodes(env, TrackingController(A_MAX), seed=10 * link,
+                                     on_step=_stop_after_chase)  # fmt: skip
+                n = stats[0].contacts_while_moving
+                hits += (not shield) and n > 0
+                if shield and n:
+                    contacts.append((link, n))
+        finally:
+            env.close()
+    print(f"{robot}: unshielded chases that touched the robot: {hits}/5")
+    assert contacts == [], f"contacts under the shield (link, steps): {contacts}"
+    assert hits >= 3  # the converse: without the shield the chases do touch
