@@ -152,6 +152,7 @@ class HSMMMPCPolicy:
                 hand_capsules(base.robot_model, start),
                 base.arm.workspace,
                 cfg.task.axes()[2],
+                check=_shield_check(env, cfg.robot.a_max),
             )
         return cls(
             model,
@@ -318,6 +319,15 @@ class HSMMMPCPolicy:
                 lam = max(lam, ray_exit(p, d, caps.a[k], caps.b[k], float(caps.radius[k]) + reach))
             lam += 1e-9  # step off the surface
         return None
+
+
+def _shield_check(env: Any, a_max: float) -> Any:
+    """``u -> bool``: whether ``env``'s shield would execute the EE input ``u`` (m/s^2), or
+    None if ``env`` is not a :class:`~safeshield_env.shield.ShieldWrapper`."""
+    would_verify = getattr(env, "would_verify", None)
+    if would_verify is None:
+        return None
+    return lambda u: bool(would_verify(np.clip(np.asarray(u) / a_max, -1.0, 1.0)))
 
 
 __all__ = ["HSMMMPCPolicy", "PARTS"]

@@ -33,6 +33,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -120,6 +121,10 @@ class ShieldAwareConfig:
         Longest wait (s) for the region to clear; then the proposal is passed on unchanged for
         ``yield_time`` s and the shield alone handles the human (as in C1), so that a person
         who stays in the way does not stop the task for good.
+    detour_window : float or None
+        Via-points are planned only within this time (s) after the planner last held the robot
+        back (the way ahead was blocked); None: always. Detours where the robot could have
+        gone on slow it down (measured in the README).
     yield_time : float
         How long (s) the planner stands aside after a wait of ``max_hold``.
     """
@@ -129,8 +134,9 @@ class ShieldAwareConfig:
     max_detour: float = 0.16
     lookahead: float = 0.15
     sensor_period: float = 1.0 / 60.0
-    max_hold: float = 0.5
+    max_hold: float = 2.0
     yield_time: float = 0.5
+    detour_window: float | None = 0.25
 
     def __post_init__(self) -> None:
         require(self.steps >= 1, "steps", f"must be >= 1, got {self.steps}")
@@ -139,6 +145,11 @@ class ShieldAwareConfig:
         require(self.lookahead >= 0, "lookahead", f"must be >= 0, got {self.lookahead}")
         require(self.max_hold >= 0, "max_hold", f"must be >= 0, got {self.max_hold}")
         require(self.yield_time >= 0, "yield_time", f"must be >= 0, got {self.yield_time}")
+        require(
+            self.detour_window is None or self.detour_window >= 0,
+            "detour_window",
+            f"must be >= 0 or null, got {self.detour_window}",
+        )
 
 
 class ShieldAwareReplanner:
@@ -150,8 +161,7 @@ class ShieldAwareReplanner:
         The shield's human model (its tracked-arm parts are used: the observation holds them).
     dt, a_brake : float
         Control period (s) and the fail-safe's braking deceleration (m/s^2).
-    ball_radius : float
-        hand : Capsule
+    hand : Capsule
         The robot capsules that move with the EE, relative to the EE point (batch (L,)):
         :func:`hand_capsules`.
     workspace : (ndarray, ndarray)
@@ -160,6 +170,12 @@ class ShieldAwareReplanner:
         Normal of the letter's drawing plane.
     config : ShieldAwareConfig
         Steps, margins.
+    check : callable, optional
+        ``check(u) -> bool``: whether the shield would execute the EE input ``u`` (m/s^2) at
+        the current state, e.g. :meth:`~safeshield_env.shield.ShieldWrapper.would_verify` of
+        the env's own shield (:meth:`policies.hsmm_mpc.HSMMMPCPolicy.from_env` passes it).
+        The speed scaling then asks the shield itself; without it, it checks the hand against
+        the region (:meth:`_accepts`), a more conservative stand-in.
     """
 
     def __init__(
@@ -171,8 +187,10 @@ class ShieldAwareReplanner:
         workspace: tuple[np.ndarray, np.ndarray],
         plane_normal: np.ndarray,
         config: ShieldAwareConfig | None = None,
+        check: Callable[[np.ndarray], bool] | None = None,
     ):
         self.config = config or ShieldAwareConfig()
+        self.check = check
         self.occ = HumanOccupancy(dataclasses.replace(shield, model="arm"), "reachable")
         self.dt, self.a_brake = float(dt), float(a_brake)
         self.hand = hand
@@ -196,11 +214,13 @@ class ShieldAwareReplanner:
         self.last_via_points: dict[int, tuple[np.ndarray, np.ndarray]] = {}
         self._held = 0  # consecutive steps held back
         self._free = 0  # steps left standing aside after a wait of max_hold
+        self._since_hold = math.inf  # steps since the planner last held the robot back
 
     def reset(self) -> None:
         """Start a new episode."""
         self.holding = False
         self._held = self._free = 0
+        self._since_hold = math.inf
 
     # -- the region --------------------------------------------------------------------------
     def plan_time(self, speed: np.ndarray) -> np.ndarray:
@@ -253,9 +273,11 @@ class ShieldAwareReplanner:
 
     # -- via-points -----------------------------------------------------------------------
     def via_points(self, meas: Measurement | None, traj: np.ndarray) -> dict[int, np.ndarray]:
-        """EE via-points moving the plan ``traj`` (N + 1, 6) out of the rejected region."""
+        """EE via-points moving the plan ``traj`` (N + 1, 6) out of the rejected region (only
+        within ``detour_window`` of the last hold)."""
         self.last_via_points = {}
-        if meas is None:
+        window = self.config.detour_window
+        if meas is None or (window is not None and self._since_hold * self.dt > window):
             return {}
         steps = np.arange(self.config.steps, len(traj), self.config.steps)
         speed = np.linalg.norm(traj[steps, 3:], axis=1)
@@ -287,7 +309,8 @@ class ShieldAwareReplanner:
         human's sets of every interval, as the shield checks it; else the first such of ``u``
         without its component in the letter's plane (the detour alone), ``u`` scaled by 1/2,
         1/4, 1/8; else braking along the velocity, or 0 at rest (the robot waits). Sets
-        :attr:`holding` when ``u`` was not kept as it is. After ``max_hold`` s of holding,
+        :attr:`holding` when it brakes or waits (the HSMM then pauses; a slowed-down proposal
+        lets it go on: pausing it too was measured slower). After ``max_hold`` s of holding,
         ``u`` passes unchanged for ``yield_time`` s (the shield then decides alone)."""
         self.holding = False
         if meas is None or self._free > 0:
@@ -295,6 +318,7 @@ class ShieldAwareReplanner:
             return u
         cand = self._limit(meas, x, v, u)
         self._held = self._held + 1 if self.holding else 0
+        self._since_hold = 0 if self.holding else self._since_hold + 1
         if self._held * self.dt > self.config.max_hold:
             self._held, self._free = 0, int(round(self.config.yield_time / self.dt))
         return cand
@@ -303,10 +327,11 @@ class ShieldAwareReplanner:
         s = float(np.linalg.norm(v))
         stop_u = -v / s * min(self.a_brake, s / self.dt) if s > 0.0 else np.zeros(3)
         normal_part = (u @ self.normal) * self.normal
+        accepts = self._accepts if self.check is None else (lambda m, x_, v_, c: self.check(c))
         for cand in (u, normal_part, 0.5 * u, 0.25 * u, 0.125 * u):
-            if self._accepts(meas, x, v, cand):
+            if accepts(meas, x, v, cand):
                 return cand
-            self.holding = True
+        self.holding = True  # braking or waiting: the HSMM pauses (slowed down, it goes on)
         return stop_u
 
     def _accepts(self, meas: Measurement, x: np.ndarray, v: np.ndarray, u: np.ndarray) -> bool:

@@ -131,7 +131,7 @@ def test_speed_limit_keeps_far_proposals_and_holds_then_stands_aside(c3):
 
 def test_via_points_leave_the_region_along_the_plane_normal(c3):
     env, policy = c3
-    sa = _planner(policy)
+    sa = _planner(policy, detour_window=None)
     xi0, seq = _plan(policy, env)
     _, traj, _ = policy.mpc.solve(xi0, seq)
     # a still arm reaching towards the plan's point 12 horizon steps ahead from the human's
@@ -155,6 +155,8 @@ def test_via_points_leave_the_region_along_the_plane_normal(c3):
         pytest.fail("no placement leaves the plan a few cm inside the region")
     via = sa.via_points(m, traj)
     assert via, "a plan through the region gets via-points"
+    # by default only while the way ahead is blocked (within detour_window of a hold)
+    assert _planner(policy).via_points(m, traj) == {}
     steps = np.array(sorted(via))
     speed = np.linalg.norm(traj[steps, 3:], axis=1)
     caps = sa.region(m, steps * DT, sa.plan_time(speed))

@@ -138,7 +138,15 @@ class ShieldWrapper(gym.Wrapper, gym.utils.RecordConstructorArgs):
         obs[SHIELD_ACTIVE] = 0.0
         return obs, info
 
-    def _verify(self, action: Any) -> tuple[bool, str, np.ndarray | None, np.ndarray]:
+    def would_verify(self, action: Any) -> bool:
+        """Whether :meth:`step` would execute ``action`` as it is (the shield's check at the
+        current state and measurement), without stepping, counting or timing anything: for
+        planners that ask the shield before they propose (:mod:`policies.replanning`)."""
+        return self._verify(action, record=False)[0]
+
+    def _verify(
+        self, action: Any, record: bool = True
+    ) -> tuple[bool, str, np.ndarray | None, np.ndarray]:
         """(verified, reason, proposal input or None, stop inputs after it)."""
         base = self.env.unwrapped
         try:
@@ -158,7 +166,8 @@ class ShieldWrapper(gym.Wrapper, gym.utils.RecordConstructorArgs):
         verdict = self.verifier.verify(
             x, v, u, base.measurement, base.time, q=base.joint_positions()
         )
-        self.verify_times_ns.append(time.perf_counter_ns() - t0)
+        if record:
+            self.verify_times_ns.append(time.perf_counter_ns() - t0)
         return verdict.verified, verdict.reason, u, verdict.stop_inputs
 
     def step(self, action):
