@@ -120,6 +120,20 @@ def _add_reproduce(sub) -> None:
     p.add_argument(
         "--video", action="store_true", help=VIDEO_HELP.format("<out>/videos/<L>_<C>_s<seed>.mp4")
     )
+    ray = p.add_mutually_exclusive_group()
+    ray.add_argument(
+        "--ray",
+        action="store_const",
+        const="local",
+        dest="ray_address",
+        help="run the cells as tasks on a local Ray with this machine's CPUs (pip install .[ray])",
+    )
+    ray.add_argument(
+        "--ray-address",
+        default=None,
+        metavar="ADDR",
+        help="run the cells on a running Ray cluster: auto, HOST:PORT or ray://HOST:10001",
+    )
     p.set_defaults(func=_reproduce)
 
 
@@ -135,7 +149,9 @@ def _reproduce(args: argparse.Namespace) -> int:
     cfg = load_experiment(args.config, **over)
     if args.demos:
         cfg = dataclasses.replace(cfg, env={**cfg.env, "demos": args.demos})
-    res = reproduce(cfg, args.out, resume=args.resume, video=args.video)
+    res = reproduce(
+        cfg, args.out, resume=args.resume, video=args.video, ray_address=args.ray_address
+    )
     print((Path(args.out) / "table2.md").read_text())
     print((Path(args.out) / "table3.md").read_text())
     print(f"cells run: {res['cells_run']}, resumed: {res['cells_skipped']}; wrote {args.out}/")

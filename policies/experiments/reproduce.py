@@ -368,15 +368,23 @@ def write_table(
 # the job
 
 
+def _cell_name(letter: str, condition: str, seed_index: int) -> str:
+    return f"{letter}_{condition}_s{seed_index}"
+
+
 def reproduce(
     cfg: ExperimentConfig,
     out: str | Path = "results/paper",
     resume: bool = False,
     progress: bool = True,
     video: bool = False,
+    ray_address: str | None = None,
 ) -> dict[str, Any]:
     """Run every cell (skipping finished ones with ``resume``), then write the tables and
     figures; with ``video`` each cell run also writes ``<out>/videos/<L>_<C>_s<seed>.mp4``.
+    With ``ray_address`` the cells run as Ray tasks (:mod:`policies.experiments.parallel`):
+    ``"local"`` starts a local Ray, anything else (``"auto"``, ``"HOST:PORT"``) connects to a
+    running cluster; each cell is saved as it arrives, the tables are the same.
     Returns ``{"table2": rows, "table3": rows, "cells_run": n, "cells_skipped": m}``."""
     out = Path(out)
     cell_dir = out / "cells"
@@ -386,35 +394,49 @@ def reproduce(
         for letter in cfg.letters
         for cond in cfg.conditions
     ]
-    cells, ran, skipped = [], 0, 0
+    # by position in ``todo``: the tables list cells in this order however they were run
+    done: dict[int, dict] = {}
+    for i, key in enumerate(todo):
+        path = cell_dir / f"{_cell_name(*key)}.json"
+        if resume and path.is_file():
+            try:
+                done[i] = json.loads(path.read_text())
+            except (OSError, json.JSONDecodeError):
+                pass  # a damaged cell is run again
+    skipped = len(done)
+    missing = [i for i in range(len(todo)) if i not in done]
+    jobs = [
+        (*todo[i], out / "videos" / f"{_cell_name(*todo[i])}.mp4" if video else None)
+        for i in missing
+    ]
     bar = None
     if progress:
         from tqdm import tqdm
 
-        bar = tqdm(total=len(todo), desc="reproduce", unit="cell")
-    for letter, cond, s in todo:
-        path = cell_dir / f"{letter}_{cond}_s{s}.json"
-        if resume and path.is_file():
-            try:
-                cells.append(json.loads(path.read_text()))
-                skipped += 1
-                if bar:
-                    bar.update(1)
-                continue
-            except (OSError, json.JSONDecodeError):
-                pass  # a damaged cell is run again
-        if bar:
-            bar.set_postfix_str(f"{letter} {cond} seed {s}")
-        clip = out / "videos" / f"{letter}_{cond}_s{s}.mp4" if video else None
-        cell = run_cell(cfg, letter, cond, s, video=clip)
-        with atomic_open(path) as f:
+        bar = tqdm(total=len(todo), initial=skipped, desc="reproduce", unit="cell")
+
+    def save(j: int, cell: dict) -> None:
+        with atomic_open(cell_dir / f"{_cell_name(*jobs[j][:3])}.json") as f:
             json.dump(cell, f)
-        cells.append(cell)
-        ran += 1
+        done[missing[j]] = cell
         if bar:
             bar.update(1)
-    if bar:
-        bar.close()
+
+    try:
+        if ray_address is not None:
+            from policies.experiments.parallel import run_cells_ray
+
+            run_cells_ray(cfg, jobs, save, cell_fn=run_cell, address=ray_address)
+        else:
+            for j, (letter, cond, s, clip) in enumerate(jobs):
+                if bar:
+                    bar.set_postfix_str(f"{letter} {cond} seed {s}")
+                save(j, run_cell(cfg, letter, cond, s, video=clip))
+    finally:
+        if bar:
+            bar.close()
+    cells = [done[i] for i in range(len(todo))]
+    ran = len(cells) - skipped
     t2, t3 = table2(cells), table3(cells)
     write_table(t2, TABLE2_COLUMNS, out, "table2", "Table II: safety stops and interventions")
     write_table(
