@@ -117,3 +117,13 @@ def test_no_cluster_at_the_address_is_a_clear_error(tmp_path, monkeypatch):
     monkeypatch.setattr(ray, "init", no_cluster)
     with pytest.raises(SafeShieldError, match="--ray-address auto: no Ray cluster.*ray start"):
         rep.reproduce(_cfg(), tmp_path, progress=False, ray_address="auto")
+
+
+def test_tasks_start_with_one_cell_of_each_letter():
+    from policies.experiments.parallel import _letters_interleaved
+
+    jobs = [(letter, c, s, None) for s in (0, 1) for letter in "SM" for c in ("C0", "C1")]
+    order = [jobs[i][:3] for i in _letters_interleaved(jobs)]
+    assert sorted(order) == sorted(j[:3] for j in jobs)
+    assert [j[0] for j in order] == list("SMSMSMSM")
+    assert order[:2] == [("S", "C0", 0), ("M", "C0", 0)]

@@ -10,6 +10,7 @@ task whose worker dies (killed, out of memory, node lost) is run again by Ray up
 from __future__ import annotations
 
 import os
+from collections import Counter
 from collections.abc import Callable, Sequence
 from typing import Any
 
@@ -36,6 +37,20 @@ def _local_cpus() -> int:
     if hasattr(os, "sched_getaffinity"):
         return len(os.sched_getaffinity(0))
     return os.cpu_count() or 1
+
+
+def _letters_interleaved(jobs: Sequence[CellJob]) -> list[int]:
+    """Job indices with every letter's first cell before any letter's second, and so on.
+
+    Each task fits its letter's HSMM or loads it from the node's cache; in this order the
+    tasks that start together fit different letters instead of the same one twice.
+    """
+    seen: Counter[str] = Counter()
+    rank = []
+    for i, (letter, *_) in enumerate(jobs):
+        rank.append((seen[letter], i))
+        seen[letter] += 1
+    return [i for _, i in sorted(rank)]
 
 
 def run_cells_ray(
@@ -90,10 +105,10 @@ def run_cells_ray(
                 ) from e
     try:
         task = ray.remote(cell_fn).options(num_cpus=1, max_retries=max_retries)
-        refs = {
-            task.remote(cfg, letter, cond, s, video=video): i
-            for i, (letter, cond, s, video) in enumerate(jobs)
-        }
+        refs = {}
+        for i in _letters_interleaved(jobs):
+            letter, cond, s, video = jobs[i]
+            refs[task.remote(cfg, letter, cond, s, video=video)] = i
         failed: list[tuple[CellJob, BaseException]] = []
         pending = list(refs)
         while pending:
