@@ -12,19 +12,23 @@ C2 (paper Sec. III-A end, Alg. 1 lines 10-11)
 
 C3 (ours, :class:`ShieldAwareReplanner`)
     The shield rejects a plan when the robot's capsules over its short plan (one step and a
-    stop: about 30-70 ms) meet the human's *reachable* sets over the same time. C3 keeps the
-    robot's hand (the link capsules of the last two chain frames, which the fixed EE orientation
-    carries along with the EE: a simplification for link 6, which also turns a little) outside
-    that region at the time the robot gets there: at every ``steps``-th horizon step
-    the human is extrapolated at its measured velocity (for at most ``lookahead`` s) and the
-    shield's own sets over the plan duration the robot would then need are built around it
-    (every model the shield uses; per part the smallest, since the shield accepts a capsule that
-    misses any one of them). Predicted EE positions inside are moved out along the letter plane's
-    normal, away from the human (the letter keeps its shape in the plane: the pen is lifted
-    towards the robot), within the workspace box and at most ``max_detour``; the MPC then tracks
-    these via-points. Where no such detour exists, the speed is scaled as in speed-and-separation
-    monitoring: the proposal brakes in time to stop outside the region, and the robot waits (the
-    HSMM pauses) until the region clears, so that the shield does not have to stop it.
+    stop: about 30-70 ms) meet the human's *reachable* sets over the same time. C3 plans so that
+    it is not rejected. Speed scaling: the proposal is offered to the env's own shield
+    (``check``, :meth:`~safeshield_env.shield.ShieldWrapper.would_verify`); if the shield would
+    not take it, its component along the letter plane's normal, then the proposal scaled by 1/2,
+    1/4, 1/8, and otherwise braking (at rest: waiting; only then the HSMM pauses), as in
+    speed-and-separation monitoring. Without a shield to ask, :meth:`_accepts` checks the robot's
+    hand (the link capsules of the last two chain frames, which the fixed EE orientation carries
+    along with the EE: a simplification for link 6, which also turns a little) against the
+    shield's sets interval by interval instead. Detours, within ``detour_window`` of a wait: at
+    every ``steps``-th horizon step the human is extrapolated at its measured velocity (for at
+    most ``lookahead`` s) and the shield's own sets over the plan duration the robot would then
+    need are built around it (every model the shield uses; per part the smallest, since the
+    shield accepts a capsule that misses any one of them). Predicted EE positions whose hand is
+    inside are moved out along the plane's normal, away from the human (the letter keeps its
+    shape in the plane: the pen is lifted towards the robot), within the workspace box and at
+    most ``max_detour``; the MPC then tracks these via-points. After ``max_hold`` s of waiting
+    the planner stands aside for ``yield_time`` s.
 
 Both are planning aids, not safety: the shield verifies whatever they propose.
 """
