@@ -18,16 +18,11 @@ from typing import Any
 
 import numpy as np
 
+from policies.geometry_fast import point_capsule_distances, push_out_of_arm
 from policies.hsmm import HSMM
 from policies.models import HSMMPolicyConfig, get_model, load_policy_config, make_mpc
 from policies.mpc import TrackingMPC
-from policies.replanning import (
-    MODES,
-    ShieldAwareReplanner,
-    hand_capsules,
-    ray_exit,
-    via_weight,
-)
+from policies.replanning import MODES, ShieldAwareReplanner, hand_capsules, via_weight
 from safeshield_env.envs.layout import OBS, SHIELD_ACTIVE
 from safeshield_env.geometry import Capsule
 from safeshield_env.human.motion import ARM
@@ -276,49 +271,17 @@ class HSMMMPCPolicy:
             return {}
         pts = traj[steps, :3] + self.ball_offset
         reach = self.ee_radius + self.margin
-        hit = np.any(caps.distance_to_points(pts[:, None, :]) < reach, axis=1)
+        hit = np.any(point_capsule_distances(pts, caps.a, caps.b, caps.radius) < reach, axis=1)
         out: dict[int, np.ndarray] = {}
         x_now = obs[OBS["ee_pos"]] + self.ball_offset
         for j in np.flatnonzero(hit):
-            moved = self._push_out(pts[j], caps[j], x_now, reach)
+            # along the normal of the arm's plane, robot side, until reach clear (compiled)
+            moved = push_out_of_arm(pts[j], x_now, caps.a[j], caps.b[j], caps.radius[j], reach)
             if moved is not None:  # via-points are EE positions: take the offset off again
                 ee = moved - self.ball_offset
                 out[int(steps[j])] = ee
                 self.last_via_points[int(steps[j])] = (pts[j] - self.ball_offset, ee)
         return out
-
-    @staticmethod
-    def _push_out(
-        p: np.ndarray, caps: Capsule, x_now: np.ndarray, reach: float
-    ) -> np.ndarray | None:
-        """Move ``p`` along the normal of the arm's plane, on the side of ``x_now``, until it
-        is ``reach`` clear of every capsule (parts: forearm, upper arm)."""
-        wrist, elbow = caps.b[0], caps.a[0]
-        shoulder = caps.a[1]
-        n = np.cross(elbow - shoulder, wrist - elbow)
-        nn = float(np.linalg.norm(n))
-        if nn < 1e-9:  # straight arm: use the plane containing the arm and the point
-            axis = wrist - shoulder
-            off = p - shoulder
-            n = off - axis * (off @ axis) / max(float(axis @ axis), 1e-12)
-            nn = float(np.linalg.norm(n))
-            if nn < 1e-9:
-                return None
-        n = n / nn
-        side = 1.0 if float((x_now - elbow) @ n) >= 0.0 else -1.0
-        d = side * n
-        # Each inflated capsule is convex, so the ray leaves it once; leaving one may land in
-        # the other: take exits until the point is clear of both (at most a few rounds).
-        lam = 0.0
-        for _ in range(2 * len(caps.radius) + 1):
-            q = p + lam * d
-            inside = caps.distance_to_points(q) < reach
-            if not np.any(inside):
-                return q
-            for k in np.flatnonzero(inside):
-                lam = max(lam, ray_exit(p, d, caps.a[k], caps.b[k], float(caps.radius[k]) + reach))
-            lam += 1e-9  # step off the surface
-        return None
 
 
 def _shield_check(env: Any, a_max: float) -> Any:

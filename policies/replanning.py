@@ -421,36 +421,10 @@ def hand_capsules(model: RobotModel, q: np.ndarray) -> Capsule:
     return Capsule(caps.a[keep] - ee, caps.b[keep] - ee, caps.radius[keep])
 
 
-def ray_exit(p: np.ndarray, d: np.ndarray, a: np.ndarray, b: np.ndarray, r: float) -> float:
-    """Largest ``lam`` with ``p + lam d`` on the capsule ``(a, b, r)`` (``d`` unit, ``p`` inside):
-    the last exit over its cylinder and its two end balls (the capsule is their convex union)."""
-    best = 0.0
-    for c in (a, b):
-        w = p - c
-        bb = float(d @ w)
-        disc = bb * bb - (float(w @ w) - r * r)
-        if disc >= 0.0:
-            best = max(best, -bb + math.sqrt(disc))
-    axis = b - a
-    length = float(np.linalg.norm(axis))
-    if length > 1e-12:
-        e = axis / length
-        w = (p - a) - float((p - a) @ e) * e
-        dp = d - float(d @ e) * e
-        aa, bb, cc = float(dp @ dp), float(w @ dp), float(w @ w) - r * r
-        if aa > 1e-18 and bb * bb - aa * cc >= 0.0:
-            lam = (-bb + math.sqrt(bb * bb - aa * cc)) / aa
-            foot = float((p + lam * d - a) @ e)
-            if 0.0 <= foot <= length:
-                best = max(best, lam)
-    return best
-
-
 __all__ = [
     "MODES",
     "ShieldAwareConfig",
     "ShieldAwareReplanner",
     "hand_capsules",
-    "ray_exit",
     "via_weight",
 ]
