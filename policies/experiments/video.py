@@ -156,7 +156,8 @@ class EpisodeVideo:
             cfg = ShieldConfig.load("default")
             reach, expect = HumanOccupancy(cfg, "reachable"), HumanOccupancy(cfg, "expected")
         self.reachable, self.expected = reach, expect
-        self.planner = policy if getattr(policy, "use_via_points", False) else None
+        # the expected occupancy is drawn for a planner that plans around it (C2, C3)
+        self.planner = policy if getattr(policy, "replanning", "none") != "none" else None
         fps = 1.0 / (base.dt * self.every)
         self.path.parent.mkdir(parents=True, exist_ok=True)
         try:
