@@ -47,7 +47,9 @@ def test_tables_and_figures_are_well_formed(short_run):
     assert md[0].startswith("# Table II") and len(md) == 4 + 4
     with open(out / "table3.csv") as f:
         t3 = {r["step"]: r for r in csv.DictReader(f)}
-    assert set(t3) == {"verification", "prediction"} and int(t3["verification"]["n"]) > 0
+    per = {f"prediction ({c})" for c in ("C0", "C1", "C2", "C3")}
+    assert set(t3) == {"verification", "prediction"} | per and int(t3["verification"]["n"]) > 0
+    assert sum(int(t3[k]["n"]) for k in per) == int(t3["prediction"]["n"])
     assert float(t3["verification"]["min"]) > 0
     for name in ("fig5_C.png", "distance_C.png"):
         assert (out / name).stat().st_size > 1000

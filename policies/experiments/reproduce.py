@@ -318,19 +318,23 @@ def table2(cells: list[dict]) -> list[dict]:
 
 
 def table3(cells: list[dict]) -> list[dict]:
-    """Rows of Table III: verification (us) and prediction (ms) times over all cells."""
+    """Rows of Table III: verification (us) and prediction (ms) times over all cells, then the
+    prediction (the policy step, replanning included) per condition."""
+    groups = [("verification", "verify_us", "us", cells), ("prediction", "predict_ms", "ms", cells)]
+    for cond in CONDITIONS:
+        sub = [c for c in cells if c["condition"] == cond]
+        if sub:
+            groups.append((f"prediction ({cond})", "predict_ms", "ms", sub))
     out = []
-    for name, key, unit in (
-        ("verification", "verify_us", "us"),
-        ("prediction", "predict_ms", "ms"),
-    ):
-        vals = np.concatenate([np.asarray(c[key], dtype=float) for c in cells] + [np.zeros(0)])
+    for name, key, unit, group in groups:
+        vals = np.concatenate([np.asarray(c[key], dtype=float) for c in group] + [np.zeros(0)])
         if vals.size == 0:
             continue
         out.append(
             {
                 "step": name,
                 "unit": unit,
+                "median": float(np.median(vals)),
                 "mean": float(vals.mean()),
                 "std": float(vals.std()),
                 "max": float(vals.max()),
@@ -444,7 +448,7 @@ def reproduce(
     write_table(t2, TABLE2_COLUMNS, out, "table2", "Table II: safety stops and interventions")
     write_table(
         t3,
-        ("step", "unit", "mean", "std", "max", "min", "n"),
+        ("step", "unit", "median", "mean", "std", "max", "min", "n"),
         out,
         "table3",
         "Table III: computation times",
