@@ -5,6 +5,7 @@
 ``reproduce``  :func:`policies.experiments.reproduce.reproduce` (the paper's experiment)
 ``fit-hsmm``   :func:`policies.models.get_model` (fit and cache a letter's HSMM)
 ``train``      :func:`policies.rl.train.train`
+``sweep``      :func:`policies.rl.sweep.sweep` (train + evaluate over a grid; Ray optional)
 ``evaluate``   :func:`policies.rl.evaluate.evaluate`
 ``motion-stats`` :func:`safeshield_env.human.stats.motion_stats_report` against shield presets
 =============  ==========================================================================
@@ -98,6 +99,24 @@ def _demo(args: argparse.Namespace) -> int:
     return 0
 
 
+def _ray_flags(p) -> None:
+    """``--ray`` / ``--ray-address ADDR`` (into ``args.ray_address``; None: sequential)."""
+    ray = p.add_mutually_exclusive_group()
+    ray.add_argument(
+        "--ray",
+        action="store_const",
+        const="local",
+        dest="ray_address",
+        help="run the cells as tasks on a local Ray with this machine's CPUs (pip install .[ray])",
+    )
+    ray.add_argument(
+        "--ray-address",
+        default=None,
+        metavar="ADDR",
+        help="run the cells on a running Ray cluster: auto, HOST:PORT or ray://HOST:10001",
+    )
+
+
 # --- reproduce --------------------------------------------------------------------------------
 def _add_reproduce(sub) -> None:
     p = sub.add_parser("reproduce", help="the paper's experiment: Table II, Table III, Fig. 5")
@@ -120,20 +139,7 @@ def _add_reproduce(sub) -> None:
     p.add_argument(
         "--video", action="store_true", help=VIDEO_HELP.format("<out>/videos/<L>_<C>_s<seed>.mp4")
     )
-    ray = p.add_mutually_exclusive_group()
-    ray.add_argument(
-        "--ray",
-        action="store_const",
-        const="local",
-        dest="ray_address",
-        help="run the cells as tasks on a local Ray with this machine's CPUs (pip install .[ray])",
-    )
-    ray.add_argument(
-        "--ray-address",
-        default=None,
-        metavar="ADDR",
-        help="run the cells on a running Ray cluster: auto, HOST:PORT or ray://HOST:10001",
-    )
+    _ray_flags(p)
     p.set_defaults(func=_reproduce)
 
 
@@ -338,11 +344,66 @@ def _motion_stats(args: argparse.Namespace) -> int:
     return 0
 
 
+# --- sweep ------------------------------------------------------------------------------------
+def _add_sweep(sub) -> None:
+    p = sub.add_parser(
+        "sweep",
+        help="training runs over algorithms x configs x shield x seeds, each evaluated",
+        description="Train and evaluate every combination (policies.rl.sweep); each finished "
+        "cell is saved, --resume skips them and continues interrupted ones from their "
+        "checkpoints; --ray / --ray-address run the cells as Ray tasks.",
+    )
+    p.add_argument("--algos", default="ppo", help="comma-separated: ppo,sac,td3 (default ppo)")
+    p.add_argument(
+        "--configs",
+        default=None,
+        help="comma-separated train configs (names under configs/train or paths; default: "
+        "each algorithm's own)",
+    )
+    p.add_argument(
+        "--shield", choices=("on", "off", "both"), default="off", help="shield setting(s)"
+    )
+    p.add_argument("--seeds", default="0", help="comma-separated seeds (default 0)")
+    p.add_argument("--timesteps", type=int, help="env steps per run (config: n_timesteps)")
+    p.add_argument("--eval-episodes", type=int, default=10)
+    p.add_argument("--out", required=True, help="sweep folder")
+    p.add_argument("--resume", action="store_true", help="skip finished cells, continue the rest")
+    _ray_flags(p)
+    p.set_defaults(func=_sweep)
+
+
+def _sweep(args: argparse.Namespace) -> int:
+    from policies.rl.sweep import sweep, sweep_cells
+
+    def items(text: str | None) -> list[str]:
+        return [t.strip() for t in (text or "").split(",") if t.strip()]
+
+    try:
+        seeds = [int(s) for s in items(args.seeds)]
+    except ValueError:
+        raise SafeShieldError(f"--seeds: comma-separated integers, got {args.seeds!r}") from None
+    shields = {"on": [True], "off": [False], "both": [False, True]}[args.shield]
+    configs: list[str | None] = list(items(args.configs)) or [None]
+    cells = sweep_cells(items(args.algos), configs, shields, seeds)
+    rows = sweep(
+        cells,
+        args.out,
+        timesteps=args.timesteps,
+        eval_episodes=args.eval_episodes,
+        resume=args.resume,
+        ray_address=args.ray_address,
+    )
+    print((Path(args.out) / "sweep.md").read_text())
+    print(f"{len(rows)} cells; wrote {args.out}/sweep.csv")
+    return 0
+
+
 COMMANDS: tuple[Callable[[Any], None], ...] = (
     _add_demo,
     _add_reproduce,
     _add_fit_hsmm,
     _add_train,
+    _add_sweep,
     _add_evaluate,
     _add_motion_stats,
 )

@@ -1,4 +1,5 @@
-"""Cells of ``safeshield reproduce`` as Ray tasks (``--ray``, ``--ray-address``).
+"""Cells of ``safeshield reproduce`` and ``safeshield sweep`` as Ray tasks (``--ray``,
+``--ray-address``).
 
 Ray is an optional extra (``pip install .[ray]``) and imported only here, only when a Ray run
 is asked for. Each cell is one task; the driver receives the cells as they finish and hands
@@ -88,7 +89,33 @@ def run_cells_ray(
         Ray not installed, or some cells failed (named; the others were all handed to
         ``on_result`` first, so ``--resume`` runs only the failed ones).
     """
-    if not jobs:
+    run_tasks_ray(
+        cell_fn,
+        [((cfg, letter, cond, s), {"video": video}) for letter, cond, s, video in jobs],
+        on_result,
+        names=[f"{letter} {cond} seed {s}" for letter, cond, s, _ in jobs],
+        order=_letters_interleaved(jobs),
+        address=address,
+        max_retries=max_retries,
+        job="reproduce",
+    )
+
+
+def run_tasks_ray(
+    fn: Callable[..., dict],
+    calls: Sequence[tuple[tuple, dict]],
+    on_result: Callable[[int, dict], None],
+    names: Sequence[str],
+    order: Sequence[int] | None = None,
+    address: str = LOCAL,
+    max_retries: int = 3,
+    job: str = "sweep",
+) -> None:
+    """Run ``fn(*args, **kwargs)`` for every ``(args, kwargs)`` of ``calls`` as a Ray task (one
+    CPU each, submitted in ``order``) and call ``on_result(index, result)`` in the driver as each
+    finishes; the failed ones (by ``names``) are reported after all others were handed over.
+    ``address`` and ``max_retries`` as in :func:`run_cells_ray`."""
+    if not calls:
         return
     ray = _import_ray()
     started = not ray.is_initialized()
@@ -104,28 +131,28 @@ def run_cells_ray(
                     "`ray start --head` (and `ray start --address=HEAD:6379` on the others)"
                 ) from e
     try:
-        task = ray.remote(cell_fn).options(num_cpus=1, max_retries=max_retries)
+        task = ray.remote(fn).options(num_cpus=1, max_retries=max_retries)
         refs = {}
-        for i in _letters_interleaved(jobs):
-            letter, cond, s, video = jobs[i]
-            refs[task.remote(cfg, letter, cond, s, video=video)] = i
-        failed: list[tuple[CellJob, BaseException]] = []
+        for i in range(len(calls)) if order is None else order:
+            args, kwargs = calls[i]
+            refs[task.remote(*args, **kwargs)] = i
+        failed: list[tuple[int, BaseException]] = []
         pending = list(refs)
         while pending:
             (ref,), pending = ray.wait(pending, num_returns=1)
             i = refs[ref]
             try:
-                cell = ray.get(ref)
-            except Exception as e:  # a cell's own error or its worker lost after the retries
-                failed.append((jobs[i], e))
+                result = ray.get(ref)
+            except Exception as e:  # the task's own error or its worker lost after the retries
+                failed.append((i, e))
                 continue
-            on_result(i, cell)
+            on_result(i, result)
     finally:
         if started:
             ray.shutdown()
     if failed:
-        names = ", ".join(f"{letter} {cond} seed {s}" for (letter, cond, s, _), _ in failed)
+        which = ", ".join(names[i] for i, _ in failed)
         raise SafeShieldError(
-            f"reproduce: {len(failed)} cell(s) failed on Ray: {names}; the others are saved, "
+            f"{job}: {len(failed)} cell(s) failed on Ray: {which}; the others are saved, "
             f"--resume runs only these. First error: {failed[0][1]}"
         ) from failed[0][1]
