@@ -66,18 +66,24 @@ def path_figure(
 
 
 def reproduction_figures(cells: list[dict], out: str | Path) -> list[Path]:
-    """Per letter: Fig. 5 (3-D paths of C0/C1/C2 and the human arm at the via-point times)
+    """Per letter: Fig. 5 (3-D paths of C0-C3 and the human arm at C2's via-point times)
     and the robot-human distance over time with the shield's interventions marked, from the
     cells of :func:`policies.experiments.reproduce.run_cell`; written to ``out``."""
     out = Path(out)
     written = []
-    colours = {"C0": ("0.5", ":"), "C1": ("tab:green", "-"), "C2": ("tab:blue", "-")}
+    colours = {
+        "C0": ("0.5", ":"),
+        "C1": ("tab:green", "-"),
+        "C2": ("tab:blue", "-"),
+        "C3": ("tab:orange", "-"),
+    }
+    names = {"C0": "grey, dotted", "C1": "green", "C2": "blue", "C3": "orange"}
     for letter in dict.fromkeys(c["letter"] for c in cells):
         mine = {c["condition"]: c for c in cells if c["letter"] == letter and c["seed"] == 0}
         fig = plt.figure(figsize=(7, 6))
         ax = fig.add_subplot(projection="3d")
         paths = []
-        for cond in ("C1", "C2", "C0"):  # C0 last so its dotted line stays visible
+        for cond in ("C1", "C2", "C3", "C0"):  # C0 last so its dotted line stays visible
             if cond not in mine:
                 continue
             p = np.asarray(mine[cond]["ee"])
@@ -112,12 +118,13 @@ def reproduction_figures(cells: list[dict], out: str | Path) -> list[Path]:
         ax.set_xlabel("x [m]")
         ax.set_ylabel("y [m]")
         ax.set_zlabel("z [m]")
-        ax.set_title(f"letter {letter}: C0 (grey, dotted), C1 (green), C2 (blue)")
+        shown = ", ".join(f"{c} ({names[c]})" for c in colours if c in mine)
+        ax.set_title(f"letter {letter}: {shown}")
         ax.legend(loc="upper left", fontsize=8)
         written.append(save(fig, out / f"fig5_{letter}.png"))
 
         fig, ax = plt.subplots(figsize=(8, 3.5))
-        for cond in ("C1", "C2"):
+        for cond in ("C1", "C2", "C3"):
             c = mine.get(cond)
             if c is None:
                 continue
