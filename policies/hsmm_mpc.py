@@ -14,6 +14,7 @@ from __future__ import annotations
 import copy
 import dataclasses
 import time
+from collections.abc import Callable
 from typing import Any
 
 import numpy as np
@@ -29,6 +30,7 @@ from safeshield_env.human.motion import ARM
 from safeshield_env.human.sensor import Measurement
 from safeshield_env.shield.config import ShieldConfig
 from safeshield_env.shield.occupancy import HumanOccupancy
+from safeshield_env.shield.wrapper import ShieldWrapper, shield_of
 
 #: Parts of the timing breakdown (:attr:`HSMMMPCPolicy.timings`).
 PARTS = ("update", "predict", "mpc", "viapoints")
@@ -138,7 +140,8 @@ class HSMMMPCPolicy:
                                  pcfg.c_x_fraction)  # fmt: skip
         shield_aware = None
         if replanning == "shield":
-            shield = getattr(env, "shield_config", None) or ShieldConfig.load("default")
+            wrapper = shield_of(env)
+            shield = wrapper.shield_config if wrapper is not None else ShieldConfig.load("default")
             start = base.robot_model.controller.solve(base.ref[0, :3])
             shield_aware = ShieldAwareReplanner(
                 shield,
@@ -147,7 +150,7 @@ class HSMMMPCPolicy:
                 hand_capsules(base.robot_model, start),
                 base.arm.workspace,
                 cfg.task.axes()[2],
-                check=_shield_check(env, cfg.robot.a_max),
+                check=None if wrapper is None else _shield_check(wrapper, cfg.robot.a_max),
             )
         return cls(
             model,
@@ -245,7 +248,7 @@ class HSMMMPCPolicy:
         for name, dt_ns in zip(PARTS, (t1 - t0, t2 - t1, t3 - t2, t4 - t3)):
             self.timings[name].append(dt_ns)
         self.step_times.append(t4 - t0)
-        return np.clip(u0 / self.a_max, -1.0, 1.0).astype(np.float32)
+        return _action(u0, self.a_max)
 
     def measurement_from_obs(self, obs: np.ndarray) -> Measurement | None:
         """The tracked arm's measurement in the observation (None without a human)."""
@@ -284,13 +287,16 @@ class HSMMMPCPolicy:
         return out
 
 
-def _shield_check(env: Any, a_max: float) -> Any:
-    """``u -> bool``: whether ``env``'s shield would execute the EE input ``u`` (m/s^2), or
-    None if ``env`` is not a :class:`~safeshield_env.shield.ShieldWrapper`."""
-    would_verify = getattr(env, "would_verify", None)
-    if would_verify is None:
-        return None
-    return lambda u: bool(would_verify(np.clip(np.asarray(u) / a_max, -1.0, 1.0)))
+def _action(u: np.ndarray, a_max: float) -> np.ndarray:
+    """The normalised action (float32) of the EE input ``u`` (m/s^2)."""
+    return np.clip(u / a_max, -1.0, 1.0).astype(np.float32)
+
+
+def _shield_check(shield: ShieldWrapper, a_max: float) -> Callable[[np.ndarray], bool]:
+    """``u -> bool``: whether ``shield`` would execute the EE input ``u`` (m/s^2)."""
+    # the action exactly as __call__ returns it (float32), so that the shield checks what it
+    # will be given and its step reuses this verdict
+    return lambda u: bool(shield.would_verify(_action(np.asarray(u), a_max)))
 
 
 __all__ = ["HSMMMPCPolicy", "PARTS"]

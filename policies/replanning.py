@@ -197,7 +197,6 @@ class ShieldAwareReplanner:
         self.check = check
         self.occ = HumanOccupancy(dataclasses.replace(shield, model="arm"), "reachable")
         self.dt, self.a_brake = float(dt), float(a_brake)
-        self.hand = hand
         self._ha = np.ascontiguousarray(hand.a, dtype=float)
         self._hb = np.ascontiguousarray(hand.b, dtype=float)
         self._hr = np.ascontiguousarray(hand.radius, dtype=float)

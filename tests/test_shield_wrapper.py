@@ -10,7 +10,7 @@ import safeshield_env
 from safeshield_env.envs.layout import SHIELD_ACTIVE
 from safeshield_env.errors import ConfigError
 from safeshield_env.rollout import as_policy, run_episodes, summarize
-from safeshield_env.shield import ShieldWrapper
+from safeshield_env.shield import ShieldWrapper, shield_of
 
 
 def _static_human(tmp_path, offset) -> str:
@@ -156,3 +156,31 @@ def test_run_any_policy_under_the_shield():
     assert set(stats[0].as_dict()) >= {"return", "success", "interventions", "stops"}
     with pytest.raises(ValueError, match="policy"):
         as_policy(42)
+
+
+def test_would_verify_is_the_steps_verdict_and_is_not_computed_twice():
+    env = gym.make(safeshield_env.SHIELDED_ENV_ID, letter="C")
+    shield = shield_of(env)  # gym.make wraps it in TimeLimit etc.
+    assert isinstance(shield, ShieldWrapper)
+    calls = []
+    verify = shield.verifier.verify
+    shield.verifier.verify = lambda *a, **k: calls.append(1) or verify(*a, **k)
+    try:
+        env.reset(seed=0)
+        for k in range(40):
+            a = np.array([0.0, 0.6 if k % 2 else -0.6, 0.3], np.float32)
+            n = len(calls)
+            said = shield.would_verify(a)
+            assert shield.would_verify(a) == said and len(calls) == n + 1  # kept
+            times = len(shield.verify_times_ns)
+            _, _, _, _, info = env.step(a)
+            # the step used the kept verdict: no second verification, timed once
+            assert len(calls) == n + 1 and len(shield.verify_times_ns) == times + 1
+            assert info["shield"]["verified"] == said
+        # another action, or the same after the state moved on, is verified afresh
+        n = len(calls)
+        shield.would_verify(np.array([0.1, 0.0, 0.0], np.float32))
+        env.step(np.array([0.0, 0.0, 0.0], np.float32))
+        assert len(calls) == n + 2
+    finally:
+        env.close()

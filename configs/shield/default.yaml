@@ -5,8 +5,9 @@
 #   combined     - the same accelerations, and speeds at most max_speed (2.0 m/s: the hand/arm
 #                  approach speed of ISO 13855, also SaRA's and human-robot-gym's joint v_max)
 # A part is avoided when the robot misses either set. Over the ~50 ms of a short plan the
-# combined set is far smaller than the acceleration model's (a still hand: ~0.14 m vs ~0.4 m of
-# reach), which is what lets the robot work beside a person. The guarantee needs the human
+# combined set is far smaller than the acceleration model's (a still hand measured at 60 Hz,
+# 50 / 67 ms later: 0.10 / 0.14 m vs 0.31 / 0.50 m of reach), which is what lets the robot
+# work beside a person. The guarantee needs the human
 # within both bounds; the env warns when a recorded human is not (strict: true refuses).
 # Every key not given here is paper.yaml's / the dataclass default.
 model: body

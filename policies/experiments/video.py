@@ -40,6 +40,7 @@ from safeshield_env.human.sensor import Measurement
 from safeshield_env.rollout import Step
 from safeshield_env.shield.config import HUMAN_MODELS, ShieldConfig
 from safeshield_env.shield.occupancy import HumanOccupancy
+from safeshield_env.shield.wrapper import shield_of
 from safeshield_env.sim.camera import Camera
 
 #: The videos' camera: robot, letter and human from the human's side; 640 x 480 (multiples of
@@ -57,16 +58,6 @@ PATH_RGB = (20, 150, 60)
 REACHABLE_ALPHA, EXPECTED_ALPHA = 0.5, 0.3
 
 Hook = Callable[[Step], Any]
-
-
-def shield_of(env: Any) -> Any | None:
-    """The :class:`~safeshield_env.shield.ShieldWrapper` in ``env``'s wrapper chain, if any."""
-    e = env
-    while e is not None:
-        if hasattr(e, "verifier"):
-            return e
-        e = getattr(e, "env", None)
-    return None
 
 
 def smallest_part_capsules(occupancy: HumanOccupancy, m: Measurement, ta: float, tb: float):

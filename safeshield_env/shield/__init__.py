@@ -6,6 +6,14 @@ Gymnasium wrapper that executes only verified inputs.
 
 from safeshield_env.shield.config import ShieldConfig
 from safeshield_env.shield.verifier import REASONS, PlanCheck, Verdict, Verifier
-from safeshield_env.shield.wrapper import ShieldWrapper
+from safeshield_env.shield.wrapper import ShieldWrapper, shield_of
 
-__all__ = ["REASONS", "PlanCheck", "ShieldConfig", "ShieldWrapper", "Verdict", "Verifier"]
+__all__ = [
+    "REASONS",
+    "PlanCheck",
+    "ShieldConfig",
+    "ShieldWrapper",
+    "Verdict",
+    "Verifier",
+    "shield_of",
+]

@@ -127,6 +127,10 @@ class ShieldWrapper(gym.Wrapper, gym.utils.RecordConstructorArgs):
         self.interventions = 0
         self.stops = 0
         self.steps = 0
+        # The last verdict, keyed on (state epoch, action): a planner's would_verify and the
+        # step that follows it with the same action share one verification.
+        self._epoch = 0
+        self._memo: tuple[tuple[int, bytes], tuple, int] | None = None
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         obs, info = self.env.reset(seed=seed, options=options)
@@ -134,6 +138,7 @@ class ShieldWrapper(gym.Wrapper, gym.utils.RecordConstructorArgs):
         self._failsafe = np.zeros((0, 3))
         self._next = 0
         self.interventions = self.stops = self.steps = 0
+        self._epoch += 1  # a new state: no earlier verdict applies
         info["shield"] = self._shield_info(True, False, "verified", np.zeros(3), np.zeros(3))
         obs[SHIELD_ACTIVE] = 0.0
         return obs, info
@@ -141,7 +146,9 @@ class ShieldWrapper(gym.Wrapper, gym.utils.RecordConstructorArgs):
     def would_verify(self, action: Any) -> bool:
         """Whether :meth:`step` would execute ``action`` as it is (the shield's check at the
         current state and measurement), without stepping, counting or timing anything: for
-        planners that ask the shield before they propose (:mod:`policies.replanning`)."""
+        planners that ask the shield before they propose (:mod:`policies.replanning`). The
+        verdict of the last call is kept until the state changes, so a :meth:`step` with the
+        same action (bit for bit) does not verify it again."""
         return self._verify(action, record=False)[0]
 
     def _verify(
@@ -162,13 +169,20 @@ class ShieldWrapper(gym.Wrapper, gym.utils.RecordConstructorArgs):
             x = x + self.ball_offset  # the ball translates with the EE (fixed orientation)
         if not base.human_present:  # no human in the scene: nothing to protect
             return True, "verified", u, self.verifier.plan_inputs(x, v, u)[1:]
-        t0 = time.perf_counter_ns()
-        verdict = self.verifier.verify(
-            x, v, u, base.measurement, base.time, q=base.joint_positions()
-        )
-        if record:
-            self.verify_times_ns.append(time.perf_counter_ns() - t0)
-        return verdict.verified, verdict.reason, u, verdict.stop_inputs
+        key = (self._epoch, a.tobytes())
+        if self._memo is not None and self._memo[0] == key:
+            result, dt_ns = self._memo[1], self._memo[2]
+        else:
+            t0 = time.perf_counter_ns()
+            verdict = self.verifier.verify(
+                x, v, u, base.measurement, base.time, q=base.joint_positions()
+            )
+            dt_ns = time.perf_counter_ns() - t0
+            result = (verdict.verified, verdict.reason, u, verdict.stop_inputs)
+            self._memo = (key, result, dt_ns)
+        if record:  # the step's own check (timed once, when it was computed)
+            self.verify_times_ns.append(dt_ns)
+        return result
 
     def step(self, action):
         base = self.env.unwrapped
@@ -194,6 +208,7 @@ class ShieldWrapper(gym.Wrapper, gym.utils.RecordConstructorArgs):
         # is its normalised value, for the wrappers and checkers in between.
         base.command_input(executed)
         obs, reward, terminated, truncated, info = self.env.step(executed / a_max)
+        self._epoch += 1  # the state moved on: the last verdict no longer applies
         self.steps += 1
         if not verified and moving_before and not np.any(base.plan_state()[1]):
             self.stops += 1
@@ -221,6 +236,17 @@ class ShieldWrapper(gym.Wrapper, gym.utils.RecordConstructorArgs):
             "proposed_action": np.asarray(proposed, dtype=np.float32),
             "executed_action": np.asarray(executed, dtype=np.float32),
         }
+
+
+def shield_of(env: Any) -> ShieldWrapper | None:
+    """The :class:`ShieldWrapper` in ``env``'s wrapper chain (``gym.make`` puts Gymnasium's own
+    wrappers around it), or None if the env is not shielded."""
+    e = env
+    while e is not None:
+        if isinstance(e, ShieldWrapper):
+            return e
+        e = getattr(e, "env", None)
+    return None
 
 
 def _load_config(config: Any, overrides: dict[str, Any]) -> ShieldConfig:
