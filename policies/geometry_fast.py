@@ -7,6 +7,8 @@ array operations per point; these kernels do them in one call each:
 
 * :func:`point_capsule_distances`: signed distance of each point to its row of capsules, as
   :meth:`safeshield_env.geometry.Capsule.distance_to_points`;
+* :class:`PaperViaPoints`: the whole per-step C2 check-and-move (expected occupancy at the
+  via steps, distances, push-out) in one compiled call, with the shield kernel's own sets;
 * :func:`ray_exit` and :func:`push_out`: how far a point must move along a unit direction to
   clear a union of capsules by ``reach`` (exact exits: each inflated capsule is convex, so a
   ray leaves it once; leaving one may land in another, so exits are taken until the point is
@@ -22,8 +24,20 @@ import math
 
 import numpy as np
 
+from safeshield_env.config import require
 from safeshield_env.geometry import POINT_EPS2
+from safeshield_env.human.motion import ARM
 from safeshield_env.robot._jit import jit
+from safeshield_env.shield.kernel import (
+    OK,
+    P_DY,
+    P_EPS2,
+    human_params,
+    human_state,
+    interval_sets,
+    pack_human,
+)
+from safeshield_env.shield.occupancy import HumanOccupancy
 
 
 @jit
@@ -199,8 +213,98 @@ def push_out_of_arm(
     return out if ok else None
 
 
+@jit
+def _paper_via_points(pts, x_now, pos, vel, rows, hf, hi, hw, prm, ta, tb, diff_dt, reach, out):
+    """C2's whole check-and-move for the EE points ``pts[j]`` (M, 3), in one call.
+
+    Per point ``j``: the expected occupancy of the arm over ``[ta[j], tb[j]]`` after the
+    measurement (the shield kernel's own sets: :func:`~safeshield_env.shield.kernel.human_state`,
+    :func:`~safeshield_env.shield.kernel.interval_sets`, acceleration model, the parts'
+    capsules as :meth:`~safeshield_env.shield.occupancy.HumanOccupancy.capsules` builds them);
+    a point closer than ``reach`` to a part is moved as :func:`push_out_of_arm` moves it, into
+    ``out[j]``. Returns a bool per point (moved); none when the human is unknown.
+    """
+    m = pts.shape[0]
+    moved = np.zeros(m, dtype=np.bool_)
+    status, avail = human_state(pos, vel, rows, hf, hi, hw, prm, diff_dt)
+    if status != OK or not avail & 1:
+        return moved
+    nj, np_ = hi[0], hi[1]
+    c0, r0 = 8 * nj, 17 * nj
+    a, b, r = np.empty((np_, 3)), np.empty((np_, 3)), np.empty(np_)
+    for j in range(m):
+        interval_sets(hf, hi, hw, prm[P_DY], ta[j], tb[j], 1)
+        hit = False
+        for p in range(np_):
+            i0, i1 = hi[2 + 2 * p], hi[3 + 2 * p]
+            r[p] = max(hw[r0 + i0], hw[r0 + i1]) + hf[2 * nj + p]
+            for i in range(3):
+                a[p, i] = hw[c0 + 3 * i0 + i]
+                b[p, i] = hw[c0 + 3 * i1 + i]
+            d = _point_segment(pts[j, 0], pts[j, 1], pts[j, 2], a[p], b[p], prm[P_EPS2])
+            hit = hit or d - r[p] < reach
+        if hit:
+            moved[j] = _push_out_of_arm(pts[j], x_now, a, b, r, reach, prm[P_EPS2], out[j])
+    return moved
+
+
+class PaperViaPoints:
+    """C2's via-point placement, compiled: :func:`_paper_via_points` for one human model.
+
+    Parameters
+    ----------
+    occupancy : HumanOccupancy
+        The *expected* occupancy of the tracked arm (acceleration model; forearm first, as
+        :func:`push_out_of_arm` needs).
+    """
+
+    def __init__(self, occupancy: HumanOccupancy):
+        require(
+            occupancy.kind == "expected" and occupancy.config.model == "arm",
+            "occupancy",
+            f"C2 plans around the tracked arm's expected occupancy, got the "
+            f"{occupancy.kind} one of model {occupancy.config.model!r}",
+        )
+        self.occupancy = occupancy
+        self._hf, self._hi, self._hw = pack_human(occupancy)
+        self._prm = human_params(occupancy)
+        self._prm[P_EPS2] = POINT_EPS2
+        self._rows = occupancy.rows(ARM)
+
+    def move(
+        self,
+        points: np.ndarray,
+        x_now: np.ndarray,
+        pos: np.ndarray,
+        vel: np.ndarray,
+        ta: np.ndarray,
+        tb: np.ndarray,
+        diff_dt: float,
+        reach: float,
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """Moved points (M, 3) and which were moved (M,) bool.
+
+        ``points`` are EE-ball centres at the times ``[ta, tb]`` (M,) s after the measurement
+        ``pos, vel`` (3, 3) of the arm (:data:`~safeshield_env.human.motion.ARM` rows);
+        ``x_now`` is the ball's centre now (the side to move towards).
+        """
+        pts, x_now, pos, vel, ta, tb = _floats(points, x_now, pos, vel, ta, tb)
+        out = pts.copy()
+        moved = _paper_via_points(
+            pts, x_now, pos, vel, self._rows, self._hf, self._hi, self._hw, self._prm, ta, tb,
+            float(diff_dt), float(reach), out,
+        )  # fmt: skip
+        return out, moved
+
+
 def _floats(*arrays: np.ndarray) -> tuple[np.ndarray, ...]:
-    return tuple(np.asarray(x, dtype=np.float64) for x in arrays)
+    return tuple(np.ascontiguousarray(x, dtype=np.float64) for x in arrays)
 
 
-__all__ = ["point_capsule_distances", "push_out", "push_out_of_arm", "ray_exit"]
+__all__ = [
+    "PaperViaPoints",
+    "point_capsule_distances",
+    "push_out",
+    "push_out_of_arm",
+    "ray_exit",
+]

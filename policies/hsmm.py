@@ -65,6 +65,7 @@ from typing import Any
 import numpy as np
 from scipy.linalg import solve_triangular
 
+from policies.hsmm_kernels import forward_update, predict_probabilities
 from safeshield_env.atomic import atomic_open
 from safeshield_env.config import require
 from safeshield_env.errors import DemoDataError, SafeShieldError
@@ -281,7 +282,7 @@ class HSMM:
         self.restart_log_likelihoods_: list[float] = []
         self.paused = False
         self._alpha: np.ndarray | None = None
-        self._predict_maps: dict[int, list[np.ndarray]] = {}
+        self._predict_maps: dict[int, np.ndarray] = {}
 
     # --- construction from parameters ------------------------------------------------------
 
@@ -827,14 +828,6 @@ class HSMM:
             )
         self._alpha = a / a.sum()
 
-    def _step(self, alpha: np.ndarray) -> np.ndarray:
-        """One step of the forward variable without observation."""
-        out = np.empty_like(alpha)
-        out[:, :-1] = alpha[:, 1:]
-        out[:, -1] = 0.0
-        out += (alpha[:, 0] @ self._trans_t)[:, None] * self._pdur
-        return out
-
     def mahalanobis2(self, xi: np.ndarray) -> np.ndarray:
         """Squared Mahalanobis distance of ``xi`` to every state on the observed dimensions
         (see ``observe``), ``(K,)``."""
@@ -857,60 +850,42 @@ class HSMM:
         xi = np.asarray(xi, dtype=float)
         if xi.shape != (self.means.shape[1],):
             raise SafeShieldError(f"xi: shape {xi.shape}, expected ({self.means.shape[1]},)")
-        if self._alpha is None:
-            pred = self.priors[:, None] * self._pdur
-        else:
-            pred = self._step(self._alpha)
-        if np.all(np.isfinite(xi)):
-            maha2 = self.mahalanobis2(xi)
-            ll = self._log_norm - 0.5 * maha2
-            near = self.gate is None or float(maha2.min()) <= self.gate * self.gate
-        else:
-            ll, near = np.full(self.n_states, -np.inf), False
-        top = float(ll.max())
-        marg = pred.sum(1)
-        if math.isfinite(top):
-            w = np.exp(ll - top)
-            s = float(marg @ w)
-        else:
-            w, s = None, 0.0
-        self._last_log_evidence = math.log(s) + top if s > 0 and math.isfinite(s) else -math.inf
-        if near and w is not None and top >= self.min_loglik and s > 0 and math.isfinite(s):
-            post = pred * (w / s)[:, None]
-        else:  # no usable measurement (far from every Gaussian): keep the prediction
-            post = pred / marg.sum()
+        post = np.empty_like(self._pdur)
+        has = self._alpha is not None
+        self._last_log_evidence = forward_update(
+            self._alpha if has else post, has, self.priors, self._pdur, self._trans_t,
+            self._obs_chol_inv, self._obs_idx, self._obs_means, self._log_norm,
+            math.inf if self.gate is None else self.gate * self.gate, self.min_loglik, xi, post,
+        )  # fmt: skip
         self._alpha = post
         return post.sum(1)
 
-    def _predict_map(self, n: int) -> list[np.ndarray]:
-        """Linear maps, one per state l, from ``alpha[l, :min(n, d_max)]`` to the exit part of
-        the n predicted marginals, flattened ``(n, K)``: each ``(n K, min(n, d_max))``."""
-        tmap = self._predict_maps.get(n)
-        if tmap is not None:
-            return tmap
-        k, dm = self.n_states, self.d_max
-        m = min(n, dm)
-        # g[tau][:, l]: marginals tau steps after a unit of mass leaves state l (tau = 0: the
-        # step it enters its successor with a fresh duration).
+    def _predict_map(self, n: int) -> np.ndarray:
+        """Exit responses ``G (K, n, K)``: ``G[l, tau, i]`` is the probability of state ``i``
+        ``tau`` steps after a unit of mass leaves state ``l`` (``tau = 0``: the step it enters
+        its successor with a fresh duration). The prediction is linear in ``alpha``: the mass
+        of ``l`` with ``j + 1`` steps left exits at step ``j``, so step ``r`` gets
+        ``sum_j G[l, r - j] alpha[l, j]``, a convolution (:func:`predict_probabilities`)."""
+        g = self._predict_maps.get(n)
+        if g is not None:
+            return g
+        k = self.n_states
         g = np.empty((n, k, k))
         buf = self.transitions[:, :, None] * self._pdur[None]  # (l, i, d)
         for tau in range(n):
-            g[tau] = buf.sum(2).T
+            g[tau] = buf.sum(2)  # (l, i)
             exits = buf[:, :, 0]
             nxt = np.empty_like(buf)
             nxt[:, :, :-1] = buf[:, :, 1:]
             nxt[:, :, -1] = 0.0
             nxt += (exits @ self.transitions)[:, :, None] * self._pdur[None]
             buf = nxt
-        tmap = np.zeros((n, k, m, k))
-        for step in range(n):  # predicted step step+1; mass with r = j+1 steps left exits at j+1
-            for j in range(min(step + 1, m)):
-                tmap[step, :, j, :] = g[step - j]
-        # Split by the state the mass leaves: predict() applies only the states holding mass,
-        # a few of K (one dense (n K, m K) product is memory-bound, ~20x slower on a busy CPU).
-        tmap = [np.ascontiguousarray(tmap[:, :, :, l].reshape(n * k, m)) for l in range(k)]
-        self._predict_maps[n] = tmap
-        return tmap
+        # by the state the mass leaves: predict() applies only the states holding mass, a few
+        # of K; (K, n, K) is 57 kB for K = 12, n = 50 (a dense (n K, d_max K) map is 2.9 MB,
+        # memory-bound between env steps)
+        g = np.ascontiguousarray(g.transpose(1, 0, 2))
+        self._predict_maps[n] = g
+        return g
 
     def predict_probabilities(self, n_steps: int) -> np.ndarray:
         """State probabilities of the next ``n_steps`` steps with observation likelihood 1.
@@ -934,18 +909,9 @@ class HSMM:
         return self._predict_from(self._alpha, n)
 
     def _predict_from(self, alpha: np.ndarray, n: int) -> np.ndarray:
-        dm = self.d_max
-        m = min(n, dm)
-        cum = np.cumsum(alpha, axis=1)
-        # Mass that stays in its state: more than `step` steps left.
-        steps = np.minimum(np.arange(1, n + 1), dm) - 1
-        direct = cum[:, -1:] - cum[:, steps]  # (K, n)
-        maps = self._predict_map(n)
-        mass = cum[:, -1]
-        exits = np.zeros(n * self.n_states)
-        for state in np.flatnonzero(mass > _MASS_CUTOFF * mass.max()):
-            exits += maps[state] @ alpha[state, :m]
-        return direct.T + exits.reshape(n, self.n_states)
+        out = np.empty(n * self.n_states)
+        predict_probabilities(alpha, self._predict_map(n), n, _MASS_CUTOFF, out)
+        return out.reshape(n, self.n_states)
 
     def predict(self, n_steps: int) -> np.ndarray:
         """Predicted state sequence ``s_r = argmax_i alpha_{i,r}`` of the next ``n_steps`` steps.

@@ -19,7 +19,7 @@ from typing import Any
 
 import numpy as np
 
-from policies.geometry_fast import point_capsule_distances, push_out_of_arm
+from policies.geometry_fast import PaperViaPoints
 from policies.hsmm import HSMM
 from policies.models import HSMMPolicyConfig, get_model, load_policy_config, make_mpc
 from policies.mpc import TrackingMPC
@@ -95,6 +95,7 @@ class HSMMMPCPolicy:
         self.diff_dt = 1.0 / float(sensor_rate_hz)
         occ = occupancy if occupancy is not None else ShieldConfig.load("paper")
         self.expected = HumanOccupancy(dataclasses.replace(occ, model="arm"), "expected")
+        self._paper_vias = PaperViaPoints(self.expected)
         self.ee_radius = float(ee_radius)
         self.ball_offset = np.zeros(3) if ball_offset is None else np.asarray(ball_offset, float)
         self.replanning = replanning
@@ -268,22 +269,21 @@ class HSMMMPCPolicy:
         return self.expected.capsules(m, (steps - 1.0) * self.dt, steps * self.dt)
 
     def _via_points(self, obs: np.ndarray, traj: np.ndarray) -> dict[int, np.ndarray]:
-        steps = np.array(self.via_steps)
-        caps = self.expected_capsules(obs, steps)
-        if caps is None:
+        pos = obs[OBS["human_pos"]].reshape(3, 3)
+        if not np.any(pos):  # no human (measurement_from_obs)
             return {}
+        steps = np.array(self.via_steps)
         pts = traj[steps, :3] + self.ball_offset
-        reach = self.ee_radius + self.margin
-        hit = np.any(point_capsule_distances(pts, caps.a, caps.b, caps.radius) < reach, axis=1)
+        # along the normal of the arm's plane, robot side, until reach clear (one compiled call)
+        moved, ok = self._paper_vias.move(
+            pts, obs[OBS["ee_pos"]] + self.ball_offset, pos, obs[OBS["human_vel"]].reshape(3, 3),
+            (steps - 1.0) * self.dt, steps * self.dt, self.diff_dt, self.ee_radius + self.margin,
+        )  # fmt: skip
         out: dict[int, np.ndarray] = {}
-        x_now = obs[OBS["ee_pos"]] + self.ball_offset
-        for j in np.flatnonzero(hit):
-            # along the normal of the arm's plane, robot side, until reach clear (compiled)
-            moved = push_out_of_arm(pts[j], x_now, caps.a[j], caps.b[j], caps.radius[j], reach)
-            if moved is not None:  # via-points are EE positions: take the offset off again
-                ee = moved - self.ball_offset
-                out[int(steps[j])] = ee
-                self.last_via_points[int(steps[j])] = (pts[j] - self.ball_offset, ee)
+        for j in np.flatnonzero(ok):  # via-points are EE positions: take the offset off again
+            ee = moved[j] - self.ball_offset
+            out[int(steps[j])] = ee
+            self.last_via_points[int(steps[j])] = (pts[j] - self.ball_offset, ee)
         return out
 
 

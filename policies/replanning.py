@@ -50,8 +50,8 @@ from safeshield_env.robot.model import RobotModel
 from safeshield_env.shield.config import ShieldConfig
 from safeshield_env.shield.kernel import (
     OK,
-    P_DV,
     P_DY,
+    human_params,
     human_state,
     interval_sets,
     jit,
@@ -201,13 +201,8 @@ class ShieldAwareReplanner:
         self._hb = np.ascontiguousarray(hand.b, dtype=float)
         self._hr = np.ascontiguousarray(hand.radius, dtype=float)
         occ = self.occ
-        self._hf, self._hi, self._hw = pack_human(
-            occ.accel, occ.speed, occ.part_inflation, occ.part_joints, occ.part_models
-        )
-        cfg = occ.config
-        self._prm = np.zeros(11)
-        self._prm[P_DY] = cfg.dy
-        self._prm[P_DV] = -1.0 if cfg.dv == "auto" else float(cfg.dv)
+        self._hf, self._hi, self._hw = pack_human(occ)
+        self._prm = human_params(occ)
         self.lo, self.hi = (np.asarray(b, dtype=float) for b in workspace)
         n = np.asarray(plane_normal, dtype=float)
         self.normal = n / np.linalg.norm(n)

@@ -196,6 +196,58 @@ def test_prediction_switches_states_after_their_durations(known):
     known.reset()
 
 
+def _numpy_update(m: HSMM, alpha, xi):
+    """Reference of HSMM.update (the numpy recursion it compiles)."""
+    p, a = m.duration_pmf, m.transitions
+    if alpha is None:
+        pred = m.priors[:, None] * p
+    else:
+        pred = np.zeros_like(alpha)
+        pred[:, :-1] = alpha[:, 1:]
+        pred += (alpha[:, 0] @ a)[:, None] * p
+    marg = pred.sum(1)
+    if not np.all(np.isfinite(xi)):
+        return pred / marg.sum()
+    maha2 = m.mahalanobis2(xi)
+    ll = m.log_likelihoods(xi)
+    near = m.gate is None or maha2.min() <= m.gate**2
+    w = np.exp(ll - ll.max())
+    s = marg @ w
+    if near and ll.max() >= m.min_loglik and s > 0:
+        return pred * (w / s)[:, None]
+    return pred / marg.sum()
+
+
+def test_update_equals_the_numpy_recursion(letter_c):
+    demos, model = letter_c
+    rng = np.random.default_rng(3)
+    for gate in (None, 3.0):
+        m = HSMM.from_params(
+            **{
+                k: getattr(model, k)
+                for k in (
+                    "means",
+                    "covariances",
+                    "priors",
+                    "transitions",
+                    "duration_means",
+                    "duration_stds",
+                )
+            },
+            gate=gate,
+        )
+        xs = list(demos.full[0][::3]) + [rng.normal(0, 1, 6), np.full(6, np.nan)]
+        xs += list(demos.full[1][::5] + rng.normal(0, 0.01, demos.full[1][::5].shape))
+        m.reset()
+        alpha = None
+        for x in xs:
+            want = _numpy_update(m, alpha, x)
+            got = m.update(x)
+            np.testing.assert_allclose(m.alpha, want, rtol=1e-10, atol=1e-15)
+            np.testing.assert_allclose(got, want.sum(1), rtol=1e-10, atol=1e-15)
+            alpha = m.alpha
+
+
 def test_pause_freezes_the_forward_variable(letter_c):
     demos, model = letter_c
     model.reset()

@@ -96,3 +96,53 @@ def test_no_human_no_via_points(setup):
     policy.reset()
     policy(obs)
     assert policy.last_via_points == {}
+
+
+def _numpy_via_points(policy, obs, plan):
+    """C2's via-points from the numpy occupancy (HumanOccupancy.capsules) and the tested
+    geometry kernels: the reference of the compiled one-call version."""
+    from policies.geometry_fast import point_capsule_distances, push_out_of_arm
+
+    steps = np.array(policy.via_steps)
+    caps = policy.expected_capsules(obs, steps)
+    if caps is None:
+        return {}
+    pts = plan[steps, :3] + policy.ball_offset
+    reach = policy.ee_radius + policy.margin
+    hit = np.any(point_capsule_distances(pts, caps.a, caps.b, caps.radius) < reach, axis=1)
+    x_now = obs[OBS["ee_pos"]] + policy.ball_offset
+    out = {}
+    for j in np.flatnonzero(hit):
+        moved = push_out_of_arm(pts[j], x_now, caps.a[j], caps.b[j], caps.radius[j], reach)
+        if moved is not None:
+            out[int(steps[j])] = moved - policy.ball_offset
+    return out
+
+
+def test_compiled_via_points_equal_the_numpy_occupancy_reference(setup):
+    env, policy = setup
+    obs, _ = env.reset(seed=0)
+    policy.reset()
+    policy(obs)
+    xi = np.concatenate([obs[OBS["ee_pos"]], obs[OBS["ee_vel"]]])
+    _, plan, _ = policy.mpc.solve(xi, policy.model_for(0).predict(policy.horizon))
+    rng = np.random.default_rng(7)
+    moved = 0
+    for _ in range(300):
+        p = plan[policy.via_steps[rng.integers(len(policy.via_steps))], :3] + policy.ball_offset
+        wrist = p + rng.normal(0.0, 0.15, 3)
+        elbow = wrist + rng.normal(0.0, 0.2, 3)
+        shoulder = elbow + rng.normal(0.0, 0.2, 3)
+        o = _obs_with_arm(obs, shoulder, elbow, wrist)
+        o[OBS["human_vel"]] = rng.normal(0.0, 0.5, 9)
+        want = _numpy_via_points(policy, o, plan)
+        got = policy._via_points(o, plan)
+        assert got.keys() == want.keys()
+        for h in want:
+            np.testing.assert_allclose(got[h], want[h], rtol=0, atol=1e-9)
+        moved += len(got)
+    assert moved > 50  # the scenes do exercise the move
+    # an unknown (NaN) arm gives no via-points (the numpy path's "everything" capsules would
+    # push to infinity; the env never puts NaN in the observation: no human reads as zeros)
+    o = _obs_with_arm(obs, *(np.full(3, np.nan),) * 3)
+    assert policy._via_points(o, plan) == {}

@@ -98,3 +98,53 @@ def test_random_actions_keep_the_command_in_the_box_and_tracked():
     # the robot ball leaves 0.04 m for the arm's error against the command (0.19 - 0.147 m)
     assert worst < 0.04
     env.close()
+
+
+def _numpy_saturate(x, v, u, dt, a_max, v_max, box=None):
+    """The numpy reference of the compiled saturate (its first version)."""
+    u = np.clip(u, -a_max, a_max)
+    # A stop input (the shape of every fail-safe stop step): along -v, decelerating without
+    # reversing within the step. Tested on vectors, not per axis: a per-axis sign test fails on
+    # components that underflow to zero.
+    nu, nv = float(np.linalg.norm(u)), float(np.linalg.norm(v))
+    along = float(np.linalg.norm(np.cross(u, v))) <= 1e-9 * nu * nv
+    if along and float(u @ v) < 0.0 and nu * dt <= nv * (1.0 + 1e-9):
+        return u
+    v1 = v + u * dt
+    s1 = float(np.linalg.norm(v1))
+    if s1 > v_max and s1 > float(np.linalg.norm(v)):
+        # Largest scale c in [0, 1] with |v + c u dt| <= v_max (v itself is within the limit).
+        a, b, c0 = float(u @ u) * dt * dt, 2.0 * float(v @ u) * dt, float(v @ v) - v_max * v_max
+        disc = max(b * b - 4 * a * c0, 0.0)
+        c = (-b + np.sqrt(disc)) / (2 * a) if a > 0 else 0.0
+        u = u * min(max(c, 0.0), 1.0)
+    if box is None:
+        return u
+    lo, hi = box
+    v1 = v + u * dt
+    x1 = x + v * dt + 0.5 * u * dt * dt
+    # signed stopping distance after the step when braking at a_max in whole control steps
+    reach = np.sign(v1) * (v1 * v1 / (2.0 * a_max) + 0.5 * np.abs(v1) * dt)
+    out = (x1 + reach > hi) | (x1 + reach < lo)
+    if np.any(out):
+        u = u.copy()
+        # brake on those axes, without reversing within the step
+        u[out] = -np.sign(v[out]) * np.minimum(a_max, np.abs(v[out]) / dt)
+    return u
+
+
+def test_compiled_saturate_equals_the_numpy_reference():
+    rng = np.random.default_rng(5)
+    box = (np.array([0.2, -0.4, 0.3]), np.array([0.8, 0.4, 0.9]))
+    dt, a_max, v_max = 1 / 60, 10.0, 1.0
+    for i in range(3000):
+        x = rng.uniform(0.1, 0.9, 3)
+        v = rng.uniform(-1.0, 1.0, 3) * (i % 3 != 0)
+        u = rng.uniform(-15.0, 15.0, 3)
+        if i % 5 == 0:  # stop inputs along -v
+            u = -v * rng.uniform(0.0, 1.2) / dt
+        b = box if i % 2 else None
+        want = _numpy_saturate(x, v, u, dt, a_max, v_max, b)
+        np.testing.assert_allclose(
+            saturate(x, v, u, dt, a_max, v_max, b), want, rtol=1e-12, atol=1e-12
+        )

@@ -6,7 +6,11 @@ follows it through the task-space controller.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
+
+from safeshield_env.robot._jit import jit
 
 
 def saturate(
@@ -27,35 +31,62 @@ def saturate(
     without reversing, the shape of every step of the shield's fail-safe stop) are never
     changed, so a stop is executed exactly as verified (it may end a little outside the box).
     """
-    u = np.clip(u, -a_max, a_max)
+    u = np.asarray(u, dtype=np.float64)
+    out = np.empty(3)
+    if box is None:
+        lo = hi = u  # unused
+    else:
+        lo, hi = (np.asarray(z, dtype=np.float64) for z in box)
+    _saturate(
+        np.asarray(x, dtype=np.float64), np.asarray(v, dtype=np.float64), u, float(dt),
+        float(a_max), float(v_max), lo, hi, box is not None, out,
+    )  # fmt: skip
+    return out
+
+
+@jit
+def _saturate(x, v, u, dt, a_max, v_max, lo, hi, has_box, out):  # noqa: C901
+    """:func:`saturate` into ``out``, compiled (it runs on every env step and shield check;
+    in numpy its dozen small calls cost ~25 us)."""
+    for i in range(3):
+        out[i] = min(max(u[i], -a_max), a_max)
+    uu = out[0] * out[0] + out[1] * out[1] + out[2] * out[2]
+    vv = v[0] * v[0] + v[1] * v[1] + v[2] * v[2]
+    nu, nv = math.sqrt(uu), math.sqrt(vv)
     # A stop input (the shape of every fail-safe stop step): along -v, decelerating without
     # reversing within the step. Tested on vectors, not per axis: a per-axis sign test fails on
     # components that underflow to zero.
-    nu, nv = float(np.linalg.norm(u)), float(np.linalg.norm(v))
-    along = float(np.linalg.norm(np.cross(u, v))) <= 1e-9 * nu * nv
-    if along and float(u @ v) < 0.0 and nu * dt <= nv * (1.0 + 1e-9):
-        return u
-    v1 = v + u * dt
-    s1 = float(np.linalg.norm(v1))
-    if s1 > v_max and s1 > float(np.linalg.norm(v)):
+    cx = out[1] * v[2] - out[2] * v[1]
+    cy = out[2] * v[0] - out[0] * v[2]
+    cz = out[0] * v[1] - out[1] * v[0]
+    along = math.sqrt(cx * cx + cy * cy + cz * cz) <= 1e-9 * nu * nv
+    uv = out[0] * v[0] + out[1] * v[1] + out[2] * v[2]
+    if along and uv < 0.0 and nu * dt <= nv * (1.0 + 1e-9):
+        return
+    s1 = 0.0
+    for i in range(3):
+        s1 += (v[i] + out[i] * dt) ** 2
+    s1 = math.sqrt(s1)
+    if s1 > v_max and s1 > nv:
         # Largest scale c in [0, 1] with |v + c u dt| <= v_max (v itself is within the limit).
-        a, b, c0 = float(u @ u) * dt * dt, 2.0 * float(v @ u) * dt, float(v @ v) - v_max * v_max
+        a, b, c0 = uu * dt * dt, 2.0 * uv * dt, vv - v_max * v_max
         disc = max(b * b - 4 * a * c0, 0.0)
-        c = (-b + np.sqrt(disc)) / (2 * a) if a > 0 else 0.0
-        u = u * min(max(c, 0.0), 1.0)
-    if box is None:
-        return u
-    lo, hi = box
-    v1 = v + u * dt
-    x1 = x + v * dt + 0.5 * u * dt * dt
-    # signed stopping distance after the step when braking at a_max in whole control steps
-    reach = np.sign(v1) * (v1 * v1 / (2.0 * a_max) + 0.5 * np.abs(v1) * dt)
-    out = (x1 + reach > hi) | (x1 + reach < lo)
-    if np.any(out):
-        u = u.copy()
-        # brake on those axes, without reversing within the step
-        u[out] = -np.sign(v[out]) * np.minimum(a_max, np.abs(v[out]) / dt)
-    return u
+        c = (-b + math.sqrt(disc)) / (2 * a) if a > 0 else 0.0
+        c = min(max(c, 0.0), 1.0)
+        for i in range(3):
+            out[i] *= c
+    if not has_box:
+        return
+    for i in range(3):
+        v1 = v[i] + out[i] * dt
+        x1 = x[i] + v[i] * dt + 0.5 * out[i] * dt * dt
+        # signed stopping distance after the step when braking at a_max in whole control steps
+        sign = 1.0 if v1 > 0.0 else (-1.0 if v1 < 0.0 else 0.0)
+        reach = sign * (v1 * v1 / (2.0 * a_max) + 0.5 * abs(v1) * dt)
+        if x1 + reach > hi[i] or x1 + reach < lo[i]:
+            # brake on this axis, without reversing within the step
+            sv = 1.0 if v[i] > 0.0 else (-1.0 if v[i] < 0.0 else 0.0)
+            out[i] = -sv * min(a_max, abs(v[i]) / dt)
 
 
 #: Commanded EE speed (m/s) below which the integrator snaps to rest (round-off only).

@@ -26,11 +26,12 @@ views.
 from __future__ import annotations
 
 import math
-from typing import Any
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from safeshield_env.geometry import PARALLEL_EPS, POINT_EPS2
+from safeshield_env.robot._jit import jit
 from safeshield_env.robot.command import REST_SPEED
 from safeshield_env.robot.controller import PRM_ITERATIONS, ControllerParams, controller_step
 from safeshield_env.robot.kinematics import fk_frames
@@ -38,16 +39,8 @@ from safeshield_env.robot.model import RobotModel
 from safeshield_env.robot.plan import within_limits
 from safeshield_env.robot.swept import CapsuleArrays, joint_steps, swept_link, travel_bound
 
-try:
-    import numba
-
-    # error_model="numpy": x/0 gives inf/nan instead of raising, as in the numpy reference.
-    jit = numba.njit(cache=True, nogil=True, error_model="numpy")
-except ImportError:  # pragma: no cover - numba is a declared dependency; this keeps it optional
-
-    def jit(func: Any) -> Any:
-        return func
-
+if TYPE_CHECKING:
+    from safeshield_env.shield.occupancy import HumanOccupancy
 
 #: Verdict reasons by kernel status code.
 REASONS: tuple[str, ...] = ("verified", "collision", "invalid_input", "human_unknown", "no_stop")
@@ -281,16 +274,27 @@ def _unpack(rf, ri, work):
 # ------------------------------------------------------------------------------ the human
 
 
-def pack_human(acc, spd, infl, pj, pm) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """The human model's arrays as one float and one int array, and its scratch.
+def pack_human(occ: HumanOccupancy) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The human model of ``occ`` as one float and one int array, and its scratch.
 
     ``hf = [acc (J), spd (J), infl (P)]``, ``hi = [J, P, part joints (P, 2), part models
     (P, 3)]``; the scratch holds the per-call joint states and spheres and the robot boxes.
     """
+    acc, infl = occ.accel, occ.part_inflation
     nj, np_ = len(acc), len(infl)
-    hf = np.concatenate([acc, spd, infl]).astype(np.float64)
-    hi = np.concatenate([[nj, np_], np.asarray(pj).reshape(-1), np.asarray(pm).reshape(-1)])
+    hf = np.concatenate([acc, occ.speed, infl]).astype(np.float64)
+    pj, pm = np.asarray(occ.part_joints).reshape(-1), np.asarray(occ.part_models).reshape(-1)
+    hi = np.concatenate([[nj, np_], pj, pm])
     return hf, hi.astype(np.int64), np.zeros(20 * nj + 6 + 6 * MAX_LINKS + 6 * np_)
+
+
+def human_params(occ: HumanOccupancy) -> np.ndarray:
+    """The parameter vector of the human kernels (:func:`human_state`, :func:`interval_sets`)
+    for ``occ``: its ``dy`` and ``dv`` (-1: auto) set, the robot's entries zero."""
+    prm = np.zeros(11)
+    prm[P_DY] = occ.config.dy
+    prm[P_DV] = -1.0 if occ.config.dv == "auto" else float(occ.config.dv)
+    return prm
 
 
 # The human's arrays are flat and indexed by hand in the kernels below: numba's reshape costs

@@ -232,9 +232,7 @@ class Verifier:
              float(config.robot_model == "ee")],
         )  # fmt: skip
         occ = self.reachable
-        self._hf, self._hi, self._hw = pack_human(
-            occ.accel, occ.speed, occ.part_inflation, occ.part_joints, occ.part_models
-        )
+        self._hf, self._hi, self._hw = pack_human(occ)
         if self.robot is not None:
             self._rf, self._ri = pack_robot(self.robot)
             self._work = robot_work(self.robot)
