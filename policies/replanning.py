@@ -283,19 +283,16 @@ class ShieldAwareReplanner:
         if caps is None:
             return {}
         ee = np.ascontiguousarray(traj[steps, :3])
-        near = self.gaps(ee, caps) < self.config.margin
-        out: dict[int, np.ndarray] = {}
         lam = np.linspace(0.0, self.config.max_detour, 25)[1:]
-        for j in np.flatnonzero(near):
-            towards = 0.5 * (caps.a[j] + caps.b[j]).mean(axis=0) - ee[j]
-            d = -self.normal if float(towards @ self.normal) > 0.0 else self.normal
-            cand = ee[j] + lam[:, None] * d
-            inside = np.all((cand >= self.lo - 1e-9) & (cand <= self.hi + 1e-9), axis=1)
-            good = inside & (self.gaps(cand, caps[j]) >= self.config.margin)
-            if np.any(good):
-                moved = cand[int(np.argmax(good))]
-                out[int(steps[j])] = moved
-                self.last_via_points[int(steps[j])] = (ee[j], moved)
+        moved = np.empty_like(ee)
+        found = _detours(
+            ee, self.normal, self.lo, self.hi, lam, self._ha, self._hb, self._hr,
+            caps.a, caps.b, caps.radius, self.config.margin, moved,
+        )  # fmt: skip
+        out: dict[int, np.ndarray] = {}
+        for j in np.flatnonzero(found):
+            out[int(steps[j])] = moved[j]
+            self.last_via_points[int(steps[j])] = (ee[j], moved[j])
         return out
 
     # -- speed and separation -------------------------------------------------------------
@@ -386,23 +383,75 @@ def _region(pos, vel, rows, hf, hi, hw, prm, t_from, t_plan, shift, diff_dt, ra,
 
 
 @jit
+def _hand_gap(ex, ey, ez, ha, hb, hr, ca, cb, cr):
+    """The smallest gap between the hand capsules placed at the EE point ``(ex, ey, ez)`` and
+    the region capsules ``(ca, cb, cr)`` (P,)."""
+    g = np.inf
+    for k in range(hr.shape[0]):
+        ax, ay, az = ha[k, 0] + ex, ha[k, 1] + ey, ha[k, 2] + ez
+        bx, by, bz = hb[k, 0] + ex, hb[k, 1] + ey, hb[k, 2] + ez
+        for p in range(cr.shape[0]):
+            d = seg_dist(
+                ax, ay, az, bx, by, bz, ca[p, 0], ca[p, 1], ca[p, 2], cb[p, 0], cb[p, 1], cb[p, 2]
+            )
+            g = min(g, d - hr[k] - cr[p])
+    return g
+
+
+@jit
 def _hand_gaps(ee, ha, hb, hr, ca, cb, cr):
-    """Per EE point ``ee[n]``: the smallest gap between the hand capsules (relative to the EE)
-    and the region capsules ``(ca[n], cb[n], cr[n])`` (P,)."""
+    """Per EE point ``ee[n]``: :func:`_hand_gap` against the region row ``(ca[n], cb[n],
+    cr[n])`` (P,)."""
     out = np.empty(ee.shape[0])
     for n in range(ee.shape[0]):
-        g = np.inf
-        for k in range(hr.shape[0]):
-            ax, ay, az = ha[k, 0] + ee[n, 0], ha[k, 1] + ee[n, 1], ha[k, 2] + ee[n, 2]
-            bx, by, bz = hb[k, 0] + ee[n, 0], hb[k, 1] + ee[n, 1], hb[k, 2] + ee[n, 2]
-            for p in range(cr.shape[1]):
-                d = seg_dist(
-                    ax, ay, az, bx, by, bz, ca[n, p, 0], ca[n, p, 1], ca[n, p, 2],
-                    cb[n, p, 0], cb[n, p, 1], cb[n, p, 2],
-                )  # fmt: skip
-                g = min(g, d - hr[k] - cr[n, p])
-        out[n] = g
+        out[n] = _hand_gap(ee[n, 0], ee[n, 1], ee[n, 2], ha, hb, hr, ca[n], cb[n], cr[n])
     return out
+
+
+@jit
+def _detours(ee, normal, lo, hi, lam, ha, hb, hr, ca, cb, cr, margin, out):  # noqa: C901
+    """:meth:`ShieldAwareReplanner.via_points`' search, per horizon point ``ee[j]`` whose hand
+    is within ``margin`` of its region row ``j``: the first ``ee[j] + lam d`` (``d`` the plane
+    normal pointing away from the region's centre) inside the box ``[lo, hi]`` whose hand is
+    ``margin`` clear, into ``out[j]``. Returns whether each point got one."""
+    m, np_ = ee.shape[0], cr.shape[1]
+    found = np.zeros(m, dtype=np.bool_)
+    for j in range(m):
+        ex, ey, ez = ee[j, 0], ee[j, 1], ee[j, 2]
+        g0 = _hand_gap(ex, ey, ez, ha, hb, hr, ca[j], cb[j], cr[j])
+        if not g0 < margin:
+            continue
+        towards = 0.0  # (mean of the parts' midpoints - ee) . normal
+        for p in range(np_):
+            for i in range(3):
+                mid = 0.5 * (ca[j, p, i] + cb[j, p, i]) / np_
+                towards += mid * normal[i]
+        towards -= ex * normal[0] + ey * normal[1] + ez * normal[2]
+        sign = -1.0 if towards > 0.0 else 1.0
+        # The gap is 1-Lipschitz in the hand's translation (a minimum of distances between
+        # rigidly translated segments), so with gap g < margin at lam, no lam' closer than
+        # margin - g can be clear: those candidates are skipped (the first clear one is the same).
+        skip_below = margin - g0  # from lam = 0
+        for c in range(lam.shape[0]):
+            if lam[c] < skip_below:
+                continue
+            px = ex + lam[c] * sign * normal[0]
+            py = ey + lam[c] * sign * normal[1]
+            pz = ez + lam[c] * sign * normal[2]
+            inside = (
+                lo[0] - 1e-9 <= px <= hi[0] + 1e-9
+                and lo[1] - 1e-9 <= py <= hi[1] + 1e-9
+                and lo[2] - 1e-9 <= pz <= hi[2] + 1e-9
+            )
+            if not inside:
+                continue
+            g = _hand_gap(px, py, pz, ha, hb, hr, ca[j], cb[j], cr[j])
+            if g >= margin:
+                out[j, 0], out[j, 1], out[j, 2] = px, py, pz
+                found[j] = True
+                break
+            skip_below = lam[c] + (margin - g)
+    return found
 
 
 def hand_capsules(model: RobotModel, q: np.ndarray) -> Capsule:

@@ -172,6 +172,48 @@ def test_via_points_leave_the_region_along_the_plane_normal(c3):
         assert np.all(via[h] >= lo - 1e-9) and np.all(via[h] <= hi + 1e-9)
 
 
+def _numpy_detours(sa, meas, traj):
+    """Reference of the compiled detour search (its numpy first version)."""
+    steps = np.arange(sa.config.steps, len(traj), sa.config.steps)
+    caps = sa.region(meas, steps * DT, sa.plan_time(np.linalg.norm(traj[steps, 3:], axis=1)))
+    if caps is None:
+        return {}
+    ee = np.ascontiguousarray(traj[steps, :3])
+    near = sa.gaps(ee, caps) < sa.config.margin
+    out = {}
+    lam = np.linspace(0.0, sa.config.max_detour, 25)[1:]
+    for j in np.flatnonzero(near):
+        towards = 0.5 * (caps.a[j] + caps.b[j]).mean(axis=0) - ee[j]
+        d = -sa.normal if float(towards @ sa.normal) > 0.0 else sa.normal
+        cand = ee[j] + lam[:, None] * d
+        inside = np.all((cand >= sa.lo - 1e-9) & (cand <= sa.hi + 1e-9), axis=1)
+        good = inside & (sa.gaps(cand, caps[j]) >= sa.config.margin)
+        if np.any(good):
+            out[int(steps[j])] = cand[int(np.argmax(good))]
+    return out
+
+
+def test_compiled_detours_equal_the_numpy_reference(c3):
+    env, policy = c3
+    sa = _planner(policy, detour_window=None)
+    xi0, seq = _plan(policy, env)
+    _, traj, _ = policy.mpc.solve(xi0, seq)
+    rng = np.random.default_rng(11)
+    n_via = 0
+    for _ in range(200):
+        p = traj[rng.integers(4, len(traj)), :3]
+        wrist = p + rng.normal(0.0, 0.2, 3)
+        elbow = wrist + rng.normal(0.0, 0.2, 3)
+        m = _arm(elbow + rng.normal(0.0, 0.2, 3), elbow, wrist, rng.normal(0.0, 0.3, (3, 3)))
+        want = _numpy_detours(sa, m, traj)
+        got = sa.via_points(m, traj)
+        assert got.keys() == want.keys()
+        for h in want:
+            np.testing.assert_allclose(got[h], want[h], rtol=0, atol=1e-12)
+        n_via += len(got)
+    assert n_via > 20  # the scenes exercise the search
+
+
 def test_config_errors_name_the_field():
     from safeshield_env.errors import ConfigError
 
