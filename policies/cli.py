@@ -271,7 +271,12 @@ def _add_evaluate(sub) -> None:
     which.add_argument("--policy", choices=EVAL_POLICIES, help="a named policy")
     _shield_flags(e, "run inside the shield (default: as trained; on for --policy)")
     e.add_argument("--episodes", type=int, default=5, help="number of episodes (default 5)")
-    e.add_argument("--seed", type=int, default=0, help="episode i resets with seed + i")
+    e.add_argument(
+        "--seed",
+        type=int,
+        default=0,
+        help="episode i resets with seed + i; also seeds the sampling of --stochastic",
+    )
     _env_options(e)
     e.add_argument("--stochastic", action="store_true", help="sample actions of an SB3 model")
     e.add_argument("--json", action="store_true", help="print the summary as JSON on the last line")

@@ -56,6 +56,39 @@ def test_same_seed_same_trajectory():
     assert not np.array_equal(a, _rollout(4, **noisy))
 
 
+JITTER = {"human_jitter": {"offset_xy": 0.05, "time_offset": 2.0}}
+
+
+def _reset_human(env: gym.Env, seed: int) -> np.ndarray:
+    obs, _ = env.reset(seed=seed)
+    return obs[OBS["human_pos"]].copy()
+
+
+def test_human_jitter_varies_the_human_by_reset_seed():
+    env = gym.make(safeshield_env.ENV_ID, **JITTER)
+    a, b, a_again = _reset_human(env, 1), _reset_human(env, 2), _reset_human(env, 1)
+    assert not np.allclose(a, b)  # another seed, another placement and start
+    np.testing.assert_array_equal(a, a_again)
+    # the default stays fixed: every reset sees the configured placement
+    plain = gym.make(safeshield_env.ENV_ID)
+    np.testing.assert_array_equal(_reset_human(plain, 1), _reset_human(plain, 2))
+    # the placement moves within the configured bounds, the clip starts up to 2 s later
+    base = plain.unwrapped.motion
+    for seed in range(3):
+        env.reset(seed=seed)
+        shift = env.unwrapped.motion.keypoints["pelvis"][0] - base.keypoints["pelvis"][0]
+        assert np.all(np.abs(shift[:2]) <= 0.05) and shift[2] == pytest.approx(0.0, abs=1e-12)
+        delay = base.t[0] - env.unwrapped.motion.t[0]  # env time runs ahead in the clip
+        assert 0.0 <= delay <= 2.0
+    env.close()
+    plain.close()
+
+
+def test_human_jitter_without_a_placed_human_is_refused(tmp_path):
+    with pytest.raises(SafeShieldError, match="human_jitter"):
+        gym.make(safeshield_env.ENV_ID, human_placement=None, **JITTER)
+
+
 def test_observation_layout_and_types():
     env = gym.make(safeshield_env.ENV_ID)
     obs, info = env.reset(seed=0)

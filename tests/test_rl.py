@@ -27,7 +27,7 @@ from policies.cli import main as cli_main
 from policies.rl import buffers, checkpoints, envs
 from policies.rl import config as rl_config
 from policies.rl import train as rl_train
-from policies.rl.evaluate import SUMMARY_KEYS
+from policies.rl.evaluate import SUMMARY_KEYS, evaluate
 from safeshield_env import ENV_ID, SHIELDED_ENV_ID
 from safeshield_env.errors import ConfigError, SafeShieldError
 
@@ -166,6 +166,18 @@ def test_evaluate_model_cli_json_last_line(ppo_run, capsys):
     assert summary["contacts_while_moving"] == 0
     rows = [ln for ln in lines if ln.split()[:1] in (["0"], ["1"])]
     assert len(rows) == 2  # one table row per episode
+
+
+def test_stochastic_evaluate_is_reproducible_from_its_seed(ppo_run):
+    model = ppo_run.run_dir / "final_model.zip"
+
+    def returns(seed: int) -> list[float]:
+        ev = evaluate(model=model, episodes=1, seed=seed, deterministic=False)
+        return [e.return_ for e in ev.episodes]
+
+    first = returns(5)
+    assert returns(5) == first  # the same sampled actions from the same seed
+    assert returns(6) != first
 
 
 def test_evaluate_named_policy_and_out_file(tmp_path, capsys):

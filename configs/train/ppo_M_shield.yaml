@@ -1,8 +1,9 @@
 # PPO on SafeShield/DrawLetterShielded-v0, letter M, the default scenario (the co-worker of
 # configs/env/default.yaml) under the default shield (issue 12 item 1):
 #   safeshield train --algo ppo --config ppo_M_shield --seed S
-# The hyperparameters of ppo.yaml; only the budget (n_timesteps) and the evaluation cadence
-# (every 10 PPO updates) differ. ppo_M_nohuman.yaml is the same run without human and shield.
+# The hyperparameters of ppo.yaml; only the budget (n_timesteps), the evaluation cadence (every
+# 10 PPO updates, 5 episodes) and the human (placement jittered at every reset, so evaluation
+# episodes differ) differ. ppo_M_nohuman.yaml is the same run without human and shield.
 #
 # The hyperparameters are in rl-baselines3-zoo's format, keyed by env id, so this file is also
 # rl_zoo3's --conf-file (it reads only the block of its --env and ignores the other sections):
@@ -30,6 +31,9 @@ SafeShield/DrawLetterShielded-v0: *hyperparams
 # gym.make kwargs of SafeShield/DrawLetter-v0 (defaults: configs/env/default.yaml)
 env:
   letter: M
+  human_jitter:                   # a new placement at every reset (training and evaluation),
+    offset_xy: 0.05               # m, as the experiments' seeds (configs/experiments/default.yaml)
+    time_offset: 2.0              # s later in the clip at most
 
 # ShieldWrapper options (--shield / --no-shield override enabled)
 shield:
@@ -42,8 +46,9 @@ shield:
 train:
   seed: 0
   eval_freq: 20480                # env steps, all envs together: every 10 PPO updates
-  eval_episodes: 2
+  eval_episodes: 5                # a different human placement each
   checkpoint_freq: 50000
   keep_checkpoints: 3
   num_threads: 1
   log_interval: 1                 # PPO: every update
+  vec_env: dummy                  # both envs in one process (measured on a shared 2-core machine)

@@ -32,6 +32,7 @@ from safeshield_env.atomic import atomic_open, atomic_path
 from safeshield_env.config import config_path, from_mapping, load_yaml, require
 from safeshield_env.envs.config import make_config
 from safeshield_env.envs.layout import OBS
+from safeshield_env.human.motion import HumanPlacement, PlacementJitter
 from safeshield_env.rollout import Step, run_episodes
 from safeshield_env.shield import ShieldWrapper
 from safeshield_env.shield.factory import make_env
@@ -40,26 +41,6 @@ CONDITIONS = ("C0", "C1", "C2", "C3")
 #: Replanning of each condition with a human (policies.replanning): C1 none, C2 the paper's
 #: via-points around the expected occupancy, C3 ours (outside what the shield would reject).
 REPLANNING = {"C0": "none", "C1": "none", "C2": "paper", "C3": "shield"}
-
-
-@dataclass(frozen=True)
-class Jitter:
-    """Per-seed variation of the placement (seed 0 is the configured placement itself).
-
-    Attributes
-    ----------
-    offset_xy : float
-        Half-width (m) of the uniform shift of the human's position in x and y.
-    time_offset : float
-        Upper end (s) of the uniform clip time offset.
-    """
-
-    offset_xy: float = 0.1
-    time_offset: float = 1.0
-
-    def __post_init__(self) -> None:
-        require(self.offset_xy >= 0, "offset_xy", f"must be >= 0, got {self.offset_xy}")
-        require(self.time_offset >= 0, "time_offset", f"must be >= 0, got {self.time_offset}")
 
 
 @dataclass(frozen=True)
@@ -89,7 +70,7 @@ class ExperimentConfig:
         Number of placements (seed 0: as configured; others jittered).
     seed : int
         Base seed of the jitter and the env resets.
-    jitter : Jitter
+    jitter : PlacementJitter
         Placement variation for seeds > 0.
     """
 
@@ -103,7 +84,7 @@ class ExperimentConfig:
     rest_speed: float = 0.01
     seeds: int = 1
     seed: int = 0
-    jitter: Jitter = field(default_factory=Jitter)
+    jitter: PlacementJitter = field(default_factory=PlacementJitter)
 
     def __post_init__(self) -> None:
         require(len(self.letters) > 0, "letters", "must name at least one letter")
@@ -131,11 +112,8 @@ def _placement(cfg: ExperimentConfig, seed_index: int) -> dict[str, Any]:
     pl = {**(dataclasses.asdict(base) if base is not None else {}), **env_pl}
     if seed_index > 0:
         rng = np.random.default_rng([cfg.seed, seed_index])
-        off = np.asarray(pl.get("offset", (0.0, 0.0, 0.0)), dtype=float)
-        off[:2] += rng.uniform(-cfg.jitter.offset_xy, cfg.jitter.offset_xy, 2)
-        pl["offset"] = off.tolist()
-        start = float(pl.get("time_offset", 0.0))
-        pl["time_offset"] = start + float(rng.uniform(0.0, cfg.jitter.time_offset))
+        placed = cfg.jitter.apply(from_mapping(HumanPlacement, pl, "human_placement"), rng)
+        pl["offset"], pl["time_offset"] = list(placed.offset), placed.time_offset
     return pl
 
 

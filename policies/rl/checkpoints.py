@@ -27,7 +27,7 @@ from safeshield_env.errors import SafeShieldError
 
 def companion(model_path: str | Path, kind: str) -> Path:
     """``<stem>_<kind>`` beside a model file: ``vecnormalize.pkl``, ``replay_buffer.pkl``,
-    ``stats.json``."""
+    ``stats.json``, ``config.yaml`` (a shipped model's run config)."""
     p = Path(model_path)
     stem = p.name[:-4] if p.name.endswith(".zip") else p.name
     return p.with_name(f"{stem}_{kind}")
@@ -125,8 +125,11 @@ def find_vecnormalize(model_path: str | Path) -> Path | None:
 
 
 def _run_config_for(model_path: Path) -> TrainConfig | None:
-    for d in (model_path.parent, model_path.parent.parent):
-        f = d / "config.yaml"
+    """The run config of a model: ``<stem>_config.yaml`` beside it (a shipped model), else the
+    run folder's ``config.yaml`` (the model's folder or its parent, for checkpoints)."""
+    cands = [companion(model_path, "config.yaml")]
+    cands += [d / "config.yaml" for d in (model_path.parent, model_path.parent.parent)]
+    for f in cands:
         if f.is_file():
             data = load_yaml(f)
             if "algo" in data:

@@ -108,7 +108,8 @@ def evaluate(
     shield : bool, optional
         Run inside the shield; default: as the model was trained, else True.
     episodes, seed : int
-        Episode ``i`` resets with ``seed + i``.
+        Episode ``i`` resets with ``seed + i``; ``seed`` also seeds the sampling of a
+        stochastic SB3 model (torch's generator), so ``deterministic=False`` is reproducible.
     env_kwargs : mapping, optional
         Env overrides; they win over the run's saved env settings.
     deterministic : bool
@@ -127,8 +128,11 @@ def evaluate(
     if model is not None:
         from policies.rl.checkpoints import load_trained  # torch/SB3 only for a model
 
+        from stable_baselines3.common.utils import set_random_seed
+
         trained = load_trained(model)
         agent = trained.policy
+        set_random_seed(seed)  # the policy samples from torch's global generator
         kwargs.update(trained.env_kwargs)
         shield_options = dict(trained.shield_options)
         if trained.shield is not None:

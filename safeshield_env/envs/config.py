@@ -8,7 +8,7 @@ from typing import Any
 
 from safeshield_env.config import config_path, from_mapping, load_yaml, merge, require
 from safeshield_env.human.loaders.cleaning import HumanFilterConfig
-from safeshield_env.human.motion import HumanPlacement
+from safeshield_env.human.motion import HumanPlacement, PlacementJitter
 from safeshield_env.human.sensor import SensorConfig
 from safeshield_env.robot.config import RobotConfig
 from safeshield_env.task.letters import Demos, LetterTaskConfig, make_demos
@@ -17,7 +17,8 @@ from safeshield_env.task.letters import Demos, LetterTaskConfig, make_demos
 @dataclass(frozen=True)
 class RewardConfig:
     """Reward ``-(|x - x_ref| / pos_scale)^2 * w_pos - w_vel |v - v_ref|^2 - w_input |action|^2``,
-    scaled by ``dt`` so that an episode's return does not depend on the control rate.
+    scaled by ``dt`` so that an episode's return does not depend on the control rate, plus
+    ``success_bonus`` on the step that ends the episode with success.
 
     Attributes
     ----------
@@ -27,15 +28,21 @@ class RewardConfig:
         Weight of the velocity tracking term (per (m/s)^2).
     w_input : float
         Weight of the input cost (per normalised action squared).
+    success_bonus : float
+        Reward added once, on the successful final step (default 0). Shaping that keeps the
+        task: success is defined as before, the bonus only makes coming to rest at the letter's
+        end worth more than the tracking terms' last few milli-units (what off-policy agents
+        otherwise learn too weakly to stop reliably).
     """
 
     w_pos: float = 1.0
     pos_scale: float = 0.05
     w_vel: float = 0.5
     w_input: float = 0.01
+    success_bonus: float = 0.0
 
     def __post_init__(self) -> None:
-        for name in ("w_pos", "w_vel", "w_input"):
+        for name in ("w_pos", "w_vel", "w_input", "success_bonus"):
             require(getattr(self, name) >= 0, name, f"must be >= 0, got {getattr(self, name)}")
         require(self.pos_scale > 0, "pos_scale", f"must be > 0, got {self.pos_scale}")
 
@@ -55,6 +62,12 @@ class EnvConfig:
         Motion spec for :func:`safeshield_env.human.load_motion`; ``None``: no human (C0).
     human_placement : HumanPlacement or None
         Where the motion is played back; ``None`` takes the motion as world coordinates.
+    human_jitter : PlacementJitter or None
+        Re-place the human at every reset: ``human_placement`` shifted in x and y and started
+        later in the clip by a draw from the env's ``np_random`` (so a reset seed fixes it),
+        e.g. ``{"offset_xy": 0.05, "time_offset": 2.0}``. ``None`` (default): the placement
+        as configured at every reset, so with the noise-free default sensor every episode of
+        a deterministic policy is the same. Needs a placed ``human_motion``.
     human_filter : HumanFilterConfig or None
         Cleaning of recorded (Vicon, BVH) motions: glitch rejection and zero-phase low-pass
         (:mod:`safeshield_env.human.loaders.cleaning`). ``true``: the defaults;
@@ -77,6 +90,7 @@ class EnvConfig:
     control_rate_hz: float = 60.0
     human_motion: str | None = "embedded:cmu_62_07"
     human_placement: HumanPlacement | None = None
+    human_jitter: PlacementJitter | None = None
     human_filter: HumanFilterConfig | bool | None = field(default_factory=HumanFilterConfig)
     robot: RobotConfig = field(default_factory=RobotConfig)
     sensor: SensorConfig = field(default_factory=SensorConfig)

@@ -12,7 +12,7 @@ from safeshield_env.envs.config import EnvConfig, make_config
 from safeshield_env.envs.layout import OBS, OBS_SIZE
 from safeshield_env.errors import SafeShieldError
 from safeshield_env.human.loaders import load_motion
-from safeshield_env.human.motion import ARM, place
+from safeshield_env.human.motion import ARM, HumanMotion, PlacementJitter, place
 from safeshield_env.human.sensor import Measurement, Sensor, SensorConfig
 from safeshield_env.robot import DoubleIntegrator, RobotConfig, RobotModel, saturate
 from safeshield_env.sim.arm import Arm
@@ -66,7 +66,8 @@ class DrawLetterEnv(gym.Env):
     ============  =========================================================================
 
     Reward: ``-dt [w_pos (|x - x_ref| / pos_scale)^2 + w_vel |v - v_ref|^2 + w_input |a|^2]``
-    (``reward`` config: 1, 0.05 m, 0.5, 0.01), with ``a`` the applied input / ``a_max``.
+    (``reward`` config: 1, 0.05 m, 0.5, 0.01), with ``a`` the applied input / ``a_max``, plus
+    ``reward.success_bonus`` (default 0) on the successful final step.
 
     Termination: success (the reference is over, the commanded EE rests, ``|v| < 0.01`` m/s,
     within ``success_tolerance`` 0.03 m of the letter's end point), or a contact while moving when
@@ -130,9 +131,18 @@ class DrawLetterEnv(gym.Env):
         self.ref, self.ref_duration = letters.reference(self.demos, self.dt)
 
         self.motion: MotionSource | None = motion
+        #: The loaded motion before placement (re-placed at every reset with ``human_jitter``).
+        self._raw_motion: HumanMotion | None = None
         if motion is None and self.cfg.human_motion is not None:
-            raw = load_motion(self.cfg.human_motion, cleaning=self.cfg.human_filter)
-            self.motion = place(raw, self.cfg.human_placement)
+            self._raw_motion = load_motion(self.cfg.human_motion, cleaning=self.cfg.human_filter)
+            self.motion = place(self._raw_motion, self.cfg.human_placement)
+        if self.cfg.human_jitter is not None and (
+            self._raw_motion is None or self.cfg.human_placement is None
+        ):
+            raise SafeShieldError(
+                "human_jitter needs a human_motion with a human_placement (it shifts the "
+                "placement); a motion given as an object or in world coordinates has none"
+            )
         if self.motion is not None:
             missing = [n for n in ARM if n not in self.motion.names]
             if missing:
@@ -246,6 +256,8 @@ class DrawLetterEnv(gym.Env):
         self.contacts_while_moving = 0
         self._commanded = None
         if self.motion is not None:
+            if self.cfg.human_jitter is not None:
+                self._replace_human(self.cfg.human_jitter)
             self.motion.on_env_reset(self._robot_view, self.np_random)
             if self.sensor is None:
                 self.sensor = Sensor(self.motion, self.cfg.sensor, self.np_random)
@@ -257,6 +269,15 @@ class DrawLetterEnv(gym.Env):
             self.measurement = None
         obs = self._obs()
         return obs, self._info(obs, cost=0.0, success=False)
+
+    def _replace_human(self, jitter: PlacementJitter) -> None:
+        """Place the recorded human anew, ``human_placement`` jittered by a draw from
+        ``np_random`` (bone lengths, hence the collision capsules, are unchanged)."""
+        placement = jitter.apply(self.cfg.human_placement, self.np_random)
+        self.motion = place(self._raw_motion, placement)
+        self.human.motion = self.motion
+        if self.sensor is not None:
+            self.sensor.motion = self.motion
 
     def step(self, action):
         if self._commanded is not None:
@@ -319,6 +340,8 @@ class DrawLetterEnv(gym.Env):
             and np.linalg.norm(self.integrator.x - end) < self.cfg.success_tolerance
             and np.linalg.norm(self.integrator.v) < 1e-2
         )
+        if success:
+            reward += w.success_bonus
         terminated = success or (contact and self.cfg.terminate_on_collision)
         return (
             obs,

@@ -14,6 +14,7 @@ from safeshield_env.human.motion import (
     TRUNK,
     HumanMotion,
     HumanPlacement,
+    PlacementJitter,
     canonicalize,
     place,
 )
@@ -29,6 +30,7 @@ __all__ = [
     "HumanFilterConfig",
     "HumanMotion",
     "HumanPlacement",
+    "PlacementJitter",
     "Measurement",
     "Sensor",
     "SensorConfig",

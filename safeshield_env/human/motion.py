@@ -225,6 +225,35 @@ class HumanPlacement:
         require(self.time_offset >= 0, "time_offset", f"must be >= 0, got {self.time_offset}")
 
 
+@dataclass(frozen=True)
+class PlacementJitter:
+    """Random variation of a :class:`HumanPlacement`: a uniform shift of the human's position in
+    x and y and a uniform later start in the clip. The one definition of the concept: the env
+    jitters at every reset (``human_jitter``), the experiments once per seed.
+
+    Attributes
+    ----------
+    offset_xy : float
+        Half-width (m) of the uniform shift of the human's position in x and y.
+    time_offset : float
+        Upper end (s) of the uniform clip time offset added to the placement's.
+    """
+
+    offset_xy: float = 0.1
+    time_offset: float = 1.0
+
+    def __post_init__(self) -> None:
+        require(self.offset_xy >= 0, "offset_xy", f"must be >= 0, got {self.offset_xy}")
+        require(self.time_offset >= 0, "time_offset", f"must be >= 0, got {self.time_offset}")
+
+    def apply(self, placement: HumanPlacement, rng: np.random.Generator) -> HumanPlacement:
+        """``placement`` shifted by one draw from ``rng`` (x and y offset first, then time)."""
+        off = np.asarray(placement.offset, dtype=float).copy()
+        off[:2] += rng.uniform(-self.offset_xy, self.offset_xy, 2)
+        start = float(placement.time_offset) + float(rng.uniform(0.0, self.time_offset))
+        return dataclasses.replace(placement, offset=tuple(off.tolist()), time_offset=start)
+
+
 def rename_arms(keypoints: dict[str, np.ndarray], arm: str) -> dict[str, np.ndarray]:
     """Rename ``{arm}_*`` to the tracked-arm names and the other side to ``other_*``."""
     if all(n in keypoints for n in ARM):
