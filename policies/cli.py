@@ -267,7 +267,11 @@ def _add_evaluate(sub) -> None:
         "evaluate", help="evaluate a trained model or a named policy, with or without the shield"
     )
     which = e.add_mutually_exclusive_group(required=True)
-    which.add_argument("--model", help="SB3 model .zip (VecNormalize stats loaded from beside it)")
+    which.add_argument(
+        "--model",
+        help="SB3 model .zip (VecNormalize stats loaded from beside it), or a shipped agent: "
+        "pretrained:ppo_M (policies/pretrained/ppo_M.zip)",
+    )
     which.add_argument("--policy", choices=EVAL_POLICIES, help="a named policy")
     _shield_flags(e, "run inside the shield (default: as trained; on for --policy)")
     e.add_argument("--episodes", type=int, default=5, help="number of episodes (default 5)")

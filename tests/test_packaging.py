@@ -9,6 +9,7 @@ import shutil
 import subprocess
 import sys
 import sysconfig
+import zipfile
 from pathlib import Path
 
 import pytest
@@ -33,6 +34,12 @@ for env_id in (safeshield_env.ENV_ID, safeshield_env.SHIELDED_ENV_ID):
     obs, reward, terminated, truncated, info = env.step(np.zeros(3, np.float32))
     assert obs.shape == env.observation_space.shape
     env.close()
+from policies.rl.checkpoints import PRETRAINED_DIR, load_trained
+
+assert "site-packages" in PRETRAINED_DIR.parts, PRETRAINED_DIR
+for model in sorted(PRETRAINED_DIR.glob("*.zip")):  # each with its statistics and run config
+    trained = load_trained(f"pretrained:{model.stem}")
+    assert trained.vecnormalize is not None and trained.config is not None, model
 print("ok")
 """
 
@@ -68,6 +75,8 @@ def test_the_wheel_works_outside_the_checkout(tmp_path):
     )  # fmt: skip
     assert build.returncode == 0, build.stderr[-3000:]
     (wheel,) = wheels.glob("safeshield-*.whl")
+    shipped = {f"policies/pretrained/{p.name}" for p in (REPO / "policies/pretrained").iterdir()}
+    assert shipped and shipped <= set(zipfile.ZipFile(wheel).namelist())
 
     # A throwaway environment: its own site-packages for the wheel; the project's dependencies
     # from this interpreter's site-packages through a .pth path line (which, unlike the

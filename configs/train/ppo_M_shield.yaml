@@ -2,8 +2,9 @@
 # configs/env/default.yaml) under the default shield (issue 12 item 1):
 #   safeshield train --algo ppo --config ppo_M_shield --seed S
 # The hyperparameters of ppo.yaml; only the budget (n_timesteps), the evaluation cadence (every
-# 10 PPO updates, 5 episodes) and the human (placement jittered at every reset, so evaluation
-# episodes differ) differ. ppo_M_nohuman.yaml is the same run without human and shield.
+# 10 PPO updates, 5 episodes), the human (placement jittered at every reset, so evaluation
+# episodes differ) and the reward's success bonus differ. ppo_M_nohuman.yaml is the same run
+# without human and shield (and without jitter and bonus: it learned without them).
 #
 # The hyperparameters are in rl-baselines3-zoo's format, keyed by env id, so this file is also
 # rl_zoo3's --conf-file (it reads only the block of its --env and ignores the other sections):
@@ -12,7 +13,7 @@
 # `safeshield train` uses the SafeShield/DrawLetterShielded-v0 block when the shield is on (here
 # the same block, a YAML alias) and adds the env:, shield: and train: sections below.
 SafeShield/DrawLetter-v0: &hyperparams
-  n_timesteps: 81920              # 40 PPO updates of 2048 steps
+  n_timesteps: 102400             # 50 PPO updates of 2048 steps
   policy: MlpPolicy
   n_envs: 2                       # the machine has 2 cores
   normalize: true                 # VecNormalize of observations and rewards
@@ -31,6 +32,7 @@ SafeShield/DrawLetterShielded-v0: *hyperparams
 # gym.make kwargs of SafeShield/DrawLetter-v0 (defaults: configs/env/default.yaml)
 env:
   letter: M
+  reward: {success_bonus: 1.0}    # ending at rest at the end point pays (same task)
   human_jitter:                   # a new placement at every reset (training and evaluation),
     offset_xy: 0.05               # m, as the experiments' seeds (configs/experiments/default.yaml)
     time_offset: 2.0              # s later in the clip at most

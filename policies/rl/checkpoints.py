@@ -180,14 +180,30 @@ def detect_algo(model_path: str | Path) -> str:
     )
 
 
+#: The agents shipped with the package (``<algo>_<letter>.zip`` with their companions).
+PRETRAINED_DIR = Path(__file__).resolve().parents[1] / "pretrained"
+#: Prefix of a shipped agent's name in place of a path: ``pretrained:ppo_M``.
+PRETRAINED_PREFIX = "pretrained:"
+
+
+def model_path(path: str | Path) -> Path:
+    """The file of ``path``: ``pretrained:<name>`` is ``<name>.zip`` of the shipped agents
+    (:data:`PRETRAINED_DIR`, inside the installed package), anything else a path."""
+    s = str(path)
+    if s.startswith(PRETRAINED_PREFIX):
+        return PRETRAINED_DIR / f"{s[len(PRETRAINED_PREFIX) :]}.zip"
+    return Path(path)
+
+
 def load_trained(path: str | Path) -> TrainedModel:
     """Load a model for evaluation with its VecNormalize statistics and training settings
-    (from the safeshield run's ``config.yaml`` or rl_zoo3's ``args.yml``).
+    (from ``<stem>_config.yaml`` beside it, the safeshield run's ``config.yaml`` or rl_zoo3's
+    ``args.yml``); ``path`` may name a shipped agent (:func:`model_path`).
 
     Raises :class:`SafeShieldError` if the file is missing or not an SB3 model, or if its run
     was normalised and the statistics are missing (the policy would see wrong inputs).
     """
-    p = Path(path)
+    p = model_path(path)
     if not p.is_file():
         raise SafeShieldError(f"--model: no such file {p}")
     cfg = _run_config_for(p)

@@ -1,0 +1,31 @@
+"""The shipped agents (``policies/pretrained/``): each loads with its normalisation statistics
+and run config, and one of them draws M under the shield, without a contact while moving."""
+
+from __future__ import annotations
+
+import pytest
+
+from policies.rl.checkpoints import PRETRAINED_DIR, load_trained
+from policies.rl.evaluate import evaluate
+
+SHIPPED = sorted(p.stem for p in PRETRAINED_DIR.glob("*.zip"))
+
+
+def test_agents_are_shipped():
+    assert "ppo_M" in SHIPPED
+
+
+@pytest.mark.parametrize("name", SHIPPED)
+def test_shipped_agent_loads_with_its_statistics(name):
+    trained = load_trained(f"pretrained:{name}")
+    assert trained.vecnormalize is not None  # found beside the model, not given
+    assert trained.shield is True and trained.env_kwargs["letter"] == "M"
+    assert "human_jitter" in trained.env_kwargs  # evaluated on varied placements
+
+
+def test_shipped_ppo_draws_m_under_the_shield():
+    ev = evaluate(model="pretrained:ppo_M", episodes=1, seed=0)
+    s = ev.summary
+    assert s["shield"] is True  # as trained
+    assert s["contacts_while_moving"] == 0
+    assert s["success_rate"] == 1.0
