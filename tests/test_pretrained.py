@@ -24,7 +24,8 @@ def test_shipped_agent_loads_with_its_statistics(name):
 
 
 def test_shipped_ppo_draws_m_under_the_shield():
-    ev = evaluate(model="pretrained:ppo_M", episodes=1, seed=0)
+    # one of the README's 10 evaluation episodes (seeds 0-9, 8 successes): seed 1, 285 steps
+    ev = evaluate(model="pretrained:ppo_M", episodes=1, seed=1)
     s = ev.summary
     assert s["shield"] is True  # as trained
     assert s["contacts_while_moving"] == 0

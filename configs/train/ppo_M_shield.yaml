@@ -13,7 +13,8 @@
 # `safeshield train` uses the SafeShield/DrawLetterShielded-v0 block when the shield is on (here
 # the same block, a YAML alias) and adds the env:, shield: and train: sections below.
 SafeShield/DrawLetter-v0: &hyperparams
-  n_timesteps: 102400             # 50 PPO updates of 2048 steps
+  n_timesteps: 184320             # 90 PPO updates of 2048 steps (policies/pretrained/ppo_M:
+                                  # 102,400, then --resume --timesteps 184320)
   policy: MlpPolicy
   n_envs: 2                       # the machine has 2 cores
   normalize: true                 # VecNormalize of observations and rewards

@@ -103,6 +103,14 @@ class DrawLetterEnv(gym.Env):
         Any :class:`~safeshield_env.envs.config.EnvConfig` field (nested ones as dicts), e.g.
         ``letter="S"``, ``human_motion="deepmimic:kick"``, ``robot="iiwa"``,
         ``sensor={"latency": 0.05}``, ``letter="A", demos="letters.npz"``.
+
+    Human jitter (``human_jitter``, default off): ``human_jitter={"offset_xy": 0.05,
+    "time_offset": 2.0}`` places the recorded human anew at every reset, ``human_placement``
+    shifted uniformly by up to 5 cm in x and y and started up to 2 s later in the clip
+    (:class:`~safeshield_env.human.motion.PlacementJitter`, the experiments' per-seed jitter),
+    drawn from ``np_random``: the same reset seed gives the same placement. Without it a
+    recorded human and the noise-free default sensor make every episode of a deterministic
+    policy the same, so evaluations over several episodes would repeat one situation.
     """
 
     metadata = {"render_modes": ["rgb_array", "human"], "render_fps": 60}
