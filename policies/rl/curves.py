@@ -22,7 +22,10 @@ WINDOW = 10
 
 def training_curve(run_dir: str | Path) -> tuple[np.ndarray, np.ndarray]:
     """Cumulative env steps at the end of every training episode and its return, all envs'
-    Monitor CSVs (``<run>/monitor/*.monitor.csv``) merged in wall-clock order."""
+    Monitor CSVs (``<run>/monitor/*.monitor.csv``) merged in wall-clock order.
+
+    A resumed run appends to the CSVs with Monitor's clock started again; each restart (a time
+    below the previous row's) continues from the time reached."""
     rows: list[tuple[float, int, float]] = []
     files = sorted(Path(run_dir, "monitor").glob("*.monitor.csv"))
     if not files:
@@ -30,7 +33,13 @@ def training_curve(run_dir: str | Path) -> tuple[np.ndarray, np.ndarray]:
     for f in files:
         with f.open() as fh:
             next(fh)  # Monitor's JSON header line
-            rows += [(float(r["t"]), int(r["l"]), float(r["r"])) for r in csv.DictReader(fh)]
+            offset, last = 0.0, 0.0
+            for r in csv.DictReader(fh):
+                t = float(r["t"])
+                if t < last:
+                    offset += last
+                last = t
+                rows.append((offset + t, int(r["l"]), float(r["r"])))
     rows.sort()
     steps = np.cumsum([length for _, length, _ in rows])
     return steps, np.array([ret for _, _, ret in rows])
@@ -88,6 +97,7 @@ def learning_curves(runs: Mapping[str, str | Path], path: str | Path, title: str
         strict=True,
     ):
         ax.set_xlabel("env steps")
+        ax.xaxis.set_major_formatter(lambda x, _: f"{x / 1000:.0f}k")
         ax.set_ylabel(ylabel)
         ax.grid(alpha=0.3)
     axes[0].set_yscale("symlog", linthresh=10.0)
