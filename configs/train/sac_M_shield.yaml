@@ -2,7 +2,8 @@
 # configs/env/default.yaml, placement jittered at every reset) under the default shield
 # (issue 12 item 1):
 #   safeshield train --algo sac --config sac_M_shield --seed S
-# The hyperparameters of sac_M_nohuman.yaml, which is the same run without human and shield.
+# The hyperparameters of sac_M_nohuman.yaml, which is the same run without human and shield;
+# the replay buffer stores the executed action (shield: below).
 # Differs from sac.yaml where the measurements on this 2-core machine asked for it: a smaller
 # net and batch (steps per second), few uniform-random warm-up steps (they fling the arm to the
 # workspace bounds), a small initial entropy coefficient (the dt-scaled tracking reward is
@@ -41,8 +42,10 @@ shield:
   config: default       # protects the whole body (both arms, torso, head); paper: the tracked arm
   intervention_penalty: 0.0
   # false: learn from the proposed action (the shield is part of the dynamics);
-  # true: store the action the shield executed in the replay buffer
-  store_executed_action: false
+  # true: store the action the shield executed in the replay buffer. Learning from the proposed
+  # action, SAC stalled here (seed 0: 200 interventions an episode, success 0 at 20,000 steps,
+  # README): a replaced step teaches the critic an outcome its action did not cause.
+  store_executed_action: true
 
 train:
   seed: 0
