@@ -13,7 +13,7 @@
 # Hyperparameters in rl-baselines3-zoo's format, keyed by env id: this file is also rl_zoo3's
 # --conf-file (see configs/train/ppo.yaml); the env:, shield:, train: sections are safeshield's.
 SafeShield/DrawLetter-v0: &hyperparams
-  n_timesteps: 50000
+  n_timesteps: 50000              # seed 0, resumed to 75,000 and 100,000: success 0.4 / 0.3 (README)
   policy: MlpPolicy
   n_envs: 1
   normalize: "dict(norm_obs=True, norm_reward=False)"
