@@ -253,12 +253,11 @@ class HSMMMPCPolicy:
 
     def measurement_from_obs(self, obs: np.ndarray) -> Measurement | None:
         """The tracked arm's measurement in the observation (None without a human)."""
-        pos = obs[OBS["human_pos"]].reshape(3, 3)
-        if not np.any(pos):
+        arm = _arm_from_obs(obs)
+        if arm is None:
             return None
-        vel = obs[OBS["human_vel"]].reshape(3, 3)
         # The observation carries the latest sample; its age is below one sensor period.
-        return Measurement(stamp=0.0, names=ARM, pos=pos, vel=vel, diff_dt=self.diff_dt)
+        return Measurement(stamp=0.0, names=ARM, pos=arm[0], vel=arm[1], diff_dt=self.diff_dt)
 
     def expected_capsules(self, obs: np.ndarray, steps: np.ndarray) -> Capsule | None:
         """Expected arm occupancy over the control steps ``steps`` ahead: batch (len, parts)."""
@@ -269,15 +268,15 @@ class HSMMMPCPolicy:
         return self.expected.capsules(m, (steps - 1.0) * self.dt, steps * self.dt)
 
     def _via_points(self, obs: np.ndarray, traj: np.ndarray) -> dict[int, np.ndarray]:
-        pos = obs[OBS["human_pos"]].reshape(3, 3)
-        if not np.any(pos):  # no human (measurement_from_obs)
+        arm = _arm_from_obs(obs)
+        if arm is None:
             return {}
         steps = np.array(self.via_steps)
         pts = traj[steps, :3] + self.ball_offset
         # along the normal of the arm's plane, robot side, until reach clear (one compiled call)
         moved, ok = self._paper_vias.move(
-            pts, obs[OBS["ee_pos"]] + self.ball_offset, pos, obs[OBS["human_vel"]].reshape(3, 3),
-            (steps - 1.0) * self.dt, steps * self.dt, self.diff_dt, self.ee_radius + self.margin,
+            pts, obs[OBS["ee_pos"]] + self.ball_offset, *arm, (steps - 1.0) * self.dt,
+            steps * self.dt, self.diff_dt, self.ee_radius + self.margin,
         )  # fmt: skip
         out: dict[int, np.ndarray] = {}
         for j in np.flatnonzero(ok):  # via-points are EE positions: take the offset off again
@@ -285,6 +284,15 @@ class HSMMMPCPolicy:
             out[int(steps[j])] = ee
             self.last_via_points[int(steps[j])] = (pts[j] - self.ball_offset, ee)
         return out
+
+
+def _arm_from_obs(obs: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
+    """The tracked arm's positions and velocities (3, 3) in the observation; None when there
+    is no human (the env writes zeros then)."""
+    pos = obs[OBS["human_pos"]].reshape(3, 3)
+    if not np.any(pos):
+        return None
+    return pos, obs[OBS["human_vel"]].reshape(3, 3)
 
 
 def _action(u: np.ndarray, a_max: float) -> np.ndarray:

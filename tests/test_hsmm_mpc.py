@@ -12,6 +12,7 @@ import safeshield_env
 from policies.hsmm_mpc import HSMMMPCPolicy
 from policies.models import load_policy_config
 from safeshield_env.envs.layout import OBS
+from tests.via_checks import assert_same_via_points, random_arm
 
 
 @pytest.fixture(scope="module")
@@ -130,17 +131,10 @@ def test_compiled_via_points_equal_the_numpy_occupancy_reference(setup):
     moved = 0
     for _ in range(300):
         p = plan[policy.via_steps[rng.integers(len(policy.via_steps))], :3] + policy.ball_offset
-        wrist = p + rng.normal(0.0, 0.15, 3)
-        elbow = wrist + rng.normal(0.0, 0.2, 3)
-        shoulder = elbow + rng.normal(0.0, 0.2, 3)
-        o = _obs_with_arm(obs, shoulder, elbow, wrist)
+        o = _obs_with_arm(obs, *random_arm(rng, p, 0.15))
         o[OBS["human_vel"]] = rng.normal(0.0, 0.5, 9)
         want = _numpy_via_points(policy, o, plan)
-        got = policy._via_points(o, plan)
-        assert got.keys() == want.keys()
-        for h in want:
-            np.testing.assert_allclose(got[h], want[h], rtol=0, atol=1e-9)
-        moved += len(got)
+        moved += assert_same_via_points(policy._via_points(o, plan), want, atol=1e-9)
     assert moved > 50  # the scenes do exercise the move
     # an unknown (NaN) arm gives no via-points (the numpy path's "everything" capsules would
     # push to infinity; the env never puts NaN in the observation: no human reads as zeros)

@@ -19,6 +19,7 @@ from safeshield_env.human.motion import ARM
 from safeshield_env.human.sensor import Measurement
 from safeshield_env.shield.config import ShieldConfig
 from safeshield_env.shield.occupancy import HumanOccupancy
+from tests.via_checks import assert_same_via_points, random_arm
 
 DT = 1.0 / 60.0
 
@@ -202,15 +203,9 @@ def test_compiled_detours_equal_the_numpy_reference(c3):
     n_via = 0
     for _ in range(200):
         p = traj[rng.integers(4, len(traj)), :3]
-        wrist = p + rng.normal(0.0, 0.2, 3)
-        elbow = wrist + rng.normal(0.0, 0.2, 3)
-        m = _arm(elbow + rng.normal(0.0, 0.2, 3), elbow, wrist, rng.normal(0.0, 0.3, (3, 3)))
+        m = _arm(*random_arm(rng, p, 0.2), rng.normal(0.0, 0.3, (3, 3)))
         want = _numpy_detours(sa, m, traj)
-        got = sa.via_points(m, traj)
-        assert got.keys() == want.keys()
-        for h in want:
-            np.testing.assert_allclose(got[h], want[h], rtol=0, atol=1e-12)
-        n_via += len(got)
+        n_via += assert_same_via_points(sa.via_points(m, traj), want, atol=1e-12)
     assert n_via > 20  # the scenes exercise the search
 
 

@@ -148,3 +148,5 @@ def test_compiled_saturate_equals_the_numpy_reference():
         np.testing.assert_allclose(
             saturate(x, v, u, dt, a_max, v_max, b), want, rtol=1e-12, atol=1e-12
         )
+    with pytest.raises(ValueError, match="shape"):
+        saturate(np.zeros(3), np.zeros(3), np.zeros(4), 1 / 60, 10.0, 1.0)
