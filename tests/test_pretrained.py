@@ -12,7 +12,7 @@ SHIPPED = sorted(p.stem for p in PRETRAINED_DIR.glob("*.zip"))
 
 
 def test_agents_are_shipped():
-    assert "ppo_M" in SHIPPED
+    assert {"ppo_M", "sac_M"} <= set(SHIPPED)
 
 
 @pytest.mark.parametrize("name", SHIPPED)
@@ -23,9 +23,10 @@ def test_shipped_agent_loads_with_its_statistics(name):
     assert "human_jitter" in trained.env_kwargs  # evaluated on varied placements
 
 
-def test_shipped_ppo_draws_m_under_the_shield():
-    # one of the README's 10 evaluation episodes (seeds 0-9, 8 successes): seed 1, 285 steps
-    ev = evaluate(model="pretrained:ppo_M", episodes=1, seed=1)
+# one of the README's 10 evaluation episodes each (reset seeds 0-9): PPO 10 successes, SAC 7
+@pytest.mark.parametrize("name, seed", [("ppo_M", 1), ("sac_M", 0)])
+def test_shipped_agent_draws_m_under_the_shield(name, seed):
+    ev = evaluate(model=f"pretrained:{name}", episodes=1, seed=seed)
     s = ev.summary
     assert s["shield"] is True  # as trained
     assert s["contacts_while_moving"] == 0

@@ -8,6 +8,7 @@ machinery works (files, counts, statistics), not that anything learns.
 from __future__ import annotations
 
 import copy
+import dataclasses
 import json
 import pickle
 import subprocess
@@ -410,6 +411,70 @@ def test_bad_train_config_names_file_and_field(tmp_path, hyper, extra, match):
     with pytest.raises(ConfigError, match=match) as err:
         rl_config.load_train_config("ppo", path)
     assert str(path) in str(err.value)
+
+
+@pytest.mark.parametrize("best_by", ["return", "success"])
+def test_best_model_rule_and_resumed_history(tmp_path, best_by):
+    from policies.rl.callbacks import PeriodicEval
+
+    path = write_config(tmp_path / "c.yaml", "sac", {}, train={"eval_episodes": 10})
+    cfg = rl_config.load_train_config("sac", path)
+    cfg = dataclasses.replace(cfg, train=dataclasses.replace(cfg.train, best_by=best_by))
+    history = [
+        {"episodes": 5, "success_rate": 1.0, "return_mean": -0.5},  # other size: not compared
+        {"episodes": 10, "success_rate": 0.8, "return_mean": -6.0},
+        {"episodes": 10, "success_rate": 0.6, "return_mean": -2.0},
+    ]
+    cb = PeriodicEval(cfg, tmp_path, history)
+    best = history[1] if best_by == "success" else history[2]
+    assert cb.best == cb._score(best)
+    stops_short = {"episodes": 10, "success_rate": 0.7, "return_mean": -1.0}
+    assert (cb._score(stops_short) > cb.best) == (best_by == "return")
+    if best_by == "success":  # equal success: the return decides
+        assert cb._score({**history[1], "return_mean": -5.0}) > cb.best
+
+
+def test_best_by_is_checked(tmp_path):
+    path = write_config(tmp_path / "c.yaml", "sac", {}, train={"best_by": "luck"})
+    with pytest.raises(ConfigError, match="best_by: must be return or success; got 'luck'"):
+        rl_config.load_train_config("sac", path)
+
+
+def test_base_config_variant_changes_only_what_it_states(tmp_path):
+    base = rl_config.load_train_config("td3", "td3_M_shield")
+    for name, changed in (
+        ("td3_M_shield_proposed", {"store_executed_action": False}),
+        ("td3_M_shield_penalty", {"intervention_penalty": 0.01}),
+    ):
+        cfg = rl_config.load_train_config("td3", name)
+        assert cfg.shield == dataclasses.replace(base.shield, **changed)
+        assert cfg.to_dict() | {"shield": None} == base.to_dict() | {"shield": None}
+    # a relative YAML path is read beside the including file; nested sections merge key by key
+    write_config(tmp_path / "b.yaml", "sac", {"batch_size": 16}, env={"letter": "S"})
+    (tmp_path / "v.yaml").write_text(
+        yaml.safe_dump({"base": "b.yaml", ENV_ID: {"batch_size": 8}, "train": {"seed": 4}})
+    )
+    cfg = rl_config.load_train_config("sac", tmp_path / "v.yaml")
+    assert cfg.algo_kwargs()["batch_size"] == 8
+    assert cfg.algo_kwargs()["learning_starts"] == 100
+    assert (cfg.env["letter"], cfg.train.seed, cfg.train.log_interval) == ("S", 4, 1)
+
+
+@pytest.mark.parametrize(
+    "files, match",
+    [
+        ({"a.yaml": {"base": "nowhere"}}, "base: unknown train config 'nowhere'"),
+        ({"a.yaml": {"base": "b.yaml"}}, r"base: train config file .*b\.yaml does not exist"),
+        ({"a.yaml": {"base": 3}}, "base: expected a config name or a YAML path, got 3"),
+        ({"a.yaml": {"base": "b.yaml"}, "b.yaml": {"base": "a.yaml"}}, "include each other"),
+    ],
+)
+def test_bad_base_names_the_file(tmp_path, files, match):
+    for name, data in files.items():
+        (tmp_path / name).write_text(yaml.safe_dump(data))
+    with pytest.raises(ConfigError, match=match) as err:
+        rl_config.load_train_config("td3", tmp_path / "a.yaml")
+    assert str(tmp_path / "a.yaml") in str(err.value)
 
 
 def test_zoo_conventions_are_converted(tmp_path):

@@ -1,9 +1,9 @@
 # PPO on SafeShield/DrawLetterShielded-v0, letter M, the default scenario (the co-worker of
 # configs/env/default.yaml) under the default shield (issue 12 item 1):
 #   safeshield train --algo ppo --config ppo_M_shield --seed S
-# The hyperparameters of ppo.yaml; only the budget (n_timesteps), the evaluation cadence (every
-# 10 PPO updates, 5 episodes), the human (placement jittered at every reset, so evaluation
-# episodes differ) and the reward's success bonus differ. ppo_M_nohuman.yaml is the same run
+# The hyperparameters of ppo.yaml; only the budget (n_timesteps), the evaluation (every 5 PPO
+# updates, 10 episodes, the best model by success), the human (placement jittered at every reset,
+# so evaluation episodes differ) and the reward's success bonus differ. ppo_M_nohuman.yaml is the same run
 # without human and shield (and without jitter and bonus: it learned without them).
 #
 # The hyperparameters are in rl-baselines3-zoo's format, keyed by env id, so this file is also
@@ -13,8 +13,11 @@
 # `safeshield train` uses the SafeShield/DrawLetterShielded-v0 block when the shield is on (here
 # the same block, a YAML alias) and adds the env:, shield: and train: sections below.
 SafeShield/DrawLetter-v0: &hyperparams
-  n_timesteps: 184320             # 90 PPO updates of 2048 steps (policies/pretrained/ppo_M:
-                                  # 102,400, then --resume --timesteps 184320)
+  n_timesteps: 307200             # 150 PPO updates of 2048 steps. The runs of the README (seeds
+                                  # 0-2) were resumed: seed 0 at 102,400, all at 184,320 and
+                                  # 245,760; up to 245,760 they evaluated every 20,480 steps on 5
+                                  # episodes and kept the best return (train: below, before
+                                  # best_by existed)
   policy: MlpPolicy
   n_envs: 2                       # the machine has 2 cores
   normalize: true                 # VecNormalize of observations and rewards
@@ -48,8 +51,9 @@ shield:
 # safeshield train's own settings (rl_zoo3 ignores them)
 train:
   seed: 0
-  eval_freq: 20480                # env steps, all envs together: every 10 PPO updates
-  eval_episodes: 5                # a different human placement each
+  eval_freq: 10240                # env steps, all envs together: every 5 PPO updates
+  eval_episodes: 10               # a different human placement each (reset seeds 1,000,000+)
+  best_by: success                # best_model.zip: the most successful evaluation (then return)
   checkpoint_freq: 50000
   keep_checkpoints: 3
   num_threads: 1

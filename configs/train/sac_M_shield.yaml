@@ -13,7 +13,9 @@
 # Hyperparameters in rl-baselines3-zoo's format, keyed by env id: this file is also rl_zoo3's
 # --conf-file (see configs/train/ppo.yaml); the env:, shield:, train: sections are safeshield's.
 SafeShield/DrawLetter-v0: &hyperparams
-  n_timesteps: 50000              # seed 0, resumed to 75,000 and 100,000: success 0.4 / 0.3 (README)
+  n_timesteps: 250000             # seed 0 (README) was resumed at 50,000, 75,000, 100,000 and
+                                  # 200,000; until 200,000 it evaluated on 5 episodes and kept
+                                  # the best return (train: below, before best_by existed)
   policy: MlpPolicy
   n_envs: 1
   normalize: "dict(norm_obs=True, norm_reward=False)"
@@ -50,8 +52,9 @@ shield:
 train:
   seed: 0
   eval_freq: 5000
-  eval_episodes: 5                # a different human placement each
-  checkpoint_freq: 25000
-  keep_checkpoints: 1             # replay buffers are large
+  eval_episodes: 10               # a different human placement each (reset seeds 1,000,000+)
+  best_by: success                # best_model.zip: the most successful evaluation (then return)
+  checkpoint_freq: 10000
+  keep_checkpoints: 2             # replay buffers are large
   num_threads: 1
   log_interval: 10                # episodes

@@ -1,7 +1,7 @@
-# policies/pretrained/ppo_M.zip: safeshield train --algo ppo --config ppo_M_shield --seed 0 (102,400 steps), then --resume --timesteps 184320; the best in-training evaluation (at 184,320 steps)
+# policies/pretrained/ppo_M.zip: safeshield train --algo ppo --config ppo_M_shield --seed 0 (102,400 steps, evaluating on 5 episodes, best by return), then --resume --timesteps 184320 and 245760; then --resume --timesteps 307200 with this train section (10 episodes, best by success); the best evaluation (at 266,240 steps: 10 of 10 validation episodes)
 algo: ppo
 SafeShield/DrawLetter-v0:
-  n_timesteps: 184320
+  n_timesteps: 307200
   policy: MlpPolicy
   n_envs: 2
   normalize: true
@@ -30,9 +30,10 @@ shield:
   store_executed_action: false
 train:
   seed: 0
-  eval_freq: 20480
-  eval_episodes: 5
+  eval_freq: 10240
+  eval_episodes: 10
   eval_seed: 1000000
+  best_by: return
   checkpoint_freq: 50000
   keep_checkpoints: 3
   num_threads: 1

@@ -121,13 +121,19 @@ class PeriodicEval(BaseCallback):
     training envs (shielded iff training is), with the training VecNormalize statistics.
 
     Logs ``eval/*`` (return, success, contacts while moving, interventions, stops, tracking
-    error), appends to ``evaluations.json`` and saves ``best_model.zip`` on a new best return.
+    error), appends to ``evaluations.json`` and saves ``best_model.zip`` on a new best
+    (``train.best_by``: return, or success then return). A resumed run compares only with
+    earlier evaluations of as many episodes (a 5-episode 1.0 is not a 10-episode one).
     """
 
     def __init__(self, cfg: TrainConfig, run_dir: Path, history: list[dict[str, Any]]):
         super().__init__()
         self.cfg, self.run_dir, self.history = cfg, run_dir, history
-        self.best = max((h["return_mean"] for h in history), default=-np.inf)
+        n = cfg.train.eval_episodes
+        self.best = max(
+            (self._score(h) for h in history if h.get("episodes", n) == n),
+            default=(-np.inf, -np.inf),
+        )
         self.env: gym.Env | None = None
         self._next = 0
 
@@ -168,10 +174,16 @@ class PeriodicEval(BaseCallback):
         self.history.append(s)
         with atomic_open(self.run_dir / "evaluations.json") as f:
             json.dump(self.history, f, indent=1)
-        if s["return_mean"] > self.best:
-            self.best = s["return_mean"]
+        if self._score(s) > self.best:
+            self.best = self._score(s)
             save_model_with_stats(self.model, self.run_dir / "best_model.zip")
         return s
+
+    def _score(self, summary: Mapping[str, Any]) -> tuple[float, float]:
+        ret = float(summary["return_mean"])
+        if self.cfg.train.best_by == "success":
+            return float(summary["success_rate"]), ret
+        return ret, ret
 
     def _on_training_end(self) -> None:
         self.close()

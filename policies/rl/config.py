@@ -4,6 +4,11 @@ A file holds the hyperparameters in rl_zoo3's format under the env id (``SafeShi
 a ``SafeShield/DrawLetterShielded-v0`` section, if present, is used for shielded runs) and three
 sections of safeshield's own: ``env`` (``gym.make`` keyword arguments), ``shield``
 (:class:`ShieldSettings`) and ``train`` (:class:`RunSettings`). Errors name the file and the field.
+
+A file may start from another one: ``base: td3_M_shield`` (a name under ``configs/train`` or a
+YAML path, relative to the file) takes that config and merges this file's sections into it key by
+key, so a variant states only what it changes (rl_zoo3 does not know ``base:``; it reads the
+files without one).
 """
 
 from __future__ import annotations
@@ -15,7 +20,7 @@ from typing import Any
 
 from policies.rl.hyperparams import ALGOS, OFF_POLICY, algo_kwargs, as_int, normalize_kwargs
 from safeshield_env import ENV_ID, SHIELDED_ENV_ID
-from safeshield_env.config import config_path, from_mapping, load_yaml, require
+from safeshield_env.config import config_path, from_mapping, load_yaml, merge, require
 from safeshield_env.errors import ConfigError
 
 _TOP_KEYS = (ENV_ID, SHIELDED_ENV_ID, "algo", "env", "shield", "train")
@@ -82,7 +87,12 @@ class RunSettings:
     eval_episodes : int
         Episodes per evaluation (deterministic actions, same seeds every time).
     eval_seed : int
-        Base reset seed of the evaluation episodes.
+        Base reset seed of the evaluation episodes (1,000,000: apart from ``safeshield
+        evaluate``'s 0, 1, ..., so choosing the best model does not see the test episodes).
+    best_by : {"return", "success"}
+        What makes ``best_model.zip`` the best: the evaluation's mean return (SB3's
+        EvalCallback) or its success rate, ties broken by the return (for agents whose
+        return hardly differs between drawing M and stopping just short of its end).
     checkpoint_freq : int
         Checkpoint every this many env steps; 0: only on Ctrl-C and at the end.
     keep_checkpoints : int
@@ -99,6 +109,7 @@ class RunSettings:
     eval_freq: int = 10_000
     eval_episodes: int = 3
     eval_seed: int = 1_000_000
+    best_by: str = "return"
     checkpoint_freq: int = 20_000
     keep_checkpoints: int = 3
     num_threads: int = 1
@@ -116,6 +127,11 @@ class RunSettings:
             self.vec_env in ("auto", "subproc", "dummy"),
             "vec_env",
             f"must be one of auto, subproc, dummy; got {self.vec_env!r}",
+        )
+        require(
+            self.best_by in ("return", "success"),
+            "best_by",
+            f"must be return or success; got {self.best_by!r}",
         )
 
 
@@ -273,4 +289,31 @@ def load_train_config(algo: str, config: str | Path | None = None, **overrides: 
     ``n_envs``, ``env_overrides``).
     """
     path = config_path("train", str(config) if config is not None else str(algo).lower())
-    return parse_train_config(algo, load_yaml(path), str(path), **overrides)
+    return parse_train_config(algo, read_train_yaml(path), str(path), **overrides)
+
+
+def read_train_yaml(path: str | Path, _seen: tuple[Path, ...] = ()) -> dict[str, Any]:
+    """Read a train config file with its ``base:`` chain resolved (see the module docstring).
+
+    Raises :class:`ConfigError` naming the file when ``base`` is not a string, does not
+    exist, or the chain comes back to a file already in it.
+    """
+    path = Path(path)
+    data = load_yaml(path)
+    if "base" not in data:
+        return data
+    base = data.pop("base")
+    if not isinstance(base, str) or not base:
+        raise ConfigError(f"{path}: base: expected a config name or a YAML path, got {base!r}")
+    candidate = Path(base)
+    if candidate.suffix in (".yaml", ".yml") and not candidate.is_absolute():
+        candidate = path.parent / candidate
+    try:
+        base_path = config_path("train", candidate if candidate.suffix else base)
+    except ConfigError as exc:
+        raise ConfigError(f"{path}: base: {exc}") from None
+    chain = (*_seen, path.resolve())
+    if base_path.resolve() in chain:
+        names = " -> ".join(str(p) for p in (*chain, base_path.resolve()))
+        raise ConfigError(f"{path}: base: the configs include each other ({names})")
+    return merge(read_train_yaml(base_path, chain), data)
