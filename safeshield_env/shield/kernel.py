@@ -291,7 +291,7 @@ def pack_human(occ: HumanOccupancy) -> tuple[np.ndarray, np.ndarray, np.ndarray]
 def human_params(occ: HumanOccupancy) -> np.ndarray:
     """The parameter vector of the human kernels (:func:`human_state`, :func:`interval_sets`)
     for ``occ``: its ``dy`` and ``dv`` (-1: auto) set, the robot's entries zero."""
-    prm = np.zeros(11)
+    prm = np.zeros(P_EXACT + 1)
     prm[P_DY] = occ.config.dy
     prm[P_DV] = -1.0 if occ.config.dv == "auto" else float(occ.config.dv)
     return prm

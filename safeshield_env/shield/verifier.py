@@ -36,8 +36,18 @@ from safeshield_env.shield.config import HUMAN_MODELS, ShieldConfig
 from safeshield_env.shield.kernel import (
     BIG,
     OK,
+    P_BRAKE,
+    P_DT,
+    P_EE_R,
+    P_EPS2,
+    P_EXACT,
+    P_MAXSTEPS,
+    P_PAR,
+    P_ROBOT,
+    P_ULIM,
     REASONS,
     ROBOT_CODES,
+    human_params,
     pack_human,
     pack_robot,
     robot_work,
@@ -223,16 +233,16 @@ class Verifier:
         self.expected = HumanOccupancy(config, "expected")
         #: Names of the protected body parts, the order of the parts axis of occupancies.
         self.parts: tuple[str, ...] = tuple(p.name for p in config.parts)
-        dv = -1.0 if config.dv == "auto" else float(config.dv)
-        self._prm = np.array(
-            [self.dt, self.a_brake, config.ee_radius, config.dy, dv,
-             lim * (1.0 + self.tol), float(self.max_stop_steps), POINT_EPS2, PARALLEL_EPS,
-             float(ROBOT_CODES[config.robot_model]),
-             # exact clearances for the EE ball (one capsule: cheap); the links' lower bound
-             float(config.robot_model == "ee")],
-        )  # fmt: skip
         occ = self.reachable
         self._hf, self._hi, self._hw = pack_human(occ)
+        self._prm = human_params(occ)  # the human's entries; the robot's below
+        self._prm[[P_DT, P_BRAKE, P_EE_R, P_ULIM, P_MAXSTEPS, P_EPS2, P_PAR, P_ROBOT, P_EXACT]] = (
+            self.dt, self.a_brake, config.ee_radius, lim * (1.0 + self.tol),
+            float(self.max_stop_steps), POINT_EPS2, PARALLEL_EPS,
+            float(ROBOT_CODES[config.robot_model]),
+            # exact clearances for the EE ball (one capsule: cheap); the links' lower bound
+            float(config.robot_model == "ee"),
+        )  # fmt: skip
         if self.robot is not None:
             self._rf, self._ri = pack_robot(self.robot)
             self._work = robot_work(self.robot)
