@@ -205,8 +205,8 @@ def _add_train(sub) -> None:
     t = sub.add_parser(
         "train",
         help="train an SB3 agent (PPO, SAC, TD3) with or without the shield",
-        description="Train an SB3 agent on SafeShield/DrawLetter-v0. Ctrl-C saves a checkpoint; "
-        "--resume --out RUN continues it to the same total step count.",
+        description="Train an SB3 agent on SafeShield/DrawLetter-v0. Ctrl-C or SIGTERM saves a "
+        "checkpoint; --resume --out RUN continues it to the same total step count.",
     )
     t.add_argument("--algo", required=True, choices=ALGO_NAMES)
     t.add_argument(

@@ -114,6 +114,26 @@ def test_ee_observation_is_measured_from_simulation():
     env.close()
 
 
+def test_observed_ee_velocity_is_the_mean_over_the_last_step():
+    """The measured velocity is the chord of the last control step, (v_prev + v_cmd) / 2 of
+    the commanded double integrator, not v_cmd (what the success test reads): they differ by
+    a_max dt |a| / 2, up to 8 cm/s at a full action (README, "Results on M")."""
+    env = gym.make(safeshield_env.ENV_ID, human_motion=None)
+    env.reset(seed=0)
+    u = env.unwrapped
+    rng = np.random.default_rng(0)
+    v_prev = u.plan_state()[1].copy()
+    off_mean, off_cmd = [], []
+    for _ in range(100):
+        obs, *_ = env.step(rng.uniform(-0.3, 0.3, 3).astype(np.float32))
+        v_cmd = u.plan_state()[1].copy()
+        off_mean.append(np.linalg.norm(obs[OBS["ee_vel"]] - (v_prev + v_cmd) / 2))
+        off_cmd.append(np.linalg.norm(obs[OBS["ee_vel"]] - v_cmd))
+        v_prev = v_cmd
+    assert max(off_mean) < 0.005 and np.median(off_cmd) > 0.01
+    env.close()
+
+
 def test_speed_limit_holds():
     env = gym.make(safeshield_env.ENV_ID, human_motion=None, robot={"v_max": 0.3})
     env.reset(seed=0)
@@ -258,3 +278,66 @@ def test_scripted_tracking_completes_the_letter_without_human():
     assert info["is_success"] and term
     assert np.mean(errs) < 0.02
     env.close()
+
+
+def test_rest_term_and_success_bonus_act_only_after_the_reference():
+    """The shaping terms keep the task: the rest term is zero while the reference runs and
+    then costs dt * w_rest * |v_cmd|; the bonus is paid once, on the successful step."""
+    from policies.scripted import TrackingController
+
+    def run(reward):
+        env = gym.make(safeshield_env.ENV_ID, human_motion=None, reward=reward)
+        obs, _ = env.reset(seed=0)
+        u = env.unwrapped
+        pi = TrackingController(u.cfg.robot.a_max)
+        rows, done = [], False
+        while not done:
+            obs, r, term, trunc, info = env.step(pi(obs))
+            over = u.time >= u.ref_duration
+            rows.append((r, over, float(np.linalg.norm(u.integrator.v)), info["is_success"]))
+            done = term or trunc
+        env.close()
+        return rows, u.dt
+
+    plain, dt = run({})
+    shaped, _ = run({"w_rest": 10.0, "success_bonus": 1.0})
+    assert len(plain) == len(shaped) and shaped[-1][3]
+    after = [i for i, row in enumerate(shaped) if row[1]]
+    assert after and after[0] > 0  # some steps during the letter, some after
+    for (r0, _, _, _), (r1, over, speed, success) in zip(plain, shaped, strict=True):
+        expected = r0 - (dt * 10.0 * speed if over else 0.0) + (1.0 if success else 0.0)
+        assert r1 == pytest.approx(expected, abs=1e-12)
+    assert any(row[2] > 0 for row in shaped if row[1])  # the rest term was not trivially zero
+
+
+def test_negative_rest_weight_is_named():
+    with pytest.raises(ConfigError, match="w_rest"):
+        gym.make(safeshield_env.ENV_ID, reward={"w_rest": -1.0})
+
+
+def test_a_human_blind_observation_leaves_the_shield_seeing():
+    """observe_human false zeros the human's slots; the human, the sensor and the shield's
+    decisions are those of the observed run, step for step."""
+    from policies.scripted import TrackingController
+    from safeshield_env.envs.layout import OBS
+    from safeshield_env.shield.factory import make_env
+
+    def run(observe):
+        env = make_env(True, observe_human=observe)
+        obs, _ = env.reset(seed=0)
+        pi = TrackingController(env.unwrapped.cfg.robot.a_max)
+        human, decisions = [], []
+        for _ in range(240):
+            obs, _, term, trunc, info = env.step(pi(obs))
+            human.append(obs[OBS["human_pos"]].copy())
+            decisions.append((info["shield"]["intervened"], info["shield"]["reason"]))
+            if term or trunc:
+                break
+        env.close()
+        return np.array(human), decisions
+
+    seen, seen_decisions = run(True)
+    blind, blind_decisions = run(False)
+    assert np.any(seen != 0) and np.all(blind == 0)
+    assert blind_decisions == seen_decisions
+    assert any(d[0] for d in seen_decisions)  # the shield acted in this stretch

@@ -23,7 +23,7 @@ def test_shipped_agent_loads_with_its_statistics(name):
     assert "human_jitter" in trained.env_kwargs  # evaluated on varied placements
 
 
-# one of the README's 10 evaluation episodes each (reset seeds 0-9): PPO 10 successes, SAC 7
+# one of the README's 10 evaluation episodes each (reset seeds 0-9): PPO and SAC 10 successes each
 @pytest.mark.parametrize("name, seed", [("ppo_M", 1), ("sac_M", 0)])
 def test_shipped_agent_draws_m_under_the_shield(name, seed):
     ev = evaluate(model=f"pretrained:{name}", episodes=1, seed=seed)

@@ -10,7 +10,9 @@ from __future__ import annotations
 import copy
 import dataclasses
 import json
+import os
 import pickle
+import signal
 import subprocess
 import sys
 import textwrap
@@ -303,6 +305,33 @@ def test_ppo_ctrl_c_checkpoint_and_resume_keeps_vecnormalize(tmp_path):
     ]
 
 
+class TerminateAt(BaseCallback):
+    """Sends this process SIGTERM (as ``kill`` or a scheduler does) at ``at`` steps."""
+
+    def __init__(self, at: int):
+        super().__init__()
+        self.at = at
+
+    def _on_step(self) -> bool:
+        if self.num_timesteps == self.at:
+            os.kill(os.getpid(), signal.SIGTERM)
+        return True
+
+
+def test_sigterm_saves_a_checkpoint_and_the_run_resumes(tmp_path):
+    cfg = write_config(tmp_path / "ppo.yaml", "ppo", {"n_timesteps": 512})
+    run = tmp_path / "run"
+    before = signal.getsignal(signal.SIGTERM)
+    with pytest.raises(KeyboardInterrupt):
+        rl_train.train("ppo", cfg, out=run, callbacks=[TerminateAt(256)])
+    assert signal.getsignal(signal.SIGTERM) is before  # the handler is only set while learning
+    # learning stops at the next step (the handler only sets a flag), then the checkpoint
+    (ckpt,) = checkpoints.list_checkpoints(run / "checkpoints")
+    assert ckpt.steps in (256, 257)
+    # PPO continues in whole rollouts: from 257 steps it ends one rollout past 512
+    assert 512 <= rl_train.train("ppo", out=run, resume=True).num_timesteps <= 512 + 256
+
+
 def test_sac_shielded_executed_actions_and_resume_with_replay_buffer(tmp_path):
     cfg = write_config(
         tmp_path / "sac.yaml",
@@ -432,6 +461,16 @@ def test_best_model_rule_and_resumed_history(tmp_path, best_by):
     assert (cb._score(stops_short) > cb.best) == (best_by == "return")
     if best_by == "success":  # equal success: the return decides
         assert cb._score({**history[1], "return_mean": -5.0}) > cb.best
+
+
+@pytest.mark.parametrize(
+    "name", sorted(p.stem for p in (REPO / "configs" / "train").glob("*.yaml")), ids=str
+)
+def test_every_train_config_loads_with_a_valid_env(name):
+    from safeshield_env.envs.config import make_config
+
+    cfg = rl_config.load_train_config(name.split("_")[0], name)
+    make_config(**cfg.env)  # an env field misspelt in a variant is named here, not in a run
 
 
 def test_best_by_is_checked(tmp_path):

@@ -35,6 +35,7 @@ sensor:
   pos_noise: 0.0
   latency: 0.0
   dropout: 0.0
+observe_human: true             # false: the observation's human slots are zeros (the shield still reads the sensor)
 terminate_on_collision: true
 success_tolerance: 0.03
 demo_seed: 0

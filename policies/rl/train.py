@@ -6,7 +6,9 @@ from __future__ import annotations
 
 import contextlib
 import json
+import signal
 import sys
+import threading
 import time
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
@@ -57,6 +59,39 @@ def build_model(cfg: TrainConfig, venv: VecEnv, verbose: int = 0) -> BaseAlgorit
         ) from None
 
 
+class _StopOnTerminate(BaseCallback):
+    """Ends ``learn`` at the next step after SIGTERM, so that a run stopped by ``kill``, a batch
+    scheduler or a supervisor saves its checkpoint as Ctrl-C does (processes started in the
+    background from a shell ignore SIGINT, so SIGTERM is how they are stopped). The handler
+    only sets a flag: raising inside it could land in the middle of writing a checkpoint. A
+    second SIGTERM raises KeyboardInterrupt at once."""
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.signalled = False
+
+    def _on_step(self) -> bool:
+        return not self.signalled
+
+    @contextlib.contextmanager
+    def installed(self):
+        """Handle SIGTERM while the block runs (main thread only: elsewhere, no handler)."""
+        if threading.current_thread() is not threading.main_thread():
+            yield
+            return
+
+        def handler(signum, frame):
+            if self.signalled:
+                raise KeyboardInterrupt(f"signal {signum}")
+            self.signalled = True
+
+        previous = signal.signal(signal.SIGTERM, handler)
+        try:
+            yield
+        finally:
+            signal.signal(signal.SIGTERM, previous)
+
+
 def _logger(run_dir: Path, start: int, verbose: int) -> Logger:
     # One CSV per training segment: SB3's CSV writer truncates its file, and a resumed run
     # must not lose the earlier segment's log. TensorBoard merges event files of one folder.
@@ -77,7 +112,8 @@ class TrainResult:
     ----------
     run_dir : Path
     model_path : Path
-        ``final_model.zip`` (Ctrl-C raises KeyboardInterrupt after its checkpoint instead).
+        ``final_model.zip`` (Ctrl-C or SIGTERM raises KeyboardInterrupt after its checkpoint
+        instead).
     num_timesteps : int
         Env steps done in total (all segments).
     training : dict
@@ -164,7 +200,7 @@ def train(
     Raises
     ------
     KeyboardInterrupt
-        After saving a checkpoint (continue with ``resume=True``).
+        On Ctrl-C or SIGTERM, after saving a checkpoint (continue with ``resume=True``).
     """
     algo = str(algo).lower()
     given = {
@@ -262,7 +298,8 @@ def train(
             off,
             lambda: wall0 + time.perf_counter() - t0,
         )
-        cbs: list[BaseCallback] = [ShieldStatsCallback(stats), saver]
+        stop = _StopOnTerminate()
+        cbs: list[BaseCallback] = [ShieldStatsCallback(stats), saver, stop]
         if cfg.train.eval_freq:
             evaluator = PeriodicEval(cfg, run_dir, history)
             cbs.append(evaluator)
@@ -270,13 +307,16 @@ def train(
         remaining = cfg.n_timesteps - start
         try:
             if remaining > 0:
-                model.learn(
-                    remaining,
-                    callback=CallbackList(cbs),
-                    log_interval=cfg.train.log_interval,
-                    reset_num_timesteps=False,
-                    progress_bar=progress_bar,
-                )
+                with stop.installed():
+                    model.learn(
+                        remaining,
+                        callback=CallbackList(cbs),
+                        log_interval=cfg.train.log_interval,
+                        reset_num_timesteps=False,
+                        progress_bar=progress_bar,
+                    )
+            if stop.signalled:
+                raise KeyboardInterrupt("SIGTERM")
         except KeyboardInterrupt:
             path = saver.save(model)
             print(

@@ -18,7 +18,8 @@ from safeshield_env.task.letters import Demos, LetterTaskConfig, make_demos
 class RewardConfig:
     """Reward ``-(|x - x_ref| / pos_scale)^2 * w_pos - w_vel |v - v_ref|^2 - w_input |action|^2``,
     scaled by ``dt`` so that an episode's return does not depend on the control rate, plus
-    ``success_bonus`` on the step that ends the episode with success.
+    ``success_bonus`` on the step that ends the episode with success, and, once the reference is
+    over, ``-w_rest |v_cmd|`` (also scaled by ``dt``).
 
     Attributes
     ----------
@@ -33,6 +34,14 @@ class RewardConfig:
         task: success is defined as before, the bonus only makes coming to rest at the letter's
         end worth more than the tracking terms' last few milli-units (what off-policy agents
         otherwise learn too weakly to stop reliably).
+    w_rest : float
+        Weight (per m/s) of the rest term: after the reference has ended (it ends at rest at the
+        letter's end point), the commanded EE speed ``|v_cmd|`` that the success test reads
+        (default 0, off). Shaping that keeps the task: success is unchanged; the term makes the
+        speed left at the end cost what it costs the task. Linear, not quadratic, so that the
+        push to rest does not vanish near the success test's 0.01 m/s (with ``w_rest`` 10, a
+        0.1 m/s drift costs 25 times 1 cm of position error; with ``w_vel``'s 0.5, 8 times less).
+        During the letter it is zero, so braking for the shield costs what it did.
     """
 
     w_pos: float = 1.0
@@ -40,9 +49,10 @@ class RewardConfig:
     w_vel: float = 0.5
     w_input: float = 0.01
     success_bonus: float = 0.0
+    w_rest: float = 0.0
 
     def __post_init__(self) -> None:
-        for name in ("w_pos", "w_vel", "w_input", "success_bonus"):
+        for name in ("w_pos", "w_vel", "w_input", "success_bonus", "w_rest"):
             require(getattr(self, name) >= 0, name, f"must be >= 0, got {getattr(self, name)}")
         require(self.pos_scale > 0, "pos_scale", f"must be > 0, got {self.pos_scale}")
 
@@ -74,6 +84,11 @@ class EnvConfig:
         ``null``/``false``: as recorded. DeepMimic clips and ``.npz`` files are never changed.
     robot, sensor, task, reward
         Sub-configurations.
+    observe_human : bool
+        Whether the observation holds the human's measurement (slots ``6:24``; default true).
+        False: those slots are zeros, as without a human, while the human is still there, is
+        still measured and a shield still reads the measurement: a policy blind to the person,
+        whose only protection is the shield (an RL ablation).
     terminate_on_collision : bool
         End the episode on a contact while moving.
     success_tolerance : float
@@ -96,6 +111,7 @@ class EnvConfig:
     sensor: SensorConfig = field(default_factory=SensorConfig)
     task: LetterTaskConfig = field(default_factory=LetterTaskConfig)
     reward: RewardConfig = field(default_factory=RewardConfig)
+    observe_human: bool = True
     terminate_on_collision: bool = True
     success_tolerance: float = 0.03
     demo_seed: int = 0

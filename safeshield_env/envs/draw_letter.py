@@ -56,9 +56,11 @@ class DrawLetterEnv(gym.Env):
     slots         content
     ============  =========================================================================
     ``0:3``       EE position (m), measured in the simulation
-    ``3:6``       EE velocity (m/s), measured in the simulation
+    ``3:6``       EE velocity (m/s), measured in the simulation: the mean over the last
+                  control step (the commanded velocity at its end differs by a_max dt |a| / 2)
     ``6:15``      latest measured shoulder, elbow, wrist positions (m); zeros without a human
-    ``15:24``     their velocities (m/s, finite differences); zeros without a human
+                  or with ``observe_human`` false
+    ``15:24``     their velocities (m/s, finite differences); zeros as ``6:15``
     ``24:27``     reference position (demonstration mean at the current time), m
     ``27:30``     reference velocity, m/s
     ``30``        phase of the reference in [0, 1]
@@ -67,7 +69,8 @@ class DrawLetterEnv(gym.Env):
 
     Reward: ``-dt [w_pos (|x - x_ref| / pos_scale)^2 + w_vel |v - v_ref|^2 + w_input |a|^2]``
     (``reward`` config: 1, 0.05 m, 0.5, 0.01), with ``a`` the applied input / ``a_max``, plus
-    ``reward.success_bonus`` (default 0) on the successful final step.
+    ``reward.success_bonus`` (default 0) on the successful final step and, once the reference
+    is over, ``-dt w_rest |v_cmd|`` (``reward.w_rest``, default 0: the commanded speed left).
 
     Termination: success (the reference is over, the commanded EE rests, ``|v| < 0.01`` m/s,
     within ``success_tolerance`` 0.03 m of the letter's end point), or a contact while moving when
@@ -343,10 +346,14 @@ class DrawLetterEnv(gym.Env):
             + w.w_input * float(a @ a)
         )
         end = self.ref[-1, :3]
+        over = self.time >= self.ref_duration
+        speed = float(np.linalg.norm(self.integrator.v))
+        if over:
+            reward -= self.dt * w.w_rest * speed
         success = bool(
-            self.time >= self.ref_duration
+            over
             and np.linalg.norm(self.integrator.x - end) < self.cfg.success_tolerance
-            and np.linalg.norm(self.integrator.v) < 1e-2
+            and speed < 1e-2
         )
         if success:
             reward += w.success_bonus
@@ -366,7 +373,7 @@ class DrawLetterEnv(gym.Env):
         obs[OBS["ee_pos"]] = ee_x
         obs[OBS["ee_vel"]] = ee_v
         m = self.measurement
-        if m is not None:
+        if m is not None and self.cfg.observe_human:
             idx = [m.index(nm) for nm in ARM]
             # A NaN measurement stays NaN-free in the observation (zeros), the shield reads the
             # Measurement itself and stops on NaN.
