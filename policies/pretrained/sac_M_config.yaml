@@ -1,7 +1,7 @@
-# policies/pretrained/sac_M.zip: safeshield train --algo sac --config sac_M_shield --seed 0 (50,000 steps, evaluating on 5 episodes, best by return), resumed with --timesteps 75000, 100000, 200000; then --resume --timesteps 250000 with this train section (10 episodes, best by success); the best evaluation (at 240,000 steps: 9 of 10 validation episodes, the better return of the two 0.9s)
+# policies/pretrained/sac_M.zip: safeshield train --algo sac --config sac_M_shield_blind --seed 0 --timesteps 100000 (a straight run; the policy does not observe the human, env.observe_human false, the shield does); the best evaluation (at 65,000 steps: 10 of 10 validation episodes, the best return of the 1.0s)
 algo: sac
 SafeShield/DrawLetter-v0:
-  n_timesteps: 250000
+  n_timesteps: 100000
   policy: MlpPolicy
   n_envs: 1
   normalize: dict(norm_obs=True, norm_reward=False)
@@ -22,6 +22,7 @@ env:
   human_jitter:
     offset_xy: 0.05
     time_offset: 2.0
+  observe_human: false
 shield:
   enabled: true
   config: default
