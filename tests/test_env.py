@@ -294,7 +294,7 @@ def test_rest_term_and_success_bonus_act_only_after_the_reference():
         while not done:
             obs, r, term, trunc, info = env.step(pi(obs))
             over = u.time >= u.ref_duration
-            rows.append((r, over, float(np.linalg.norm(u.integrator.v)), info["is_success"]))
+            rows.append((r, over, float(np.linalg.norm(u.plan_state()[1])), info["is_success"]))
             done = term or trunc
         env.close()
         return rows, u.dt

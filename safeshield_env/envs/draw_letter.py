@@ -345,16 +345,15 @@ class DrawLetterEnv(gym.Env):
             + w.w_vel * float(np.sum((ee_v - ref[3:]) ** 2))
             + w.w_input * float(a @ a)
         )
-        end = self.ref[-1, :3]
-        over = self.time >= self.ref_duration
-        speed = float(np.linalg.norm(self.integrator.v))
-        if over:
+        success = False
+        if self.time >= self.ref_duration:  # the reference is over
+            speed = float(np.linalg.norm(self.integrator.v))
             reward -= self.dt * w.w_rest * speed
-        success = bool(
-            over
-            and np.linalg.norm(self.integrator.x - end) < self.cfg.success_tolerance
-            and speed < 1e-2
-        )
+            end = self.ref[-1, :3]
+            success = bool(
+                np.linalg.norm(self.integrator.x - end) < self.cfg.success_tolerance
+                and speed < 1e-2
+            )
         if success:
             reward += w.success_bonus
         terminated = success or (contact and self.cfg.terminate_on_collision)
