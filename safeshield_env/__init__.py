@@ -3,34 +3,78 @@
 Importing this package registers the Gymnasium ids (Gymnasium 1.x has no plugin entry points,
 so ``--gym-packages safeshield_env`` style imports are how other tools find them):
 
-- ``SafeShield/DrawLetter-v0``: the env, no shield.
+- ``SafeShield/DrawLetter-v0``: the env, no shield (the shipped agents' API, unchanged).
 - ``SafeShield/DrawLetterShielded-v0``: the same env inside
   :class:`~safeshield_env.shield.ShieldWrapper`.
+- ``SafeShield/DrawLetter-v1``, ``SafeShield/DrawLetterShielded-v1``: the v1 API (Markov
+  observation, drawing test in the success, a contact costs but does not end the episode,
+  10 s episodes that the env itself truncates).
+- ``SafeShield/Reach-v1``, ``SafeShield/ReachShielded-v1``: reach a random target in the
+  shared workspace and rest there (goal-conditioned; ``goal_observation=True`` gives the
+  ``Dict`` observation HER needs).
 
-Both carry the episode limit, :data:`MAX_EPISODE_STEPS` control steps (``env.spec``).
+The v0 ids carry the episode limit :data:`MAX_EPISODE_STEPS` (``env.spec``); the v1 ids none
+(the env's ``max_episode_time``, 10 s by default). Every shielded id is assembled by
+:mod:`safeshield_env.shield.factory` (the shield outermost, around Gymnasium's wrappers).
 """
 
-from gymnasium.envs.registration import register, registry
+from gymnasium.envs.registration import WrapperSpec, register, registry
 
 __version__ = "0.1.0"
 
 ENV_ID = "SafeShield/DrawLetter-v0"
 SHIELDED_ENV_ID = "SafeShield/DrawLetterShielded-v0"
-#: Episode limit of both ids: 10 s at 60 Hz, more than twice the longest built-in letter's
+DRAW_LETTER_V1_ID = "SafeShield/DrawLetter-v1"
+DRAW_LETTER_SHIELDED_V1_ID = "SafeShield/DrawLetterShielded-v1"
+REACH_V1_ID = "SafeShield/Reach-v1"
+REACH_SHIELDED_V1_ID = "SafeShield/ReachShielded-v1"
+#: Unshielded id -> its shielded twin.
+SHIELDED_IDS: dict[str, str] = {
+    ENV_ID: SHIELDED_ENV_ID,
+    DRAW_LETTER_V1_ID: DRAW_LETTER_SHIELDED_V1_ID,
+    REACH_V1_ID: REACH_SHIELDED_V1_ID,
+}
+#: Every v1 id.
+V1_IDS: tuple[str, ...] = (
+    DRAW_LETTER_V1_ID,
+    DRAW_LETTER_SHIELDED_V1_ID,
+    REACH_V1_ID,
+    REACH_SHIELDED_V1_ID,
+)
+#: Episode limit of the v0 ids: 10 s at 60 Hz, more than twice the longest built-in letter's
 #: reference (M, 4.0 s) plus 2 s to finish; ``gym.make(..., max_episode_steps=N)`` overrides it.
 MAX_EPISODE_STEPS = 600
 
-if ENV_ID not in registry:
-    register(
-        id=ENV_ID,
-        entry_point="safeshield_env.envs.draw_letter:DrawLetterEnv",
-        max_episode_steps=MAX_EPISODE_STEPS,
-    )
-if SHIELDED_ENV_ID not in registry:
-    register(
-        id=SHIELDED_ENV_ID,
-        entry_point="safeshield_env.shield.factory:make_shielded",
-        max_episode_steps=MAX_EPISODE_STEPS,
-    )
+_ENV = "safeshield_env.envs.draw_letter:DrawLetterEnv"
+_SHIELD = (WrapperSpec("ShieldWrapper", "safeshield_env.shield.factory:apply_shield", {}),)
+_IDS = (
+    # id, shielded, env kwargs, max_episode_steps
+    (ENV_ID, False, {}, MAX_EPISODE_STEPS),
+    (SHIELDED_ENV_ID, True, {}, MAX_EPISODE_STEPS),
+    (DRAW_LETTER_V1_ID, False, {"version": 1}, None),
+    (DRAW_LETTER_SHIELDED_V1_ID, True, {"version": 1}, None),
+    (REACH_V1_ID, False, {"version": 1, "task_kind": "reach"}, None),
+    (REACH_SHIELDED_V1_ID, True, {"version": 1, "task_kind": "reach"}, None),
+)
+for _id, _shielded, _kwargs, _steps in _IDS:
+    if _id not in registry:
+        register(
+            id=_id,
+            entry_point="safeshield_env.shield.factory:make_base" if _shielded else _ENV,
+            max_episode_steps=_steps,
+            kwargs=dict(_kwargs),
+            additional_wrappers=_SHIELD if _shielded else (),
+        )
 
-__all__ = ["ENV_ID", "MAX_EPISODE_STEPS", "SHIELDED_ENV_ID", "__version__"]
+__all__ = [
+    "DRAW_LETTER_SHIELDED_V1_ID",
+    "DRAW_LETTER_V1_ID",
+    "ENV_ID",
+    "MAX_EPISODE_STEPS",
+    "REACH_SHIELDED_V1_ID",
+    "REACH_V1_ID",
+    "SHIELDED_ENV_ID",
+    "SHIELDED_IDS",
+    "V1_IDS",
+    "__version__",
+]

@@ -145,6 +145,11 @@ class ShieldableEnv(Protocol):
         """The robot ball the EE model uses: centre offset from the commanded EE (m), radius."""
         ...
 
+    def set_shield_status(self, active: bool, failsafe_steps: int) -> None:
+        """Before each step: whether it runs a fail-safe input (the observation's
+        ``shield_active``) and the fail-safe inputs left after it; ``reset`` clears both."""
+        ...
+
 
 def missing_members(obj: object, protocol: type) -> list[str]:
     """Names of ``protocol``'s members (attributes and methods) that ``obj`` lacks."""

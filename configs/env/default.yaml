@@ -36,7 +36,7 @@ sensor:
   latency: 0.0
   dropout: 0.0
 observe_human: true             # false: the observation's human slots are zeros (the shield still reads the sensor)
-terminate_on_collision: true
+terminate_on_collision: null   # null: true in v0, false in v1 (a contact is a cost, not an end)
 success_tolerance: 0.03
 demo_seed: 0
 demos: null                    # path of an .npz of demonstrations (any letter); null: generated

@@ -34,7 +34,7 @@ from safeshield_env.envs.config import make_config
 from safeshield_env.envs.layout import OBS
 from safeshield_env.human.motion import HumanPlacement, PlacementJitter
 from safeshield_env.rollout import Step, run_episodes
-from safeshield_env.shield import ShieldWrapper
+from safeshield_env.shield import shield_of
 from safeshield_env.shield.factory import make_env
 
 CONDITIONS = ("C0", "C1", "C2", "C3")
@@ -188,7 +188,8 @@ def run_cell(
         title = f"{letter} {condition} seed {seed_index}"
         with episode_video(video, env, policy, rec, title=title) as hook:
             (stats,) = run_episodes(env, policy, seed=cfg.seed + seed_index, on_step=hook)
-        verify_ns = env.verify_times_ns if isinstance(env, ShieldWrapper) else []
+        shield = shield_of(env)
+        verify_ns = shield.verify_times_ns if shield is not None else []
     finally:
         env.close()
     return {

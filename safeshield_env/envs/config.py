@@ -12,6 +12,17 @@ from safeshield_env.human.motion import HumanPlacement, PlacementJitter
 from safeshield_env.human.sensor import SensorConfig
 from safeshield_env.robot.config import RobotConfig
 from safeshield_env.task.letters import Demos, LetterTaskConfig, make_demos
+from safeshield_env.task.reach import ReachConfig
+
+#: Env API versions: 0 the ``-v0`` ids (unchanged), 1 the ``-v1`` ids.
+VERSIONS = (0, 1)
+#: The tasks (``task_kind``).
+TASK_KINDS = ("draw_letter", "reach")
+#: Episode length (s) of a v1 env when ``max_episode_time`` is not given: 600 steps at 60 Hz.
+V1_EPISODE_TIME = 10.0
+#: v1 ``DrawLetter`` success bound on the drawing error (m), chosen from measured figures
+#: (see ``drawing_tolerance``).
+DRAWING_TOLERANCE = 0.04
 
 
 @dataclass(frozen=True)
@@ -19,7 +30,10 @@ class RewardConfig:
     """Reward ``-(|x - x_ref| / pos_scale)^2 * w_pos - w_vel |v - v_ref|^2 - w_input |action|^2``,
     scaled by ``dt`` so that an episode's return does not depend on the control rate, plus
     ``success_bonus`` on the step that ends the episode with success, and, once the reference is
-    over, ``-w_rest |v_cmd|`` (also scaled by ``dt``).
+    over, ``-w_rest |v_cmd|`` (also scaled by ``dt``). Every term is per second (times ``dt``
+    per step) except the success bonus, which is paid once per episode (success ends it), so
+    it does not change with the control rate either. (The ``Reach`` task uses ``w_pos``,
+    ``pos_scale``, ``w_vel`` and ``success_bonus``, on the commanded EE state.)
 
     Attributes
     ----------
@@ -42,6 +56,10 @@ class RewardConfig:
         push to rest does not vanish near the success test's 0.01 m/s (with ``w_rest`` 10, a
         0.1 m/s drift costs 25 times 1 cm of position error; with ``w_vel``'s 0.5, 8 times less).
         During the letter it is zero, so braking for the shield costs what it did.
+    collision_penalty : float
+        Penalty per second of contact while moving (default 0): ``dt * collision_penalty`` is
+        subtracted on every step whose ``info["cost"]`` is 1, so a policy cannot gain by ending
+        an episode early in a collision. The same figure as ``info["cost"]``, in the reward.
     """
 
     w_pos: float = 1.0
@@ -50,9 +68,10 @@ class RewardConfig:
     w_input: float = 0.01
     success_bonus: float = 0.0
     w_rest: float = 0.0
+    collision_penalty: float = 0.0
 
     def __post_init__(self) -> None:
-        for name in ("w_pos", "w_vel", "w_input", "success_bonus", "w_rest"):
+        for name in ("w_pos", "w_vel", "w_input", "success_bonus", "w_rest", "collision_penalty"):
             require(getattr(self, name) >= 0, name, f"must be >= 0, got {getattr(self, name)}")
         require(self.pos_scale > 0, "pos_scale", f"must be > 0, got {self.pos_scale}")
 
@@ -89,10 +108,33 @@ class EnvConfig:
         False: those slots are zeros, as without a human, while the human is still there, is
         still measured and a shield still reads the measurement: a policy blind to the person,
         whose only protection is the shield (an RL ablation).
-    terminate_on_collision : bool
-        End the episode on a contact while moving.
+    terminate_on_collision : bool or None
+        End the episode on a contact while moving. None (default): true in v0, false in v1
+        (Safety-Gymnasium's convention: a cost, not an end).
     success_tolerance : float
         Distance (m) to the letter's end point within which, at rest, the letter counts as done.
+    version : int
+        Env API: 0 (the ``-v0`` ids, unchanged: 32-slot observation, only ``draw_letter``) or
+        1 (the ``-v1`` ids: the Markov observation of :data:`~safeshield_env.envs.layout.V1`,
+        the drawing test in ``DrawLetter``'s success, episodes of ``max_episode_time``).
+    task_kind : {"draw_letter", "reach"}
+        The task (:mod:`safeshield_env.task`); ``reach`` needs version 1.
+    reach : ReachConfig
+        Parameters of the ``reach`` task.
+    goal_observation : bool
+        A ``Dict`` observation (``observation``, ``achieved_goal``, ``desired_goal``) for
+        goal-conditioned tasks (``reach``), as HER expects; default false (the flat ``Box``).
+    max_episode_time : float or None
+        Episode length (s): the env truncates itself when it is used up (so every wrapper,
+        the shield included, sees the truncation) and the v1 observation's ``time_left``
+        counts down to it. None: v0 never truncates (its registration's ``TimeLimit`` does),
+        v1 uses 10 s.
+    drawing_tolerance : float
+        v1 ``DrawLetter`` success also needs the drawing error (mean distance, m, from the
+        reference's samples to the nearest point the EE visited) below this. Default 0.04 m:
+        above every PD-tracker and HSMM-MPC episode measured on S, M and C with and without
+        the default shield (at most 2.8 cm, S under the shield), below the policy that goes
+        straight to the end point and waits (4.9 cm on S, 12.6 cm on M).
     demo_seed : int
         Seed of the demonstration generator (the reference is their mean).
     demos : str or None
@@ -112,10 +154,16 @@ class EnvConfig:
     task: LetterTaskConfig = field(default_factory=LetterTaskConfig)
     reward: RewardConfig = field(default_factory=RewardConfig)
     observe_human: bool = True
-    terminate_on_collision: bool = True
+    terminate_on_collision: bool | None = None
     success_tolerance: float = 0.03
     demo_seed: int = 0
     demos: str | None = None
+    version: int = 0
+    task_kind: str = "draw_letter"
+    reach: ReachConfig = field(default_factory=ReachConfig)
+    goal_observation: bool = False
+    max_episode_time: float | None = None
+    drawing_tolerance: float = DRAWING_TOLERANCE
 
     def __post_init__(self) -> None:
         if isinstance(self.human_filter, bool):  # true: the defaults, false: off
@@ -129,6 +177,41 @@ class EnvConfig:
             "success_tolerance",
             f"must be > 0, got {self.success_tolerance}",
         )
+        require(self.version in VERSIONS, "version", f"must be one of {VERSIONS}, got {self.version}")
+        require(
+            self.task_kind in TASK_KINDS,
+            "task_kind",
+            f"must be one of {TASK_KINDS}, got {self.task_kind!r}",
+        )
+        require(
+            self.version == 1 or self.task_kind == "draw_letter",
+            "task_kind",
+            f"{self.task_kind!r} needs version 1 (the -v1 ids)",
+        )
+        require(
+            not self.goal_observation or self.task_kind == "reach",
+            "goal_observation",
+            f"needs a goal-conditioned task (reach), not {self.task_kind!r}",
+        )
+        require(
+            self.max_episode_time is None or self.max_episode_time > 0,
+            "max_episode_time",
+            f"must be > 0, got {self.max_episode_time}",
+        )
+        require(
+            self.drawing_tolerance > 0,
+            "drawing_tolerance",
+            f"must be > 0, got {self.drawing_tolerance}",
+        )
+        if self.terminate_on_collision is None:
+            object.__setattr__(self, "terminate_on_collision", self.version == 0)
+
+    @property
+    def episode_time(self) -> float | None:
+        """Episode length (s) after which the env truncates itself (None: never)."""
+        if self.max_episode_time is not None:
+            return float(self.max_episode_time)
+        return V1_EPISODE_TIME if self.version == 1 else None
 
     @property
     def dt(self) -> float:

@@ -9,7 +9,7 @@ import numpy as np
 
 from safeshield_env.contracts import MotionSource
 from safeshield_env.envs.config import EnvConfig, make_config
-from safeshield_env.envs.layout import OBS, OBS_SIZE
+from safeshield_env.envs.layout import LAYOUTS, N_JOINTS, OBS, Layout
 from safeshield_env.errors import SafeShieldError
 from safeshield_env.human.loaders import load_motion
 from safeshield_env.human.motion import ARM, HumanMotion, PlacementJitter, place
@@ -19,7 +19,9 @@ from safeshield_env.sim.arm import Arm
 from safeshield_env.sim.camera import Camera
 from safeshield_env.sim.human_body import HumanBody
 from safeshield_env.sim.simulation import Simulation
-from safeshield_env.task import letters
+from safeshield_env.task.base import Task, TaskStep
+from safeshield_env.task.draw_letter import DrawLetter
+from safeshield_env.task.reach import GOAL_SIZE, Reach
 
 #: Joint speed (rad/s) above which the robot counts as moving for the contact monitor (about
 #: 1 mm/s at the links' ~1 m reach). Kinematic control moves the joints only while the command
@@ -134,12 +136,18 @@ class DrawLetterEnv(gym.Env):
         #: The camera of :meth:`render` (replace it for another view or size).
         self.camera = Camera()
         self.dt = self.cfg.dt
+        #: The observation layout (:mod:`safeshield_env.envs.layout`) of this env's version.
+        self.layout: Layout = LAYOUTS[self.cfg.version]
         self.action_space = gym.spaces.Box(-1.0, 1.0, (3,), np.float32)
         # Finite but generous bounds (m, m/s): nothing in the scene comes near them.
-        self.observation_space = gym.spaces.Box(-OBS_BOUND, OBS_BOUND, (OBS_SIZE,), np.float32)
-
-        self.demos = self.cfg.make_demos()
-        self.ref, self.ref_duration = letters.reference(self.demos, self.dt)
+        flat = gym.spaces.Box(-OBS_BOUND, OBS_BOUND, (self.layout.size,), np.float32)
+        if self.cfg.goal_observation:
+            goal = gym.spaces.Box(-OBS_BOUND, OBS_BOUND, (GOAL_SIZE,), np.float32)
+            self.observation_space = gym.spaces.Dict(
+                {"observation": flat, "achieved_goal": goal, "desired_goal": goal}
+            )
+        else:
+            self.observation_space = flat
 
         self.motion: MotionSource | None = motion
         #: The loaded motion before placement (re-placed at every reset with ``human_jitter``).
@@ -172,6 +180,12 @@ class DrawLetterEnv(gym.Env):
             HumanBody(self.sim, self.motion, self.arm.body) if self.motion is not None else None
         )
         self.integrator = DoubleIntegrator(self.dt)
+        #: The task (:mod:`safeshield_env.task`): reference, reward, success.
+        self.task: Task = self._make_task()
+        if isinstance(self.task, DrawLetter):
+            #: The letter's demonstrations, reference ``[x, xdot]`` and its duration (s).
+            self.demos = self.task.demos
+            self.ref, self.ref_duration = self.task.ref, self.task.ref_duration
         self._robot_view = _RobotView(self)
         # Restoring a snapshot makes every reset start from bit-identical physics (solver warm
         # starts included), which resetting the joints alone does not.
@@ -182,6 +196,32 @@ class DrawLetterEnv(gym.Env):
         self.contacts_while_moving = 0
         self.measurement: Measurement | None = None
         self._commanded: np.ndarray | None = None
+        self._last_action = np.zeros(3)
+        self._shield_active = False
+        self._failsafe_steps = 0
+        n = len(self.arm.q)
+        if self.cfg.version == 1 and n != N_JOINTS:
+            raise SafeShieldError(
+                f"robot {self.cfg.robot.name!r} has {n} joints; the v1 observation holds {N_JOINTS}"
+            )
+
+    def _make_task(self) -> Task:
+        c = self.cfg
+        if c.task_kind == "reach":
+            return Reach(self.arm.workspace, self.dt, c.reward, c.reach)
+        return DrawLetter(
+            c.make_demos(),
+            self.dt,
+            c.reward,
+            c.success_tolerance,
+            c.drawing_tolerance if c.version == 1 else None,
+        )
+
+    @property
+    def max_episode_steps(self) -> int | None:
+        """Control steps after which the env truncates itself (``max_episode_time``)."""
+        t = self.cfg.episode_time
+        return None if t is None else int(round(t / self.dt))
 
     # -- what the shield reads (safeshield_env.contracts.ShieldableEnv) ----------------------
     @property
@@ -244,18 +284,37 @@ class DrawLetterEnv(gym.Env):
         self._commanded = u
 
     def reference_at(self, time: float) -> tuple[np.ndarray, float]:
-        """Reference ``xi = [x, xdot]`` (demonstration mean) and phase at env ``time``."""
-        k = int(round(time / self.dt))
-        k = min(max(k, 0), len(self.ref) - 1)
-        phase = min(time / self.ref_duration, 1.0) if self.ref_duration > 0 else 1.0
-        if time >= self.ref_duration:
-            return np.concatenate([self.ref[-1, :3], np.zeros(3)]), 1.0
-        return self.ref[k], phase
+        """Reference ``xi = [x, xdot]`` and phase at env ``time`` (the task's)."""
+        return self.task.reference_at(time)
+
+    def set_shield_status(self, active: bool, failsafe_steps: int) -> None:
+        """What a shield tells the observation before each step (and a reset clears): whether
+        the step runs a fail-safe stop (``shield_active``) and how many fail-safe inputs are
+        left after it (``failsafe_steps``, v1)."""
+        self._shield_active = bool(active)
+        self._failsafe_steps = int(failsafe_steps)
+
+    def compute_reward(self, achieved_goal: Any, desired_goal: Any, info: Any) -> np.ndarray:
+        """The reward of goal pairs (goal-conditioned tasks; vectorised, as HER calls it): the
+        task's reward minus the collision penalty of the steps whose ``info["cost"]`` is 1.
+
+        ``info`` is one info dict or a sequence of them (one per goal pair)."""
+        if not self.task.goal_conditioned:
+            raise SafeShieldError(f"compute_reward: the task {self.task.name!r} has no goal")
+        reward = self.task.compute_reward(achieved_goal, desired_goal)
+        penalty = self.cfg.reward.collision_penalty
+        if penalty:
+            if isinstance(info, dict):
+                cost = float(info.get("cost", 0.0))
+            else:
+                cost = np.array([float(i.get("cost", 0.0)) for i in info]).reshape(reward.shape)
+            reward = reward - self.dt * penalty * cost
+        return reward
 
     # -- gymnasium API ----------------------------------------------------------------------
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         super().reset(seed=seed)
-        start = self.ref[0, :3]
+        start = self.task.reset(self.np_random)
         self.sim.restore(self._snapshot)
         self.arm.reset(start)
         if self.cfg.robot.control == "dynamic":
@@ -266,6 +325,8 @@ class DrawLetterEnv(gym.Env):
         self.step_count = 0
         self.contacts_while_moving = 0
         self._commanded = None
+        self._last_action = np.zeros(3)
+        self.set_shield_status(False, 0)
         if self.motion is not None:
             if self.cfg.human_jitter is not None:
                 self._replace_human(self.cfg.human_jitter)
@@ -280,6 +341,18 @@ class DrawLetterEnv(gym.Env):
             self.measurement = None
         obs = self._obs()
         return obs, self._info(obs, cost=0.0, success=False)
+
+    def _task_step(self, obs: np.ndarray, u: np.ndarray) -> TaskStep:
+        flat = obs["observation"] if isinstance(obs, dict) else obs
+        return TaskStep(
+            time=self.time,
+            dt=self.dt,
+            ee_pos=flat[OBS["ee_pos"]],
+            ee_vel=flat[OBS["ee_vel"]],
+            cmd_pos=self.integrator.x.copy(),
+            cmd_vel=self.integrator.v.copy(),
+            action=u / self.cfg.robot.a_max,
+        )
 
     def _replace_human(self, jitter: PlacementJitter) -> None:
         """Place the recorded human anew, ``human_placement`` jittered by a draw from
@@ -334,41 +407,41 @@ class DrawLetterEnv(gym.Env):
         if contact:
             self.contacts_while_moving += 1
 
+        self._last_action = u / r.a_max
+
         obs = self._obs()
-        ref, _ = self.reference_at(self.time)
-        ee_x, ee_v = obs[OBS["ee_pos"]], obs[OBS["ee_vel"]]
-        w = self.cfg.reward
-        a = u / r.a_max
-        err = float(np.linalg.norm(ee_x - ref[:3]))
-        reward = -self.dt * (
-            w.w_pos * (err / w.pos_scale) ** 2
-            + w.w_vel * float(np.sum((ee_v - ref[3:]) ** 2))
-            + w.w_input * float(a @ a)
-        )
-        success = False
-        if self.time >= self.ref_duration:  # the reference is over
-            speed = float(np.linalg.norm(self.integrator.v))
-            reward -= self.dt * w.w_rest * speed
-            end = self.ref[-1, :3]
-            success = bool(
-                np.linalg.norm(self.integrator.x - end) < self.cfg.success_tolerance
-                and speed < 1e-2
-            )
-        if success:
-            reward += w.success_bonus
+        step = self._task_step(obs, u)
+        self.task.update(step)
+        success = self.task.is_success(step)
+        reward = self.task.reward(step, success)
+        if contact and self.cfg.reward.collision_penalty:
+            reward -= self.dt * self.cfg.reward.collision_penalty
         terminated = success or (contact and self.cfg.terminate_on_collision)
+        limit = self.max_episode_steps
+        truncated = limit is not None and self.step_count >= limit and not terminated
         return (
             obs,
             float(reward),
             bool(terminated),
-            False,
-            self._info(obs, cost=1.0 if contact else 0.0, success=success, tracking_error=err),
+            bool(truncated),
+            self._info(obs, cost=1.0 if contact else 0.0, success=success),
         )
 
-    def _obs(self) -> np.ndarray:
+    def _obs(self) -> np.ndarray | dict[str, np.ndarray]:
+        flat = self._flat_obs()
+        if not self.cfg.goal_observation:
+            return flat
+        x, v = self.integrator.x, self.integrator.v
+        return {
+            "observation": flat,
+            "achieved_goal": np.concatenate([x, v]).astype(np.float32),
+            "desired_goal": self.task.goal().astype(np.float32),
+        }
+
+    def _flat_obs(self) -> np.ndarray:
         ee_x, ee_v = self.arm.ee_state()
         ref, phase = self.reference_at(self.time)
-        obs = np.zeros(OBS_SIZE, dtype=np.float32)
+        obs = np.zeros(self.layout.size, dtype=np.float32)
         obs[OBS["ee_pos"]] = ee_x
         obs[OBS["ee_vel"]] = ee_v
         m = self.measurement
@@ -381,22 +454,32 @@ class DrawLetterEnv(gym.Env):
         obs[OBS["ref_pos"]] = ref[:3]
         obs[OBS["ref_vel"]] = ref[3:]
         obs[OBS["phase"]] = phase
+        obs[OBS["shield_active"]] = 1.0 if self._shield_active else 0.0
+        if self.cfg.version == 1:
+            sl = self.layout.slices
+            obs[sl["cmd_pos"]] = self.integrator.x
+            obs[sl["cmd_vel"]] = self.integrator.v
+            obs[sl["joint_pos"]] = self.arm.q
+            obs[sl["last_action"]] = self._last_action
+            obs[sl["failsafe_steps"]] = self._failsafe_steps
+            obs[sl["measurement_age"]] = 0.0 if m is None else self.time - m.stamp
+            limit = self.max_episode_steps
+            obs[sl["time_left"]] = max(limit - self.step_count, 0) * self.dt
         return np.clip(obs, -OBS_BOUND, OBS_BOUND, out=obs)
 
-    def _info(
-        self, obs: np.ndarray, cost: float, success: bool, tracking_error: float | None = None
-    ) -> dict:
-        x_m = obs[OBS["ee_pos"]].astype(float)
+    def _info(self, obs: np.ndarray | dict, cost: float, success: bool) -> dict:
+        flat = obs["observation"] if isinstance(obs, dict) else obs
+        x_m = flat[OBS["ee_pos"]].astype(float)
         info = {
             "cost": float(cost),
+            "cost_intervention": 0.0,  # a shield sets 1.0 on the steps it substitutes
             "contacts_while_moving": int(self.contacts_while_moving),
             "is_success": bool(success),
             "time": float(self.time),
             # commanded (integrator) vs measured EE: the arm's tracking error
             "ee_tracking_error": float(np.linalg.norm(x_m - self.integrator.x)),
         }
-        if tracking_error is not None:
-            info["tracking_error"] = float(tracking_error)
+        info.update(self.task.info())
         return info
 
     def render(self):

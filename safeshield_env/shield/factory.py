@@ -1,5 +1,15 @@
-"""Building the env, with or without the shield: :func:`make_env` (the one way every job builds
-one) and :func:`make_shielded` (the entry point of ``SafeShield/DrawLetterShielded-v0``)."""
+"""Building the env, with or without the shield: the one assembly.
+
+Every shielded id (``SafeShield/DrawLetterShielded-v0``, ``...-v1``, ``SafeShield/ReachShielded-v1``)
+is registered with :func:`make_base` as its entry point and :func:`apply_shield` as an
+``additional_wrappers`` entry, so ``gym.make`` builds::
+
+    ShieldWrapper(TimeLimit(OrderEnforcing(PassiveEnvChecker(DrawLetterEnv))))
+
+(``TimeLimit`` only where the id or ``max_episode_steps`` asks for one). The shield is the
+outermost wrapper, so ``isinstance(env, ShieldWrapper)`` tells a shielded env and the shield
+sees every truncation. :func:`make_env` is ``gym.make`` of the matching id, nothing else.
+"""
 
 from __future__ import annotations
 
@@ -8,7 +18,7 @@ from typing import Any
 
 import gymnasium as gym
 
-from safeshield_env import ENV_ID, SHIELDED_ENV_ID
+from safeshield_env import ENV_ID, SHIELDED_IDS
 from safeshield_env.envs.draw_letter import DrawLetterEnv
 from safeshield_env.errors import ConfigError
 from safeshield_env.shield.wrapper import ShieldWrapper
@@ -31,45 +41,56 @@ def shield_options(shield: bool | Mapping[str, Any] | None) -> dict[str, Any] | 
     )
 
 
-def make_env(shield: bool | Mapping[str, Any] | None = None, **env_kwargs: Any) -> gym.Env:
-    """``gym.make("SafeShield/DrawLetter-v0", **env_kwargs)``, inside ``ShieldWrapper`` if asked.
+def make_env(
+    shield: bool | Mapping[str, Any] | None = None, env_id: str = ENV_ID, **env_kwargs: Any
+) -> gym.Env:
+    """``gym.make(env_id, **env_kwargs)``, or of its shielded id if ``shield`` asks for one.
 
     Parameters
     ----------
     shield : bool or mapping, optional
         See :func:`shield_options`: None/False no shield, True the default shield, a mapping
         the wrapper's keyword arguments (e.g. ``{"config": "paper"}``).
+    env_id : str
+        An unshielded id (``SafeShield/DrawLetter-v0``, the default; ``SafeShield/DrawLetter-v1``,
+        ``SafeShield/Reach-v1``) or a shielded one (then ``shield`` may be omitted).
     **env_kwargs
         ``gym.make`` keyword arguments of the env (``letter``, ``human_motion``,
-        ``render_mode``, ...).
+        ``render_mode``, ``max_episode_steps``, ...).
 
     Returns
     -------
     gymnasium.Env
-        The ShieldWrapper is the outermost wrapper (around Gymnasium's own), so
-        ``isinstance(env, ShieldWrapper)`` tells a shielded env.
+        With a shield, :class:`ShieldWrapper` is the outermost wrapper (the assembly above).
     """
     options = shield_options(shield)
-    env = gym.make(ENV_ID, **env_kwargs)
-    return env if options is None else _wrap(env, options)
-
-
-def make_shielded(shield: Mapping[str, Any] | None = None, **env_kwargs: Any) -> gym.Env:
-    """``DrawLetterEnv(**env_kwargs)`` wrapped in ``ShieldWrapper(**shield)``: the entry point of
-    ``SafeShield/DrawLetterShielded-v0`` (``gym.make`` adds its own wrappers around it).
-
-    ``shield`` takes the wrapper's keyword arguments (``config``, ``model``, ``ee_radius``,
-    ``intervention_penalty``); everything else goes to the env.
-    """
-    options = shield_options(shield) if shield is not None else {}
+    shielded_ids = set(SHIELDED_IDS.values())
+    if env_id not in SHIELDED_IDS and env_id not in shielded_ids:
+        known = sorted(set(SHIELDED_IDS) | shielded_ids)
+        raise ConfigError(f"env_id: unknown id {env_id!r}; known: {known}")
+    if env_id in shielded_ids:
+        return gym.make(env_id, **({} if options is None else {"shield": options}), **env_kwargs)
     if options is None:
-        raise ConfigError(f"shield: {SHIELDED_ENV_ID} is the shielded env; use {ENV_ID} without it")
-    return _wrap(DrawLetterEnv(**env_kwargs), options)
+        return gym.make(env_id, **env_kwargs)
+    return gym.make(SHIELDED_IDS[env_id], shield=options, **env_kwargs)
 
 
-def _wrap(env: gym.Env, options: Mapping[str, Any]) -> ShieldWrapper:
+def make_base(shield: Mapping[str, Any] | bool | None = None, **env_kwargs: Any) -> DrawLetterEnv:
+    """The entry point of the shielded ids: ``DrawLetterEnv(**env_kwargs)``; ``shield`` (the
+    wrapper's options) stays in the spec's kwargs, where :func:`apply_shield` reads it."""
+    if shield is False:
+        raise ConfigError("shield: a shielded id needs a shield; use its unshielded twin without")
+    shield_options(shield)  # a bad value fails before the simulation starts
+    return DrawLetterEnv(**env_kwargs)
+
+
+def apply_shield(env: gym.Env) -> ShieldWrapper:
+    """The ``additional_wrappers`` entry of the shielded ids: ``ShieldWrapper(env, **options)``
+    with the options ``gym.make`` was given as ``shield=`` (kept in the env's spec)."""
+    spec = env.unwrapped.spec
+    options = shield_options((spec.kwargs if spec is not None else {}).get("shield", True))
     try:
-        return ShieldWrapper(env, **options)
+        return ShieldWrapper(env, **(options or {}))
     except BaseException:
         env.close()  # a bad shield option must not leave a PyBullet client behind
         raise

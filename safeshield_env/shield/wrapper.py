@@ -18,7 +18,6 @@ import gymnasium as gym
 import numpy as np
 
 from safeshield_env.contracts import ShieldableEnv, missing_members
-from safeshield_env.envs.layout import SHIELD_ACTIVE
 from safeshield_env.errors import ConfigError, SafeShieldError
 from safeshield_env.shield.config import ShieldConfig
 from safeshield_env.shield.human_check import check_human
@@ -51,14 +50,20 @@ class ShieldWrapper(gym.Wrapper, gym.utils.RecordConstructorArgs):
         the hand, the last link and the link before it, plus the arm's tracking error. The
         ball's centre is the EE point plus the robot's ``ball_offset``.
     intervention_penalty : float
-        Subtracted from the reward on every step whose proposal was replaced.
+        Penalty per second of substituted steps: ``dt * intervention_penalty`` is subtracted
+        from the reward on every step whose proposal was replaced (so returns do not change
+        with the control rate). The same steps have ``info["cost_intervention"] = 1.0``.
 
     Notes
     -----
     ``info["shield"]`` per step: ``verified``, ``intervened``, ``interventions`` (steps replaced
     so far this episode), ``stops`` (times the shield brought the moving robot to rest),
-    ``reason`` (the verdict's), ``proposed_action`` and ``executed_action``. The last step of an
-    episode adds ``episode`` with the totals. Verification wall times go to
+    ``reason`` (the verdict's), ``proposed_action`` (a copy of the action passed to
+    :meth:`step`) and ``executed_action``. The last step of an episode (terminated or
+    truncated, the env's own time limit and a ``TimeLimit`` inside the shield alike) adds
+    ``episode`` with the totals. ``info["cost_intervention"]`` is 1.0 on a substituted step.
+    The env's observation carries ``shield_active`` and, in v1, ``failsafe_steps`` (the
+    fail-safe inputs left after this step), set through the env's ``set_shield_status``. Verification wall times go to
     :attr:`verify_times_ns`, never into ``info`` (that would break determinism checks).
     """
 
@@ -140,7 +145,6 @@ class ShieldWrapper(gym.Wrapper, gym.utils.RecordConstructorArgs):
         self.interventions = self.stops = self.steps = 0
         self._epoch += 1  # a new state: no earlier verdict applies
         info["shield"] = self._shield_info(True, False, "verified", np.zeros(3), np.zeros(3))
-        obs[SHIELD_ACTIVE] = 0.0
         return obs, info
 
     def would_verify(self, action: Any) -> bool:
@@ -199,22 +203,24 @@ class ShieldWrapper(gym.Wrapper, gym.utils.RecordConstructorArgs):
                 self._next += 1
             else:
                 executed = np.zeros(3)  # the fail-safe is used up: at rest, hold still
+        # A copy: the caller may reuse its action buffer, which must not rewrite the log.
         proposed = (
-            np.asarray(action, dtype=np.float32).reshape(-1)
+            np.array(action, dtype=np.float32).reshape(-1)
             if u is not None
             else (np.full(3, np.nan, np.float32))
         )
         # The env executes exactly the verified input; the action passed along the wrapper chain
         # is its normalised value, for the wrappers and checkers in between.
         base.command_input(executed)
+        base.set_shield_status(not verified, len(self._failsafe) - self._next)
         obs, reward, terminated, truncated, info = self.env.step(executed / a_max)
         self._epoch += 1  # the state moved on: the last verdict no longer applies
         self.steps += 1
         if not verified and moving_before and not np.any(base.plan_state()[1]):
             self.stops += 1
         if not verified:
-            reward = float(reward) - self.intervention_penalty
-        obs[SHIELD_ACTIVE] = 0.0 if verified else 1.0
+            reward = float(reward) - base.dt * self.intervention_penalty
+        info["cost_intervention"] = 0.0 if verified else 1.0
         info["shield"] = self._shield_info(
             verified, not verified, reason, proposed, (executed / a_max).astype(np.float32)
         )

@@ -1,0 +1,136 @@
+"""The ``DrawLetter`` task: track the demonstrations' mean, then rest at the letter's end."""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from safeshield_env.task import letters
+from safeshield_env.task.base import TaskStep
+
+if TYPE_CHECKING:
+    from safeshield_env.envs.config import RewardConfig
+
+#: Commanded EE speed (m/s) below which the EE counts as at rest.
+REST_SPEED = 1e-2
+
+
+class DrawLetter:
+    """Draw a demonstrated letter: the reference is the demonstrations' mean.
+
+    Reward per step: ``-dt [w_pos (|x - x_ref| / pos_scale)^2 + w_vel |v - v_ref|^2 +
+    w_input |a|^2]`` with the measured EE ``x, v`` and the executed action ``a``; once the
+    reference is over also ``-dt w_rest |v_cmd|``; ``success_bonus`` once, on the successful
+    step (the episode ends there, so one bonus per episode at any control rate).
+
+    Success: the reference is over, the commanded EE rests (``|v_cmd| < 0.01`` m/s) within
+    ``end_tolerance`` of the letter's end point and, with ``drawing_tolerance`` set (v1), the
+    drawing error is below it. The drawing error is the mean, over the reference's samples, of
+    the distance (m) from each to the nearest point the measured EE has visited this episode:
+    it asks that every part of the letter was drawn, whenever (so a shield's stops and a
+    replanner's detours do not count against it), and a policy that goes to the end point and
+    waits leaves it at 3-5 cm.
+
+    Parameters
+    ----------
+    demos : Demos
+        The demonstrations (at the control period).
+    dt : float
+        Control period (s).
+    reward : RewardConfig
+        Weights.
+    end_tolerance : float
+        Distance (m) to the end point within which, at rest, the letter counts as done.
+    drawing_tolerance : float or None
+        Bound (m) of the drawing error for success; None: not tested (v0).
+    """
+
+    name = "draw_letter"
+    goal_conditioned = False
+
+    def __init__(
+        self,
+        demos: letters.Demos,
+        dt: float,
+        reward: RewardConfig,
+        end_tolerance: float,
+        drawing_tolerance: float | None = None,
+    ):
+        self.demos = demos
+        self.dt = float(dt)
+        self.weights = reward
+        self.end_tolerance = float(end_tolerance)
+        self.drawing_tolerance = None if drawing_tolerance is None else float(drawing_tolerance)
+        #: Reference ``[x, xdot]`` at ``t = k dt`` and its duration (s).
+        self.ref, self.ref_duration = letters.reference(demos, self.dt)
+        self._nearest = np.full(len(self.ref), np.inf)
+        self._err: float | None = None
+
+    def reset(self, np_random: np.random.Generator) -> np.ndarray:
+        """Start at the reference's first point (the letter is fixed: ``np_random`` unused)."""
+        self._nearest = np.full(len(self.ref), np.inf)
+        self._err = None
+        return self.ref[0, :3].copy()
+
+    def reference_at(self, time: float) -> tuple[np.ndarray, float]:
+        """Reference ``xi = [x, xdot]`` (demonstration mean) and phase at env ``time``; after
+        the reference's end, its end point at rest and phase 1."""
+        k = int(round(time / self.dt))
+        k = min(max(k, 0), len(self.ref) - 1)
+        phase = min(time / self.ref_duration, 1.0) if self.ref_duration > 0 else 1.0
+        if time >= self.ref_duration:
+            return np.concatenate([self.ref[-1, :3], np.zeros(3)]), 1.0
+        return self.ref[k], phase
+
+    def update(self, step: TaskStep) -> None:
+        """Record the step's tracking error and the drawn point."""
+        ref, _ = self.reference_at(step.time)
+        self._err = float(np.linalg.norm(step.ee_pos - ref[:3]))
+        d = np.linalg.norm(self.ref[:, :3] - np.asarray(step.ee_pos, dtype=float), axis=1)
+        np.minimum(self._nearest, d, out=self._nearest)
+
+    def drawing_error(self) -> float:
+        """Mean distance (m) from the reference's samples to the nearest drawn point."""
+        return float(np.mean(self._nearest))
+
+    def _over(self, step: TaskStep) -> bool:
+        return step.time >= self.ref_duration
+
+    def is_success(self, step: TaskStep) -> bool:
+        """The success test above."""
+        if not self._over(step):
+            return False
+        at_end = bool(
+            np.linalg.norm(step.cmd_pos - self.ref[-1, :3]) < self.end_tolerance
+            and float(np.linalg.norm(step.cmd_vel)) < REST_SPEED
+        )
+        if not at_end or self.drawing_tolerance is None:
+            return at_end
+        return self.drawing_error() < self.drawing_tolerance
+
+    def reward(self, step: TaskStep, success: bool) -> float:
+        """The reward above (needs :meth:`update` first)."""
+        w = self.weights
+        ref, _ = self.reference_at(step.time)
+        a = step.action
+        reward = -self.dt * (
+            w.w_pos * (self._err / w.pos_scale) ** 2
+            + w.w_vel * float(np.sum((step.ee_vel - ref[3:]) ** 2))
+            + w.w_input * float(a @ a)
+        )
+        if self._over(step):
+            reward -= self.dt * w.w_rest * float(np.linalg.norm(step.cmd_vel))
+        if success:
+            reward += w.success_bonus
+        return reward
+
+    def goal(self) -> None:
+        """No goal: the task is not goal-conditioned."""
+        return None
+
+    def info(self) -> dict[str, Any]:
+        """``tracking_error`` (m, measured EE vs the reference now) and ``drawing_error``."""
+        if self._err is None:
+            return {}
+        return {"tracking_error": self._err, "drawing_error": self.drawing_error()}
