@@ -45,7 +45,8 @@ V1_IDS: tuple[str, ...] = (
 #: reference (M, 4.0 s) plus 2 s to finish; ``gym.make(..., max_episode_steps=N)`` overrides it.
 MAX_EPISODE_STEPS = 600
 
-_ENV = "safeshield_env.envs.draw_letter:DrawLetterEnv"
+_ENV_V0 = "safeshield_env.envs.draw_letter:DrawLetterEnv"
+_ENV_V1 = "safeshield_env.envs.draw_letter:make_task_env"
 _SHIELD = (WrapperSpec("ShieldWrapper", "safeshield_env.shield.factory:apply_shield", {}),)
 _IDS = (
     # id, shielded, env kwargs, max_episode_steps
@@ -60,7 +61,11 @@ for _id, _shielded, _kwargs, _steps in _IDS:
     if _id not in registry:
         register(
             id=_id,
-            entry_point="safeshield_env.shield.factory:make_base" if _shielded else _ENV,
+            entry_point=(
+                "safeshield_env.shield.factory:make_base"
+                if _shielded
+                else (_ENV_V1 if _kwargs else _ENV_V0)
+            ),
             max_episode_steps=_steps,
             kwargs=dict(_kwargs),
             additional_wrappers=_SHIELD if _shielded else (),

@@ -109,7 +109,8 @@ def test_intervention_penalty_is_subtracted(tmp_path):
         )
         env.reset(seed=0)
         rewards.append(env.step(np.array([1.0, 0, 0], np.float32))[1])
-    assert rewards[1] == pytest.approx(rewards[0] - 0.5)
+    # per second of substituted steps: 0.5 / s over one 1/60 s step
+    assert rewards[1] == pytest.approx(rewards[0] - 0.5 / 60)
 
 
 def test_dy_below_sensor_noise_is_rejected():
@@ -127,10 +128,8 @@ def test_arm_model_and_robot_ball(tmp_path):
 
 def test_shielded_id_is_the_wrapper():
     env = gym.make(safeshield_env.SHIELDED_ENV_ID, letter="C", shield={"intervention_penalty": 0.1})
-    inner = env.env
-    while not isinstance(inner, ShieldWrapper):
-        inner = inner.env
-    assert inner.intervention_penalty == 0.1 and env.unwrapped.cfg.letter == "C"
+    assert isinstance(env, ShieldWrapper)  # outermost: around gym.make's TimeLimit etc.
+    assert env.intervention_penalty == 0.1 and env.unwrapped.cfg.letter == "C"
 
 
 class _PredictOnly:
@@ -160,7 +159,7 @@ def test_run_any_policy_under_the_shield():
 
 def test_would_verify_is_the_steps_verdict_and_is_not_computed_twice():
     env = gym.make(safeshield_env.SHIELDED_ENV_ID, letter="C")
-    shield = shield_of(env)  # gym.make wraps it in TimeLimit etc.
+    shield = shield_of(env)  # env itself (gym.make puts the shield outermost)
     assert isinstance(shield, ShieldWrapper)
     calls = []
     verify = shield.verifier.verify

@@ -22,9 +22,10 @@ observation and reward that followed. By default every algorithm learns from its
 action: the transition ``(obs, proposed, reward, next_obs)`` is what the shielded env did with
 that proposal, and PPO's likelihood-ratio update stays exact for the action it sampled. (The
 shielded env is only nearly Markov in the observation: the progress of a running stop is visible
-only as the ``shield_active`` slot, 1.0 while a stop runs.) ``shield.intervention_penalty``
-(default 0, so shielded and unshielded runs share one reward) subtracts a penalty per substituted
-step, teaching the agent to propose what the shield accepts.
+only as the ``shield_active`` slot, 1.0 while a stop runs, in v0; the ``-v1`` ids add the
+fail-safe steps left and the commanded EE state.) ``shield.intervention_penalty`` (default 0, so
+shielded and unshielded runs share one reward) subtracts a penalty per second of substituted
+steps, teaching the agent to propose what the shield accepts.
 
 For the off-policy algorithms (SAC, TD3) ``shield.store_executed_action: true`` stores the action
 the shield actually executed in the replay buffer instead

@@ -40,7 +40,8 @@ class ShieldSettings:
     model : str or None
         Robot model the shield verifies (``ShieldWrapper``'s ``model``; None: its default).
     intervention_penalty : float
-        Reward penalty per step on which the shield substituted the action.
+        Reward penalty per second of steps on which the shield substituted the action
+        (``dt * intervention_penalty`` per such step, ``ShieldWrapper``'s).
     store_executed_action : bool
         Off-policy only: store the executed instead of the proposed action in the replay buffer.
     """

@@ -177,7 +177,9 @@ class EnvConfig:
             "success_tolerance",
             f"must be > 0, got {self.success_tolerance}",
         )
-        require(self.version in VERSIONS, "version", f"must be one of {VERSIONS}, got {self.version}")
+        require(
+            self.version in VERSIONS, "version", f"must be one of {VERSIONS}, got {self.version}"
+        )
         require(
             self.task_kind in TASK_KINDS,
             "task_kind",

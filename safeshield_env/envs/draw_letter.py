@@ -1,4 +1,5 @@
-"""``SafeShield/DrawLetter-v0``: a PyBullet arm draws a letter beside a motion-captured human."""
+"""The SafeShield env (robot + human + task): ``SafeShield/DrawLetter-v0`` / ``-v1`` (a PyBullet
+arm draws a letter beside a motion-captured human) and ``SafeShield/Reach-v1``."""
 
 from __future__ import annotations
 
@@ -43,16 +44,21 @@ class DrawLetterEnv(gym.Env):
     gravity, which lag the command). The human is played back kinematically as collision capsules;
     a sensor samples its keypoints and is all that policies and the shield see of it.
 
+    The env is robot + human + task: the task (:mod:`safeshield_env.task`, ``task_kind``) owns
+    the reference, the reward and the success test; ``version`` (0 or 1) picks the API.
+
     ============================  =======================================================
     Action space                  ``Box(-1, 1, (3,), float32)``: EE acceleration as a fraction of
                                   ``robot.a_max`` (10 m/s^2) per axis; the applied input is
                                   clipped, speed-limited to ``robot.v_max`` and kept in the
                                   workspace box (:func:`~safeshield_env.robot.saturate`)
-    Observation space             ``Box(-1e3, 1e3, (32,), float32)``, layout below
-    Episode limit                 600 steps (10 s) in the registration (``env.spec``)
+    Observation space             v0: ``Box(-1e3, 1e3, (32,), float32)``; v1: ``(51,)``;
+                                  ``goal_observation``: ``Dict`` (below)
+    Episode limit                 v0: 600 steps (10 s) in the registration (``env.spec``);
+                                  v1: ``max_episode_time`` (10 s), the env truncates itself
     ============================  =======================================================
 
-    Observation (:mod:`safeshield_env.envs.layout`, ``OBS[name]`` are slices):
+    Observation (:mod:`safeshield_env.envs.layout`, ``OBS[name]`` are slices, v0 and v1):
 
     ============  =========================================================================
     slots         content
@@ -63,21 +69,52 @@ class DrawLetterEnv(gym.Env):
     ``6:15``      latest measured shoulder, elbow, wrist positions (m); zeros without a human
                   or with ``observe_human`` false
     ``15:24``     their velocities (m/s, finite differences); zeros as ``6:15``
-    ``24:27``     reference position (demonstration mean at the current time), m
-    ``27:30``     reference velocity, m/s
-    ``30``        phase of the reference in [0, 1]
+    ``24:27``     reference position (``draw_letter``: demonstration mean at the current
+                  time; ``reach``: the target), m
+    ``27:30``     reference velocity, m/s (``reach``: 0)
+    ``30``        phase of the reference in [0, 1] (``reach``: 1)
     ``31``        ``shield_active``: 1.0 while a shield executes a fail-safe stop, else 0
     ============  =========================================================================
 
-    Reward: ``-dt [w_pos (|x - x_ref| / pos_scale)^2 + w_vel |v - v_ref|^2 + w_input |a|^2]``
-    (``reward`` config: 1, 0.05 m, 0.5, 0.01), with ``a`` the applied input / ``a_max``, plus
-    ``reward.success_bonus`` (default 0) on the successful final step and, once the reference
-    is over, ``-dt w_rest |v_cmd|`` (``reward.w_rest``, default 0: the commanded speed left).
+    v1 appends (``V1.slices[name]``), what makes the observation Markov:
 
-    Termination: success (the reference is over, the commanded EE rests, ``|v| < 0.01`` m/s,
-    within ``success_tolerance`` 0.03 m of the letter's end point), or a contact while moving when
-    ``terminate_on_collision`` (default true). Truncation: the registration's episode limit
-    (``gym.make(..., max_episode_steps=N)`` changes it); the env itself never truncates.
+    ============  =========================================================================
+    ``32:35``     ``cmd_pos``: commanded EE position (m), the double integrator's state
+    ``35:38``     ``cmd_vel``: commanded EE velocity (m/s), where the next input starts
+    ``38:45``     ``joint_pos``: the arm's joint angles (rad), where the IK step starts
+    ``45:48``     ``last_action``: the executed input / ``a_max`` (the shield's, when it
+                  substituted; 0 at reset)
+    ``48``        ``failsafe_steps``: fail-safe inputs the shield has left after this step
+                  (0 without a shield, and once a stop is used up)
+    ``49``        ``measurement_age``: env time minus the human measurement's stamp (s);
+                  0 without a human
+    ``50``        ``time_left``: ``max_episode_time`` minus env time (s)
+    ============  =========================================================================
+
+    ``goal_observation=True`` (``reach`` only; :class:`GoalConditionedEnv`):
+    ``Dict(observation=<the 51 slots>, achieved_goal=[x_cmd, v_cmd], desired_goal=[target, 0])``
+    and a vectorised ``compute_reward(achieved_goal, desired_goal, info)`` for HER.
+
+    Tasks (details in :class:`~safeshield_env.task.DrawLetter`,
+    :class:`~safeshield_env.task.Reach`):
+
+    - ``draw_letter``: reward ``-dt [w_pos (|x - x_ref| / pos_scale)^2 + w_vel |v - v_ref|^2 +
+      w_input |a|^2]`` (``reward`` config: 1, 0.05 m, 0.5, 0.01), with ``a`` the applied
+      input / ``a_max``, once the reference is over also ``-dt w_rest |v_cmd|`` (default 0).
+      Success: the reference is over, the commanded EE rests (``|v| < 0.01`` m/s) within
+      ``success_tolerance`` 0.03 m of the letter's end point, and (v1) the drawing error is
+      below ``drawing_tolerance`` (0.04 m).
+    - ``reach`` (v1): a random target in the workspace per reset (``np_random``); reward
+      ``-dt [w_pos (|x_cmd - g| / pos_scale)^2 + w_vel |v_cmd|^2]``; success: within
+      ``reach.tolerance`` 0.02 m of the target at rest (``< 0.01`` m/s).
+
+    Both add ``reward.success_bonus`` (default 0) once, on the successful step, and subtract
+    ``dt * reward.collision_penalty`` (per second, default 0) on every contact step.
+
+    Termination: success, or a contact while moving when ``terminate_on_collision`` (v0
+    default true; v1 default false: a contact is a cost, not an end). Truncation: v0 the
+    registration's episode limit (``gym.make(..., max_episode_steps=N)`` changes it); v1 the
+    env itself at ``max_episode_time`` (so every wrapper, the shield included, sees it).
 
     ``info`` keys:
 
@@ -85,11 +122,16 @@ class DrawLetterEnv(gym.Env):
     ``cost``                    1.0 on a step with a ground-truth contact (PyBullet closest
                                 points, any robot link vs any human capsule, at every physics
                                 substep) while the EE moves faster than 1 mm/s, else 0.0
+    ``cost_intervention``       1.0 on a step a shield substituted (its fail-safe ran
+                                instead of the action), else 0.0 (always 0 without a shield)
     ``contacts_while_moving``   steps with such a contact so far this episode
-    ``is_success``              the termination condition above
+    ``is_success``              the task's success test above
     ``time``                    env time (s)
     ``ee_tracking_error``       distance (m) of the measured EE from the commanded one
-    ``tracking_error``          distance (m) of the measured EE from the reference (not at reset)
+    ``tracking_error``          ``draw_letter``: distance (m) of the measured EE from the
+                                reference (not at reset)
+    ``drawing_error``           ``draw_letter``: the drawing error so far (m, not at reset)
+    ``distance``                ``reach``: commanded EE to the target (m, not at reset)
     ``shield``                  added by :class:`~safeshield_env.shield.ShieldWrapper`
     ==========================  ===========================================================
 
@@ -141,6 +183,11 @@ class DrawLetterEnv(gym.Env):
         self.action_space = gym.spaces.Box(-1.0, 1.0, (3,), np.float32)
         # Finite but generous bounds (m, m/s): nothing in the scene comes near them.
         flat = gym.spaces.Box(-OBS_BOUND, OBS_BOUND, (self.layout.size,), np.float32)
+        if self.cfg.goal_observation != isinstance(self, GoalConditionedEnv):
+            raise SafeShieldError(
+                "goal_observation: the Dict observation is GoalConditionedEnv's (make_task_env "
+                "and gym.make pick it); DrawLetterEnv has the flat one"
+            )
         if self.cfg.goal_observation:
             goal = gym.spaces.Box(-OBS_BOUND, OBS_BOUND, (GOAL_SIZE,), np.float32)
             self.observation_space = gym.spaces.Dict(
@@ -293,23 +340,6 @@ class DrawLetterEnv(gym.Env):
         left after it (``failsafe_steps``, v1)."""
         self._shield_active = bool(active)
         self._failsafe_steps = int(failsafe_steps)
-
-    def compute_reward(self, achieved_goal: Any, desired_goal: Any, info: Any) -> np.ndarray:
-        """The reward of goal pairs (goal-conditioned tasks; vectorised, as HER calls it): the
-        task's reward minus the collision penalty of the steps whose ``info["cost"]`` is 1.
-
-        ``info`` is one info dict or a sequence of them (one per goal pair)."""
-        if not self.task.goal_conditioned:
-            raise SafeShieldError(f"compute_reward: the task {self.task.name!r} has no goal")
-        reward = self.task.compute_reward(achieved_goal, desired_goal)
-        penalty = self.cfg.reward.collision_penalty
-        if penalty:
-            if isinstance(info, dict):
-                cost = float(info.get("cost", 0.0))
-            else:
-                cost = np.array([float(i.get("cost", 0.0)) for i in info]).reshape(reward.shape)
-            reward = reward - self.dt * penalty * cost
-        return reward
 
     # -- gymnasium API ----------------------------------------------------------------------
     def reset(self, *, seed: int | None = None, options: dict | None = None):
@@ -492,6 +522,42 @@ class DrawLetterEnv(gym.Env):
         if sim is not None:
             sim.close()
             self.sim = None
+
+
+class GoalConditionedEnv(DrawLetterEnv):
+    """:class:`DrawLetterEnv` with a goal-conditioned task (``reach``) and the ``Dict``
+    observation (``goal_observation=True``): ``observation`` (the flat v1 vector),
+    ``achieved_goal`` (the commanded EE state ``[x, v]``), ``desired_goal`` (``[target, 0]``),
+    and :meth:`compute_reward`, which HER and SB3's checker look for on the unwrapped env (so
+    only this class has it: SB3 takes any env with it for a goal env)."""
+
+    def compute_reward(self, achieved_goal: Any, desired_goal: Any, info: Any) -> np.ndarray:
+        """The reward of goal pairs (goal-conditioned tasks; vectorised, as HER calls it): the
+        task's reward minus the collision penalty of the steps whose ``info["cost"]`` is 1.
+
+        ``info`` is one info dict or a sequence of them (one per goal pair)."""
+        reward = self.task.compute_reward(achieved_goal, desired_goal)
+        penalty = self.cfg.reward.collision_penalty
+        if penalty:
+            if isinstance(info, dict):
+                cost = float(info.get("cost", 0.0))
+            else:
+                cost = np.array([float(i.get("cost", 0.0)) for i in info]).reshape(reward.shape)
+            reward = reward - self.dt * penalty * cost
+        return reward
+
+
+def make_task_env(
+    render_mode: str | None = None,
+    config: str | None = None,
+    motion: MotionSource | None = None,
+    **overrides: Any,
+) -> DrawLetterEnv:
+    """The env for the given config: :class:`GoalConditionedEnv` with ``goal_observation``,
+    else :class:`DrawLetterEnv` (the entry point of the v1 ids; arguments as theirs)."""
+    cfg = make_config(config, **dict(overrides))
+    cls = GoalConditionedEnv if cfg.goal_observation else DrawLetterEnv
+    return cls(render_mode=render_mode, config=config, motion=motion, **overrides)
 
 
 class _RobotView:

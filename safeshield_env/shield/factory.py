@@ -1,8 +1,8 @@
 """Building the env, with or without the shield: the one assembly.
 
-Every shielded id (``SafeShield/DrawLetterShielded-v0``, ``...-v1``, ``SafeShield/ReachShielded-v1``)
-is registered with :func:`make_base` as its entry point and :func:`apply_shield` as an
-``additional_wrappers`` entry, so ``gym.make`` builds::
+Every shielded id (``SafeShield/DrawLetterShielded-v0``, ``...-v1``,
+``SafeShield/ReachShielded-v1``) is registered with :func:`make_base` as its entry point and
+:func:`apply_shield` as an ``additional_wrappers`` entry, so ``gym.make`` builds::
 
     ShieldWrapper(TimeLimit(OrderEnforcing(PassiveEnvChecker(DrawLetterEnv))))
 
@@ -19,7 +19,7 @@ from typing import Any
 import gymnasium as gym
 
 from safeshield_env import ENV_ID, SHIELDED_IDS
-from safeshield_env.envs.draw_letter import DrawLetterEnv
+from safeshield_env.envs.draw_letter import DrawLetterEnv, make_task_env
 from safeshield_env.errors import ConfigError
 from safeshield_env.shield.wrapper import ShieldWrapper
 
@@ -76,12 +76,12 @@ def make_env(
 
 
 def make_base(shield: Mapping[str, Any] | bool | None = None, **env_kwargs: Any) -> DrawLetterEnv:
-    """The entry point of the shielded ids: ``DrawLetterEnv(**env_kwargs)``; ``shield`` (the
+    """The entry point of the shielded ids: ``make_task_env(**env_kwargs)``; ``shield`` (the
     wrapper's options) stays in the spec's kwargs, where :func:`apply_shield` reads it."""
     if shield is False:
         raise ConfigError("shield: a shielded id needs a shield; use its unshielded twin without")
     shield_options(shield)  # a bad value fails before the simulation starts
-    return DrawLetterEnv(**env_kwargs)
+    return make_task_env(**env_kwargs)
 
 
 def apply_shield(env: gym.Env) -> ShieldWrapper:

@@ -63,8 +63,9 @@ class ShieldWrapper(gym.Wrapper, gym.utils.RecordConstructorArgs):
     truncated, the env's own time limit and a ``TimeLimit`` inside the shield alike) adds
     ``episode`` with the totals. ``info["cost_intervention"]`` is 1.0 on a substituted step.
     The env's observation carries ``shield_active`` and, in v1, ``failsafe_steps`` (the
-    fail-safe inputs left after this step), set through the env's ``set_shield_status``. Verification wall times go to
-    :attr:`verify_times_ns`, never into ``info`` (that would break determinism checks).
+    fail-safe inputs left after this step), set through the env's ``set_shield_status``.
+    Verification wall times go to :attr:`verify_times_ns`, never into ``info`` (that would
+    break determinism checks).
     """
 
     def __init__(
@@ -231,6 +232,22 @@ class ShieldWrapper(gym.Wrapper, gym.utils.RecordConstructorArgs):
                 "stops": self.stops,
             }
         return obs, float(reward), terminated, truncated, info
+
+    def compute_reward(self, achieved_goal: Any, desired_goal: Any, info: Any) -> np.ndarray:
+        """The env's goal reward (goal-conditioned envs, for HER) minus this wrapper's
+        intervention penalty on the steps whose ``info["cost_intervention"]`` is 1."""
+        base = self.env.unwrapped
+        if not hasattr(base, "compute_reward"):
+            raise SafeShieldError(f"compute_reward: {type(base).__name__} has no goal")
+        reward = base.compute_reward(achieved_goal, desired_goal, info)
+        if self.intervention_penalty:
+            if isinstance(info, dict):
+                cost = float(info.get("cost_intervention", 0.0))
+            else:
+                cost = np.array([float(i.get("cost_intervention", 0.0)) for i in info])
+                cost = cost.reshape(np.shape(reward))
+            reward = reward - base.dt * self.intervention_penalty * cost
+        return reward
 
     def _shield_info(self, verified, intervened, reason, proposed, executed) -> dict:
         return {

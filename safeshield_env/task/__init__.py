@@ -1,6 +1,9 @@
-"""The drawing task: letter demonstrations (generated S, M, C, or any letter from a file) and
-the tracking reference."""
+"""The tasks (the env is robot + human + task; :class:`Task` is the contract): :class:`DrawLetter`
+(letter demonstrations, generated S, M, C or any letter from a file, and the tracking
+reference) and :class:`Reach` (goal-conditioned)."""
 
+from safeshield_env.task.base import Task, TaskStep
+from safeshield_env.task.draw_letter import DrawLetter
 from safeshield_env.task.letters import (
     DT,
     FILE_DT,
@@ -16,8 +19,14 @@ from safeshield_env.task.letters import (
     make_demos,
     reference,
 )
+from safeshield_env.task.reach import Reach, ReachConfig
 
 __all__ = [
+    "DrawLetter",
+    "Reach",
+    "ReachConfig",
+    "Task",
+    "TaskStep",
     "DT",
     "FILE_DT",
     "LETTER_NAME",

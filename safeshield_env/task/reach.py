@@ -147,13 +147,21 @@ class Reach:
         r = -self.dt * (w.w_pos * (d / w.pos_scale) ** 2 + w.w_vel * dv2)
         return r + w.success_bonus * self.success_of(achieved, desired)
 
+    def _goals(self, step: TaskStep) -> tuple[np.ndarray, np.ndarray]:
+        # As the Dict observation holds them (float32): then compute_reward of the observed
+        # goals is the step's reward exactly, as HER and SB3's checker require.
+        return (
+            self.achieved_goal(step).astype(np.float32),
+            self.goal().astype(np.float32),
+        )
+
     def is_success(self, step: TaskStep) -> bool:
         """Within ``tolerance`` of the target and at rest."""
-        return bool(self.success_of(self.achieved_goal(step), self.goal()))
+        return bool(self.success_of(*self._goals(step)))
 
     def reward(self, step: TaskStep, success: bool) -> float:
         """The reward above (``success`` is recomputed from the goals, the same test)."""
-        return float(self.compute_reward(self.achieved_goal(step), self.goal()))
+        return float(self.compute_reward(*self._goals(step)))
 
     def info(self) -> dict[str, Any]:
         """``distance``: commanded EE to the target (m), after the first step."""
