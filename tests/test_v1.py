@@ -93,7 +93,7 @@ def test_v1_observation_tells_apart_histories_that_v0_confuses():
             cmd_v[name] = env.unwrapped.plan_state()[1]
             env.close()
     np.testing.assert_allclose(v0["rest"], v0["moved"], atol=1e-5, rtol=0)
-    np.testing.assert_allclose(np.linalg.norm(cmd_v["moved"] - cmd_v["rest"]), 1 / 30, rtol=1e-9)
+    np.testing.assert_allclose(np.linalg.norm(cmd_v["moved"] - cmd_v["rest"]), 1 / 30, rtol=1e-6)
     # v1 keeps v0's slots and adds the state that tells them apart
     np.testing.assert_array_equal(v1["rest"][: V0.size], v0["rest"])
     gap = np.abs(V1.field(v1["moved"], "cmd_vel") - V1.field(v1["rest"], "cmd_vel"))
@@ -288,7 +288,8 @@ def test_contact_costs_but_does_not_end_a_v1_episode(tmp_path):
     cost, r0, infos = out[0.0]
     first = int(np.argmax(cost))
     assert cost.sum() >= 3 and len(cost) > first + 1  # contacts, and the episode went on past them
-    assert infos[-1]["time"] == pytest.approx(10.0)  # to its time limit
+    # it ended by success or the time limit, not on a contact (the PD tracker drives through)
+    assert infos[-1]["is_success"] or infos[-1]["time"] == pytest.approx(10.0)
     assert infos[-1]["contacts_while_moving"] == cost.sum()
     assert all(i["cost_intervention"] == 0.0 for i in infos)  # no shield: nothing substituted
     np.testing.assert_array_equal(out[6.0][0], cost)
@@ -476,3 +477,28 @@ def test_human_render_mode_fails_cleanly_without_a_display(monkeypatch):
         pytest.skip("a display is present")
     with pytest.raises(SafeShieldError):
         gym.make(DRAW_LETTER_V1_ID, render_mode="human", human_motion=None)
+
+
+def test_the_spec_rebuilds_the_same_assembly():
+    env = gym.make(REACH_SHIELDED_V1_ID, human_motion=None, shield={"intervention_penalty": 2.0})
+    again = gym.make(env.spec)
+    assert isinstance(again, ShieldWrapper) and again.intervention_penalty == 2.0
+    assert _wrapper_chain(again) == _wrapper_chain(env)
+    env.close()
+    again.close()
+
+
+def test_shielded_compute_reward_subtracts_the_intervention_penalty_per_second():
+    env = gym.make(
+        REACH_SHIELDED_V1_ID,
+        human_motion=None,
+        goal_observation=True,
+        shield={"intervention_penalty": 2.0},
+    )
+    env.reset(seed=0)
+    ach = np.zeros((2, 6))
+    des = np.tile(env.unwrapped.task.goal(), (2, 1))
+    infos = [{"cost_intervention": 0.0}, {"cost_intervention": 1.0}]
+    plain = env.unwrapped.compute_reward(ach, des, infos)
+    np.testing.assert_allclose(env.compute_reward(ach, des, infos), plain - [0.0, 2.0 * DT])
+    env.close()

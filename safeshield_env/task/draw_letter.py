@@ -16,6 +16,20 @@ if TYPE_CHECKING:
 REST_SPEED = 1e-2
 
 
+def drawing_error(ref: np.ndarray, path: np.ndarray) -> float:
+    """Mean distance (m) from each reference point to the nearest point of a drawn path.
+
+    Parameters
+    ----------
+    ref : ndarray, shape (T, 3) or (T, 6)
+        The reference (positions first).
+    path : ndarray, shape (N, 3)
+        The EE positions visited.
+    """
+    ref, path = np.asarray(ref, dtype=float)[:, :3], np.asarray(path, dtype=float).reshape(-1, 3)
+    return float(np.linalg.norm(ref[:, None, :] - path[None, :, :], axis=2).min(axis=1).mean())
+
+
 class DrawLetter:
     """Draw a demonstrated letter: the reference is the demonstrations' mean.
 
@@ -91,7 +105,8 @@ class DrawLetter:
         np.minimum(self._nearest, d, out=self._nearest)
 
     def drawing_error(self) -> float:
-        """Mean distance (m) from the reference's samples to the nearest drawn point."""
+        """Mean distance (m) from the reference's samples to the nearest drawn point so far
+        (:func:`drawing_error` of the path, kept incrementally)."""
         return float(np.mean(self._nearest))
 
     def _over(self, step: TaskStep) -> bool:
