@@ -44,7 +44,7 @@ class DrawLetter:
     the distance (m) from each to the nearest point the measured EE has visited this episode:
     it asks that every part of the letter was drawn, whenever (so a shield's stops and a
     replanner's detours do not count against it), and a policy that goes to the end point and
-    waits leaves it at 3-5 cm.
+    waits leaves it at 4.9 (S), 12.6 (M) and 7.3 cm (C) (``benchmarks/success_bound.py``).
 
     Parameters
     ----------
