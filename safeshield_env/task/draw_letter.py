@@ -6,7 +6,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from safeshield_env.task import letters
+from safeshield_env.task.letters import Demos, reference
 from safeshield_env.task.base import TaskStep
 
 if TYPE_CHECKING:
@@ -65,7 +65,7 @@ class DrawLetter:
 
     def __init__(
         self,
-        demos: letters.Demos,
+        demos: Demos,
         dt: float,
         reward: RewardConfig,
         end_tolerance: float,
@@ -77,7 +77,7 @@ class DrawLetter:
         self.end_tolerance = float(end_tolerance)
         self.drawing_tolerance = None if drawing_tolerance is None else float(drawing_tolerance)
         #: Reference ``[x, xdot]`` at ``t = k dt`` and its duration (s).
-        self.ref, self.ref_duration = letters.reference(demos, self.dt)
+        self.ref, self.ref_duration = reference(demos, self.dt)
         self._nearest = np.full(len(self.ref), np.inf)
         self._err: float | None = None
 
