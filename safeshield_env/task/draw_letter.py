@@ -6,8 +6,8 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from safeshield_env.task.letters import Demos, reference
 from safeshield_env.task.base import TaskStep
+from safeshield_env.task.letters import Demos, reference
 
 if TYPE_CHECKING:
     from safeshield_env.envs.config import RewardConfig
