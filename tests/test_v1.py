@@ -21,6 +21,7 @@ from safeshield_env import (
 from safeshield_env.envs.layout import OBS, V0, V1
 from safeshield_env.envs.safety import SafetyGymnasiumStep
 from safeshield_env.errors import ConfigError, SafeShieldError
+from safeshield_env.rollout import run_episodes
 from safeshield_env.shield import ShieldWrapper, shield_of
 from safeshield_env.shield.factory import make_env
 
@@ -502,3 +503,37 @@ def test_shielded_compute_reward_subtracts_the_intervention_penalty_per_second()
     plain = env.unwrapped.compute_reward(ach, des, infos)
     np.testing.assert_allclose(env.compute_reward(ach, des, infos), plain - [0.0, 2.0 * DT])
     env.close()
+
+
+@pytest.mark.parametrize("condition", ["C0", "C1"])
+def test_hsmm_mpc_passes_the_v1_drawing_test(condition):
+    """The nominal policy, as ``safeshield reproduce`` builds it (seed 2: 123 interventions on C
+    under the shield), meets v1's success, drawing test included."""
+    from policies.experiments.reproduce import REPLANNING, _placement, load_experiment
+    from policies.hsmm_mpc import HSMMMPCPolicy
+    from policies.models import load_policy_config
+
+    cfg = load_experiment()
+    kw = {**cfg.env, "letter": "C"}
+    if condition == "C0":
+        kw["human_motion"] = None
+        kw.pop("human_placement", None)
+    else:
+        kw["human_motion"] = cfg.human_motion
+        kw["human_placement"] = _placement(cfg, 2)
+    shield = None if condition == "C0" else {"config": cfg.shield}
+    env = make_env(shield, env_id=DRAW_LETTER_V1_ID, **kw)
+    policy = HSMMMPCPolicy.from_env(
+        env,
+        replanning=REPLANNING[condition],
+        policy_config=load_policy_config("C", **cfg.policy),
+    )
+    infos = []
+    (stats,) = run_episodes(
+        env, policy, seed=cfg.seed + 2, on_step=lambda step: infos.append(step.info) and False
+    )
+    env.close()
+    info = infos[-1]
+    interventions = sum(int(i["cost_intervention"]) for i in infos)
+    assert stats.steps < 600 and info["is_success"] and info["drawing_error"] < 0.01
+    assert (interventions > 0) == (condition == "C1")
