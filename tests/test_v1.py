@@ -305,7 +305,7 @@ def test_contact_costs_but_does_not_end_a_v1_episode(tmp_path):
 def test_cost_intervention_marks_substituted_steps_and_the_penalty_is_per_second(tmp_path):
     human, _ = _into_person(tmp_path)
     runs = {}
-    for rate, penalty in ((60.0, 0.0), (60.0, 3.0), (120.0, 3.0)):
+    for rate, penalty in ((60.0, 0.0), (60.0, 3.0)):
         env = make_env(
             {"intervention_penalty": penalty},
             env_id=DRAW_LETTER_SHIELDED_V1_ID,
@@ -323,8 +323,19 @@ def test_cost_intervention_marks_substituted_steps_and_the_penalty_is_per_second
     ci, r0 = runs[60.0, 0.0]
     assert ci.sum() > 0
     np.testing.assert_allclose(r0 - runs[60.0, 3.0][1], ci * 3.0 / 60.0, atol=1e-12)
-    ci120, _ = runs[120.0, 3.0]
-    assert ci120.sum() > 0
+
+
+def test_v1_returns_do_not_change_with_the_control_rate():
+    """v0's idle return is -344 / -174 / -89 at 30 / 60 / 120 Hz (600 steps are 20 / 10 / 5 s);
+    v1's episodes last 10 s at any rate and every term is per second."""
+    returns = []
+    for rate in (30.0, 60.0, 120.0):
+        env = gym.make(DRAW_LETTER_V1_ID, human_motion=None, control_rate_hz=rate)
+        _, infos, rewards, _, trunc = _episode(env, lambda o: np.zeros(3, np.float32))
+        env.close()
+        assert trunc and infos[-1]["time"] == pytest.approx(10.0)
+        returns.append(rewards.sum())
+    np.testing.assert_allclose(returns, returns[1], rtol=0.01)
 
 
 def test_safety_gymnasium_six_tuple(tmp_path):
