@@ -4,16 +4,18 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: demo test lint bench clean
+.PHONY: demo test test-fast docs lint bench clean
 
 $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
 	$(BIN)/pip install --quiet --upgrade pip
 
-# torch first, pinned, so the CPU wheel is used (a bare requirement pulls a CUDA build).
+# torch first, pinned (the `rl` extra's pin), so the CPU wheel this project is tested with is used
+# (a bare requirement can pull a multi-GB CUDA build); then the package with what `make demo`,
+# `make test` and `make docs` need: rl (train/evaluate tests), dev (pytest, ruff, ray), docs.
 $(STAMP): $(BIN)/python pyproject.toml
 	$(BIN)/pip install --quiet torch==2.13.0
-	$(BIN)/pip install --quiet -e '.[dev]'
+	$(BIN)/pip install --quiet -e '.[rl,dev,docs]'
 	touch $(STAMP)
 
 # The main job: the paper's experiment on the embedded default scenario, C0-C3 (Table II, III, Fig. 5).
@@ -23,6 +25,14 @@ demo: $(STAMP)
 test: $(STAMP)
 	$(BIN)/python -m pytest
 
+# the fast subset (tests not marked slow) while iterating; the full suite before a review
+test-fast: $(STAMP)
+	$(BIN)/python -m pytest -m "not slow"
+
+# the documentation site into site/; --strict: a broken link or a missing API object fails it
+docs: $(STAMP)
+	$(BIN)/mkdocs build --strict --site-dir site
+
 lint: $(STAMP)
 	$(BIN)/ruff check .
 
@@ -31,4 +41,4 @@ bench: $(STAMP)
 	for f in benchmarks/[a-z]*.py; do echo "== $$f"; $(BIN)/python $$f; done
 
 clean:
-	rm -rf $(VENV) results .pytest_cache
+	rm -rf $(VENV) results site .pytest_cache

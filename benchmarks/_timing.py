@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import json
 import sys
 from collections.abc import Sequence
 
@@ -24,6 +23,8 @@ def summary_us(samples_ns: Sequence[int]) -> dict[str, float]:
 
 
 def emit(result: dict) -> None:
-    """Print the result as one JSON object on the last line of stdout."""
+    """Print the result as one strict JSON object (NaN as null) on the last line of stdout."""
+    from safeshield_env import jsonio
+
     sys.stdout.flush()
-    print(json.dumps(result, sort_keys=True))
+    print(jsonio.dumps(result, sort_keys=True))

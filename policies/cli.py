@@ -8,7 +8,14 @@
 ``sweep``      :func:`policies.rl.sweep.sweep` (train + evaluate over a grid; Ray optional)
 ``evaluate``   :func:`policies.rl.evaluate.evaluate`
 ``motion-stats`` :func:`safeshield_env.human.stats.motion_stats_report` against shield presets
+``list``       what is shipped: agents, shield presets, experiment and train configs, env ids
 =============  ==========================================================================
+
+One meaning per flag name in every subcommand: ``--seed N`` is one seed, ``--seeds`` a list
+(``0,1,2`` or ``0-4``); ``--letter`` (alias ``--letters``) one letter, or a comma-separated list
+where the job runs several; ``--shield [PRESET]`` turns the shield on (with a preset name under
+``configs/shield`` or a YAML path) and ``--no-shield`` off; ``--robot`` picks the arm; ``--human``
+the motion. Every flag's help shows its default.
 
 Each job's library is imported only when its subcommand runs, so building the parser (and
 ``safeshield --help``) imports neither torch nor the HSMM stack. Bad input ends with one line
@@ -19,84 +26,150 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
-import json
 import sys
 import time
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
-from policies.rl import ALGO_NAMES
+from policies.rl import ALGO_NAMES, require_rl
+from safeshield_env import __version__, jsonio
 from safeshield_env.errors import SafeShieldError
 
 LETTERS = ("S", "M", "C")
 #: ``--policy`` choices of ``evaluate`` (checked against the library's list by the tests).
 EVAL_POLICIES = ("hsmm-mpc", "zero", "random")
+#: ``--robot`` choices (checked against the robot specs by the tests).
+ROBOTS = ("panda", "iiwa")
+
+
+class HelpFormatter(argparse.ArgumentDefaultsHelpFormatter):
+    """argparse's defaults formatter, without "(default: None)" / "(default: False)" noise: a
+    flag whose default is "not given" says in its own help what happens then."""
+
+    def _get_help_string(self, action: argparse.Action) -> str | None:
+        if action.default in (None, False) or action.default is argparse.SUPPRESS:
+            return action.help
+        return super()._get_help_string(action)
 
 
 #: Help of ``--demos`` (every job that takes it).
 DEMOS_HELP = (
     ".npz of demonstrations (2-D handwriting L_x [, L_dx] of shape (demos, T, 2), or 3-D "
-    "L_x / L_xi arrays; safeshield_env.task.letters.load_demo_file); default: generated S, M, C"
+    "L_x / L_xi arrays; safeshield_env.task.letters.load_demo_file); not given: generated S, M, C"
+)
+#: Help of ``--video``.
+VIDEO_HELP = (
+    "also write {} (H.264): robot, human, the shield's reachable and the planner's expected "
+    "occupancy; slow: rendering costs about 30x the episode itself"
 )
 
 
-def _env_options(p: argparse.ArgumentParser, what: str = "") -> None:
-    """``--letter``, ``--demos`` and ``--human``, the env options several jobs share."""
+def parse_list(text: str | None, flag: str) -> list[str]:
+    """``"a, b,c"`` -> ``["a", "b", "c"]`` (empty for None)."""
+    items = [t.strip() for t in (text or "").split(",") if t.strip()]
+    if text is not None and not items:
+        raise SafeShieldError(f"{flag}: expected a comma-separated list, got {text!r}")
+    return items
+
+
+def parse_seeds(text: str) -> list[int]:
+    """``--seeds``: ``"0,1,2"``, ``"0-4"`` (inclusive) or a mix (``"0-2,7"``), in order,
+    without repeats."""
+    seeds: list[int] = []
+    try:
+        for item in parse_list(text, "--seeds"):
+            lo, sep, hi = item.partition("-")
+            rng = range(int(lo), int(hi) + 1) if sep else [int(item)]
+            if sep and int(hi) < int(lo):
+                raise ValueError
+            seeds += [s for s in rng if s not in seeds]
+    except ValueError:
+        raise SafeShieldError(
+            f"--seeds: integers, comma-separated or as a range (0,1,2 or 0-4), got {text!r}"
+        ) from None
+    if any(s < 0 for s in seeds):
+        raise SafeShieldError(f"--seeds: seeds are >= 0, got {text!r}")
+    return seeds
+
+
+def _one_letter(args: argparse.Namespace) -> str | None:
+    letters = parse_list(args.letter, "--letter")
+    if len(letters) > 1:
+        raise SafeShieldError(f"--letter: this job runs one letter, got {args.letter!r}")
+    return letters[0] if letters else None
+
+
+def _env_options(p: argparse.ArgumentParser, what: str = "", several: bool = False) -> None:
+    """``--letter``, ``--demos``, ``--human`` and ``--robot``, the env options of every job
+    that builds an env."""
     p.add_argument(
-        "--letter", help=f"letter{what}: {', '.join(LETTERS)}, or with --demos any in the file"
+        "--letter",
+        "--letters",
+        dest="letter",
+        metavar="L[,L...]" if several else "L",
+        help=("comma-separated letters" if several else "letter")
+        + f": {', '.join(LETTERS)}, or with --demos any in the file"
+        + (what or "; not given: the env's (M)"),
     )
     p.add_argument("--demos", help=DEMOS_HELP)
     p.add_argument(
         "--human",
-        help="motion spec (deepmimic:<clip>, a .csv/.bvh/.npz) or 'none'"
-        + (" (config: env.human_motion)" if what else ""),
+        metavar="SPEC",
+        help="human motion: embedded:<name>, deepmimic:<clip>, a .csv/.bvh/.npz file, or 'none' "
+        "(safeshield list shows the shipped ones); not given: "
+        + ("the config's" if what else "the env's default co-worker"),
+    )
+    p.add_argument(
+        "--robot",
+        choices=ROBOTS,
+        help="the arm; not given: " + ("the config's" if what else "panda"),
     )
 
 
 def _env_kwargs(args: argparse.Namespace) -> dict[str, Any]:
-    """The env keyword arguments of ``--letter`` / ``--demos`` / ``--human``."""
+    """The env keyword arguments of ``--letter`` / ``--demos`` / ``--human`` / ``--robot``."""
     kw: dict[str, Any] = {}
-    if args.letter:
-        kw["letter"] = args.letter
+    letter = _one_letter(args)
+    if letter:
+        kw["letter"] = letter
     if args.demos:
         kw["demos"] = args.demos
     if args.human:
         kw["human_motion"] = None if args.human == "none" else args.human
+    if args.robot:
+        kw["robot"] = args.robot
     return kw
 
 
-def _shield_flags(p: argparse.ArgumentParser, default_help: str) -> None:
-    sh = p.add_mutually_exclusive_group()
-    sh.add_argument("--shield", dest="shield", action="store_true", default=None, help=default_help)
-    sh.add_argument("--no-shield", dest="shield", action="store_false")
+def _shield_flags(p: argparse.ArgumentParser, default_help: str, exclusive: bool = True) -> None:
+    """``--shield [PRESET]`` (into ``args.shield``: True, or the preset) and ``--no-shield``."""
+    sh = p.add_mutually_exclusive_group() if exclusive else p
+    sh.add_argument(
+        "--shield",
+        nargs="?",
+        const=True,
+        default=None,
+        metavar="PRESET",
+        help="run inside the shield, with PRESET (a name under configs/shield, see safeshield "
+        f"list, or a YAML path) if given; {default_help}",
+    )
+    sh.add_argument(
+        "--no-shield",
+        dest="no_shield" if not exclusive else "shield",
+        action="store_const",
+        const=False,
+        default=None if exclusive else False,
+        help="run without the shield",
+    )
 
 
-# --- demo -------------------------------------------------------------------------------------
-def _add_demo(sub) -> None:
-    d = sub.add_parser("demo", help="one episode with a scripted tracking controller")
-    d.add_argument("--out", default="results/demo", help="output folder (default results/demo)")
-    d.add_argument("--seed", type=int, default=0)
-    d.add_argument("--video", action="store_true", help=VIDEO_HELP.format("<out>/episode.mp4"))
-    _env_options(d)
-    d.set_defaults(func=_demo)
+def _seed_flag(p: argparse.ArgumentParser, help_: str) -> None:
+    p.add_argument("--seed", type=int, default=0, help=help_)
 
 
-#: Help of ``--video``.
-VIDEO_HELP = (
-    "also write {} (H.264): robot, human, the shield's reachable and the planner's expected "
-    "occupancy"
-)
-
-
-def _demo(args: argparse.Namespace) -> int:
-    from policies.experiments.demo import VIDEO_NAME, run_demo
-
-    summary = run_demo(args.out, seed=args.seed, video=args.video, **_env_kwargs(args))
-    print(json.dumps(summary, indent=2))
-    extra = f", {args.out}/{VIDEO_NAME}" if args.video else ""
-    print(f"wrote {args.out}/frame.png, {args.out}/paths.png, {args.out}/summary.json{extra}")
-    return 0
+def _seeds_flag(p: argparse.ArgumentParser, help_: str, default: str | None) -> None:
+    p.add_argument("--seeds", default=default, metavar="LIST", help=help_ + " (0,1,2 or 0-4)")
 
 
 def _ray_flags(p) -> None:
@@ -107,7 +180,8 @@ def _ray_flags(p) -> None:
         action="store_const",
         const="local",
         dest="ray_address",
-        help="run the cells as tasks on a local Ray with this machine's CPUs (pip install .[ray])",
+        help="run the cells as tasks on a local Ray with this machine's CPUs (pip install "
+        "'safeshield[ray]')",
     )
     ray.add_argument(
         "--ray-address",
@@ -117,24 +191,53 @@ def _ray_flags(p) -> None:
     )
 
 
+def _parser(sub, name: str, **kw: Any) -> argparse.ArgumentParser:
+    return sub.add_parser(name, formatter_class=HelpFormatter, **kw)
+
+
+# --- demo -------------------------------------------------------------------------------------
+def _add_demo(sub) -> None:
+    d = _parser(sub, "demo", help="one episode with a scripted tracking controller")
+    d.add_argument("--out", default="results/demo", help="output folder")
+    _seed_flag(d, "reset seed of the episode")
+    d.add_argument("--video", action="store_true", help=VIDEO_HELP.format("<out>/episode.mp4"))
+    _env_options(d)
+    _shield_flags(d, "not given: no shield")
+    d.set_defaults(func=_demo)
+
+
+def _demo(args: argparse.Namespace) -> int:
+    from policies.experiments.demo import VIDEO_NAME, run_demo
+
+    summary = run_demo(
+        args.out, seed=args.seed, video=args.video, shield=args.shield, **_env_kwargs(args)
+    )
+    print(jsonio.dumps(summary, indent=2))
+    extra = f", {args.out}/{VIDEO_NAME}" if args.video else ""
+    print(f"wrote {args.out}/frame.png, {args.out}/paths.png, {args.out}/summary.json{extra}")
+    return 0
+
+
 # --- reproduce --------------------------------------------------------------------------------
 def _add_reproduce(sub) -> None:
-    p = sub.add_parser("reproduce", help="the paper's experiment: Table II, Table III, Fig. 5")
+    p = _parser(sub, "reproduce", help="the paper's experiment: Table II, Table III, Fig. 5")
     p.add_argument(
         "--config",
-        default=None,
-        help="experiment: a name under configs/experiments (default: default) or a YAML path",
+        default="default",
+        help="experiment: a name under configs/experiments (safeshield list) or a YAML path",
     )
-    p.add_argument("--out", default="results/default")
-    p.add_argument("--human", default=None, help="human motion spec (overrides the config)")
-    p.add_argument("--seeds", type=int, default=None, help="number of placements (default: config)")
+    p.add_argument("--out", default="results/default", help="output folder")
+    _seeds_flag(
+        p, "placements to run (0: as configured, others jittered); not given: the config's", None
+    )
+    _env_options(p, "; not given: the config's (with --demos every letter of the file)", True)
     p.add_argument(
-        "--letters",
+        "--shield",
+        metavar="PRESET",
         default=None,
-        help="comma-separated letters, e.g. M,C (default: the config's; with --demos every "
-        "letter of the file)",
+        help="shield preset of C1-C3 (a name under configs/shield or a YAML path); not given: "
+        "the config's",
     )
-    p.add_argument("--demos", default=None, help=DEMOS_HELP)
     p.add_argument("--resume", action="store_true", help="skip cells already in <out>/cells")
     p.add_argument(
         "--video", action="store_true", help=VIDEO_HELP.format("<out>/videos/<L>_<C>_s<seed>.mp4")
@@ -147,16 +250,28 @@ def _reproduce(args: argparse.Namespace) -> int:
     from policies.experiments.reproduce import load_experiment, reproduce
     from safeshield_env.task.letters import file_letters
 
-    over: dict[str, Any] = {"human_motion": args.human, "seeds": args.seeds}
-    if args.letters:
-        over["letters"] = [s.strip() for s in args.letters.split(",") if s.strip()]
+    over: dict[str, Any] = {"human_motion": args.human, "shield": args.shield}
+    if args.letter:
+        over["letters"] = parse_list(args.letter, "--letter")
     elif args.demos:
         over["letters"] = list(file_letters(args.demos))
+    seeds = parse_seeds(args.seeds) if args.seeds is not None else None
+    if args.human == "none":
+        raise SafeShieldError("--human none: C1-C3 need a human (C0 runs without one)")
     cfg = load_experiment(args.config, **over)
+    env = dict(cfg.env)
     if args.demos:
-        cfg = dataclasses.replace(cfg, env={**cfg.env, "demos": args.demos})
+        env["demos"] = args.demos
+    if args.robot:
+        env["robot"] = args.robot
+    cfg = dataclasses.replace(cfg, env=env)
     res = reproduce(
-        cfg, args.out, resume=args.resume, video=args.video, ray_address=args.ray_address
+        cfg,
+        args.out,
+        resume=args.resume,
+        video=args.video,
+        ray_address=args.ray_address,
+        seeds=seeds,
     )
     print((Path(args.out) / "table2.md").read_text())
     print((Path(args.out) / "table3.md").read_text())
@@ -166,18 +281,26 @@ def _reproduce(args: argparse.Namespace) -> int:
 
 # --- fit-hsmm ---------------------------------------------------------------------------------
 def _add_fit_hsmm(sub) -> None:
-    p = sub.add_parser("fit-hsmm", help="fit and cache the HSMM of a letter")
+    p = _parser(sub, "fit-hsmm", help="fit and cache the HSMM of one or more letters")
     p.add_argument(
-        "--letter", required=True, help=f"{', '.join(LETTERS)}, or with --demos any in the file"
+        "--letter",
+        "--letters",
+        dest="letter",
+        required=True,
+        metavar="L[,L...]",
+        help=f"comma-separated letters: {', '.join(LETTERS)}, or with --demos any in the file",
     )
     p.add_argument("--demos", default=None, help=DEMOS_HELP)
     p.add_argument(
         "--config",
         default=None,
-        help="policy config (default configs/policy/hsmm_<L>.yaml, else hsmm_default.yaml)",
+        help="policy config (name under configs/policy or YAML path); not given: "
+        "configs/policy/hsmm_<L>.yaml, else hsmm_default.yaml",
     )
     p.add_argument(
-        "--cache-dir", default=None, help="default $SAFESHIELD_CACHE_DIR or ~/.cache/safeshield"
+        "--cache-dir",
+        default=None,
+        help="model cache; not given: $SAFESHIELD_CACHE_DIR or ~/.cache/safeshield",
     )
     p.add_argument("--refit", action="store_true", help="fit again even if cached")
     p.set_defaults(func=_fit_hsmm)
@@ -187,54 +310,54 @@ def _fit_hsmm(args: argparse.Namespace) -> int:
     from policies.models import default_cache_dir, get_model, load_policy_config
     from safeshield_env.envs.config import make_config
 
-    # the demonstrations of the default env with this letter: the model from_env will load
-    demos = make_config(letter=args.letter, demos=args.demos).make_demos()
-    cfg = load_policy_config(args.config or demos.letter)
-    t0 = time.perf_counter()
-    model = get_model(demos, cfg, cache_dir=args.cache_dir, refit=args.refit)
-    print(
-        f"HSMM {args.letter}: K={model.n_states}, d_max={model.d_max}, "
-        f"log-likelihood {model.log_likelihood_:.1f} over {len(demos)} demonstrations "
-        f"({time.perf_counter() - t0:.1f} s, cache {args.cache_dir or default_cache_dir()})"
-    )
+    for letter in parse_list(args.letter, "--letter"):
+        # the demonstrations of the default env with this letter: the model from_env will load
+        demos = make_config(letter=letter, demos=args.demos).make_demos()
+        cfg = load_policy_config(args.config or demos.letter)
+        t0 = time.perf_counter()
+        model = get_model(demos, cfg, cache_dir=args.cache_dir, refit=args.refit)
+        print(
+            f"HSMM {letter}: K={model.n_states}, d_max={model.d_max}, "
+            f"log-likelihood {model.log_likelihood_:.1f} over {len(demos)} demonstrations "
+            f"({time.perf_counter() - t0:.1f} s, cache {args.cache_dir or default_cache_dir()})"
+        )
     return 0
 
 
 # --- train ------------------------------------------------------------------------------------
 def _add_train(sub) -> None:
-    t = sub.add_parser(
+    t = _parser(
+        sub,
         "train",
-        help="train an SB3 agent (PPO, SAC, TD3) with or without the shield",
-        description="Train an SB3 agent on SafeShield/DrawLetter-v0. Ctrl-C or SIGTERM saves a "
-        "checkpoint; --resume --out RUN continues it to the same total step count.",
+        help="train an SB3 agent (PPO, SAC, TD3) with or without the shield (needs the rl extra)",
+        description="Train an SB3 agent on SafeShield/DrawLetter-v0 (pip install "
+        "'safeshield[rl]'). Ctrl-C or SIGTERM saves a checkpoint; --resume --out RUN continues "
+        "it to the same total step count.",
     )
-    t.add_argument("--algo", required=True, choices=ALGO_NAMES)
+    t.add_argument("--algo", required=True, choices=ALGO_NAMES, help="the SB3 algorithm")
     t.add_argument(
         "--config",
-        help="train config: a name under configs/train or a YAML path "
-        "(default configs/train/<algo>.yaml)",
+        help="train config: a name under configs/train (safeshield list) or a YAML path; "
+        "not given: the algorithm's own (configs/train/<algo>.yaml)",
     )
-    _shield_flags(t, "train inside the shield (default: the config's shield.enabled)")
-    t.add_argument("--timesteps", type=int, help="total env steps (config: n_timesteps)")
-    t.add_argument("--seed", type=int, help="seed (config: train.seed)")
-    t.add_argument("--n-envs", type=int, help="parallel envs (config: n_envs)")
-    _env_options(t, " (config: env.letter)")
-    t.add_argument("--out", help="run folder (default runs/<algo>_<shield|noshield>_s<seed>)")
+    _shield_flags(t, "not given: the config's shield.enabled and shield.config")
+    t.add_argument("--timesteps", type=int, help="total env steps; not given: n_timesteps")
+    t.add_argument("--seed", type=int, help="seed; not given: the config's train.seed")
+    t.add_argument("--n-envs", type=int, help="parallel envs; not given: the config's n_envs")
+    _env_options(t, "; not given: the config's env section")
+    t.add_argument("--out", help="run folder; not given: runs/<algo>_<shield|noshield>_s<seed>")
     t.add_argument(
         "--resume", action="store_true", help="continue the run in --out from its latest checkpoint"
     )
     t.add_argument("--no-progress-bar", action="store_true", help="no progress bar")
     t.add_argument(
-        "--verbose",
-        type=int,
-        default=1,
-        choices=[0, 1, 2],
-        help="SB3 verbosity (default 1: training tables)",
+        "--verbose", type=int, default=1, choices=[0, 1, 2], help="SB3 verbosity (1: tables)"
     )
     t.set_defaults(func=_train)
 
 
 def _train(args: argparse.Namespace) -> int:
+    require_rl("safeshield train")
     from policies.rl.train import train
 
     res = train(
@@ -257,31 +380,26 @@ def _train(args: argparse.Namespace) -> int:
         "training": res.training,
         "last_eval": res.last_eval,
     }
-    print(json.dumps(summary, indent=2))
+    print(jsonio.dumps(summary, indent=2))
     return 0
 
 
 # --- evaluate ---------------------------------------------------------------------------------
 def _add_evaluate(sub) -> None:
-    e = sub.add_parser(
-        "evaluate", help="evaluate a trained model or a named policy, with or without the shield"
+    e = _parser(
+        sub, "evaluate", help="evaluate a trained model or a named policy, with or without shield"
     )
     which = e.add_mutually_exclusive_group(required=True)
     which.add_argument(
         "--model",
-        help="SB3 model .zip (VecNormalize stats loaded from beside it), or a shipped agent: "
-        "pretrained:ppo_M (policies/pretrained/ppo_M.zip)",
+        help="SB3 model .zip (VecNormalize statistics loaded from beside it; needs the rl "
+        "extra), or a shipped agent pretrained:NAME (safeshield list)",
     )
     which.add_argument("--policy", choices=EVAL_POLICIES, help="a named policy")
-    _shield_flags(e, "run inside the shield (default: as trained; on for --policy)")
-    e.add_argument("--episodes", type=int, default=5, help="number of episodes (default 5)")
-    e.add_argument(
-        "--seed",
-        type=int,
-        default=0,
-        help="episode i resets with seed + i; also seeds the sampling of --stochastic",
-    )
-    _env_options(e)
+    _shield_flags(e, "not given: as the model was trained; on for --policy")
+    e.add_argument("--episodes", type=int, default=5, help="number of episodes")
+    _seed_flag(e, "episode i resets with seed + i; also seeds the sampling of --stochastic")
+    _env_options(e, "; not given: the model's run config, else the env's")
     e.add_argument("--stochastic", action="store_true", help="sample actions of an SB3 model")
     e.add_argument("--json", action="store_true", help="print the summary as JSON on the last line")
     e.add_argument("--out", help="also write per-episode figures and summary to this JSON file")
@@ -304,30 +422,32 @@ def _evaluate(args: argparse.Namespace) -> int:
     print(format_table(ev))
     if args.out:
         with atomic_open(args.out) as f:
-            json.dump(ev.as_dict(), f, indent=2)
+            jsonio.dump(ev.as_dict(), f, indent=2)
         print(f"wrote {args.out}")
     if args.json:
-        print(json.dumps(ev.summary, sort_keys=True))
+        print(jsonio.dumps(ev.summary, sort_keys=True))
     return 0
 
 
-#: Subcommand builders, in help order.
 # --- motion-stats -----------------------------------------------------------------------------
 def _add_motion_stats(sub) -> None:
-    p = sub.add_parser(
+    p = _parser(
+        sub,
         "motion-stats",
         help="speed and acceleration of a human motion (as the env plays it) against the shield",
     )
-    p.add_argument("spec", help="motion spec: deepmimic:<clip>, a .csv/.bvh/.npz file")
+    p.add_argument("spec", help="motion spec: embedded:<name>, deepmimic:<clip>, a .csv/.bvh/.npz")
     p.add_argument(
         "--shield",
         action="append",
-        help="shield preset or YAML to check against (repeatable; default: default)",
+        metavar="PRESET",
+        help="shield preset (name under configs/shield or YAML path) to check the motion "
+        "against; repeat for several; not given: default",
     )
     p.add_argument(
         "--env-config",
         default="default",
-        help="env config whose human_placement plays the motion (default: default)",
+        help="env config (name under configs/env or YAML path) whose human_placement plays it",
     )
     p.add_argument("--raw", action="store_true", help="no placement: the motion as loaded")
     p.add_argument("--markdown", action="store_true", help="a markdown table")
@@ -355,26 +475,26 @@ def _motion_stats(args: argparse.Namespace) -> int:
 
 # --- sweep ------------------------------------------------------------------------------------
 def _add_sweep(sub) -> None:
-    p = sub.add_parser(
+    p = _parser(
+        sub,
         "sweep",
         help="training runs over algorithms x configs x shield x seeds, each evaluated",
-        description="Train and evaluate every combination (policies.rl.sweep); each finished "
-        "cell is saved, --resume skips them and continues interrupted ones from their "
-        "checkpoints; --ray / --ray-address run the cells as Ray tasks.",
+        description="Train and evaluate every combination (policies.rl.sweep; needs the rl "
+        "extra); each finished cell is saved, --resume skips them and continues interrupted "
+        "ones from their checkpoints; --ray / --ray-address run the cells as Ray tasks. "
+        "--shield and --no-shield together run both settings.",
     )
-    p.add_argument("--algos", default="ppo", help="comma-separated: ppo,sac,td3 (default ppo)")
+    p.add_argument("--algos", default="ppo", help="comma-separated: ppo,sac,td3")
     p.add_argument(
         "--configs",
         default=None,
-        help="comma-separated train configs (names under configs/train or paths; default: "
-        "each algorithm's own)",
+        help="comma-separated train configs (names under configs/train or paths); not given: "
+        "each algorithm's own",
     )
-    p.add_argument(
-        "--shield", choices=("on", "off", "both"), default="off", help="shield setting(s)"
-    )
-    p.add_argument("--seeds", default="0", help="comma-separated seeds (default 0)")
-    p.add_argument("--timesteps", type=int, help="env steps per run (config: n_timesteps)")
-    p.add_argument("--eval-episodes", type=int, default=10)
+    _shield_flags(p, "not given (and no --no-shield): without the shield only", exclusive=False)
+    _seeds_flag(p, "training seeds", "0")
+    p.add_argument("--timesteps", type=int, help="env steps per run; not given: n_timesteps")
+    p.add_argument("--eval-episodes", type=int, default=10, help="evaluation episodes per cell")
     p.add_argument("--out", required=True, help="sweep folder")
     p.add_argument("--resume", action="store_true", help="skip finished cells, continue the rest")
     _ray_flags(p)
@@ -382,18 +502,17 @@ def _add_sweep(sub) -> None:
 
 
 def _sweep(args: argparse.Namespace) -> int:
+    require_rl("safeshield sweep")
     from policies.rl.sweep import sweep, sweep_cells
 
-    def items(text: str | None) -> list[str]:
-        return [t.strip() for t in (text or "").split(",") if t.strip()]
-
-    try:
-        seeds = [int(s) for s in items(args.seeds)]
-    except ValueError:
-        raise SafeShieldError(f"--seeds: comma-separated integers, got {args.seeds!r}") from None
-    shields = {"on": [True], "off": [False], "both": [False, True]}[args.shield]
-    configs: list[str | None] = list(items(args.configs)) or [None]
-    cells = sweep_cells(items(args.algos), configs, shields, seeds)
+    shields = ([False] if args.no_shield or args.shield is None else []) + (
+        [True] if args.shield is not None else []
+    )
+    preset = args.shield if isinstance(args.shield, str) else None
+    configs: list[str | None] = list(parse_list(args.configs, "--configs")) or [None]
+    cells = sweep_cells(
+        parse_list(args.algos, "--algos"), configs, shields, parse_seeds(args.seeds), preset
+    )
     rows = sweep(
         cells,
         args.out,
@@ -407,6 +526,52 @@ def _sweep(args: argparse.Namespace) -> int:
     return 0
 
 
+# --- list -------------------------------------------------------------------------------------
+def _add_list(sub) -> None:
+    p = _parser(
+        sub,
+        "list",
+        help="what is shipped: agents, shield presets, scenarios, configs, motions, env ids",
+    )
+    p.add_argument("--json", action="store_true", help="one JSON object instead of text")
+    p.set_defaults(func=_list)
+
+
+def shipped() -> dict[str, list[str]]:
+    """Everything ``safeshield list`` shows, by section (names as the flags take them)."""
+    import gymnasium as gym
+
+    from policies.pretrained import PRETRAINED_PREFIX, shipped_agents
+    from safeshield_env.config import config_names
+    from safeshield_env.human.loaders import DEEPMIMIC_CLIPS, EMBEDDED_MOTIONS
+
+    return {
+        "env ids": sorted(k for k in gym.registry if k.startswith("SafeShield/")),
+        "shield presets (--shield PRESET)": config_names("shield"),
+        "experiments and scenarios (reproduce --config)": config_names("experiments"),
+        "train configs (train --config)": config_names("train"),
+        "policy configs (fit-hsmm --config)": config_names("policy"),
+        "env configs (motion-stats --env-config)": config_names("env"),
+        "shipped agents (evaluate --model)": [PRETRAINED_PREFIX + n for n in shipped_agents()],
+        "human motions (--human)": [f"embedded:{n}" for n in sorted(EMBEDDED_MOTIONS)]
+        + [f"deepmimic:{c}" for c in DEEPMIMIC_CLIPS],
+        "robots (--robot)": list(ROBOTS),
+    }
+
+
+def _list(args: argparse.Namespace) -> int:
+    found = shipped()
+    if args.json:
+        print(jsonio.dumps(found, indent=2))
+        return 0
+    for section, names in found.items():
+        print(f"{section}:")
+        for name in names:
+            print(f"  {name}")
+    return 0
+
+
+#: Subcommand builders, in help order.
 COMMANDS: tuple[Callable[[Any], None], ...] = (
     _add_demo,
     _add_reproduce,
@@ -415,15 +580,19 @@ COMMANDS: tuple[Callable[[Any], None], ...] = (
     _add_sweep,
     _add_evaluate,
     _add_motion_stats,
+    _add_list,
 )
 
 
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser with every subcommand."""
     ap = argparse.ArgumentParser(
-        prog="safeshield", description="safeshield: formally safe robot motion beside people"
+        prog="safeshield",
+        description="safeshield: formally safe robot motion beside people",
+        formatter_class=HelpFormatter,
     )
-    sub = ap.add_subparsers(dest="command", required=True)
+    ap.add_argument("--version", action="version", version=f"safeshield {__version__}")
+    sub = ap.add_subparsers(dest="command", required=True, metavar="COMMAND")
     for add in COMMANDS:
         add(sub)
     return ap

@@ -12,7 +12,8 @@ Both carry the episode limit, :data:`MAX_EPISODE_STEPS` control steps (``env.spe
 
 from gymnasium.envs.registration import register, registry
 
-__version__ = "0.1.0"
+#: The one version of the project (pyproject.toml reads it: `[tool.setuptools.dynamic]`).
+__version__ = "0.2.0"
 
 ENV_ID = "SafeShield/DrawLetter-v0"
 SHIELDED_ENV_ID = "SafeShield/DrawLetterShielded-v0"

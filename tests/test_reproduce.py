@@ -79,3 +79,32 @@ def test_bad_experiment_config_is_named(tmp_path):
     bad.write_text("letters: [M]\nbogus: 1\n")
     with pytest.raises(ConfigError, match="bogus"):
         load_experiment(str(bad))
+
+
+def test_result_files_are_strict_json(short_run):
+    import json
+
+    _, out, _ = short_run
+
+    def refuse(name):
+        raise ValueError(f"non-strict JSON constant {name}")
+
+    for path in [out / "summary.json", *sorted((out / "cells").glob("*.json"))]:
+        json.loads(path.read_text(), parse_constant=refuse)  # NaN / Infinity would raise
+
+
+def test_unknown_letter_fails_before_any_cell(tmp_path):
+    from safeshield_env.errors import SafeShieldError
+
+    with pytest.raises(SafeShieldError, match="'Q'"):
+        reproduce(ExperimentConfig(letters=("Q",)), tmp_path, progress=False)
+    assert not (tmp_path / "cells").exists()
+
+
+def test_missing_recording_fails_before_any_cell_and_says_where_to_get_it(tmp_path):
+    from safeshield_env.errors import MotionFileError
+
+    cfg = load_experiment("coworker_sawing", human_motion=str(tmp_path / "absent.bvh"))
+    with pytest.raises(MotionFileError, match="absent.bvh.*mocap.cs.cmu.edu"):
+        reproduce(cfg, tmp_path / "out", progress=False)
+    assert not (tmp_path / "out").exists()

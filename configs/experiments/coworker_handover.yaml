@@ -4,6 +4,7 @@
 letters: [S, M, C]
 conditions: [C0, C1, C2, C3]
 human_motion: "../shared/data/mocap/vicon_csv/HumanRobotHandover_0.csv"
+data: "a recording not shipped with the package: run from a checkout with the shared data folder beside it (../shared/data/mocap/vicon_csv), or pass your own Vicon CSV with --human PATH"
 env:
   human_placement:
     offset: [1.066,-0.034, -0.45]

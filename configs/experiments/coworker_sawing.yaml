@@ -4,6 +4,7 @@
 letters: [S, M, C]
 conditions: [C0, C1, C2, C3]
 human_motion: "../shared/data/mocap/bvh/62_03.bvh"
+data: "a recording not shipped with the package: the CMU Graphics Lab Motion Capture Database, subject 62, trial 03 (mocap.cs.cmu.edu, 62_03.bvh), at ../shared/data/mocap/bvh/ relative to where you run, or pass it with --human PATH"
 env:
   human_placement:
     offset: [1.121,0.150, -0.45]

@@ -3,7 +3,6 @@ rendered frame, a 3-D plot of EE path, reference and human arm, and a JSON summa
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 from typing import Any
 
@@ -12,8 +11,8 @@ import numpy as np
 from policies.experiments import plots
 from policies.experiments.video import episode_video
 from policies.scripted import TrackingController
-from safeshield_env.atomic import atomic_open
 from safeshield_env.envs.layout import OBS
+from safeshield_env.jsonio import write_json
 from safeshield_env.rollout import Step, run_episodes
 from safeshield_env.shield.factory import make_env
 
@@ -24,17 +23,23 @@ ARM_EVERY = 20
 
 
 def run_demo(
-    out: str | Path = "results/demo", seed: int = 0, video: bool = False, **env_kwargs: Any
+    out: str | Path = "results/demo",
+    seed: int = 0,
+    video: bool = False,
+    shield: bool | str | None = None,
+    **env_kwargs: Any,
 ) -> dict:
     """Run the demo episode and write ``frame.png``, ``paths.png``, ``summary.json`` to ``out``
-    (with ``video`` also ``episode.mp4``: :mod:`policies.experiments.video`).
+    (with ``video`` also ``episode.mp4``: :mod:`policies.experiments.video`); ``shield`` as
+    :func:`~safeshield_env.shield.factory.make_env` takes it (a preset name, True, or None/False:
+    none).
 
     The frame is rendered when half the reference time has passed (at the end if the episode
     ends earlier). Returns the summary dict (steps, return, success, contacts while moving,
     tracking errors).
     """
     out = Path(out)
-    env = make_env(render_mode="rgb_array", **env_kwargs)
+    env = make_env(shield, render_mode="rgb_array", **env_kwargs)
     base = env.unwrapped
     ee: list[np.ndarray] = []
     arms: list[np.ndarray] = []
@@ -78,6 +83,5 @@ def run_demo(
         "tracking_error_mean_m": float(np.mean(errs)),
         "tracking_error_max_m": float(np.max(errs)),
     }
-    with atomic_open(out / "summary.json") as f:
-        json.dump(summary, f, indent=2)
+    write_json(out / "summary.json", summary, indent=2)
     return summary

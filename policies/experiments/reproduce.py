@@ -18,6 +18,7 @@ import dataclasses
 import io
 import json
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -28,11 +29,15 @@ from policies.experiments.plots import reproduction_figures
 from policies.experiments.video import episode_video
 from policies.hsmm_mpc import HSMMMPCPolicy
 from policies.models import load_policy_config
-from safeshield_env.atomic import atomic_open, atomic_path
+from safeshield_env import jsonio
+from safeshield_env.atomic import atomic_open
 from safeshield_env.config import config_path, from_mapping, load_yaml, require
 from safeshield_env.envs.config import make_config
 from safeshield_env.envs.layout import OBS
+from safeshield_env.errors import MotionFileError
+from safeshield_env.human.loaders import load_motion
 from safeshield_env.human.motion import HumanPlacement, PlacementJitter
+from safeshield_env.jsonio import write_json
 from safeshield_env.rollout import Step, run_episodes
 from safeshield_env.shield import ShieldWrapper
 from safeshield_env.shield.factory import make_env
@@ -72,6 +77,9 @@ class ExperimentConfig:
         Base seed of the jitter and the env resets.
     jitter : PlacementJitter
         Placement variation for seeds > 0.
+    data : str
+        Where to get ``human_motion`` when it is a recording outside the package (said in the
+        error when the file is missing, before any cell runs); empty for shipped motions.
     """
 
     letters: tuple[str, ...] = ("S", "M", "C")
@@ -85,6 +93,7 @@ class ExperimentConfig:
     seeds: int = 1
     seed: int = 0
     jitter: PlacementJitter = field(default_factory=PlacementJitter)
+    data: str = ""
 
     def __post_init__(self) -> None:
         require(len(self.letters) > 0, "letters", "must name at least one letter")
@@ -93,6 +102,25 @@ class ExperimentConfig:
         require(self.time_limit > 0, "time_limit", f"must be > 0, got {self.time_limit}")
         require(self.rest_speed > 0, "rest_speed", f"must be > 0, got {self.rest_speed}")
         require(self.seeds >= 1, "seeds", f"must be >= 1, got {self.seeds}")
+
+
+def check_experiment(cfg: ExperimentConfig) -> None:
+    """Fail before any cell runs: every letter must exist in the demonstrations and the human
+    motion must load (a missing recording names the file and, from ``cfg.data``, where to get it).
+
+    Raises
+    ------
+    SafeShieldError
+        ``DemoDataError`` for an unknown letter, ``MotionFileError`` for the motion.
+    """
+    for letter in cfg.letters:
+        make_config(letter=letter, demos=cfg.env.get("demos")).make_demos()
+    if any(c != "C0" for c in cfg.conditions) and cfg.human_motion:
+        try:
+            load_motion(cfg.human_motion)  # parsed once; the cells reuse the parse
+        except MotionFileError as exc:
+            hint = f"; {cfg.data}" if cfg.data else ""
+            raise MotionFileError(f"experiment human_motion: {exc}{hint}") from None
 
 
 def load_experiment(path: str | None = None, **overrides: Any) -> ExperimentConfig:
@@ -128,6 +156,8 @@ class _CellRecorder:
         self.t: list[float] = []
         self.distance: list[float] = []
         self.intervened: list[bool] = []
+        self.stopped: list[bool] = []  # the step on which the shield brought the robot to rest
+        self._stops = 0
         self.via_points: list[dict[str, Any]] = []
         self.completed, self.termination = False, "time_limit"
 
@@ -137,7 +167,11 @@ class _CellRecorder:
         if step.t == 0:
             return False
         self.t.append(base.time)
-        self.intervened.append(bool(step.info.get("shield", {}).get("intervened", False)))
+        shield = step.info.get("shield", {})
+        self.intervened.append(bool(shield.get("intervened", False)))
+        stops = int(shield.get("stops", 0))
+        self.stopped.append(stops > self._stops)
+        self._stops = stops
         self.distance.append(base.human.distance() if base.human is not None else float("nan"))
         vias = self.policy.last_via_points
         if vias and base.human is not None:
@@ -158,6 +192,33 @@ class _CellRecorder:
             self.completed, self.termination = True, "end_point_at_rest"
             return True
         return base.time >= self.time_limit - 1e-9
+
+
+def warm_up(policy: HSMMMPCPolicy, env: Any, seed: int = 0, steps: int = 40) -> None:
+    """Run the policy's compiled kernels once before the timed episode, then forget the timings.
+
+    numba compiles a kernel (or loads it from its on-disk cache) at its first call; timed inside
+    the episode, a fresh clone's first prediction took seconds and swamped Table III. The policy
+    is called on the env's first observation with the measured arm moved across the reference,
+    so the via-point search (C2, C3) runs too; the env is not stepped, and ``run_episodes``
+    resets env and policy afterwards, so the episode itself is unchanged.
+    """
+    obs, _ = env.reset(seed=seed)
+    obs = np.array(obs, dtype=np.float32)
+    ref = obs[OBS["ref_pos"]].astype(float)
+    # shoulder, elbow, wrist: an arm reaching across the drawing from the human's side
+    arm = ref + np.array([[0.35, 0.25, 0.15], [0.15, 0.1, 0.0], [-0.05, 0.0, 0.0]])
+    obs[OBS["human_pos"]] = arm.reshape(-1)
+    obs[OBS["human_vel"]] = 0.0
+    policy.reset()
+    for _ in range(steps):
+        policy(obs)
+    policy.reset()
+    policy.step_times.clear()
+    for times in policy.timings.values():
+        times.clear()
+    if isinstance(env, ShieldWrapper):
+        env.verify_times_ns.clear()
 
 
 def run_cell(
@@ -184,6 +245,7 @@ def run_cell(
         base = env.unwrapped
         pcfg = load_policy_config(letter, **cfg.policy)
         policy = HSMMMPCPolicy.from_env(env, replanning=REPLANNING[condition], policy_config=pcfg)
+        warm_up(policy, env, seed=cfg.seed + seed_index)
         rec = _CellRecorder(policy, cfg.time_limit, cfg.rest_speed)
         title = f"{letter} {condition} seed {seed_index}"
         with episode_video(video, env, policy, rec, title=title) as hook:
@@ -209,6 +271,7 @@ def run_cell(
         "t": rec.t,
         "distance": rec.distance,
         "intervened": rec.intervened,
+        "stopped": rec.stopped,
         "via_points": rec.via_points,
     }
 
@@ -364,18 +427,21 @@ def reproduce(
     progress: bool = True,
     video: bool = False,
     ray_address: str | None = None,
+    seeds: Sequence[int] | None = None,
 ) -> dict[str, Any]:
     """Run every cell (skipping finished ones with ``resume``), then write the tables and
     figures; with ``video`` each cell run also writes ``<out>/videos/<L>_<C>_s<seed>.mp4``.
     With ``ray_address`` the cells run as Ray tasks (:mod:`policies.experiments.parallel`):
     ``"local"`` starts a local Ray, anything else (``"auto"``, ``"HOST:PORT"``) connects to a
-    running cluster; each cell is saved as it arrives, the tables are the same.
+    running cluster; each cell is saved as it arrives, the tables are the same. ``seeds``: the
+    placement indices to run (0: as configured, others jittered; default ``range(cfg.seeds)``).
     Returns ``{"table2": rows, "table3": rows, "cells_run": n, "cells_skipped": m}``."""
     out = Path(out)
+    check_experiment(cfg)
     cell_dir = out / "cells"
     todo = [
         (letter, cond, s)
-        for s in range(cfg.seeds)
+        for s in (range(cfg.seeds) if seeds is None else seeds)
         for letter in cfg.letters
         for cond in cfg.conditions
     ]
@@ -402,7 +468,7 @@ def reproduce(
 
     def save(j: int, cell: dict) -> None:
         with atomic_open(cell_dir / f"{_cell_name(*jobs[j][:3])}.json") as f:
-            json.dump(cell, f)
+            jsonio.dump(cell, f)
         done[missing[j]] = cell
         if bar:
             bar.update(1)
@@ -432,6 +498,5 @@ def reproduce(
         "Table III: computation times",
     )
     reproduction_figures(cells, out)
-    with atomic_path(out / "summary.json") as tmp:
-        tmp.write_text(json.dumps({"table2": t2, "table3": t3}, indent=2))
+    write_json(out / "summary.json", {"table2": t2, "table3": t3}, indent=2)
     return {"table2": t2, "table3": t3, "cells_run": ran, "cells_skipped": skipped}

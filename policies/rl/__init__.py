@@ -65,3 +65,35 @@ and the env kwargs of its ``args.yml``. rl_zoo3 itself is not a dependency: see
 
 #: Algorithms of ``--algo`` (the SB3 class of each is ``stable_baselines3.<NAME>``).
 ALGO_NAMES: tuple[str, ...] = ("ppo", "sac", "td3")
+
+
+#: The extra that brings torch, stable-baselines3 and tensorboard.
+RL_EXTRA = "rl"
+
+
+def require_rl(what: str) -> None:
+    """Raise a :class:`~safeshield_env.errors.SafeShieldError` saying how to install the ``rl``
+    extra when torch or stable-baselines3 cannot be imported (``pip install safeshield`` alone
+    runs the env, the shield and HSMM-MPC, not the RL jobs).
+
+    Parameters
+    ----------
+    what : str
+        The job that needs them, for the message (``"train"``).
+    """
+    import importlib
+
+    from safeshield_env.errors import SafeShieldError
+
+    missing = []
+    for module in ("torch", "stable_baselines3"):
+        try:
+            importlib.import_module(module)
+        except ImportError:
+            missing.append(module)
+    if missing:
+        raise SafeShieldError(
+            f"{what} needs {' and '.join(missing)}, which are in the '{RL_EXTRA}' extra: "
+            f"pip install 'safeshield[{RL_EXTRA}]' (CPU torch first: pip install torch==2.13.0 "
+            "--index-url https://download.pytorch.org/whl/cpu)"
+        )

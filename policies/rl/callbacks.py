@@ -4,7 +4,6 @@
 
 from __future__ import annotations
 
-import json
 from collections import deque
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field, fields
@@ -23,6 +22,7 @@ from policies.rl.checkpoints import (
     save_model_with_stats,
 )
 from policies.rl.config import TrainConfig
+from safeshield_env import jsonio
 from safeshield_env.atomic import atomic_open
 from safeshield_env.rollout import run_episodes, summarize
 from safeshield_env.shield.factory import make_env
@@ -173,7 +173,7 @@ class PeriodicEval(BaseCallback):
         self.logger.dump(self.num_timesteps)
         self.history.append(s)
         with atomic_open(self.run_dir / "evaluations.json") as f:
-            json.dump(self.history, f, indent=1)
+            jsonio.dump(self.history, f, indent=1)
         if self._score(s) > self.best:
             self.best = self._score(s)
             save_model_with_stats(self.model, self.run_dir / "best_model.zip")
@@ -229,7 +229,7 @@ class Checkpointer(BaseCallback):
         path = self.dir / f"ckpt_{model.num_timesteps:09d}.zip"
         self.stats.wall_time_s = self.clock()
         with atomic_open(companion(path, "stats.json")) as f:
-            json.dump(self.stats.to_json(), f)
+            jsonio.dump(self.stats.to_json(), f)
         save_model_with_stats(model, path, replay_buffer=self.off_policy)
         for old in list_checkpoints(self.dir)[: -self.keep]:
             for f in [old.model] + [

@@ -17,6 +17,10 @@ import yaml
 from stable_baselines3.common.base_class import BaseAlgorithm
 from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
 
+# re-exported: they were defined here before policies.pretrained (which needs no torch)
+from policies.pretrained import PRETRAINED_DIR as PRETRAINED_DIR
+from policies.pretrained import PRETRAINED_PREFIX as PRETRAINED_PREFIX
+from policies.pretrained import model_path
 from policies.rl.config import TrainConfig, parse_train_config
 from policies.rl.hyperparams import ALGOS
 from safeshield_env import ENV_ID, SHIELDED_ENV_ID
@@ -178,21 +182,6 @@ def detect_algo(model_path: str | Path) -> str:
         f"{model_path}: cannot tell the algorithm (policy module {module!r}); "
         f"expected one of {sorted(ALGOS)}"
     )
-
-
-#: The agents shipped with the package (``<algo>_<letter>.zip`` with their companions).
-PRETRAINED_DIR = Path(__file__).resolve().parents[1] / "pretrained"
-#: Prefix of a shipped agent's name in place of a path: ``pretrained:ppo_M``.
-PRETRAINED_PREFIX = "pretrained:"
-
-
-def model_path(path: str | Path) -> Path:
-    """The file of ``path``: ``pretrained:<name>`` is ``<name>.zip`` of the shipped agents
-    (:data:`PRETRAINED_DIR`, inside the installed package), anything else a path."""
-    s = str(path)
-    if s.startswith(PRETRAINED_PREFIX):
-        return PRETRAINED_DIR / f"{s[len(PRETRAINED_PREFIX) :]}.zip"
-    return Path(path)
 
 
 def load_trained(path: str | Path) -> TrainedModel:

@@ -200,7 +200,7 @@ def parse_train_config(
     data: Mapping[str, Any],
     source: str = "<config>",
     *,
-    shield: bool | None = None,
+    shield: bool | str | None = None,
     timesteps: int | None = None,
     seed: int | None = None,
     n_envs: int | None = None,
@@ -231,7 +231,9 @@ def parse_train_config(
             raise ConfigError(f"{source}: {exc}") from None
 
     sh: ShieldSettings = section(ShieldSettings, "shield")
-    if shield is not None:
+    if isinstance(shield, str):  # --shield PRESET: on, with that preset
+        sh = replace(sh, enabled=True, config=shield)
+    elif shield is not None:
         sh = replace(sh, enabled=bool(shield))
     if sh.store_executed_action and algo not in OFF_POLICY:
         raise ConfigError(

@@ -90,7 +90,7 @@ class Evaluation:
 def evaluate(
     model: str | Path | None = None,
     policy: str | None = None,
-    shield: bool | None = None,
+    shield: bool | str | None = None,
     episodes: int = 5,
     seed: int = 0,
     env_kwargs: Mapping[str, Any] | None = None,
@@ -105,8 +105,9 @@ def evaluate(
         loaded from beside it, and its run's env kwargs and shield setting are the defaults.
     policy : str, optional
         One of :data:`POLICIES` (exactly one of ``model`` and ``policy``).
-    shield : bool, optional
-        Run inside the shield; default: as the model was trained, else True.
+    shield : bool or str, optional
+        Run inside the shield; a string: inside the shield with that preset (name under
+        ``configs/shield`` or YAML path); default: as the model was trained, else True.
     episodes, seed : int
         Episode ``i`` resets with ``seed + i``; ``seed`` also seeds the sampling of a
         stochastic SB3 model (torch's generator), so ``deterministic=False`` is reproducible.
@@ -126,6 +127,9 @@ def evaluate(
     trained_shield = True
     agent = None
     if model is not None:
+        from policies.rl import require_rl
+
+        require_rl("evaluate --model")
         from stable_baselines3.common.utils import set_random_seed
 
         from policies.rl.checkpoints import load_trained  # torch/SB3 only for a model
@@ -141,6 +145,8 @@ def evaluate(
     else:
         label = str(policy)
     kwargs.update(env_kwargs or {})
+    if isinstance(shield, str):
+        shield_options["config"] = shield
     use_shield = trained_shield if shield is None else bool(shield)
     env = make_env(shield_options if use_shield else None, **kwargs)
     try:

@@ -52,6 +52,8 @@ OFF_POLICY: frozenset[str] = frozenset({"sac", "td3"})
 _ZOO_KEYS = frozenset(
     {"n_timesteps", "policy", "n_envs", "normalize", "policy_kwargs", "noise_type", "noise_std"}
 )
+# ... of which these are action noise: off-policy algorithms only.
+_NOISE_KEYS = frozenset({"noise_type", "noise_std"})
 # rl_zoo3 keys this trainer does not implement (env and wrappers come from env:/shield:).
 _ZOO_UNSUPPORTED = frozenset(
     {
@@ -308,7 +310,8 @@ def algo_kwargs(algo: str, hyper: Mapping[str, Any], where: str, n_envs: int) ->
             "set by safeshield train, remove it from the config",
         )
         if key not in params:
-            known = sorted((set(params) - _RESERVED - {"policy"}) | _ZOO_KEYS)
+            zoo = _ZOO_KEYS if algo in OFF_POLICY else _ZOO_KEYS - _NOISE_KEYS
+            known = sorted((set(params) - _RESERVED - {"policy"}) | zoo)
             raise ConfigError(
                 f"{where}: unknown hyperparameter {key!r} for {cls.__name__}; known: {known}"
             )

@@ -26,6 +26,7 @@ from typing import Any
 
 from policies.rl import ALGO_NAMES
 from policies.rl.checkpoints import list_checkpoints
+from safeshield_env import jsonio
 from safeshield_env.atomic import atomic_open
 from safeshield_env.errors import SafeShieldError
 
@@ -57,6 +58,13 @@ class SweepCell:
     config: str
     shield: bool
     seed: int
+    #: Shield preset of the shielded cells (None: each train config's own ``shield.config``).
+    shield_config: str | None = None
+
+    @property
+    def shield_arg(self) -> bool | str:
+        """The ``shield`` argument of ``train`` and ``evaluate`` for this cell."""
+        return self.shield_config if self.shield and self.shield_config else self.shield
 
     @property
     def name(self) -> str:
@@ -66,16 +74,21 @@ class SweepCell:
 
 
 def sweep_cells(
-    algos: list[str], configs: list[str | None], shields: list[bool], seeds: list[int]
+    algos: list[str],
+    configs: list[str | None],
+    shields: list[bool],
+    seeds: list[int],
+    shield_config: str | None = None,
 ) -> list[SweepCell]:
-    """Every combination, seeds varying fastest; a config of None is ``configs/train/<algo>``."""
+    """Every combination, seeds varying fastest; a config of None is ``configs/train/<algo>``;
+    ``shield_config`` is the preset of the shielded cells (None: each config's own)."""
     if not (algos and configs and shields and seeds):
         raise SafeShieldError("sweep: --algos, --configs, --shield and --seeds need a value each")
     unknown = [a for a in algos if a not in ALGO_NAMES]
     if unknown:
         raise SafeShieldError(f"sweep: --algos {unknown} unknown; known: {list(ALGO_NAMES)}")
     return [
-        SweepCell(a, c if c is not None else a, sh, s)
+        SweepCell(a, c if c is not None else a, sh, s, shield_config)
         for a in algos
         for c in configs
         for sh in shields
@@ -97,13 +110,15 @@ def run_sweep_cell(
     res = train(
         cell.algo,
         None if resume else cell.config,
-        shield=cell.shield,
+        shield=cell.shield_arg,
         timesteps=timesteps,
         seed=cell.seed,
         out=run_dir,
         resume=resume,
     )
-    ev = evaluate(model=res.model_path, shield=cell.shield, episodes=eval_episodes, seed=1000)
+    ev = evaluate(
+        model=res.model_path, shield=cell.shield_arg, episodes=eval_episodes, seed=1000
+    )
     tr, su = res.training, ev.summary
     return {
         **asdict(cell),
@@ -150,7 +165,7 @@ def sweep(
 
     def done(i: int, row: dict[str, Any]) -> None:
         with atomic_open(cell_dir / f"{cells[i].name}.json") as fh:
-            json.dump(row, fh)
+            jsonio.dump(row, fh)
         rows[i] = row
 
     args = [((cells[i], str(out), timesteps, eval_episodes), {}) for i in todo]

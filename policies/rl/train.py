@@ -39,6 +39,7 @@ from policies.rl.checkpoints import (
 from policies.rl.config import TrainConfig, load_train_config, parse_train_config
 from policies.rl.envs import make_vec_env
 from policies.rl.hyperparams import ALGOS, OFF_POLICY
+from safeshield_env import jsonio
 from safeshield_env.atomic import atomic_open
 from safeshield_env.config import load_yaml
 from safeshield_env.errors import ConfigError, SafeShieldError
@@ -141,6 +142,14 @@ def _resume_config(run_dir: Path, algo: str, given: Mapping[str, Any]) -> TrainC
     data = load_yaml(f)
     cfg = parse_train_config(algo, data, str(f), timesteps=given.get("timesteps"))
     saved = {"shield": cfg.shield.enabled, "seed": cfg.train.seed, "n_envs": cfg.n_envs}
+    preset = given.get("shield")
+    if isinstance(preset, str):  # --shield PRESET: on, with that preset
+        if cfg.shield.enabled and cfg.shield.config != preset:
+            raise SafeShieldError(
+                f"--resume: the run's shield preset is {cfg.shield.config!r}; it cannot change "
+                f"to {preset!r} (start a new --out instead)"
+            )
+        given = {**given, "shield": True}
     for k, v in saved.items():
         if given.get(k) is not None and given[k] != v:
             raise SafeShieldError(
@@ -159,7 +168,7 @@ def train(
     algo: str,
     config: str | Path | None = None,
     *,
-    shield: bool | None = None,
+    shield: bool | str | None = None,
     timesteps: int | None = None,
     seed: int | None = None,
     n_envs: int | None = None,
@@ -179,7 +188,8 @@ def train(
         Train config (default ``configs/train/<algo>.yaml``); ignored with ``resume`` (the run's
         ``config.yaml`` is used).
     shield, timesteps, seed, n_envs, env_overrides
-        Override the config (``--shield/--no-shield``, ``--timesteps``, ...). On resume only
+        Override the config (``--shield [PRESET]/--no-shield``, ``--timesteps``, ...; a
+        ``shield`` string turns the shield on with that preset). On resume only
         ``timesteps`` may differ from the run (to extend it); others must match.
     out : path, optional
         Run folder (default :func:`default_run_dir`). A new run refuses a folder that holds one.
@@ -339,7 +349,7 @@ def train(
         }
         summary["steps_per_s"] = model.num_timesteps / max(stats.wall_time_s, 1e-9)
         with atomic_open(run_dir / "train_summary.json") as f:
-            json.dump(summary, f, indent=2)
+            jsonio.dump(summary, f, indent=2)
         return TrainResult(
             run_dir,
             final,

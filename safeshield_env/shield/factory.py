@@ -3,7 +3,9 @@ one) and :func:`make_shielded` (the entry point of ``SafeShield/DrawLetterShield
 
 from __future__ import annotations
 
+import inspect
 from collections.abc import Mapping
+from pathlib import Path
 from typing import Any
 
 import gymnasium as gym
@@ -13,21 +15,39 @@ from safeshield_env.envs.draw_letter import DrawLetterEnv
 from safeshield_env.errors import ConfigError
 from safeshield_env.shield.wrapper import ShieldWrapper
 
+#: The keyword arguments :class:`ShieldWrapper` takes besides the env (a mapping's keys).
+SHIELD_OPTIONS: tuple[str, ...] = tuple(
+    name
+    for name in inspect.signature(ShieldWrapper.__init__).parameters
+    if name not in ("self", "env")
+)
 
-def shield_options(shield: bool | Mapping[str, Any] | None) -> dict[str, Any] | None:
+
+def shield_options(shield: bool | str | Path | Mapping[str, Any] | None) -> dict[str, Any] | None:
     """The ``ShieldWrapper`` keyword arguments ``shield`` asks for, or None for no shield.
 
-    ``None`` or ``False``: no shield; ``True``: the wrapper's defaults; a mapping: its keyword
-    arguments (``config``, ``model``, ``ee_radius``, ``intervention_penalty``).
+    ``None`` or ``False``: no shield; ``True``: the wrapper's defaults; a string or path: a shield
+    preset name (``configs/shield/<name>.yaml``) or YAML file, i.e. ``{"config": shield}``; a
+    mapping: its keyword arguments (:data:`SHIELD_OPTIONS`: ``config``, ``model``,
+    ``ee_radius``, ``intervention_penalty``). An unknown key is a
+    :class:`~safeshield_env.errors.ConfigError` naming it and the known keys.
     """
     if shield is None or shield is False:
         return None
     if shield is True:
         return {}
+    if isinstance(shield, str | Path):
+        return {"config": str(shield)}
     if isinstance(shield, Mapping):
+        unknown = sorted(set(map(str, shield)) - set(SHIELD_OPTIONS))
+        if unknown:
+            raise ConfigError(
+                f"unknown shield option {unknown[0]!r}; known keys: {sorted(SHIELD_OPTIONS)}"
+            )
         return dict(shield)
     raise ConfigError(
-        f"shield: expected true/false or a mapping of ShieldWrapper options, got {shield!r}"
+        "shield: expected true/false, a preset name or a mapping of ShieldWrapper options, "
+        f"got {shield!r}"
     )
 
 
