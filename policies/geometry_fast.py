@@ -27,17 +27,9 @@ import numpy as np
 from safeshield_env.config import require
 from safeshield_env.geometry import POINT_EPS2
 from safeshield_env.human.motion import ARM
-from safeshield_env.robot._jit import jit
-from safeshield_env.shield.kernel import (
-    OK,
-    P_DY,
-    P_EPS2,
-    human_params,
-    human_state,
-    interval_sets,
-    pack_human,
-)
+from safeshield_env.jit import jit
 from safeshield_env.shield.occupancy import HumanOccupancy
+from safeshield_env.shield.sets import OccupancySets
 
 
 @jit
@@ -214,37 +206,25 @@ def push_out_of_arm(
 
 
 @jit
-def _paper_via_points(pts, x_now, pos, vel, rows, hf, hi, hw, prm, ta, tb, diff_dt, reach, out):
-    """C2's whole check-and-move for the EE points ``pts[j]`` (M, 3), in one call.
+def _paper_via_points(pts, x_now, ca, cb, cr, reach, point_eps2, out):
+    """C2's move for the EE points ``pts[j]`` (M, 3), in one call.
 
-    Per point ``j``: the expected occupancy of the arm over ``[ta[j], tb[j]]`` after the
-    measurement (the shield kernel's own sets: :func:`~safeshield_env.shield.kernel.human_state`,
-    :func:`~safeshield_env.shield.kernel.interval_sets`, acceleration model, the parts'
-    capsules as :meth:`~safeshield_env.shield.occupancy.HumanOccupancy.capsules` builds them);
-    a point closer than ``reach`` to a part is moved as :func:`push_out_of_arm` moves it, into
-    ``out[j]``. Returns a bool per point (moved); none when the human is unknown.
+    ``(ca, cb, cr)[j]`` (M, P) are the arm parts' expected-occupancy capsules over point
+    ``j``'s interval (:class:`~safeshield_env.shield.sets.OccupancySets`, the shield's own
+    compiled sets); a point closer than ``reach`` to a part is moved as :func:`push_out_of_arm`
+    moves it, into ``out[j]``. Returns a bool per point (moved).
     """
     m = pts.shape[0]
     moved = np.zeros(m, dtype=np.bool_)
-    status, avail = human_state(pos, vel, rows, hf, hi, hw, prm, diff_dt)
-    if status != OK or not avail & 1:
-        return moved
-    nj, np_ = hi[0], hi[1]
-    c0, r0 = 8 * nj, 17 * nj
-    a, b, r = np.empty((np_, 3)), np.empty((np_, 3)), np.empty(np_)
     for j in range(m):
-        interval_sets(hf, hi, hw, prm[P_DY], ta[j], tb[j], 1)
         hit = False
-        for p in range(np_):
-            i0, i1 = hi[2 + 2 * p], hi[3 + 2 * p]
-            r[p] = max(hw[r0 + i0], hw[r0 + i1]) + hf[2 * nj + p]
-            for i in range(3):
-                a[p, i] = hw[c0 + 3 * i0 + i]
-                b[p, i] = hw[c0 + 3 * i1 + i]
-            d = _point_segment(pts[j, 0], pts[j, 1], pts[j, 2], a[p], b[p], prm[P_EPS2])
-            hit = hit or d - r[p] < reach
+        for p in range(cr.shape[1]):
+            d = _point_segment(pts[j, 0], pts[j, 1], pts[j, 2], ca[j, p], cb[j, p], point_eps2)
+            hit = hit or d - cr[j, p] < reach
         if hit:
-            moved[j] = _push_out_of_arm(pts[j], x_now, a, b, r, reach, prm[P_EPS2], out[j])
+            moved[j] = _push_out_of_arm(
+                pts[j], x_now, ca[j], cb[j], cr[j], reach, point_eps2, out[j]
+            )
     return moved
 
 
@@ -266,9 +246,7 @@ class PaperViaPoints:
             f"{occupancy.kind} one of model {occupancy.config.model!r}",
         )
         self.occupancy = occupancy
-        self._hf, self._hi, self._hw = pack_human(occupancy)
-        self._prm = human_params(occupancy)
-        self._prm[P_EPS2] = POINT_EPS2
+        self._sets = OccupancySets(occupancy, models=("acceleration",))
         self._rows = occupancy.rows(ARM)
 
     def move(
@@ -290,10 +268,12 @@ class PaperViaPoints:
         """
         pts, x_now, pos, vel, ta, tb = _floats(points, x_now, pos, vel, ta, tb)
         out = pts.copy()
+        caps = self._sets.capsules(pos, vel, self._rows, ta, tb, diff_dt)
+        if caps is None:  # the human is unknown: nothing to plan around
+            return out, np.zeros(len(pts), dtype=bool)
         moved = _paper_via_points(
-            pts, x_now, pos, vel, self._rows, self._hf, self._hi, self._hw, self._prm, ta, tb,
-            float(diff_dt), float(reach), out,
-        )  # fmt: skip
+            pts, x_now, caps.a, caps.b, caps.radius, float(reach), POINT_EPS2, out
+        )
         return out, moved
 
 

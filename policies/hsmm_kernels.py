@@ -14,7 +14,7 @@ import math
 
 import numpy as np
 
-from safeshield_env.robot._jit import jit
+from safeshield_env.jit import jit
 
 
 @jit

@@ -49,7 +49,7 @@ from scipy.linalg import solve_triangular
 
 from safeshield_env.config import require
 from safeshield_env.errors import SafeShieldError
-from safeshield_env.robot._jit import jit
+from safeshield_env.jit import jit
 
 #: Default control period (s).
 DT: float = 1.0 / 60.0

@@ -46,19 +46,11 @@ from policies.mpc import TrackingMPC
 from safeshield_env.config import require
 from safeshield_env.geometry import Capsule
 from safeshield_env.human.sensor import Measurement
+from safeshield_env.jit import jit
 from safeshield_env.robot.model import RobotModel
 from safeshield_env.shield.config import ShieldConfig
-from safeshield_env.shield.kernel import (
-    OK,
-    P_DY,
-    human_params,
-    human_state,
-    interval_sets,
-    jit,
-    pack_human,
-    seg_dist,
-)
 from safeshield_env.shield.occupancy import HumanOccupancy
+from safeshield_env.shield.sets import OccupancySets, segment_distance
 
 #: Replanning modes: C1 none, C2 the paper's, C3 ours.
 MODES: tuple[str, ...] = ("none", "paper", "shield")
@@ -200,9 +192,7 @@ class ShieldAwareReplanner:
         self._ha = np.ascontiguousarray(hand.a, dtype=float)
         self._hb = np.ascontiguousarray(hand.b, dtype=float)
         self._hr = np.ascontiguousarray(hand.radius, dtype=float)
-        occ = self.occ
-        self._hf, self._hi, self._hw = pack_human(occ)
-        self._prm = human_params(occ)
+        self._sets = OccupancySets(self.occ)
         self.lo, self.hi = (np.asarray(b, dtype=float) for b in workspace)
         n = np.asarray(plane_normal, dtype=float)
         self.normal = n / np.linalg.norm(n)
@@ -245,17 +235,9 @@ class ShieldAwareReplanner:
                 *(np.atleast_1d(np.asarray(z, float)) for z in (t_ahead, t_plan, t_from))
             )
         )
-        rows = self.occ.rows(meas.names)
-        h, p = len(t_plan), len(self.occ.parts)
-        ra, rb, rr = np.empty((h, p, 3)), np.empty((h, p, 3)), np.empty((h, p))
         shift = np.minimum(t_ahead, self.config.lookahead)
-        pos = np.ascontiguousarray(meas.pos, dtype=float)
-        vel = np.ascontiguousarray(meas.vel, dtype=float)
-        ok = _region(
-            pos, vel, rows, self._hf, self._hi, self._hw, self._prm, t_from, t_plan, shift,
-            float(meas.diff_dt), ra, rb, rr,
-        )  # fmt: skip
-        return Capsule(ra, rb, rr) if ok else None
+        rows = self.occ.rows(meas.names)
+        return self._sets.capsules(meas.pos, meas.vel, rows, t_from, t_plan, meas.diff_dt, shift)
 
     def gaps(self, ee: np.ndarray, caps: Capsule) -> np.ndarray:
         """Smallest gap (m) between the hand placed at each EE point ``ee`` (N, 3) and the
@@ -355,34 +337,6 @@ class ShieldAwareReplanner:
 
 
 @jit
-def _region(pos, vel, rows, hf, hi, hw, prm, t_from, t_plan, shift, diff_dt, ra, rb, rr):
-    """:meth:`ShieldAwareReplanner.region` with the shield kernel's own sets: per horizon step
-    ``h``, the sets over ``[t_from[h], t_plan[h]]``, per part the model of smallest radius, moved by
-    ``shift[h]`` times each joint's measured velocity. False if the human is unknown."""
-    status, avail = human_state(pos, vel, rows, hf, hi, hw, prm, diff_dt)
-    if status != OK:
-        return False
-    nj, np_ = hi[0], hi[1]
-    c0, r0 = 8 * nj, 17 * nj
-    for h in range(t_plan.shape[0]):
-        interval_sets(hf, hi, hw, prm[P_DY], t_from[h], t_plan[h], avail)
-        for p in range(np_):
-            i0, i1 = hi[2 + 2 * p], hi[3 + 2 * p]
-            best, pick = np.inf, 0
-            for mi in range(3):
-                if hi[2 + 2 * np_ + 3 * p + mi] and (avail >> mi) & 1:
-                    r = max(hw[r0 + mi * nj + i0], hw[r0 + mi * nj + i1])
-                    if r < best:
-                        best, pick = r, mi
-            rr[h, p] = best + hf[2 * nj + p]
-            for i in range(3):
-                w0, w1 = hw[3 * nj + 3 * i0 + i], hw[3 * nj + 3 * i1 + i]
-                ra[h, p, i] = hw[c0 + 3 * (pick * nj + i0) + i] + shift[h] * w0
-                rb[h, p, i] = hw[c0 + 3 * (pick * nj + i1) + i] + shift[h] * w1
-    return True
-
-
-@jit
 def _hand_gap(ex, ey, ez, ha, hb, hr, ca, cb, cr):
     """The smallest gap between the hand capsules placed at the EE point ``(ex, ey, ez)`` and
     the region capsules ``(ca, cb, cr)`` (P,)."""
@@ -391,7 +345,7 @@ def _hand_gap(ex, ey, ez, ha, hb, hr, ca, cb, cr):
         ax, ay, az = ha[k, 0] + ex, ha[k, 1] + ey, ha[k, 2] + ez
         bx, by, bz = hb[k, 0] + ex, hb[k, 1] + ey, hb[k, 2] + ez
         for p in range(cr.shape[0]):
-            d = seg_dist(
+            d = segment_distance(
                 ax, ay, az, bx, by, bz, ca[p, 0], ca[p, 1], ca[p, 2], cb[p, 0], cb[p, 1], cb[p, 2]
             )
             g = min(g, d - hr[k] - cr[p])

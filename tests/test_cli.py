@@ -1,16 +1,87 @@
-"""The ``safeshield`` command line: subcommands are wired, bad input is one line, exit 2."""
+"""The ``safeshield`` command line: subcommands are wired, flags mean one thing everywhere, help
+shows defaults, bad input is one line, exit 2."""
 
 from __future__ import annotations
 
+import argparse
+import json
+
 import pytest
 
-from policies.cli import build_parser, main
+from policies.cli import build_parser, main, parse_seeds, shipped
+from safeshield_env import __version__
+
+
+def _subparsers() -> dict[str, argparse.ArgumentParser]:
+    ap = build_parser()
+    (sub,) = [a for a in ap._actions if isinstance(a, argparse._SubParsersAction)]
+    return dict(sub.choices)
 
 
 def test_every_subcommand_is_registered():
     text = build_parser().format_help()
-    for cmd in ("demo", "reproduce", "fit-hsmm", "train", "evaluate"):
+    for cmd in ("demo", "reproduce", "fit-hsmm", "train", "sweep", "evaluate", "list"):
         assert cmd in text
+
+
+def test_version(capsys):
+    with pytest.raises(SystemExit) as exc:
+        main(["--version"])
+    assert exc.value.code == 0
+    assert capsys.readouterr().out.strip() == f"safeshield {__version__}"
+
+
+def test_every_flag_has_help_and_its_default_is_shown():
+    for name, p in _subparsers().items():
+        text = p.format_help()
+        for a in p._actions:
+            if isinstance(a, argparse._HelpAction) or not a.option_strings:
+                continue
+            assert a.help, f"{name} {a.option_strings} has no help"
+            if a.default not in (None, False) and a.default is not argparse.SUPPRESS:
+                assert f"(default: {a.default})" in " ".join(text.split()), (name, a.dest)
+
+
+def test_flag_names_mean_one_thing():
+    """``--seeds`` a list, ``--seed`` an int, ``--shield`` a preset (or on), ``--letter`` /
+    ``--letters`` one flag, ``--robot`` wherever an env is built."""
+    env_jobs = {"demo", "reproduce", "train", "evaluate"}
+    for name, p in _subparsers().items():
+        flags = {s: a for a in p._actions for s in a.option_strings}
+        if "--seeds" in flags:
+            assert flags["--seeds"].type is None, name  # parsed by parse_seeds: a list
+        if "--seed" in flags:
+            assert flags["--seed"].type is int, name
+        if "--shield" in flags:
+            assert flags["--shield"].metavar == "PRESET", name
+        if "--letter" in flags or "--letters" in flags:
+            assert flags["--letter"] is flags["--letters"], name
+        if name in env_jobs:
+            assert {"--robot", "--shield", "--letter", "--human"} <= set(flags), name
+    assert "--no-shield" in {
+        s for a in _subparsers()["evaluate"]._actions for s in a.option_strings
+    }
+
+
+@pytest.mark.parametrize(
+    ("text", "seeds"),
+    [("0", [0]), ("0,1,2", [0, 1, 2]), ("0-4", [0, 1, 2, 3, 4]), ("3-4,0", [3, 4, 0])],
+)
+def test_seeds_are_lists_or_ranges(text, seeds):
+    assert parse_seeds(text) == seeds
+
+
+def test_list_names_what_is_shipped(capsys):
+    assert main(["list", "--json"]) == 0
+    found = json.loads(capsys.readouterr().out)
+    sections = " ".join(found)
+    for word in ("env ids", "shield presets", "experiments", "train configs", "shipped agents"):
+        assert word in sections
+    assert "default" in found["shield presets (--shield PRESET)"]
+    assert "SafeShield/DrawLetter-v0" in found["env ids"]
+    assert "ppo" in found["train configs (train --config)"]
+    assert found == shipped()
+    assert main(["list"]) == 0 and "pretrained:" in capsys.readouterr().out
 
 
 def test_fit_hsmm_caches_a_model(tmp_path, capsys):
@@ -27,16 +98,29 @@ def test_fit_hsmm_caches_a_model(tmp_path, capsys):
     ("argv", "needle"),
     [
         (["reproduce", "--config", "no_such_experiment"], "no_such_experiment"),
+        (["reproduce", "--letters", "Q"], "'Q'"),
+        (["reproduce", "--seeds", "a-b"], "--seeds"),
         (["demo", "--human", "deepmimic:nosuchclip"], "nosuchclip"),
+        (["demo", "--letter", "S,M"], "one letter"),
+        (["demo", "--shield", "no_such_preset", "--human", "none"], "no_such_preset"),
+        (["evaluate", "--model", "pretrained:ppo_S"], "pretrained:ppo_M"),
     ],
 )
 def test_bad_input_is_one_line_and_exit_2(argv, needle, capsys, tmp_path):
-    assert main(argv + (["--out", str(tmp_path)] if argv[0] == "demo" else [])) == 2
-    err = capsys.readouterr().err.strip().splitlines()
-    assert len(err) == 1 and needle in err[0] and err[0].startswith("safeshield: error:")
+    assert main(argv + ["--out", str(tmp_path / "out")] if argv[0] != "evaluate" else argv) == 2
+    captured = capsys.readouterr()
+    err = captured.err.strip().splitlines()
+    assert len(err) == 1 and needle in err[0] and err[0].startswith("safeshield: error:"), err
+    assert "reproduce:" not in captured.err  # no progress bar before the error
+    assert not (tmp_path / "out" / "cells").exists()
 
 
 def test_demo_writes_its_files(tmp_path):
     assert main(["demo", "--out", str(tmp_path), "--human", "none", "--letter", "C"]) == 0
     for name in ("frame.png", "paths.png", "summary.json"):
         assert (tmp_path / name).stat().st_size > 0
+    json.loads((tmp_path / "summary.json").read_text(), parse_constant=_refuse)
+
+
+def _refuse(name):
+    raise ValueError(f"non-strict JSON constant {name}")

@@ -152,3 +152,48 @@ def test_the_scan_finds_lazy_and_aliased_imports():
     src = "import numpy\ndef f():\n    import pybullet as p\n    from pybullet_data import x\n"
     assert _pybullet_imports(src) == [3, 4]
     assert _pybullet_imports("import numpy\nfrom .pybullet import x\n") == []
+
+
+#: Modules that are a package's internals: only modules of the same package import them.
+INTERNAL_MODULES = ("safeshield_env.shield.kernel",)
+
+
+def _private_imports() -> list[str]:
+    """``file:line name`` of every import, anywhere in a file, of another package's private
+    (``_``-prefixed) name or module, or of a module in :data:`INTERNAL_MODULES`."""
+    offenders = []
+    for pkg in PACKAGES:
+        for path in (REPO / pkg).rglob("*.py"):
+            name = _module_name(path)
+            package = name if path.name == "__init__.py" else name.rpartition(".")[0]
+            rel = path.relative_to(REPO).as_posix()
+            for node in ast.walk(ast.parse(path.read_text())):
+                if isinstance(node, ast.Import):
+                    pairs = [(a.name, None) for a in node.names]
+                elif isinstance(node, ast.ImportFrom):
+                    base = node.module or ""
+                    if node.level:
+                        up = package.split(".")[: len(package.split(".")) - node.level + 1]
+                        base = ".".join(up + ([base] if base else []))
+                    pairs = [(base, a.name) for a in node.names]
+                else:
+                    continue
+                for module, member in pairs:
+                    if module.split(".")[0] not in PACKAGES:
+                        continue
+                    owner = module.rpartition(".")[0]
+                    private_module = any(p.startswith("_") for p in module.split(".")[1:])
+                    if member is not None and f"{module}.{member}".rpartition(".")[2].startswith(
+                        "_"
+                    ) and not member.startswith("__"):
+                        owner, private_module = module, True
+                    outside = not (package == owner or package.startswith(owner + "."))
+                    internal = module in INTERNAL_MODULES and package != owner
+                    if (private_module and outside) or internal:
+                        what = module + (f".{member}" if member else "")
+                        offenders.append(f"{rel}:{node.lineno} {what}")
+    return offenders
+
+
+def test_no_import_of_another_package_s_private_names_or_kernel_internals():
+    assert _private_imports() == []

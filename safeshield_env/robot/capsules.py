@@ -23,7 +23,7 @@ import numpy as np
 from scipy.spatial import ConvexHull, QhullError
 
 from safeshield_env.geometry import point_segment_distance
-from safeshield_env.robot._jit import jit
+from safeshield_env.jit import jit
 from safeshield_env.robot.urdf import Chain, Geometry, UrdfError
 
 #: PyBullet's collision margin around URDF meshes (m): its closest-point distances to a mesh are

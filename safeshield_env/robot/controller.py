@@ -41,7 +41,7 @@ import numpy as np
 
 from safeshield_env.config import require
 from safeshield_env.errors import SafeShieldError
-from safeshield_env.robot._jit import jit
+from safeshield_env.jit import jit
 from safeshield_env.robot.kinematics import ChainArrays, ee_jacobian, ee_pose, fk_frames
 
 #: Largest joint change (rad) per iteration of :meth:`Controller.solve`.

@@ -18,7 +18,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from safeshield_env.robot._jit import jit
+from safeshield_env.jit import jit
 from safeshield_env.robot.urdf import Chain, UrdfError
 
 

@@ -6,7 +6,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from safeshield_env.robot._jit import jit
+from safeshield_env.jit import jit
 from safeshield_env.robot.controller import (
     PRM_ITERATIONS,
     ControllerParams,

@@ -42,7 +42,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from safeshield_env.robot._jit import jit
+from safeshield_env.jit import jit
 from safeshield_env.robot.capsules import LinkCapsule
 from safeshield_env.robot.kinematics import ChainArrays, fk_frames
 

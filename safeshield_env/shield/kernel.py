@@ -31,7 +31,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from safeshield_env.geometry import PARALLEL_EPS, POINT_EPS2
-from safeshield_env.robot._jit import jit
+from safeshield_env.jit import jit
 from safeshield_env.robot.command import REST_SPEED
 from safeshield_env.robot.controller import PRM_ITERATIONS, ControllerParams, controller_step
 from safeshield_env.robot.kinematics import fk_frames
