@@ -158,42 +158,84 @@ def test_the_scan_finds_lazy_and_aliased_imports():
 INTERNAL_MODULES = ("safeshield_env.shield.kernel",)
 
 
-def _private_imports() -> list[str]:
-    """``file:line name`` of every import, anywhere in a file, of another package's private
-    (``_``-prefixed) name or module, or of a module in :data:`INTERNAL_MODULES`."""
+def _package_of(module: str) -> str:
+    """The package ``module`` belongs to (itself for a package)."""
+    return (
+        module
+        if (REPO / module.replace(".", "/") / "__init__.py").is_file()
+        else (module.rpartition(".")[0])
+    )
+
+
+def _private(name: str) -> bool:
+    return name.startswith("_") and not name.startswith("__")
+
+
+def _private_imports(sources: dict[str, str] | None = None) -> list[str]:
+    """``module:line target`` of every import, anywhere in a file, of another package's
+    private (``_``-prefixed) name or module, or of a module in :data:`INTERNAL_MODULES` from
+    outside its package. ``sources``: ``{module name: source}`` (default: the project's)."""
+    if sources is None:
+        sources = {
+            _module_name(p): p.read_text() for pkg in PACKAGES for p in (REPO / pkg).rglob("*.py")
+        }
     offenders = []
-    for pkg in PACKAGES:
-        for path in (REPO / pkg).rglob("*.py"):
-            name = _module_name(path)
-            package = name if path.name == "__init__.py" else name.rpartition(".")[0]
-            rel = path.relative_to(REPO).as_posix()
-            for node in ast.walk(ast.parse(path.read_text())):
-                if isinstance(node, ast.Import):
-                    pairs = [(a.name, None) for a in node.names]
-                elif isinstance(node, ast.ImportFrom):
-                    base = node.module or ""
-                    if node.level:
-                        up = package.split(".")[: len(package.split(".")) - node.level + 1]
-                        base = ".".join(up + ([base] if base else []))
-                    pairs = [(base, a.name) for a in node.names]
+    for name, source in sources.items():
+        package = _package_of(name)
+        for node in ast.walk(ast.parse(source)):
+            if isinstance(node, ast.Import):
+                pairs = [(a.name, None) for a in node.names]
+            elif isinstance(node, ast.ImportFrom):
+                base = node.module or ""
+                if node.level:
+                    up = package.split(".")[: len(package.split(".")) - node.level + 1]
+                    base = ".".join(up + ([base] if base else []))
+                pairs = [(base, a.name) for a in node.names]
+            else:
+                continue
+            for module, member in pairs:
+                if module.split(".")[0] not in PACKAGES:
+                    continue
+                parts = module.split(".")
+                if member is not None and _private(member):
+                    owner = _package_of(module)  # a private name (or module) of this package
+                elif any(_private(x) for x in parts):
+                    first = next(i for i, x in enumerate(parts) if _private(x))
+                    owner = ".".join(parts[:first])
+                elif module in INTERNAL_MODULES:
+                    owner = _package_of(module)
                 else:
                     continue
-                for module, member in pairs:
-                    if module.split(".")[0] not in PACKAGES:
-                        continue
-                    owner = module.rpartition(".")[0]
-                    private_module = any(p.startswith("_") for p in module.split(".")[1:])
-                    if member is not None and f"{module}.{member}".rpartition(".")[2].startswith(
-                        "_"
-                    ) and not member.startswith("__"):
-                        owner, private_module = module, True
-                    outside = not (package == owner or package.startswith(owner + "."))
-                    internal = module in INTERNAL_MODULES and package != owner
-                    if (private_module and outside) or internal:
-                        what = module + (f".{member}" if member else "")
-                        offenders.append(f"{rel}:{node.lineno} {what}")
+                if not (package == owner or package.startswith(owner + ".")):
+                    target = module + (f".{member}" if member else "")
+                    offenders.append(f"{name}:{node.lineno} {target}")
     return offenders
+
+
+def test_the_private_import_scan_finds_what_it_should():
+    found = _private_imports(
+        {
+            "policies.a": "from safeshield_env.robot._jit import jit\n"
+            "from safeshield_env.shield.verifier import _load_config\n"
+            "def f():\n    import safeshield_env.shield.kernel\n",
+            "safeshield_env.shield.b": "from safeshield_env.shield.kernel import OK\n"
+            "from safeshield_env.shield.verifier import _load_config\n"
+            "from safeshield_env.robot.model import __doc__\n",
+        }
+    )
+    assert found == [
+        "policies.a:1 safeshield_env.robot._jit.jit",
+        "policies.a:2 safeshield_env.shield.verifier._load_config",
+        "policies.a:4 safeshield_env.shield.kernel",
+    ]
 
 
 def test_no_import_of_another_package_s_private_names_or_kernel_internals():
     assert _private_imports() == []
+
+
+def test_cli_robots_match_the_robot_specs():
+    from policies import cli
+    from safeshield_env.robot.config import ROBOT_SPECS
+
+    assert set(cli.ROBOTS) == set(ROBOT_SPECS)
