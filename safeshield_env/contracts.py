@@ -1,4 +1,4 @@
-"""The written contracts between the parts of the world (DESIGN.md, "Contracts").
+"""The written contracts between the parts of the world (docs: "Shield your own env").
 
 :class:`MotionSource`
     What the env needs of a human: keypoints at a time, their names, and an explicit reset hook
@@ -93,6 +93,10 @@ class MotionSource(Protocol):
 
 class ShieldableEnv(Protocol):
     """What the shield reads of the (unwrapped) env, and the step it relies on.
+
+    Besides these members, the env's observation is a flat array whose *last* element is the
+    ``shield_active`` slot (0.0 from the env; the wrapper writes 1.0 while a fail-safe stop
+    runs), so that the spaces are the same with and without the shield.
 
     Attributes
     ----------

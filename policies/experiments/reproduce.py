@@ -390,7 +390,7 @@ def _fmt(v: Any) -> str:
     if isinstance(v, bool):
         return "yes" if v else "no"
     if isinstance(v, float):
-        return "nan" if not np.isfinite(v) else f"{v:.3g}"
+        return "n/a" if not np.isfinite(v) else f"{v:.3g}"  # e.g. C0's distance: no human
     return str(v)
 
 
@@ -414,6 +414,40 @@ def write_table(
 
 # --------------------------------------------------------------------------------------------
 # the job
+
+
+#: The results page ``reproduce`` writes into its output folder (the docs' results pages are
+#: copies of it, never typed by hand).
+REPORT_NAME = "report.md"
+
+
+def write_report(
+    cfg: ExperimentConfig, out: Path, figures: list[Path], n_cells: int, seeds: Sequence[int]
+) -> Path:
+    """``<out>/report.md``: the experiment's settings, Table II, Table III and the figures, as
+    a markdown page (figures linked relative to it)."""
+    from datetime import date
+
+    from safeshield_env import __version__
+
+    lines = [
+        f"<!-- written by `safeshield reproduce` (safeshield {__version__}); do not edit -->",
+        "",
+        f"Letters {', '.join(cfg.letters)}; conditions {', '.join(cfg.conditions)}; human "
+        f"`{cfg.human_motion}`; shield preset `{cfg.shield}`; placements (seeds) "
+        f"{', '.join(map(str, sorted(seeds)))}; time limit {cfg.time_limit:g} s; {n_cells} cells; "
+        f"written {date.today().isoformat()} by safeshield {__version__}.",
+        "",
+    ]
+    for stem in ("table2", "table3"):
+        text = (out / f"{stem}.md").read_text().splitlines()
+        lines += ["#" + text[0], *text[1:], ""]  # one level down: the page has its own title
+    for fig in figures:
+        lines += [f"![{fig.stem}]({fig.name})", ""]
+    path = out / REPORT_NAME
+    with atomic_open(path) as f:
+        f.write("\n".join(lines))
+    return path
 
 
 def _cell_name(letter: str, condition: str, seed_index: int) -> str:
@@ -497,6 +531,7 @@ def reproduce(
         "table3",
         "Table III: computation times",
     )
-    reproduction_figures(cells, out)
+    figures = reproduction_figures(cells, out)
     write_json(out / "summary.json", {"table2": t2, "table3": t3}, indent=2)
+    write_report(cfg, out, figures, len(cells), sorted({key[2] for key in todo}))
     return {"table2": t2, "table3": t3, "cells_run": ran, "cells_skipped": skipped}

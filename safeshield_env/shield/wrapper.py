@@ -18,7 +18,6 @@ import gymnasium as gym
 import numpy as np
 
 from safeshield_env.contracts import ShieldableEnv, missing_members
-from safeshield_env.envs.layout import SHIELD_ACTIVE
 from safeshield_env.errors import ConfigError, SafeShieldError
 from safeshield_env.shield.config import ShieldConfig
 from safeshield_env.shield.human_check import check_human
@@ -140,7 +139,7 @@ class ShieldWrapper(gym.Wrapper, gym.utils.RecordConstructorArgs):
         self.interventions = self.stops = self.steps = 0
         self._epoch += 1  # a new state: no earlier verdict applies
         info["shield"] = self._shield_info(True, False, "verified", np.zeros(3), np.zeros(3))
-        obs[SHIELD_ACTIVE] = 0.0
+        obs[-1] = 0.0  # shield_active: the last slot of a ShieldableEnv's observation
         return obs, info
 
     def would_verify(self, action: Any) -> bool:
@@ -214,7 +213,7 @@ class ShieldWrapper(gym.Wrapper, gym.utils.RecordConstructorArgs):
             self.stops += 1
         if not verified:
             reward = float(reward) - self.intervention_penalty
-        obs[SHIELD_ACTIVE] = 0.0 if verified else 1.0
+        obs[-1] = 0.0 if verified else 1.0  # shield_active (DrawLetter: layout.SHIELD_ACTIVE)
         info["shield"] = self._shield_info(
             verified, not verified, reason, proposed, (executed / a_max).astype(np.float32)
         )
