@@ -4,7 +4,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: demo test test-fast docs lint bench clean
+.PHONY: demo test test-fast docs results-docs lint bench clean
 
 $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
@@ -28,6 +28,13 @@ test: $(STAMP)
 # the fast subset (tests not marked slow) while iterating; the full suite before a review
 test-fast: $(STAMP)
 	$(BIN)/python -m pytest -m "not slow"
+
+# the docs' results page: make demo's report and figures, copied (never typed)
+results-docs: $(STAMP)
+	$(BIN)/safeshield reproduce --out results/default --resume
+	mkdir -p docs/results/default
+	cp results/default/report.md docs/results/default/index.md
+	cp results/default/*.png docs/results/default/
 
 # the documentation site into site/; --strict: a broken link or a missing API object fails it
 docs: $(STAMP)

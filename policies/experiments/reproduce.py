@@ -433,6 +433,8 @@ def write_report(
     lines = [
         f"<!-- written by `safeshield reproduce` (safeshield {__version__}); do not edit -->",
         "",
+        "# Paper experiment: Table II, Table III, Fig. 5",
+        "",
         f"Letters {', '.join(cfg.letters)}; conditions {', '.join(cfg.conditions)}; human "
         f"`{cfg.human_motion}`; shield preset `{cfg.shield}`; placements (seeds) "
         f"{', '.join(map(str, sorted(seeds)))}; time limit {cfg.time_limit:g} s; {n_cells} cells; "

@@ -116,9 +116,7 @@ def run_sweep_cell(
         out=run_dir,
         resume=resume,
     )
-    ev = evaluate(
-        model=res.model_path, shield=cell.shield_arg, episodes=eval_episodes, seed=1000
-    )
+    ev = evaluate(model=res.model_path, shield=cell.shield_arg, episodes=eval_episodes, seed=1000)
     tr, su = res.training, ev.summary
     return {
         **asdict(cell),

@@ -152,7 +152,7 @@ def make_config(config: str | None = None, **overrides: Any) -> EnvConfig:
     data = load_yaml(config_path("env", config or "default"))
     motion = overrides.get("human_motion")
     if isinstance(motion, str) and motion.endswith(".npz") and "human_placement" not in overrides:
-        # An .npz without an explicit placement is world coordinates (DESIGN.md): the file's
+        # An .npz without an explicit placement is world coordinates (docs: Scenarios): the file's
         # default placement belongs to the default clip, not to a scripted human.
         overrides["human_placement"] = None
     if isinstance(overrides.get("robot"), str):

@@ -34,7 +34,8 @@ OBS_BOUND = 1e3
 class DrawLetterEnv(gym.Env):
     """Draw a demonstrated letter with the EE of a PyBullet arm beside a motion-captured human.
 
-    The EE is commanded as a double integrator (DESIGN.md): each action is an EE acceleration,
+    The EE is commanded as a double integrator (docs: Environment): each action is an EE
+    acceleration,
     constant over one control step of ``dt = 1/60`` s; the arm follows the command through inverse
     kinematics (``robot.control: kinematic``, the default: the joints are *set* to the solution at
     every physics substep, no dynamics; ``dynamic``: PyBullet's joint position controllers under
@@ -107,6 +108,8 @@ class DrawLetterEnv(gym.Env):
         ``letter="S"``, ``human_motion="deepmimic:kick"``, ``robot="iiwa"``,
         ``sensor={"latency": 0.05}``, ``letter="A", demos="letters.npz"``.
 
+    Notes
+    -----
     Human jitter (``human_jitter``, default off): ``human_jitter={"offset_xy": 0.05,
     "time_offset": 2.0}`` places the recorded human anew at every reset, ``human_placement``
     shifted uniformly by up to 5 cm in x and y and started up to 2 s later in the clip

@@ -1,4 +1,5 @@
-"""The commanded end-effector motion: a double integrator and the input saturation (DESIGN.md).
+"""The commanded end-effector motion: a double integrator and the input saturation (docs:
+Environment, "Action").
 
 The integrator state ``(x, v)`` is the *commanded* EE motion (what the shield verifies); the arm
 follows it through the task-space controller.
@@ -97,7 +98,7 @@ REST_SPEED = 1e-9
 
 
 class DoubleIntegrator:
-    """Exact discretisation of ``x'' = u`` with ``u`` constant over a step (DESIGN.md)."""
+    """Exact discretisation of ``x'' = u`` with ``u`` constant over a step (docs: Environment)."""
 
     def __init__(self, dt: float):
         self.dt = dt

@@ -1,5 +1,5 @@
 """Is the human inside the shield's model? The guarantee holds only while every keypoint the
-shield protects stays within the bounds its human models assume (DESIGN.md, "Occupancy").
+shield protects stays within the bounds its human models assume (docs: Concepts, "The assumptions").
 
 A recorded motion is measured as the env plays it back (:mod:`safeshield_env.human.stats`) and
 compared with :meth:`ShieldConfig.bounds`; a reactive human (an adversary) cannot be measured

@@ -1,6 +1,6 @@
 """Human occupancy: where a measured keypoint can be ``t`` seconds later; pure numpy.
 
-Three models, each a sound set under its own bounds (DESIGN.md, "Occupancy"), for a keypoint
+Three models, each a sound set under its own bounds (docs: Concepts, "The sets"), for a keypoint
 measured at ``y0`` (error ``<= dy``) with velocity ``v0`` (error ``<= dv``):
 
 ``acceleration`` (the paper, Sec. III-A)
