@@ -1,5 +1,5 @@
 """A second, tiny env that the shield can wrap: a point robot (a ball flying as a double
-integrator, no arm) crossing the path of a human arm that sweeps through its workspace.
+integrator, no arm) crossing the path of a human arm that reaches into its workspace.
 
 It implements :class:`safeshield_env.contracts.ShieldableEnv` and nothing of PyBullet; the
 shield verifies it with the paper's EE-ball model (``robot_model: ee``), which needs no
@@ -21,14 +21,14 @@ BALL_RADIUS = 0.05
 
 
 class PointEnv(gym.Env):
-    """A ball of radius 5 cm flies from ``start`` towards ``goal``; a human arm (shoulder at
-    ``(0.6, 0, 1)``, 0.3 m upper arm and forearm) swings its forearm towards the straight line
-    between them. Observation: ball position and velocity, then ``shield_active`` (last slot,
-    which the shield writes). Action: acceleration in [-1, 1]^3, times ``a_max``."""
+    """A ball of radius 5 cm flies from ``start`` towards ``goal``; a person's straight arm
+    (0.3 m upper arm and forearm, along x at height 1 m) reaches across the straight line
+    between them and back. Observation: ball position and velocity, then ``shield_active``
+    (last slot, which the shield writes). Action: acceleration in [-1, 1]^3, times ``a_max``."""
 
     metadata = {"render_modes": []}
 
-    def __init__(self, start=(-0.2, -0.8, 1.0), goal=(-0.2, 0.8, 1.0), swing_hz=0.25):
+    def __init__(self, start=(0.1, -0.8, 1.0), goal=(0.1, 0.8, 1.0), reach=0.8, reach_hz=0.3):
         self.dt = 1.0 / 60.0
         self.robot_config = RobotConfig()  # a_max, a_brake, kinematic control
         self.sensor_config = SensorConfig()  # the measurement noise the shield's dy must cover
@@ -36,7 +36,7 @@ class PointEnv(gym.Env):
         self.motion = None  # no recording to check against the preset's bounds
         self.human_present = True
         self.start, self.goal = np.asarray(start, float), np.asarray(goal, float)
-        self.swing_hz = swing_hz
+        self.reach, self.reach_hz = reach, reach_hz
         self.observation_space = gym.spaces.Box(-np.inf, np.inf, (7,), np.float32)
         self.action_space = gym.spaces.Box(-1.0, 1.0, (3,), np.float32)
         self._commanded: np.ndarray | None = None
@@ -46,12 +46,11 @@ class PointEnv(gym.Env):
 
     # -- the human ---------------------------------------------------------------------------
     def arm(self, t: float) -> np.ndarray:
-        """Shoulder, elbow, wrist (3, 3) at time ``t``: the forearm swings about the elbow."""
-        shoulder = np.array([0.6, 0.0, 1.0])
-        elbow = shoulder + [-0.3, 0.0, 0.0]
-        phase = 0.5 * np.pi * np.sin(2 * np.pi * self.swing_hz * t)
-        wrist = elbow + 0.3 * np.array([-np.cos(phase), np.sin(phase), 0.0])
-        return np.stack([shoulder, elbow, wrist])
+        """Shoulder, elbow, wrist (3, 3) at time ``t``: a straight arm that reaches in along -x
+        by up to ``reach`` m and back, ``reach_hz`` times a second; it starts fully in."""
+        s = 0.5 + 0.5 * np.cos(2 * np.pi * self.reach_hz * t)  # 1: fully in, 0: out
+        shoulder = np.array([1.3 - self.reach * s, 0.0, 1.0])
+        return shoulder - np.array([[0.0, 0.0, 0.0], [0.3, 0.0, 0.0], [0.6, 0.0, 0.0]])
 
     def _measure(self) -> None:
         pos, before = self.arm(self.time), self.arm(self.time - self.dt)

@@ -1,0 +1,116 @@
+"""The documentation site: every Python example in ``docs/`` runs, the generated tables name
+everything shipped, the worked "shield your own env" example is safe, the results page is the
+one ``safeshield reproduce`` wrote, and ``mkdocs build --strict`` succeeds."""
+
+from __future__ import annotations
+
+import importlib.util
+import re
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+REPO = Path(__file__).resolve().parents[1]
+DOCS = REPO / "docs"
+PAGES = sorted(DOCS.rglob("*.md"))
+BLOCKS = [
+    (page, i, code)
+    for page in PAGES
+    for i, code in enumerate(re.findall(r"```python\n(.*?)```", page.read_text(), flags=re.S))
+    if not code.lstrip().startswith("--8<--")  # an included file: tested on its own below
+]
+
+
+def _hooks():
+    spec = importlib.util.spec_from_file_location("docs_hooks", DOCS / "hooks.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+@pytest.mark.parametrize(
+    ("page", "i", "code"), BLOCKS, ids=[f"{p.relative_to(DOCS)}[{i}]" for p, i, _ in BLOCKS]
+)
+def test_docs_example_runs(page, i, code, monkeypatch):
+    monkeypatch.chdir(REPO)  # examples name files relative to the checkout's root
+    exec(
+        compile(code, f"{page.relative_to(REPO)}[python block {i}]", "exec"),
+        {"__name__": "__doc__"},
+    )
+
+
+def test_every_marker_is_generated_and_names_what_is_shipped():
+    import gymnasium as gym
+
+    from policies.pretrained import shipped_agents
+    from safeshield_env.config import config_names
+
+    hooks = _hooks()
+    used = {m for page in PAGES for m in hooks.MARKER.findall(page.read_text())}
+    assert used == set(hooks.GENERATORS)  # every table appears on a page, none is unknown
+    text = {name: gen() for name, gen in hooks.GENERATORS.items()}
+    for env_id in (k for k in gym.registry if k.startswith("SafeShield/")):
+        assert f"`{env_id}`" in text["env-ids"]
+    assert "`shield_active`" in text["obs-layout"]
+    for kind, marker in (("shield", "shield-presets"), ("experiments", "experiments"),
+                         ("train", "train-configs")):  # fmt: skip
+        for name in config_names(kind):
+            assert f"`{name}`" in text[marker], (kind, name)
+    for name in shipped_agents():
+        assert f"`pretrained:{name}`" in text["agents"]
+    assert hooks.MARKER.search(hooks.render("x <!-- generated: agents --> y")) is None
+
+
+def test_shield_your_own_env_example_is_safe():
+    sys.path.insert(0, str(DOCS / "examples"))
+    try:
+        from point_env import go_to_goal, make_shielded_point_env
+    finally:
+        sys.path.remove(str(DOCS / "examples"))
+    env = make_shielded_point_env()
+    obs, _ = env.reset(seed=0)
+    gaps, interventions, terminated = [], 0, False
+    for _ in range(600):
+        obs, _, terminated, _, info = env.step(go_to_goal(obs, env.unwrapped.goal))
+        gaps.append(info["gap"])
+        interventions += info["shield"]["intervened"]
+        if terminated:
+            break
+    assert terminated, "the point robot did not reach its goal"
+    assert interventions > 0, "the arm never came close: the example shows nothing"
+    assert min(gaps) > 0, f"the ball touched the arm (gap {min(gaps):.3f} m)"
+    # unshielded, the same controller flies into the arm: the example is not trivially safe
+    raw = env.unwrapped
+    obs, _ = raw.reset(seed=0)
+    raw_gaps = []
+    for _ in range(600):
+        obs, _, terminated, _, info = raw.step(go_to_goal(obs, raw.goal))
+        raw_gaps.append(info["gap"])
+        if terminated:
+            break
+    assert min(raw_gaps) < 0
+
+
+def test_results_page_is_reproduce_s_report():
+    from policies.experiments.reproduce import REPORT_NAME  # noqa: F401  (the name it writes)
+
+    page = DOCS / "results" / "default" / "index.md"
+    text = page.read_text()
+    assert text.startswith("<!-- written by `safeshield reproduce`")
+    for image in re.findall(r"!\[[^\]]*\]\(([^)]+)\)", text):
+        assert (page.parent / image).is_file(), image
+
+
+@pytest.mark.slow
+@pytest.mark.skipif(shutil.which("mkdocs") is None and importlib.util.find_spec("mkdocs") is None,
+                    reason="mkdocs not installed (pip install '.[docs]')")  # fmt: skip
+def test_mkdocs_builds_strict(tmp_path):
+    out = subprocess.run(
+        [sys.executable, "-m", "mkdocs", "build", "--strict", "--site-dir", str(tmp_path / "site")],
+        cwd=REPO, capture_output=True, text=True, timeout=600,
+    )  # fmt: skip
+    assert out.returncode == 0, out.stderr[-4000:]
+    assert (tmp_path / "site" / "env" / "index.html").is_file()
