@@ -61,7 +61,8 @@ DEMOS_HELP = (
 #: Help of ``--video``.
 VIDEO_HELP = (
     "also write {} (H.264): robot, human, the shield's reachable and the planner's expected "
-    "occupancy; slow: rendering costs about 30x the episode itself"
+    "occupancy, floor, pedestal, letter and the shield's counter; slow: rendering costs "
+    "10-20 times the episode itself"
 )
 
 
@@ -206,8 +207,19 @@ def _add_demo(sub) -> None:
     d.set_defaults(func=_demo)
 
 
+#: Printed when ``--video`` is given: what it costs (measured: ``safeshield demo --letter M
+#: --shield default`` took 59 s with ``--video`` and 9 s without, on a shared 2-core machine).
+VIDEO_WARNING = (
+    "safeshield: --video renders the scene every other control step on the CPU: expect each "
+    "episode to take 10-20 times longer than without it"
+)
+
+
 def _demo(args: argparse.Namespace) -> int:
     from policies.experiments.demo import VIDEO_NAME, run_demo
+
+    if args.video:
+        print(VIDEO_WARNING, file=sys.stderr)
 
     summary = run_demo(
         args.out, seed=args.seed, video=args.video, shield=args.shield, **_env_kwargs(args)
@@ -247,7 +259,7 @@ def _add_reproduce(sub) -> None:
 
 
 def _reproduce(args: argparse.Namespace) -> int:
-    from policies.experiments.reproduce import load_experiment, reproduce
+    from policies.experiments.reproduce import check_experiment, load_experiment, reproduce
     from safeshield_env.task.letters import file_letters
 
     over: dict[str, Any] = {"human_motion": args.human, "shield": args.shield}
@@ -265,6 +277,9 @@ def _reproduce(args: argparse.Namespace) -> int:
     if args.robot:
         env["robot"] = args.robot
     cfg = dataclasses.replace(cfg, env=env)
+    if args.video:
+        check_experiment(cfg)  # a bad letter or motion first, as one line
+        print(VIDEO_WARNING, file=sys.stderr)
     res = reproduce(
         cfg,
         args.out,

@@ -1,5 +1,7 @@
 """``safeshield demo``: one episode of the env with the scripted tracking controller; writes a
-rendered frame, a 3-D plot of EE path, reference and human arm, and a JSON summary."""
+rendered frame (floor, pedestal, letter, robot, human, with the time and the shield's
+intervention and stop counter written on it), a 3-D plot of EE path, reference and human arm,
+and a JSON summary."""
 
 from __future__ import annotations
 
@@ -9,7 +11,7 @@ from typing import Any
 import numpy as np
 
 from policies.experiments import plots
-from policies.experiments.video import episode_video
+from policies.experiments.video import caption, episode_video, shield_counter
 from policies.scripted import TrackingController
 from safeshield_env.envs.layout import OBS
 from safeshield_env.jsonio import write_json
@@ -45,9 +47,19 @@ def run_demo(
     arms: list[np.ndarray] = []
     errs: list[float] = []
     frame: np.ndarray | None = None
+    last: Step | None = None
+
+    def snapshot(step: Step) -> np.ndarray:
+        """The rendered scene with the letter, time and the shield's counter written on it."""
+        text = [
+            f"demo: letter {base.cfg.letter}, scripted tracking controller",
+            f"t = {base.time:.2f} s",
+        ]
+        return np.asarray(caption(env.render(), text, right=shield_counter(step.info)))
 
     def record(step: Step) -> None:
-        nonlocal frame
+        nonlocal frame, last
+        last = step
         ee.append(step.obs[OBS["ee_pos"]].copy())
         if step.t == 0:
             return
@@ -55,15 +67,15 @@ def run_demo(
         if step.t % ARM_EVERY == 0 and base.measurement is not None:
             arms.append(step.obs[OBS["human_pos"]].reshape(3, 3).copy())
         if frame is None and base.time >= 0.5 * base.ref_duration:
-            frame = env.render()
+            frame = snapshot(step)
 
     try:
         policy = TrackingController(base.cfg.robot.a_max)
         clip = out / VIDEO_NAME if video else None
         with episode_video(clip, env, policy, record, title=f"demo {base.cfg.letter}") as hook:
             (stats,) = run_episodes(env, policy, seed=seed, on_step=hook)
-        if frame is None:
-            frame = env.render()
+        if frame is None and last is not None:
+            frame = snapshot(last)
     finally:
         env.close()
     plots.save_image(frame, out / "frame.png")

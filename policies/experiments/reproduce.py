@@ -234,6 +234,8 @@ def run_cell(
     kwargs: dict[str, Any] = {**cfg.env, "letter": letter, "terminate_on_collision": False}
     # the experiment ends reproductions itself; the env's own truncation comes later
     kwargs["max_episode_steps"] = int(math.ceil((cfg.time_limit + 1.0) * 60.0))
+    if video is not None:
+        kwargs["render_mode"] = "rgb_array"  # the scene gets its floor, pedestal and letter
     if condition == "C0":
         kwargs["human_motion"] = None
         kwargs.pop("human_placement", None)

@@ -19,9 +19,14 @@ drawn over it, not occluded by it):
   with ``via_points``) the expected arm occupancy it plans around, at its via-point steps;
   otherwise the shield config's expected occupancy of the next interval.
 
-Also drawn: the tracking reference (grey), the EE's path so far (green), a caption and, on
-steps whose proposal the shield replaced, an orange frame. With no video asked for nothing here
-runs (:func:`episode_video` returns the given hook unchanged).
+Also drawn: the tracking reference (grey), the EE's path so far (green), a caption, the
+shield's intervention and stop counter and, on steps whose proposal the shield replaced, an
+orange frame. The scene shows floor, pedestal and the letter when the env was made with a
+``render_mode`` (:mod:`safeshield_env.sim.scenery`). With no video asked for nothing here runs
+(:func:`episode_video` returns the given hook unchanged).
+
+Cost: every rendered frame is a CPU rendering of the scene plus the painted sets, far more
+than a control step, so a cell with ``--video`` takes many times longer than without.
 """
 
 from __future__ import annotations
@@ -54,8 +59,53 @@ REACHABLE_RGB = (255, 140, 0)
 EXPECTED_RGB = (30, 90, 235)
 REFERENCE_RGB = (150, 150, 150)
 PATH_RGB = (20, 150, 60)
-#: Opacity of the reachable / expected sets at their thickest (through a capsule's axis).
-REACHABLE_ALPHA, EXPECTED_ALPHA = 0.5, 0.3
+#: Opacity of the reachable / expected sets at their thickest (through a capsule's axis): low
+#: enough that the body inside stays visible (the outline shows the set's edge).
+REACHABLE_ALPHA, EXPECTED_ALPHA = 0.3, 0.25
+#: Text size (px) of captions and legends.
+FONT_PX = 16
+
+
+def font(size: int = FONT_PX):
+    """Pillow's bundled scalable font at ``size`` px (readable, with proper spacing)."""
+    from PIL import ImageFont
+
+    return ImageFont.load_default(size=size)
+
+
+def shield_counter(info: dict) -> str:
+    """The on-screen counter of a step's ``info["shield"]`` ("" without a shield)."""
+    shield = info.get("shield")
+    if not shield:
+        return "no shield"
+    n, k = int(shield.get("interventions", 0)), int(shield.get("stops", 0))
+    return f"shield: {n} intervention{'s' * (n != 1)}, {k} stop{'s' * (k != 1)}"
+
+
+def caption(image: np.ndarray, lines: list[str], right: str = "", alert: bool = False):
+    """``image`` (H, W, 3) uint8 with ``lines`` at the top left and ``right`` at the top right
+    on white boxes; with ``alert`` an orange frame (the shield replaced the proposal)."""
+    from PIL import Image, ImageDraw
+
+    pil = Image.fromarray(np.ascontiguousarray(image, dtype=np.uint8))
+    draw = ImageDraw.Draw(pil)
+    f = font()
+    y = 6
+    for line in lines:
+        box = draw.textbbox((8, y), line, font=f)
+        draw.rectangle((box[0] - 3, box[1] - 2, box[2] + 3, box[3] + 2), fill=(255, 255, 255))
+        draw.text((8, y), line, fill=(0, 0, 0), font=f)
+        y = box[3] + 6
+    if right:
+        w = draw.textlength(right, font=f)
+        x = pil.width - w - 10
+        box = draw.textbbox((x, 6), right, font=f)
+        draw.rectangle((box[0] - 3, box[1] - 2, box[2] + 3, box[3] + 2), fill=(255, 255, 255))
+        draw.text((x, 6), right, fill=REACHABLE_RGB if alert else (0, 0, 0), font=f)
+    if alert:
+        draw.rectangle((0, 0, pil.width - 1, pil.height - 1), outline=REACHABLE_RGB, width=5)
+    return pil
+
 
 Hook = Callable[[Step], Any]
 
@@ -181,7 +231,7 @@ class EpisodeVideo:
 
     def frame(self, step: Step) -> np.ndarray:
         """The rendered scene of ``step`` with the sets, paths and caption drawn on it."""
-        from PIL import Image, ImageDraw
+        from PIL import ImageDraw
 
         base = step.env.unwrapped
         cam = self.camera
@@ -206,29 +256,34 @@ class EpisodeVideo:
             ):
                 if caps is not None:
                     paint(img, cam.capsule_coverage(caps.a, caps.b, caps.radius), rgb, alpha)
-        pil = Image.fromarray(img.astype(np.uint8))
+        shield = step.info.get("shield", {})
+        counter = shield_counter(step.info)
+        alert = bool(shield.get("intervened"))
+        pil = caption(
+            img, [f"{self.title}   t = {base.time:5.2f} s".strip()],
+            right=counter + ("  (fail-safe)" if alert else ""), alert=alert,
+        )  # fmt: skip
         draw = ImageDraw.Draw(pil)
         draw.line([tuple(p) for p in self._ref_px.tolist()], fill=REFERENCE_RGB, width=2)
         if len(self._ee) > 1:
             ee_px = cam.project(np.asarray(self._ee))[0]
-            draw.line([tuple(p) for p in ee_px.tolist()], fill=PATH_RGB, width=2)
-        shield = step.info.get("shield", {})
-        caption = f"{self.title}  t = {base.time:5.2f} s".strip()
-        draw.text((8, 6), caption, fill=(0, 0, 0))
-        y = 22
-        for rgb, label in (
-            (REACHABLE_RGB, "reachable (shield, next step)" if m is not None else ""),
-            (EXPECTED_RGB, expected_label),
-            (REFERENCE_RGB, "reference"),
-            (PATH_RGB, "end effector"),
+            draw.line([tuple(p) for p in ee_px.tolist()], fill=PATH_RGB, width=3)
+        f = font(FONT_PX - 2)
+        y = cam.height - 8
+        for rgb, label in reversed(
+            (
+                (REACHABLE_RGB, "reachable (shield, next step)" if m is not None else ""),
+                (EXPECTED_RGB, expected_label),
+                (REFERENCE_RGB, "reference"),
+                (PATH_RGB, "end effector"),
+            )
         ):
             if label:
-                draw.rectangle((8, y + 2, 18, y + 10), fill=rgb)
-                draw.text((24, y), label, fill=(0, 0, 0))
-                y += 14
-        if shield.get("intervened"):
-            draw.rectangle((0, 0, cam.width - 1, cam.height - 1), outline=REACHABLE_RGB, width=4)
-            draw.text((cam.width - 130, 6), "shield: fail-safe", fill=REACHABLE_RGB)
+                y -= FONT_PX + 2
+                box = draw.textbbox((26, y), label, font=f)
+                draw.rectangle((6, box[1] - 2, box[2] + 3, box[3] + 2), fill=(255, 255, 255))
+                draw.rectangle((10, y + 3, 20, y + 13), fill=rgb)
+                draw.text((26, y), label, fill=(0, 0, 0), font=f)
         return np.asarray(pil)
 
     def close(self) -> None:
@@ -256,4 +311,12 @@ def episode_video(
         video.close()
 
 
-__all__ = ["VIDEO_CAMERA", "EpisodeVideo", "episode_video", "paint", "smallest_part_capsules"]
+__all__ = [
+    "VIDEO_CAMERA",
+    "EpisodeVideo",
+    "caption",
+    "episode_video",
+    "paint",
+    "shield_counter",
+    "smallest_part_capsules",
+]

@@ -18,6 +18,7 @@ from safeshield_env.robot import DoubleIntegrator, RobotConfig, RobotModel, satu
 from safeshield_env.sim.arm import Arm
 from safeshield_env.sim.camera import Camera
 from safeshield_env.sim.human_body import HumanBody
+from safeshield_env.sim.scenery import PEDESTAL_HEIGHT, add_scenery
 from safeshield_env.sim.simulation import Simulation
 from safeshield_env.task import letters
 
@@ -174,6 +175,10 @@ class DrawLetterEnv(gym.Env):
         self.human = (
             HumanBody(self.sim, self.motion, self.arm.body) if self.motion is not None else None
         )
+        if render_mode is not None:  # floor, pedestal, letter: seen in frames, never touched
+            placement = self.cfg.human_placement
+            floor = placement.offset[2] if placement is not None else -PEDESTAL_HEIGHT
+            add_scenery(self.sim, self.ref[:, :3], floor_z=floor)
         self.integrator = DoubleIntegrator(self.dt)
         self._robot_view = _RobotView(self)
         # Restoring a snapshot makes every reset start from bit-identical physics (solver warm

@@ -36,12 +36,12 @@ class Camera:
         Clipping distances (m).
     """
 
-    eye: tuple[float, float, float] = (1.6, -1.4, 1.2)
-    target: tuple[float, float, float] = (0.5, 0.1, 0.45)
+    eye: tuple[float, float, float] = (1.75, -1.35, 1.05)
+    target: tuple[float, float, float] = (0.7, 0.12, 0.35)
     up: tuple[float, float, float] = (0.0, 0.0, 1.0)
-    width: int = 480
-    height: int = 360
-    fov_deg: float = 50.0
+    width: int = 800
+    height: int = 600
+    fov_deg: float = 45.0
     near: float = 0.05
     far: float = 6.0
 

@@ -202,6 +202,35 @@ class Simulation:
             0.0, col if collide else -1, vis, basePosition=[0.0, 0.0, -5.0], physicsClientId=cid
         )
 
+    def add_visual(
+        self,
+        kind: str,
+        size: Sequence[float],
+        position: Sequence[float],
+        rgba: Sequence[float],
+        orientation: Sequence[float] = (0.0, 0.0, 0.0, 1.0),
+    ) -> int:
+        """A static shape that is only seen, never touched (no collision shape: physics and the
+        contact monitor ignore it): ``"box"`` (``size`` = half extents) or ``"capsule"``
+        (``size`` = radius, length; axis along its local z)."""
+        cid = self._id
+        if kind == "box":
+            vis = pybullet.createVisualShape(
+                pybullet.GEOM_BOX, halfExtents=list(size), rgbaColor=list(rgba),
+                physicsClientId=cid,
+            )  # fmt: skip
+        elif kind == "capsule":
+            vis = pybullet.createVisualShape(
+                pybullet.GEOM_CAPSULE, radius=float(size[0]), length=float(size[1]),
+                rgbaColor=list(rgba), physicsClientId=cid,
+            )  # fmt: skip
+        else:
+            raise ValueError(f"visual kind must be 'box' or 'capsule', got {kind!r}")
+        return pybullet.createMultiBody(
+            0.0, -1, vis, basePosition=list(position), baseOrientation=list(orientation),
+            physicsClientId=cid,
+        )  # fmt: skip
+
     def disable_collisions(self, body_a: int, body_b: int) -> None:
         """No dynamic collision between any link of ``body_a`` and ``body_b``'s base (contacts
         are *measured* with closest-point queries instead)."""
