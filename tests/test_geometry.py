@@ -69,6 +69,7 @@ def brute_force(p1, q1, p2, q2) -> float:
     return float(np.min(np.linalg.norm(a[:, None, :] - b[None, :, :], axis=-1)))
 
 
+@pytest.mark.slow  # seconds: left out of `make test-fast`
 @settings(max_examples=400, deadline=None)
 @given(segment_pairs())
 def test_segment_distance_matches_dense_sampling(seg):

@@ -73,6 +73,7 @@ def trajectory(rng, y0, v0, dy, dv, a_max, v_max, t_end, n=400, bang=False):
     st.floats(0.0, 0.2),
     st.booleans(),
 )
+@pytest.mark.slow  # seconds: left out of `make test-fast`
 def test_centred_models_contain_every_consistent_path(seed, model, dy, ta, bang):
     rng = np.random.default_rng(seed)
     cfg = config([model], dy=dy, dv=0.4)

@@ -203,6 +203,7 @@ def path_errors(xs: np.ndarray, ref: np.ndarray) -> tuple[float, float, float]:
 BOUNDS = {"S": (0.007, 0.02, 0.02), "M": (0.007, 0.014, 0.014), "C": (0.0035, 0.0075, 0.0075)}
 
 
+@pytest.mark.slow  # seconds: left out of `make test-fast`
 @pytest.mark.parametrize("letter", LETTERS)
 def test_closed_loop_reproduces_the_letter(tmp_path_factory, letter):
     cfg = load_policy_config(letter)

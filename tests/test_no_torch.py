@@ -9,7 +9,12 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pytest
+
 REPO = Path(__file__).resolve().parents[1]
+
+#: minutes, not seconds: left out of `make test-fast` (pytest -m 'not slow')
+pytestmark = pytest.mark.slow
 
 # A finder first on sys.meta_path that refuses the RL packages, as if they were not installed
 # (sys.modules[name] = None would also block them, but scipy's array-API check then reads

@@ -16,6 +16,9 @@ import pytest
 
 REPO = Path(__file__).resolve().parents[1]
 
+#: minutes, not seconds: left out of `make test-fast` (pytest -m 'not slow')
+pytestmark = pytest.mark.slow
+
 SMOKE = """
 import pathlib, sys
 import gymnasium as gym
@@ -75,8 +78,22 @@ def test_the_wheel_works_outside_the_checkout(tmp_path):
     )  # fmt: skip
     assert build.returncode == 0, build.stderr[-3000:]
     (wheel,) = wheels.glob("safeshield-*.whl")
-    shipped = {f"policies/pretrained/{p.name}" for p in (REPO / "policies/pretrained").iterdir()}
-    assert shipped and shipped <= set(zipfile.ZipFile(wheel).namelist())
+    names = set(zipfile.ZipFile(wheel).namelist())
+    shipped = {
+        f"policies/pretrained/{p.name}"
+        for p in (REPO / "policies/pretrained").iterdir()
+        if p.suffix in (".zip", ".pkl", ".yaml")
+    }
+    assert shipped and shipped <= names
+    assert any(n.endswith(".dist-info/licenses/LICENSE") for n in names), "LICENSE not shipped"
+    (meta,) = [n for n in names if n.endswith(".dist-info/METADATA")]
+    metadata = zipfile.ZipFile(wheel).read(meta).decode()
+    import safeshield_env
+
+    assert f"Version: {safeshield_env.__version__}" in metadata
+    requires = [line for line in metadata.splitlines() if line.startswith("Requires-Dist:")]
+    heavy = [r for r in requires if r.split()[1].startswith(("torch", "stable", "tensorboard"))]
+    assert heavy and all('extra == "rl"' in r for r in heavy), heavy  # only in [rl]
 
     # A throwaway environment: its own site-packages for the wheel; the project's dependencies
     # from this interpreter's site-packages through a .pth path line (which, unlike the
@@ -110,3 +127,9 @@ def test_the_wheel_works_outside_the_checkout(tmp_path):
     )  # fmt: skip
     assert cli.returncode == 0, cli.stderr[-3000:]
     assert "reproduce" in cli.stdout and "train" in cli.stdout
+    listing = subprocess.run(
+        [str(venv / "bin" / "safeshield"), "list"],
+        cwd=outside, env=env, capture_output=True, text=True, timeout=300,
+    )  # fmt: skip
+    assert listing.returncode == 0, listing.stderr[-3000:]
+    assert "pretrained:ppo_M" in listing.stdout and "ppo" in listing.stdout

@@ -22,6 +22,9 @@ from policies.models import (
 from safeshield_env.task.letters import Demos, LetterTaskConfig, generate_demos, reference
 from tests.conftest import write_letters_file
 
+#: minutes, not seconds: left out of `make test-fast` (pytest -m 'not slow')
+pytestmark = pytest.mark.slow
+
 QUICK = {"n_restarts": 1, "max_iter": 20}
 
 

@@ -20,6 +20,9 @@ from safeshield_env.shield.config import ShieldConfig
 from safeshield_env.shield.factory import make_env
 from safeshield_env.testing import ChasingHuman, model_bounds
 
+#: minutes, not seconds: left out of `make test-fast` (pytest -m 'not slow')
+pytestmark = pytest.mark.slow
+
 #: Control steps per episode and episodes per robot.
 STEPS, EPISODES = 60, 2
 #: Times sampled on each step's straight joint path (end points included).

@@ -8,6 +8,9 @@ import pytest
 from policies.rl.checkpoints import PRETRAINED_DIR, load_trained
 from policies.rl.evaluate import evaluate
 
+#: minutes, not seconds: left out of `make test-fast` (pytest -m 'not slow')
+pytestmark = pytest.mark.slow
+
 SHIPPED = sorted(p.stem for p in PRETRAINED_DIR.glob("*.zip"))
 
 

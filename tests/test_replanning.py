@@ -21,6 +21,9 @@ from safeshield_env.shield.config import ShieldConfig
 from safeshield_env.shield.occupancy import HumanOccupancy
 from tests.via_checks import assert_same_via_points, random_arm
 
+#: minutes, not seconds: left out of `make test-fast` (pytest -m 'not slow')
+pytestmark = pytest.mark.slow
+
 DT = 1.0 / 60.0
 
 

@@ -14,6 +14,9 @@ from policies.experiments.reproduce import (
 )
 from safeshield_env.errors import ConfigError
 
+#: minutes, not seconds: left out of `make test-fast` (pytest -m 'not slow')
+pytestmark = pytest.mark.slow
+
 
 @pytest.fixture(scope="module")
 def short_run(tmp_path_factory):

@@ -11,6 +11,9 @@ from policies.cli import main
 from policies.experiments.reproduce import ExperimentConfig, reproduce
 from tests.conftest import write_letters_file
 
+#: minutes, not seconds: left out of `make test-fast` (pytest -m 'not slow')
+pytestmark = pytest.mark.slow
+
 #: A quick HSMM fit (the tests check the experiment, not the model's quality).
 QUICK_POLICY = {"n_restarts": 1, "max_iter": 30}
 CONDS = ("C0", "C1", "C3")

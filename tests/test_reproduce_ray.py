@@ -13,6 +13,9 @@ import pytest
 from policies.experiments import reproduce as rep
 from safeshield_env.errors import SafeShieldError
 
+#: minutes, not seconds: left out of `make test-fast` (pytest -m 'not slow')
+pytestmark = pytest.mark.slow
+
 #: Fields of a cell that are wall-clock times (they differ between any two runs).
 TIMINGS = ("verify_us", "predict_ms")
 

@@ -34,6 +34,9 @@ from policies.rl.evaluate import SUMMARY_KEYS, evaluate
 from safeshield_env import ENV_ID, SHIELDED_ENV_ID
 from safeshield_env.errors import ConfigError, SafeShieldError
 
+#: minutes, not seconds: left out of `make test-fast` (pytest -m 'not slow')
+pytestmark = pytest.mark.slow
+
 REPO = Path(__file__).resolve().parents[1]
 TINY_NET = "dict(net_arch=[16, 16])"
 

@@ -147,6 +147,7 @@ def test_realistic_step_enclosure_is_tight():
     "name, iterations, outside",
     [("panda", None, False), ("iiwa", None, False), ("panda", 2, False), ("panda", None, True)],
 )
+@pytest.mark.slow  # seconds: left out of `make test-fast`
 def test_predict_plan_is_rollout_then_swept(name, iterations, outside):
     """The fused plan kernel gives bit for bit what the controller's rollout and the swept
     enclosure of each interval give separately (also where it cannot reuse the controller's

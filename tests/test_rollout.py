@@ -80,8 +80,11 @@ def test_make_env_with_and_without_shield():
 def test_shield_argument_is_checked():
     assert shield_options(None) is None and shield_options(False) is None
     assert shield_options(True) == {} and shield_options({"config": "paper"}) == {"config": "paper"}
-    with pytest.raises(ConfigError, match="shield: expected true/false or a mapping"):
-        make_env("paper")
+    assert shield_options("paper") == {"config": "paper"}  # a preset name
+    with pytest.raises(ConfigError, match="shield: expected true/false, a preset name or"):
+        make_env(3)
+    with pytest.raises(ConfigError, match="unknown shield option 'confg'; known keys"):
+        make_env({"confg": "paper"})
 
 
 def test_random_policy_is_seeded_and_in_bounds():

@@ -30,6 +30,9 @@ from safeshield_env.testing.adversary import (
     ChasingHuman,
 )
 
+#: minutes, not seconds: left out of `make test-fast` (pytest -m 'not slow')
+pytestmark = pytest.mark.slow
+
 #: Control steps per episode (1 s at 60 Hz): the adversaries reach the EE well within it.
 STEPS = 60
 #: The default shield's (whole body) bounds: reachable accelerations and speeds.

@@ -14,6 +14,9 @@ from policies.rl.sweep import SweepCell, sweep, sweep_cells
 from safeshield_env.errors import SafeShieldError
 from tests.test_rl import InterruptAt, write_config
 
+#: minutes, not seconds: left out of `make test-fast` (pytest -m 'not slow')
+pytestmark = pytest.mark.slow
+
 STEPS = 256
 
 

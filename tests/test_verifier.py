@@ -205,6 +205,7 @@ def magnitude(lo: float, hi: float) -> st.SearchStrategy[float]:
     magnitude(0.0, 1.0),
     magnitude(0.0, 0.06),
 )
+@pytest.mark.slow  # seconds: left out of `make test-fast`
 def test_soundness_against_adversarial_humans(seed, key, dist, speed, u_mag, human_speed, age):
     """Whenever verify says safe, no human motion consistent with the model (start within dy,
     velocity within dv, |acceleration| <= the class bound: pursuit at the bound, piecewise-constant
@@ -310,6 +311,7 @@ print(json.dumps(out))
 """
 
 
+@pytest.mark.slow  # seconds: left out of `make test-fast`
 def test_pure_python_kernel_agrees():
     """The fallback without numba (the same source run by the interpreter) decides alike."""
     import json

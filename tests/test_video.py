@@ -12,6 +12,9 @@ from safeshield_env.errors import SafeShieldError
 from safeshield_env.rollout import run_episodes
 from safeshield_env.shield.factory import make_env
 
+#: minutes, not seconds: left out of `make test-fast` (pytest -m 'not slow')
+pytestmark = pytest.mark.slow
+
 
 def test_episode_video_writes_the_frames_it_rendered(tmp_path):
     env = make_env(shield=True, letter="C")

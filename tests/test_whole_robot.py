@@ -29,6 +29,9 @@ from safeshield_env.testing import (
     walking_human,
 )
 
+#: minutes, not seconds: left out of `make test-fast` (pytest -m 'not slow')
+pytestmark = pytest.mark.slow
+
 #: The tracking controller's acceleration limit (the env's ``a_max``).
 A_MAX = 10.0
 #: Control steps of a chase (1 s: the elbow chase reaches its link well within it).
