@@ -124,3 +124,13 @@ def test_demo_writes_its_files(tmp_path):
 
 def _refuse(name):
     raise ValueError(f"non-strict JSON constant {name}")
+
+
+def test_ppo_s_known_hyperparameters_have_no_action_noise():
+    from policies.rl.hyperparams import algo_kwargs
+    from safeshield_env.errors import ConfigError
+
+    for algo, noisy in (("ppo", False), ("td3", True)):
+        with pytest.raises(ConfigError, match="unknown hyperparameter 'bogus'") as exc:
+            algo_kwargs(algo, {"bogus": 1}, "cfg", n_envs=1)
+        assert ("noise_std" in str(exc.value)) == noisy, (algo, str(exc.value))
