@@ -170,7 +170,9 @@ def _seed_flag(p: argparse.ArgumentParser, help_: str) -> None:
 
 
 def _seeds_flag(p: argparse.ArgumentParser, help_: str, default: str | None) -> None:
-    p.add_argument("--seeds", default=default, metavar="LIST", help=help_ + " (0,1,2 or 0-4)")
+    what, _, rest = help_.partition(";")  # the list's format right after what it lists
+    text = f"{what} (0,1,2 or 0-4)" + (f";{rest}" if rest else "")
+    p.add_argument("--seeds", default=default, metavar="LIST", help=text)
 
 
 def _ray_flags(p) -> None:

@@ -70,7 +70,7 @@ def test_letters_of_the_file_are_the_default_and_unknown_ones_are_named(tmp_path
 def test_letters_flag_without_demos_keeps_the_generated_letters(letters, monkeypatch):
     seen = {}
 
-    def fake(cfg, out, resume=False, progress=True, video=False, ray_address=None):
+    def fake(cfg, out, resume=False, progress=True, video=False, ray_address=None, seeds=None):
         seen["letters"], seen["env"] = cfg.letters, cfg.env
         raise SystemExit(0)
 
