@@ -114,3 +114,21 @@ def test_mkdocs_builds_strict(tmp_path):
     )  # fmt: skip
     assert out.returncode == 0, out.stderr[-4000:]
     assert (tmp_path / "site" / "env" / "index.html").is_file()
+
+
+def test_train_configs_are_what_the_rl_page_says_rl_zoo3_reads():
+    """A train config without ``base:`` holds its hyperparameters under the env id, in the zoo's
+    format (what rl_zoo3 reads as ``--conf-file``); one with ``base:`` names a config that is
+    shipped (the page tells the zoo user to give it that file)."""
+    import yaml
+
+    from safeshield_env import ENV_ID
+    from safeshield_env.config import CONFIG_DIR, config_names
+
+    for name in config_names("train"):
+        data = yaml.safe_load((CONFIG_DIR / "train" / f"{name}.yaml").read_text())
+        if "base" in data:
+            assert Path(str(data["base"])).stem in config_names("train"), name
+        else:
+            block = data.get(ENV_ID)
+            assert isinstance(block, dict) and "n_timesteps" in block, name
