@@ -20,7 +20,8 @@ The v0 ids carry the episode limit :data:`MAX_EPISODE_STEPS` (``env.spec``); the
 
 from gymnasium.envs.registration import WrapperSpec, register, registry
 
-__version__ = "0.1.0"
+#: The one version of the project (pyproject.toml reads it: `[tool.setuptools.dynamic]`).
+__version__ = "0.2.0"
 
 ENV_ID = "SafeShield/DrawLetter-v0"
 SHIELDED_ENV_ID = "SafeShield/DrawLetterShielded-v0"

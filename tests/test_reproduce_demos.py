@@ -11,6 +11,9 @@ from policies.cli import main
 from policies.experiments.reproduce import ExperimentConfig, reproduce
 from tests.conftest import write_letters_file
 
+#: minutes, not seconds: left out of `make test-fast` (pytest -m 'not slow')
+pytestmark = pytest.mark.slow
+
 #: A quick HSMM fit (the tests check the experiment, not the model's quality).
 QUICK_POLICY = {"n_restarts": 1, "max_iter": 30}
 CONDS = ("C0", "C1", "C3")
@@ -67,7 +70,7 @@ def test_letters_of_the_file_are_the_default_and_unknown_ones_are_named(tmp_path
 def test_letters_flag_without_demos_keeps_the_generated_letters(letters, monkeypatch):
     seen = {}
 
-    def fake(cfg, out, resume=False, progress=True, video=False, ray_address=None):
+    def fake(cfg, out, resume=False, progress=True, video=False, ray_address=None, seeds=None):
         seen["letters"], seen["env"] = cfg.letters, cfg.env
         raise SystemExit(0)
 

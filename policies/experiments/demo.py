@@ -1,19 +1,20 @@
 """``safeshield demo``: one episode of the env with the scripted tracking controller; writes a
-rendered frame, a 3-D plot of EE path, reference and human arm, and a JSON summary."""
+rendered frame (floor, pedestal, letter, robot, human, with the time and the shield's
+intervention and stop counter written on it), a 3-D plot of EE path, reference and human arm,
+and a JSON summary."""
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from policies.experiments import plots
-from policies.experiments.video import episode_video
+from policies.experiments.video import caption, episode_video, shield_counter
 from policies.scripted import TrackingController
-from safeshield_env.atomic import atomic_open
 from safeshield_env.envs.layout import OBS
+from safeshield_env.jsonio import write_json
 from safeshield_env.rollout import Step, run_episodes
 from safeshield_env.shield.factory import make_env
 
@@ -24,25 +25,41 @@ ARM_EVERY = 20
 
 
 def run_demo(
-    out: str | Path = "results/demo", seed: int = 0, video: bool = False, **env_kwargs: Any
+    out: str | Path = "results/demo",
+    seed: int = 0,
+    video: bool = False,
+    shield: bool | str | None = None,
+    **env_kwargs: Any,
 ) -> dict:
     """Run the demo episode and write ``frame.png``, ``paths.png``, ``summary.json`` to ``out``
-    (with ``video`` also ``episode.mp4``: :mod:`policies.experiments.video`).
+    (with ``video`` also ``episode.mp4``: :mod:`policies.experiments.video`); ``shield`` as
+    :func:`~safeshield_env.shield.factory.make_env` takes it (a preset name, True, or None/False:
+    none).
 
     The frame is rendered when half the reference time has passed (at the end if the episode
     ends earlier). Returns the summary dict (steps, return, success, contacts while moving,
     tracking errors).
     """
     out = Path(out)
-    env = make_env(render_mode="rgb_array", **env_kwargs)
+    env = make_env(shield, render_mode="rgb_array", **env_kwargs)
     base = env.unwrapped
     ee: list[np.ndarray] = []
     arms: list[np.ndarray] = []
     errs: list[float] = []
     frame: np.ndarray | None = None
+    last: Step | None = None
+
+    def snapshot(step: Step) -> np.ndarray:
+        """The rendered scene with the letter, time and the shield's counter written on it."""
+        text = [
+            f"demo: letter {base.cfg.letter}, scripted tracking controller",
+            f"t = {base.time:.2f} s",
+        ]
+        return np.asarray(caption(env.render(), text, right=shield_counter(step.info)))
 
     def record(step: Step) -> None:
-        nonlocal frame
+        nonlocal frame, last
+        last = step
         ee.append(step.obs[OBS["ee_pos"]].copy())
         if step.t == 0:
             return
@@ -50,15 +67,15 @@ def run_demo(
         if step.t % ARM_EVERY == 0 and base.measurement is not None:
             arms.append(step.obs[OBS["human_pos"]].reshape(3, 3).copy())
         if frame is None and base.time >= 0.5 * base.ref_duration:
-            frame = env.render()
+            frame = snapshot(step)
 
     try:
         policy = TrackingController(base.cfg.robot.a_max)
         clip = out / VIDEO_NAME if video else None
         with episode_video(clip, env, policy, record, title=f"demo {base.cfg.letter}") as hook:
             (stats,) = run_episodes(env, policy, seed=seed, on_step=hook)
-        if frame is None:
-            frame = env.render()
+        if frame is None and last is not None:
+            frame = snapshot(last)
     finally:
         env.close()
     plots.save_image(frame, out / "frame.png")
@@ -78,6 +95,5 @@ def run_demo(
         "tracking_error_mean_m": float(np.mean(errs)),
         "tracking_error_max_m": float(np.max(errs)),
     }
-    with atomic_open(out / "summary.json") as f:
-        json.dump(summary, f, indent=2)
+    write_json(out / "summary.json", summary, indent=2)
     return summary

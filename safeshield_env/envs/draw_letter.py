@@ -19,6 +19,7 @@ from safeshield_env.robot import DoubleIntegrator, RobotConfig, RobotModel, satu
 from safeshield_env.sim.arm import Arm
 from safeshield_env.sim.camera import Camera
 from safeshield_env.sim.human_body import HumanBody
+from safeshield_env.sim.scenery import PEDESTAL_HEIGHT, add_scenery
 from safeshield_env.sim.simulation import Simulation
 from safeshield_env.task.base import Task, TaskStep
 from safeshield_env.task.draw_letter import DrawLetter
@@ -37,7 +38,8 @@ OBS_BOUND = 1e3
 class DrawLetterEnv(gym.Env):
     """Draw a demonstrated letter with the EE of a PyBullet arm beside a motion-captured human.
 
-    The EE is commanded as a double integrator (DESIGN.md): each action is an EE acceleration,
+    The EE is commanded as a double integrator (docs: Environment): each action is an EE
+    acceleration,
     constant over one control step of ``dt = 1/60`` s; the arm follows the command through inverse
     kinematics (``robot.control: kinematic``, the default: the joints are *set* to the solution at
     every physics substep, no dynamics; ``dynamic``: PyBullet's joint position controllers under
@@ -151,6 +153,8 @@ class DrawLetterEnv(gym.Env):
         ``letter="S"``, ``human_motion="deepmimic:kick"``, ``robot="iiwa"``,
         ``sensor={"latency": 0.05}``, ``letter="A", demos="letters.npz"``.
 
+    Notes
+    -----
     Human jitter (``human_jitter``, default off): ``human_jitter={"offset_xy": 0.05,
     "time_offset": 2.0}`` places the recorded human anew at every reset, ``human_placement``
     shifted uniformly by up to 5 cm in x and y and started up to 2 s later in the clip
@@ -226,6 +230,10 @@ class DrawLetterEnv(gym.Env):
         self.human = (
             HumanBody(self.sim, self.motion, self.arm.body) if self.motion is not None else None
         )
+        if render_mode is not None:  # floor, pedestal, letter: seen in frames, never touched
+            placement = self.cfg.human_placement
+            floor = placement.offset[2] if placement is not None else -PEDESTAL_HEIGHT
+            add_scenery(self.sim, self.ref[:, :3], floor_z=floor)
         self.integrator = DoubleIntegrator(self.dt)
         #: The task (:mod:`safeshield_env.task`): reference, reward, success.
         self.task: Task = self._make_task()
