@@ -230,10 +230,6 @@ class DrawLetterEnv(gym.Env):
         self.human = (
             HumanBody(self.sim, self.motion, self.arm.body) if self.motion is not None else None
         )
-        if render_mode is not None:  # floor, pedestal, letter: seen in frames, never touched
-            placement = self.cfg.human_placement
-            floor = placement.offset[2] if placement is not None else -PEDESTAL_HEIGHT
-            add_scenery(self.sim, self.ref[:, :3], floor_z=floor)
         self.integrator = DoubleIntegrator(self.dt)
         #: The task (:mod:`safeshield_env.task`): reference, reward, success.
         self.task: Task = self._make_task()
@@ -241,6 +237,12 @@ class DrawLetterEnv(gym.Env):
             #: The letter's demonstrations, reference ``[x, xdot]`` and its duration (s).
             self.demos = self.task.demos
             self.ref, self.ref_duration = self.task.ref, self.task.ref_duration
+        if render_mode is not None:  # floor, pedestal, letter: seen in frames, never touched
+            placement = self.cfg.human_placement
+            floor = placement.offset[2] if placement is not None else -PEDESTAL_HEIGHT
+            # Reach's target moves every reset: only a drawing task's path is drawn.
+            path = self.ref[:, :3] if isinstance(self.task, DrawLetter) else np.zeros((0, 3))
+            add_scenery(self.sim, path, floor_z=floor)
         self._robot_view = _RobotView(self)
         # Restoring a snapshot makes every reset start from bit-identical physics (solver warm
         # starts included), which resetting the joints alone does not.

@@ -36,7 +36,9 @@ def add_scenery(sim: Simulation, letter: np.ndarray, floor_z: float = -PEDESTAL_
     if floor_z < 0.0:
         h = -0.5 * floor_z
         sim.add_visual("box", (0.15, 0.15, h), (0.0, 0.0, floor_z + h), PEDESTAL_RGBA)
-    pts = np.asarray(letter, dtype=float)
+    pts = np.asarray(letter, dtype=float).reshape(-1, 3)
+    if len(pts) < 2:  # no path to draw (a task without a letter)
+        return
     idx = np.unique(np.linspace(0, len(pts) - 1, LETTER_SEGMENTS + 1).round().astype(int))
     for a, b in zip(pts[idx[:-1]], pts[idx[1:]]):
         d = b - a
