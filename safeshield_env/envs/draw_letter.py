@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import warnings
 from typing import Any
 
 import gymnasium as gym
@@ -15,6 +16,7 @@ from safeshield_env.human.loaders import load_motion
 from safeshield_env.human.motion import ARM, HumanMotion, PlacementJitter, place
 from safeshield_env.human.sensor import Measurement, Sensor, SensorConfig
 from safeshield_env.robot import DoubleIntegrator, RobotConfig, RobotModel, saturate
+from safeshield_env.robot.tracking import TrackingBoundExceeded, TrackingMonitor
 from safeshield_env.sim.arm import Arm
 from safeshield_env.sim.camera import Camera
 from safeshield_env.sim.human_body import HumanBody
@@ -25,8 +27,6 @@ from safeshield_env.task import letters
 #: 1 mm/s at the links' ~1 m reach). Kinematic control moves the joints only while the command
 #: does, so there the arm is either exactly still or moving.
 MOVING_JOINT_SPEED = 1e-3
-#: Physics steps at reset for the arm to settle under gravity before the episode starts.
-SETTLE_STEPS = 48
 #: Bound of every observation slot.
 OBS_BOUND = 1e3
 
@@ -88,6 +88,15 @@ class DrawLetterEnv(gym.Env):
     ``time``                    env time (s)
     ``ee_tracking_error``       distance (m) of the measured EE from the commanded one
     ``tracking_error``          distance (m) of the measured EE from the reference (not at reset)
+    ``link_tracking_error``     largest distance (m) of a link from its place on the verified
+                                joint path over the step's physics steps (0 under ``control:
+                                kinematic``); ``joint_tracking_error`` the same in joint
+                                space (rad, the largest joint's)
+    ``tracking_bound_exceeded`` whether, on one of them, the former exceeded
+                                ``robot.tracking_bound``
+                                or the arm moved after ``robot.settle_time`` at rest: the
+                                shield's guarantee is void (warns :class:`~safeshield_env.
+                                robot.tracking.TrackingBoundExceeded` the first time)
     ``shield``                  added by :class:`~safeshield_env.shield.ShieldWrapper`
     ==========================  ===========================================================
 
@@ -172,6 +181,12 @@ class DrawLetterEnv(gym.Env):
             HumanBody(self.sim, self.motion, self.arm.body) if self.motion is not None else None
         )
         self.integrator = DoubleIntegrator(self.dt)
+        #: The online check of ``control: dynamic``'s tracking bound and settle time.
+        self.tracking = TrackingMonitor(
+            self.robot_model, *self.cfg.robot.tracking(), MOVING_JOINT_SPEED
+        )
+        self._qdot_ref = np.zeros(self.robot_model.dof)  # the path's joint velocity
+        self._bound_warned = False
         self._robot_view = _RobotView(self)
         # Restoring a snapshot makes every reset start from bit-identical physics (solver warm
         # starts included), which resetting the joints alone does not.
@@ -258,9 +273,9 @@ class DrawLetterEnv(gym.Env):
         start = self.ref[0, :3]
         self.sim.restore(self._snapshot)
         self.arm.reset(start)
-        if self.cfg.robot.control == "dynamic":
-            for _ in range(SETTLE_STEPS):  # let the position controllers take the arm's weight
-                self.sim.step()
+        self.tracking.reset()
+        self._qdot_ref = np.zeros(self.robot_model.dof)
+        self._bound_warned = False
         self.integrator.reset(start)
         self.time = 0.0
         self.step_count = 0
@@ -314,15 +329,21 @@ class DrawLetterEnv(gym.Env):
             q_end = self.robot_model.controller.step(q_prev, self.integrator.at(u, self.dt)[0])
             qdot = (q_end - q_prev) / self.dt
         moving = bool(np.any(q_end != q_prev))
+        if not kinematic:
+            self.tracking.begin_step()
+            # the path's velocity jump at the step's start, made over its first physics step
+            qdd_first = (qdot - self._qdot_ref) / h
+            self._qdot_ref = qdot
         for i in range(1, n + 1):
-            if not hold or (kinematic and i == 1):
-                q_i = q_end if i == n else q_prev + (q_end - q_prev) * (i / n)
-                self.arm.drive(q_i, qdot, kinematic)
+            q_i = q_end if i == n else q_prev + (q_end - q_prev) * (i / n)
+            if kinematic and (not hold or i == 1):
+                self.arm.drive(q_i, qdot)
             if self.human is not None:
                 self.human.set_pose(centres[i - 1], quats[i - 1])
             if not kinematic:
-                self.sim.step()
-                moving = bool(np.max(np.abs(self.arm.joint_speeds())) > MOVING_JOINT_SPEED)
+                q_from = q_prev + (q_end - q_prev) * ((i - 1) / n)
+                qdd = qdd_first if i == 1 else 0.0 * qdd_first
+                moving = self._dynamic_substep(q_from, qdot, qdd, q_i, hold, h)
             if self.human is not None and not contact and moving and self.human.in_contact():
                 contact = True
         self.arm.q = q_end
@@ -365,6 +386,34 @@ class DrawLetterEnv(gym.Env):
             self._info(obs, cost=1.0 if contact else 0.0, success=success, tracking_error=err),
         )
 
+    def _dynamic_substep(
+        self,
+        q_from: np.ndarray,
+        qdot: np.ndarray,
+        qddot: np.ndarray,
+        q_to: np.ndarray,
+        hold: bool,
+        h: float,
+    ) -> bool:
+        """One physics step of ``control: dynamic``: torques toward the path point ``q_from``
+        (velocity ``qdot``, feed-forward ``qddot``), the step, and the tracking check against
+        the next path point ``q_to``. Returns whether the arm moves."""
+        self.arm.track(q_from, qdot, qddot)
+        self.sim.step()
+        q, qd = self.arm.joint_state()
+        if not self.tracking.check(q_to, q, qd, hold, h) and not self._bound_warned:
+            self._bound_warned = True
+            warnings.warn(
+                f"robot.tracking_bound exceeded at t = {self.time:.4f} s (a link "
+                f"{self.tracking.step_error:.4g} m from its path > {self.tracking.bound:.4g}, or "
+                "motion "
+                f"after settle_time {self.tracking.settle_time} s): the shield's guarantee "
+                "does not hold from here",
+                TrackingBoundExceeded,
+                stacklevel=3,
+            )
+        return bool(np.max(np.abs(qd)) > MOVING_JOINT_SPEED)
+
     def _obs(self) -> np.ndarray:
         ee_x, ee_v = self.arm.ee_state()
         ref, phase = self.reference_at(self.time)
@@ -394,6 +443,10 @@ class DrawLetterEnv(gym.Env):
             "time": float(self.time),
             # commanded (integrator) vs measured EE: the arm's tracking error
             "ee_tracking_error": float(np.linalg.norm(x_m - self.integrator.x)),
+            # the arm vs its verified joint path (control: dynamic; 0 for kinematic)
+            "link_tracking_error": float(self.tracking.step_error),
+            "joint_tracking_error": float(self.tracking.step_joint_error),
+            "tracking_bound_exceeded": bool(self.tracking.step_exceeded),
         }
         if tracking_error is not None:
             info["tracking_error"] = float(tracking_error)

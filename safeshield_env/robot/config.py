@@ -9,6 +9,14 @@ from typing import Literal
 from safeshield_env.config import require
 from safeshield_env.robot.model import ROBOT_SPECS
 
+#: ``control: dynamic``'s measured tracking figures per robot at the default substeps (4, 240
+#: Hz physics): ``(tracking_bound m, settle_time s)``, each the largest seen times the margin
+#: (:mod:`benchmarks.tracking_bound`, figures in its docstring).
+DYNAMIC_TRACKING: dict[str, tuple[float, float]] = {
+    "panda": (0.01, 0.1),
+    "iiwa": (0.01, 0.1),
+}
+
 
 @dataclass(frozen=True)
 class RobotConfig:
@@ -28,13 +36,24 @@ class RobotConfig:
         Physics steps per control step (physics at ``substeps / dt`` Hz); the contact monitor
         checks at every one.
     control : {"kinematic", "dynamic"}
-        ``kinematic`` (default): the joints follow the IK solution exactly (set with their
-        velocities at every substep), so the arm is where the verified plan says and stops
-        when the commanded EE stops. ``dynamic``: PyBullet joint position control under
-        gravity; the arm then lags the command (p99 10 mm) and settles for 50-100 ms after a
-        commanded stop, still moving at up to ~60 mm/s, which the shield does not model.
+        ``kinematic`` (default): the joints follow the controller's path exactly (set with
+        their velocities at every substep), so the arm is where the verified plan says and
+        stops when the commanded EE stops. ``dynamic``: PyBullet's physics under gravity, the
+        joints driven by computed-torque control along the same path
+        (:meth:`~safeshield_env.sim.arm.Arm.track`); the arm lags the path by up to
+        ``tracking_bound`` and may move for ``settle_time`` after it comes to rest, which the
+        shield includes in its verification (:mod:`~safeshield_env.robot.tracking`).
     joint_force : float
-        Scale on the URDF's joint force limits for position control.
+        Scale on the URDF's joint effort limits (the torques are clipped to them).
+    tracking_bound : float or None
+        Bound (m) on every link's distance from its place on the joint path at every physics
+        step (:func:`~safeshield_env.robot.tracking.link_displacement`); the shield inflates
+        every link capsule (and the EE ball) by it, and the env flags any step that exceeds it. ``None`` (default): 0 for ``kinematic``, the
+        measured :data:`DYNAMIC_TRACKING` value of the robot for ``dynamic``.
+    settle_time : float or None
+        How long (s) the arm may still move after its commanded path comes to rest (the shield
+        appends this interval to every fail-safe stop; the env flags motion after it). ``None``:
+        0 for ``kinematic``, :data:`DYNAMIC_TRACKING`'s for ``dynamic``.
     """
 
     name: str = "panda"
@@ -44,6 +63,8 @@ class RobotConfig:
     substeps: int = 4
     control: Literal["kinematic", "dynamic"] = "kinematic"
     joint_force: float = 1.0
+    tracking_bound: float | None = None
+    settle_time: float | None = None
 
     def __post_init__(self) -> None:
         require(
@@ -63,3 +84,20 @@ class RobotConfig:
             f"must be 'kinematic' or 'dynamic', got {self.control!r}",
         )
         require(self.joint_force > 0, "joint_force", f"must be > 0, got {self.joint_force}")
+        for field in ("tracking_bound", "settle_time"):
+            value = getattr(self, field)
+            require(
+                value is None or (isinstance(value, (int, float)) and 0 <= value < float("inf")),
+                field,
+                f"must be a finite number >= 0 or null, got {value!r}",
+            )
+
+    def tracking(self) -> tuple[float, float]:
+        """``(tracking_bound m, settle_time s)`` in force: the configured values, or for
+        ``None`` the control mode's (0 for ``kinematic``, :data:`DYNAMIC_TRACKING`'s for
+        ``dynamic``). Resolved here, not at construction, so that a copy with another
+        ``control`` never keeps the other mode's bound."""
+        measured = DYNAMIC_TRACKING[self.name] if self.control == "dynamic" else (0.0, 0.0)
+        bound = measured[0] if self.tracking_bound is None else float(self.tracking_bound)
+        settle = measured[1] if self.settle_time is None else float(self.settle_time)
+        return bound, settle

@@ -53,6 +53,10 @@ ROBOT_CODES: dict[str, int] = {"ee": 0, "links": 1}
 MAX_LINKS = 16
 #: Indices of the scalar parameters in ``prm``.
 P_DT, P_BRAKE, P_EE_R, P_DY, P_DV, P_ULIM, P_MAXSTEPS, P_EPS2, P_PAR, P_ROBOT, P_EXACT = range(11)
+#: ``prm`` index of the settle time (s): after the plan's stop the arm may still move, within the
+#: tracking bound the capsules are inflated by, for this long (``control: dynamic``), so the rest
+#: pose's capsules are checked over one more interval of this length. 0: no settle interval.
+P_SETTLE = 11
 
 
 @jit
@@ -186,18 +190,25 @@ def task_plan(x, v, u, prm):  # noqa: C901
 
 
 @jit
-def ee_capsules(xs, vs, inputs, ee_r, dt):
-    """Prop. 1 capsules (K, 1) of the EE ball of radius ``ee_r`` over each plan step."""
+def ee_capsules(xs, vs, inputs, ee_r, dt, settle):
+    """Prop. 1 capsules (K, 1) of the EE ball of radius ``ee_r`` over each plan step, and with
+    ``settle > 0`` one more row: the ball at the plan's rest point (the settle interval)."""
     k_steps = inputs.shape[0]
-    ra = np.empty((k_steps, 1, 3))
-    rb = np.empty((k_steps, 1, 3))
-    rr = np.empty((k_steps, 1))
+    rows = k_steps + 1 if settle > 0.0 else k_steps
+    ra = np.empty((rows, 1, 3))
+    rb = np.empty((rows, 1, 3))
+    rr = np.empty((rows, 1))
     for k in range(k_steps):
         for i in range(3):
             ra[k, 0, i] = xs[k, i]
             rb[k, 0, i] = xs[k + 1, i]
         un = _norm3(inputs[k, 0], inputs[k, 1], inputs[k, 2])
         rr[k, 0] = ee_r + un * dt * dt / 8.0
+    if rows > k_steps:
+        for i in range(3):
+            ra[k_steps, 0, i] = xs[k_steps, i]
+            rb[k_steps, 0, i] = xs[k_steps, i]
+        rr[k_steps, 0] = ee_r
     return ra, rb, rr
 
 
@@ -291,7 +302,7 @@ def pack_human(occ: HumanOccupancy) -> tuple[np.ndarray, np.ndarray, np.ndarray]
 def human_params(occ: HumanOccupancy) -> np.ndarray:
     """The parameter vector of the human kernels (:func:`human_state`, :func:`interval_sets`)
     for ``occ``: its ``dy`` and ``dv`` (-1: auto) set, the robot's entries zero."""
-    prm = np.zeros(P_EXACT + 1)
+    prm = np.zeros(P_SETTLE + 1)
     prm[P_DY] = occ.config.dy
     prm[P_DV] = -1.0 if occ.config.dv == "auto" else float(occ.config.dv)
     return prm
@@ -499,9 +510,10 @@ def _capsule_boxes(ra, rb, rr, rbox):
 
 
 @jit
-def human_check(ra, rb, rr, pos, vel, rows, hf, hi, hw, prm, age, diff_dt):
+def human_check(ra, rb, rr, pos, vel, rows, hf, hi, hw, prm, age, diff_dt, n_plan):
     """Status and clearance of given robot capsules ``(ra, rb, rr)`` (K, L) against the human:
-    per step ``k`` (``[age + k dt, age + (k + 1) dt]`` after the stamp), :func:`_interval_gap`.
+    per step ``k`` (``[age + k dt, age + (k + 1) dt]`` after the stamp), :func:`_interval_gap`;
+    rows from ``n_plan`` on are the settle interval (``prm[P_SETTLE]`` long).
     The clearance is exact with ``prm[P_EXACT]``; without, it is exact when the plan is not
     verified (every model of a part it hits is computed) and a lower bound (> 0) when it is."""
     status, avail = human_state(pos, vel, rows, hf, hi, hw, prm, diff_dt)
@@ -514,7 +526,8 @@ def human_check(ra, rb, rr, pos, vel, rows, hf, hi, hw, prm, age, diff_dt):
     minc = np.inf
     for k in range(rr.shape[0]):
         ta = age + k * dt
-        interval_sets(hf, hi, hw, dy, ta, ta + dt, avail)
+        tb = ta + dt if k < n_plan else ta + prm[P_SETTLE]
+        interval_sets(hf, hi, hw, dy, ta, tb, avail)
         _capsule_boxes(ra[k], rb[k], rr[k], rbox)
         g = _interval_gap(ra[k], rb[k], rr[k], use, rbox, hf, hi, hw, prm, avail)
         if not (g == g):
@@ -546,6 +559,7 @@ def links_check(q0, xs, pos, vel, rows, hf, hi, hw, rf, ri, work, prm, age, diff
     rbox = np.empty((m, 2, 3))
     use = np.zeros(m, dtype=np.bool_)
     k_steps = xs.shape[0] - 1
+    settle = prm[P_SETTLE]
     # the controller's frames are those of its start joints after one iteration (plan.py)
     reuse = int(params.prm[PRM_ITERATIONS]) == 1 and within_limits(q0, params.limits)
     q_a = q0.copy()
@@ -557,15 +571,20 @@ def links_check(q0, xs, pos, vel, rows, hf, hi, hw, rf, ri, work, prm, age, diff
     else:
         fk_frames(q_a, params.jp, params.jr, fa)
     minc = np.inf
-    for k in range(k_steps):
-        if k + 1 < k_steps:
-            controller_step(q_b, xs[k + 2], params, ctl, q_c)
-        if reuse and k + 1 < k_steps:
-            fb[:] = frames
-        else:
-            fk_frames(q_b, params.jp, params.jr, fb)
+    for k in range(k_steps + 1 if settle > 0.0 else k_steps):
         ta = age + k * dt
-        interval_sets(hf, hi, hw, dy, ta, ta + dt, avail)
+        if k == k_steps:  # the settle interval: the rest pose (q_a, frames fa), not moving
+            q_b[:] = q_a
+            fb[:] = fa
+            interval_sets(hf, hi, hw, dy, ta, ta + settle, avail)
+        else:
+            if k + 1 < k_steps:
+                controller_step(q_b, xs[k + 2], params, ctl, q_c)
+            if reuse and k + 1 < k_steps:
+                fb[:] = frames
+            else:
+                fk_frames(q_b, params.jp, params.jr, fb)
+            interval_sets(hf, hi, hw, dy, ta, ta + dt, avail)
         joint_steps(q_a, q_b, d, pre)
         near = False
         far = np.inf  # the smallest margin of the links left out
@@ -632,8 +651,10 @@ def verify_kernel(x, v, u, q0, pos, vel, rows, hf, hi, hw, rf, ri, work, prm, ag
     if age < 0.0:
         age = 0.0
     if prm[P_ROBOT] == 0.0:
-        ra, rb, rr = ee_capsules(xs, vs, inputs, prm[P_EE_R], prm[P_DT])
-        status, clearance = human_check(ra, rb, rr, pos, vel, rows, hf, hi, hw, prm, age, diff_dt)
+        ra, rb, rr = ee_capsules(xs, vs, inputs, prm[P_EE_R], prm[P_DT], prm[P_SETTLE])
+        status, clearance = human_check(
+            ra, rb, rr, pos, vel, rows, hf, hi, hw, prm, age, diff_dt, inputs.shape[0]
+        )
         return status, clearance, stop
     for i in range(q0.shape[0]):
         if not (abs(q0[i]) <= BIG):

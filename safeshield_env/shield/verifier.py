@@ -32,6 +32,7 @@ import numpy as np
 from safeshield_env.geometry import PARALLEL_EPS, POINT_EPS2, Capsule
 from safeshield_env.human.sensor import Measurement
 from safeshield_env.robot.model import RobotModel
+from safeshield_env.robot.tracking import inflated
 from safeshield_env.shield.config import HUMAN_MODELS, ShieldConfig
 from safeshield_env.shield.kernel import (
     BIG,
@@ -44,6 +45,7 @@ from safeshield_env.shield.kernel import (
     P_MAXSTEPS,
     P_PAR,
     P_ROBOT,
+    P_SETTLE,
     P_ULIM,
     REASONS,
     ROBOT_CODES,
@@ -108,12 +110,14 @@ class PlanCheck:
         The proposal followed by the stop inputs.
     positions, velocities : ndarray, shape (K + 1, 3)
         Plan states at the step boundaries.
-    intervals : ndarray, shape (K, 2)
-        Each step's ``[ta, tb]``, counted from the measurement's stamp.
+    intervals : ndarray, shape (K, 2) or (K + 1, 2)
+        Each step's ``[ta, tb]``, counted from the measurement's stamp; with a settle time,
+        the settle interval last.
     joints : ndarray, shape (K, n) or None
         The joints the controller reaches after each step (``robot_model: links``).
     robot : Capsule
-        Robot capsules, batch (K, L): the EE ball's (L = 1) or every link's.
+        Robot capsules, batch (K, L) (K + 1 with a settle time: the rest pose last): the EE
+        ball's (L = 1) or every link's.
     human : dict of str to Capsule
         Human part capsules per model used, batch (K, P) (parts in ``Verifier.parts`` order).
     clearance : ndarray, shape (K, P)
@@ -169,6 +173,14 @@ class Verifier:
         Relative tolerance on ``a_max`` (rounding in the caller's scaling).
     max_stop_steps : int
         Plans whose stop would take longer are not verified (``reason="no_stop"``).
+    tracking_bound : float
+        Bound (m) on every link's distance from its place on the predicted joint path
+        (:meth:`RobotConfig.tracking() <safeshield_env.robot.config.RobotConfig.tracking>`;
+        0 for kinematic control): every link capsule and the EE ball are inflated by it.
+    settle_time : float
+        How long (s) the arm may still move, within the bound, after the plan's stop has
+        brought its path to rest: the rest pose is checked over one more interval of this
+        length (0: none).
 
     Notes
     -----
@@ -206,6 +218,8 @@ class Verifier:
         robot: RobotModel | None = None,
         tol: float = 1e-6,
         max_stop_steps: int = MAX_STOP_STEPS,
+        tracking_bound: float = 0.0,
+        settle_time: float = 0.0,
     ):
         if not (math.isfinite(dt) and dt > 0):
             raise ValueError(f"dt must be a finite number > 0, got {dt!r}")
@@ -222,13 +236,21 @@ class Verifier:
             raise ValueError(
                 "robot_model 'links' needs the robot (Verifier(..., robot=RobotModel.load(name)))"
             )
+        for name, value in (("tracking_bound", tracking_bound), ("settle_time", settle_time)):
+            if not (math.isfinite(value) and value >= 0):
+                raise ValueError(f"{name} must be a finite number >= 0, got {value!r}")
+        self.tracking_bound = float(tracking_bound)
+        self.settle_time = float(settle_time)
+        #: Radius (m) the EE ball grows by for the tracking bound (``robot_model: ee``).
+        self.ee_inflation = self.tracking_bound
         self.config = config
         self.dt = float(dt)
         self.a_brake = float(a_brake)
         self.a_max = lim
         self.tol = float(tol)
         self.max_stop_steps = int(max_stop_steps)
-        self.robot = robot if config.robot_model == "links" else None
+        #: The robot model the plans are predicted with, its capsules inflated by the bound.
+        self.robot = inflated(robot, tracking_bound) if config.robot_model == "links" else None
         self.reachable = HumanOccupancy(config, "reachable")
         self.expected = HumanOccupancy(config, "expected")
         #: Names of the protected body parts, the order of the parts axis of occupancies.
@@ -237,12 +259,13 @@ class Verifier:
         self._hf, self._hi, self._hw = pack_human(occ)
         self._prm = human_params(occ)  # the human's entries; the robot's below
         self._prm[[P_DT, P_BRAKE, P_EE_R, P_ULIM, P_MAXSTEPS, P_EPS2, P_PAR, P_ROBOT, P_EXACT]] = (
-            self.dt, self.a_brake, config.ee_radius, lim * (1.0 + self.tol),
+            self.dt, self.a_brake, config.ee_radius + self.ee_inflation, lim * (1.0 + self.tol),
             float(self.max_stop_steps), POINT_EPS2, PARALLEL_EPS,
             float(ROBOT_CODES[config.robot_model]),
             # exact clearances for the EE ball (one capsule: cheap); the links' lower bound
             float(config.robot_model == "ee"),
         )  # fmt: skip
+        self._prm[P_SETTLE] = self.settle_time
         if self.robot is not None:
             self._rf, self._ri = pack_robot(self.robot)
             self._work = robot_work(self.robot)
@@ -390,12 +413,28 @@ class Verifier:
         intervals = np.stack([age + k * self.dt, age + (k + 1) * self.dt], axis=1)
         positions, velocities = rollout(xa, va, inputs, self.dt)
         joints = None
+        ee_r = self.config.ee_radius + self.ee_inflation
         if self.robot is None:
-            robot = plan_capsules(xa, va, inputs, self.dt, self.config.ee_radius)[:, None]
+            robot = plan_capsules(xa, va, inputs, self.dt, ee_r)[:, None]
         else:
             if q is None:
                 raise ValueError("robot_model 'links' needs the joints q")
             joints, robot = self.robot.predict_plan(np.asarray(q, dtype=float), positions[1:])
+        moving = ~(np.all(velocities[:-1] == 0, axis=1) & np.all(inputs == 0, axis=1))
+        if self.settle_time > 0:  # the settle interval: the rest pose, after the stop
+            end = age + len(inputs) * self.dt
+            intervals = np.vstack([intervals, [end, end + self.settle_time]])
+            if self.robot is None:
+                end_ball = positions[-1][None]
+                rest = Capsule(end_ball, end_ball, np.array([ee_r]))
+            else:
+                rest = self.robot.capsules_at(joints[-1])
+            robot = Capsule(
+                np.concatenate([robot.a, rest.a[None]]),
+                np.concatenate([robot.b, rest.b[None]]),
+                np.concatenate([robot.radius, rest.radius[None]]),
+            )
+            moving = np.append(moving, bool(np.any(moving)))
         human = self.reachable.model_capsules(measurement, intervals[:, 0], intervals[:, 1])
         # (K, L, P): per robot capsule and part, the largest gap over the part's models (a
         # capsule that misses one model's set of a part misses the part); then the smallest
@@ -407,7 +446,6 @@ class Verifier:
                 use = self.reachable.part_models[:, i]
                 best = np.where(use[None, None, :], np.maximum(best, gap), best)
         clearance = best.min(axis=1)
-        moving = ~(np.all(velocities[:-1] == 0, axis=1) & np.all(inputs == 0, axis=1))
         clearance = np.where(moving[:, None], clearance, np.inf)
         verified = bool(np.all(clearance > 0))
         return PlanCheck(

@@ -57,7 +57,14 @@ class ShieldWrapper(gym.Wrapper, gym.utils.RecordConstructorArgs):
     -----
     ``info["shield"]`` per step: ``verified``, ``intervened``, ``interventions`` (steps replaced
     so far this episode), ``stops`` (times the shield brought the moving robot to rest),
-    ``reason`` (the verdict's), ``proposed_action`` and ``executed_action``. The last step of an
+    ``reason`` (the verdict's), ``proposed_action`` and ``executed_action``, and
+    ``tracking_error`` (m, the largest distance of a link from its place on the verified joint
+    path in the step, 0 under kinematic control) with ``tracking_bound_exceeded`` (the guarantee is void:
+    the env also warns :class:`~safeshield_env.robot.tracking.TrackingBoundExceeded`).
+
+    Under ``robot.control: dynamic`` the verification inflates every link capsule (and the EE
+    ball) by what ``robot.tracking_bound`` lets the link move, and checks the rest pose after
+    every fail-safe stop over ``robot.settle_time`` more. The last step of an
     episode adds ``episode`` with the totals. Verification wall times go to
     :attr:`verify_times_ns`, never into ``info`` (that would break determinism checks).
     """
@@ -97,12 +104,6 @@ class ShieldWrapper(gym.Wrapper, gym.utils.RecordConstructorArgs):
         if ee_radius is None and cfg.ee_radius < ball_radius:
             cfg = _load_config(cfg, {"ee_radius": ball_radius})
         self.shield_config = cfg
-        if base.robot_config.control != "kinematic":
-            raise ConfigError(
-                f"robot.control: the shield needs 'kinematic' (got {base.robot_config.control!r}): "
-                "with PyBullet's motors the arm lags its command and settles 50-100 ms after a "
-                "commanded stop, which the verified plan does not contain"
-            )
         check_human(cfg, base.motion)
         noise = base.sensor_config.pos_noise
         if self.shield_config.dy < noise:
@@ -111,6 +112,9 @@ class ShieldWrapper(gym.Wrapper, gym.utils.RecordConstructorArgs):
                 f"({noise} m), or the reachable set is not sound"
             )
         r = base.robot_config
+        # The arm's tracking error under dynamic control (0 for kinematic): every link capsule
+        # inflated by it, and the settle interval after every stop.
+        bound, settle = r.tracking()
         # The env clips per axis to a_max; the verifier bounds the Euclidean norm.
         self.verifier = Verifier(
             self.shield_config,
@@ -118,6 +122,8 @@ class ShieldWrapper(gym.Wrapper, gym.utils.RecordConstructorArgs):
             r.a_brake,
             a_max=float(np.sqrt(3.0)) * r.a_max,
             robot=base.robot_model,
+            tracking_bound=bound,
+            settle_time=settle,
         )
         self.verifier.warmup()
         self.intervention_penalty = float(intervention_penalty)
@@ -227,7 +233,12 @@ class ShieldWrapper(gym.Wrapper, gym.utils.RecordConstructorArgs):
         return obs, float(reward), terminated, truncated, info
 
     def _shield_info(self, verified, intervened, reason, proposed, executed) -> dict:
+        # the arm vs the verified joint path (m, this step; control: dynamic); an env
+        # without a tracking monitor executes its path exactly
+        mon = getattr(self.env.unwrapped, "tracking", None)
         return {
+            "tracking_error": float(mon.step_error) if mon is not None else 0.0,
+            "tracking_bound_exceeded": bool(mon.step_exceeded) if mon is not None else False,
             "verified": bool(verified),
             "intervened": bool(intervened),
             "interventions": int(self.interventions),

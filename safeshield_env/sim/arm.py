@@ -1,10 +1,14 @@
 """The robot arm in the simulation: a fixed-base URDF whose joints follow the shared controller.
 
-:class:`Arm` places the arm and sets its joints, either exactly (``control: kinematic``, the
-default: no dynamics, the arm is where the controller puts it) or as targets of PyBullet's joint
-position controllers (``control: dynamic``). The joint angles come from the robot model's
-task-space controller (:class:`~safeshield_env.robot.controller.Controller`), the same code the
-shield predicts the arm with; PyBullet's own inverse kinematics is not used.
+:class:`Arm` places the arm and moves its joints along the joint path of the robot model's
+task-space controller (:class:`~safeshield_env.robot.controller.Controller`, the same code the
+shield predicts the arm with; PyBullet's own inverse kinematics is not used), either exactly
+(``control: kinematic``, the default: the joints are set on the path, no dynamics) or through
+PyBullet's physics (``control: dynamic``): joint torques at every physics step from computed
+torque control, ``tau = ID(q, qdot, qdd_ref + Kp (q_ref - q) + Kd (qdot_ref - qdot)) + b qdot``
+with ``ID`` PyBullet's inverse dynamics of the same URDF (:meth:`Simulation.inverse_dynamics`)
+and ``b`` the URDF's joint damping, clipped to the URDF's effort limits. The arm then lags its path by a bounded tracking error
+(:mod:`safeshield_env.robot.tracking`), which the shield inflates every link by.
 """
 
 from __future__ import annotations
@@ -15,8 +19,10 @@ from safeshield_env.robot.config import RobotConfig
 from safeshield_env.robot.model import RobotModel
 from safeshield_env.sim.simulation import Simulation
 
-#: Joint position-control gain (PyBullet's positionGain) of ``control: dynamic``.
-POSITION_GAIN = 0.6
+#: Natural frequency (rad/s) and damping ratio of the computed-torque loop's error dynamics
+#: (``Kp = w^2``, ``Kd = 2 zeta w``); measured with :mod:`benchmarks.tracking_bound`.
+TRACKING_OMEGA = 120.0
+TRACKING_ZETA = 1.0
 
 
 class Arm:
@@ -51,12 +57,17 @@ class Arm:
         self.workspace = (np.asarray(lo, dtype=float), np.asarray(hi, dtype=float))
         self.joints = [by_joint[j.name] for j in model.chain.joints]
         self.home = model.home.copy()
-        self.forces_list: list[float] = [
-            infos[j].max_force * config.joint_force for j in self.joints
-        ]
-        # Stiffer than PyBullet's default (0.1) so the arm settles within ~2 control steps once
-        # the commanded EE stops, instead of creeping at > 1 mm/s for ~10 steps.
-        self.position_gains: list[float] = [POSITION_GAIN] * len(self.joints)
+        #: The URDF's effort limits (N m) of the arm joints, scaled by ``joint_force``.
+        self.max_torque = np.array([infos[j].max_force * config.joint_force for j in self.joints])
+        #: Every movable joint (PyBullet's inverse dynamics takes them all, in joint order) and
+        #: where the arm's joints are among them.
+        self.dofs = [i.index for i in infos if i.movable]
+        self._arm_dofs = np.array([self.dofs.index(j) for j in self.joints])
+        #: The URDF's joint damping (N m s/rad), which PyBullet applies explicitly: the law
+        #: cancels it (uncancelled it drives the iiwa's light wrist joints unstable).
+        self.damping = np.array([infos[j].damping for j in self.joints])
+        self.kp = TRACKING_OMEGA**2
+        self.kd = 2.0 * TRACKING_ZETA * TRACKING_OMEGA
         #: PyBullet link indices of the whole arm, the base (-1) first.
         self.links = list(range(-1, sim.num_joints(self.body)))
         frozen = [by_joint[name] for name, _ in spec.frozen]
@@ -64,25 +75,39 @@ class Arm:
         if frozen:  # held at their values (the Panda's fingers, closed: a pen, not a gripper)
             sim.reset_joints(self.body, frozen, values, None)
             sim.position_control(self.body, frozen, values, forces=[20.0] * len(frozen))
+        if config.control == "dynamic":  # torques only: PyBullet's velocity motors off
+            sim.disable_motors(self.body, self.joints)
         self.q = self.home.copy()
         sim.reset_joints(self.body, self.joints, self.q, None)
+        self._zero_qdd = np.zeros(len(self.dofs))
 
     def reset(self, pos: np.ndarray) -> None:
         """Place the arm at rest with its EE at ``pos`` (the controller's converged pose from
-        home), with the motor targets there too, so that ``control: dynamic`` holds it."""
+        home)."""
         self.q = self.model.controller.solve(np.asarray(pos, dtype=float))
         self.sim.reset_joints(self.body, self.joints, self.q, None)
-        self.drive(self.q, np.zeros(len(self.joints)), kinematic=False)
 
-    def drive(self, q: np.ndarray, qdot: np.ndarray, kinematic: bool) -> None:
-        """Move the arm toward joint angles ``q`` with velocities ``qdot``: set them exactly
-        (``kinematic``) or as targets of the joint position controllers."""
-        if kinematic:
-            self.sim.reset_joints(self.body, self.joints, q.tolist(), qdot.tolist())
-            return
-        self.sim.position_control(
-            self.body, self.joints, q, qdot, self.forces_list, self.position_gains
-        )
+    def drive(self, q: np.ndarray, qdot: np.ndarray) -> None:
+        """Set the joint angles ``q`` and velocities ``qdot`` exactly (``control:
+        kinematic``)."""
+        self.sim.reset_joints(self.body, self.joints, q.tolist(), qdot.tolist())
+
+    def track(self, q_ref: np.ndarray, qdot_ref: np.ndarray, qddot_ref: np.ndarray) -> None:
+        """Joint torques of the computed-torque law (module docstring) toward the reference
+        ``q_ref``, ``qdot_ref``, ``qddot_ref`` at the arm's measured state, applied during the
+        next physics step (``control: dynamic``)."""
+        q_all, qd_all = self.sim.joint_states(self.body, self.dofs)
+        idx = self._arm_dofs
+        q, qd = q_all[idx], qd_all[idx]
+        qdd = self._zero_qdd.copy()
+        qdd[idx] = qddot_ref + self.kp * (q_ref - q) + self.kd * (qdot_ref - qd)
+        tau = self.sim.inverse_dynamics(self.body, q_all.tolist(), qd_all.tolist(), qdd.tolist())
+        tau = np.clip(tau[idx] + self.damping * qd, -self.max_torque, self.max_torque)
+        self.sim.torque_control(self.body, self.joints, tau.tolist())
+
+    def joint_state(self) -> tuple[np.ndarray, np.ndarray]:
+        """Measured joint angles (rad) and velocities (rad/s) of the arm joints."""
+        return self.sim.joint_states(self.body, self.joints)
 
     def ee_state(self) -> tuple[np.ndarray, np.ndarray]:
         """Measured EE position and linear velocity from the simulation."""

@@ -39,6 +39,8 @@ class JointInfo:
     upper: float
     max_force: float
     max_velocity: float
+    movable: bool = True
+    damping: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -115,6 +117,13 @@ class Simulation:
         self._closest = functools.partial(pybullet.getClosestPoints, physicsClientId=cid)
         self._link_state = functools.partial(pybullet.getLinkState, physicsClientId=cid)
         self._step = functools.partial(pybullet.stepSimulation, physicsClientId=cid)
+        self._joint_states = functools.partial(pybullet.getJointStates, physicsClientId=cid)
+        self._motor_array = functools.partial(
+            pybullet.setJointMotorControlArray, physicsClientId=cid
+        )
+        self._inverse_dynamics = functools.partial(
+            pybullet.calculateInverseDynamics, physicsClientId=cid
+        )
         pybullet.setGravity(*gravity, physicsClientId=cid)
         pybullet.setTimeStep(time_step, physicsClientId=cid)
         pybullet.setPhysicsEngineParameter(
@@ -215,7 +224,10 @@ class Simulation:
     def joint_info(self, body: int, joint: int) -> JointInfo:
         """Name, limits and child link of one joint."""
         i = pybullet.getJointInfo(body, joint, physicsClientId=self._id)
-        return JointInfo(joint, i[1].decode(), i[12].decode(), i[8], i[9], i[10], i[11])
+        return JointInfo(
+            joint, i[1].decode(), i[12].decode(), i[8], i[9], i[10], i[11],
+            i[2] != pybullet.JOINT_FIXED, i[6],
+        )  # fmt: skip
 
     def joint_indices(self, body: int) -> dict[str, int]:
         """Joint index by the name of the link it moves."""
@@ -259,6 +271,33 @@ class Simulation:
             kwargs["positionGains"] = list(gains)
         pybullet.setJointMotorControlArray(
             body, list(joints), pybullet.POSITION_CONTROL, physicsClientId=self._id, **kwargs
+        )
+
+    def disable_motors(self, body: int, joints: Sequence[int]) -> None:
+        """Switch off PyBullet's default joint velocity motors (they brake every joint with
+        a large force until disabled), so that :meth:`torque_control` alone drives them."""
+        self._motor_array(
+            body, list(joints), pybullet.VELOCITY_CONTROL, forces=[0.0] * len(joints)
+        )
+
+    def torque_control(self, body: int, joints: Sequence[int], torques: Sequence[float]) -> None:
+        """Joint torques (N m) applied during the next :meth:`step` (motors disabled first,
+        :meth:`disable_motors`)."""
+        self._motor_array(body, joints, pybullet.TORQUE_CONTROL, forces=torques)
+
+    def inverse_dynamics(
+        self, body: int, q: Sequence[float], qdot: Sequence[float], qddot: Sequence[float]
+    ) -> np.ndarray:
+        """Joint torques ``M(q) qddot + C(q, qdot) qdot + g(q)`` of PyBullet's own model of
+        the body (every movable joint, in joint order), from its URDF's inertias."""
+        return np.asarray(self._inverse_dynamics(body, list(q), list(qdot), list(qddot)))
+
+    def joint_states(self, body: int, joints: Sequence[int]) -> tuple[np.ndarray, np.ndarray]:
+        """Joint angles (rad) and velocities (rad/s) of ``joints``."""
+        states = self._joint_states(body, joints)
+        return (
+            np.array([s[0] for s in states], dtype=float),
+            np.array([s[1] for s in states], dtype=float),
         )
 
     def set_base_poses(

@@ -1,0 +1,178 @@
+"""The tracking error of ``robot.control: dynamic`` at the robot's limits, the figures behind
+:data:`safeshield_env.robot.config.DYNAMIC_TRACKING`.
+
+Episodes of the DrawLetter env without a human, ``--steps`` control steps each, alternate two
+drivers from a seeded generator:
+
+``bang``
+    a new random vertex of the action box (every axis at +-a_max: full acceleration) every
+    1-6 control steps, through the env's own saturation (speed limit, workspace box);
+``stop``
+    full acceleration in a random direction until the speed limit, then the shield's fail-safe
+    stop (braking at ``a_brake`` along the velocity, :func:`~safeshield_env.shield.plan.
+    fail_safe_stop`), then rest, repeated.
+
+Measured at every physics step (the env's own :class:`~safeshield_env.robot.tracking.
+TrackingMonitor`): the largest distance of any link capsule's end from its place on the path
+(m, task space, what the bound is on), the largest joint error ``max_i |q_i - q_ref,i|`` (rad),
+and after
+each commanded rest the time until the joints stay below the contact monitor's 1e-3 rad/s (the
+settle time). The bound is ``--margin`` times the largest error seen. ``--omega`` and
+``--substeps`` compare gains and physics rates; ``--stiff`` measures PyBullet's position motors
+(stiff joint control: targets on the path, position gain 1, velocity gain 1) instead of the
+computed-torque law.
+
+The env's own online check is disabled here (huge bound) so that the error seen is not capped.
+Last line: one JSON object per robot.
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+
+import numpy as np
+
+from safeshield_env.envs.draw_letter import MOVING_JOINT_SPEED, DrawLetterEnv
+from safeshield_env.shield.plan import fail_safe_stop
+
+try:
+    import _timing
+except ImportError:  # run as a module from the repo root
+    from benchmarks import _timing
+
+
+class _Recorder:
+    """Wraps the env's tracking check to record the settle times; errors are the monitor's."""
+
+    def __init__(self, env: DrawLetterEnv):
+        self.settle_max = 0.0
+        self.link: list[float] = []
+        self.joint: list[float] = []
+        self._rest_for = 0.0
+        mon = env.tracking
+        self._mon = mon
+        check_ = mon.check
+
+        def check(q_ref, q, qdot, rest, h):
+            if rest:
+                self._rest_for += h
+                if float(np.max(np.abs(qdot))) > MOVING_JOINT_SPEED:
+                    self.settle_max = max(self.settle_max, self._rest_for)
+            else:
+                self._rest_for = 0.0
+            return check_(q_ref, q, qdot, rest, h)
+
+        mon.check = check
+
+    def after_step(self) -> None:
+        self.link.append(self._mon.step_error)
+        self.joint.append(self._mon.step_joint_error)
+
+
+def _stiff(env: DrawLetterEnv) -> None:
+    """Replace the computed-torque law with PyBullet's position motors (stiff joint control)."""
+    arm, sim = env.arm, env.sim
+    h = env.dt / env.cfg.robot.substeps
+
+    def track(q_ref, qdot_ref, qddot_ref):
+        target = q_ref + qdot_ref * h
+        n = len(arm.joints)
+        sim.position_control(
+            arm.body, arm.joints, target, qdot_ref, arm.max_torque.tolist(), [1.0] * n
+        )
+
+    arm.track = track
+
+
+def run(robot: str, episodes: int, steps: int, seed: int, args: argparse.Namespace) -> dict:
+    env = DrawLetterEnv(
+        human_motion=None,
+        robot={
+            "name": robot,
+            "control": "dynamic",
+            "substeps": args.substeps,
+            "tracking_bound": 1e3,
+            "settle_time": 1e3,
+        },
+        terminate_on_collision=False,
+    )
+    if args.omega is not None:
+        env.arm.kp, env.arm.kd = args.omega**2, 2.0 * args.omega
+    if args.stiff:
+        _stiff(env)
+    rec = _Recorder(env)
+    rng = np.random.default_rng(seed)
+    r = env.cfg.robot
+    t0 = time.perf_counter()
+    for ep in range(episodes):
+        env.reset(seed=seed + ep)
+        driver = "bang" if ep % 2 == 0 else "stop"
+        t = 0
+        while t < steps:
+            if driver == "bang":
+                a = rng.choice([-1.0, 1.0], size=3)
+                for _ in range(int(rng.integers(1, 7))):
+                    env.step(a)
+                    rec.after_step()
+                    t += 1
+            else:
+                d = rng.normal(size=3)
+                d /= np.linalg.norm(d)
+                a = d / np.max(np.abs(d))  # full acceleration along d (one axis at a_max)
+                for _ in range(int(rng.integers(4, 12))):
+                    env.step(a)
+                    rec.after_step()
+                    t += 1
+                _, v = env.plan_state()
+                for u in fail_safe_stop(v, r.a_brake, env.dt):
+                    env.command_input(u)
+                    env.step(u / r.a_max)
+                    rec.after_step()
+                    t += 1
+                for _ in range(12):  # at rest: the settle
+                    env.step(np.zeros(3))
+                    rec.after_step()
+                    t += 1
+    wall = time.perf_counter() - t0
+    link, joint = np.asarray(rec.link), np.asarray(rec.joint)
+    env.close()
+    return {
+        "episodes": episodes,
+        "control_steps": int(link.size),
+        "link_error_max_m": float(link.max()),
+        "link_error_p99_m": float(np.percentile(link, 99)),
+        "joint_error_max_rad": float(joint.max()),
+        "joint_error_p99_rad": float(np.percentile(joint, 99)),
+        "settle_time_max_s": rec.settle_max,
+        "bound_m": args.margin * float(link.max()),
+        "settle_bound_s": args.margin * rec.settle_max,
+        "wall_s": wall,
+    }
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawTextHelpFormatter)
+    ap.add_argument("--robots", nargs="+", default=["panda", "iiwa"])
+    ap.add_argument("--episodes", type=int, default=40)
+    ap.add_argument("--steps", type=int, default=600, help="control steps per episode (60 Hz)")
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--substeps", type=int, default=4)
+    ap.add_argument("--omega", type=float, default=None, help="computed-torque w (rad/s)")
+    ap.add_argument("--stiff", action="store_true", help="position motors instead")
+    ap.add_argument("--margin", type=float, default=1.5)
+    args = ap.parse_args()
+    out = {
+        name: run(name, args.episodes, args.steps, args.seed, args) for name in args.robots
+    }
+    out["config"] = {
+        "substeps": args.substeps,
+        "omega": args.omega,
+        "stiff": args.stiff,
+        "margin": args.margin,
+    }
+    _timing.emit(out)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,123 @@
+"""The arm's tracking error under ``control: dynamic``: its bound, what it costs the shield, and
+the online check that it holds.
+
+Under ``control: dynamic`` the simulated arm is driven by joint torques
+(:class:`~safeshield_env.sim.arm.Arm.track`) along the joint path the shield verified (the
+controller's, interpolated per physics step as ``control: kinematic`` sets it), so it is near
+the path, not on it. The guarantee then rests on two measured numbers of
+:class:`~safeshield_env.robot.config.RobotConfig`:
+
+``tracking_bound`` (m)
+    How far any link capsule's axis end is from its place on the path, at every physics step
+    (:func:`link_displacement`). A link moves rigidly, so every point of its capsule's axis
+    (an affine combination of the ends) is then within the bound of its place too, and every
+    link capsule inflated by it (:func:`inflated`) holds the real link. (The joint-space error
+    ``max_i |q_i - q_ref,i|`` is measured and reported beside it; bounding it instead would
+    cost ``sum_i rho_ji`` times more, 4 m/rad on the Panda: the wrist joints' errors barely
+    move the links.)
+``settle_time`` (s)
+    After the commanded path comes to rest (the end of every fail-safe stop), the arm may move
+    for this long, within the bound, and is still afterwards (joint speeds below the contact
+    monitor's threshold). The shield checks the rest pose's inflated capsules against the human
+    over this settle interval too.
+
+:class:`TrackingMonitor` checks both at every physics step; when either fails, the guarantee is
+void: the env flags the step (``info["tracking_bound_exceeded"]``) and warns with
+:class:`TrackingBoundExceeded`.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+
+from safeshield_env.robot.model import RobotModel
+
+
+class TrackingBoundExceeded(UserWarning):
+    """The simulated arm left its tracking bound (or moved after the settle time): the shield's
+    guarantee does not hold for that step."""
+
+
+def link_displacement(model: RobotModel, q: np.ndarray, q_ref: np.ndarray) -> float:
+    """Largest distance (m) of any link capsule's axis end at joints ``q`` from the same end at
+    ``q_ref``: the task-space tracking error (every axis point moves at most this far)."""
+    a, b = model.capsules_at(q), model.capsules_at(q_ref)
+    da = np.einsum("ij,ij->i", a.a - b.a, a.a - b.a)
+    db = np.einsum("ij,ij->i", a.b - b.b, a.b - b.b)
+    return float(np.sqrt(max(da.max(), db.max())))
+
+
+def inflated(model: RobotModel, bound: float) -> RobotModel:
+    """``model`` with every link capsule's radius grown by ``bound`` (m) (the same object when
+    ``bound`` is 0: kinematic control needs no inflation)."""
+    if bound == 0.0:
+        return model
+    caps = model.capsule_arrays
+    caps = caps._replace(radius=caps.radius + float(bound))
+    return dataclasses.replace(model, capsule_arrays=caps)
+
+
+class TrackingMonitor:
+    """The online check of one episode: the joint error against ``bound`` at every physics step,
+    and stillness once the commanded path has rested for ``settle_time``.
+
+    Parameters
+    ----------
+    model : RobotModel
+        The arm (its link capsules).
+    bound : float
+        Tracking bound (m, :func:`link_displacement`).
+    settle_time : float
+        Settle interval (s) after the commanded path comes to rest.
+    still_speed : float
+        Joint speed (rad/s) at or below which the arm counts as still (the contact monitor's).
+    """
+
+    def __init__(self, model: RobotModel, bound: float, settle_time: float, still_speed: float):
+        self.model = model
+        self.bound = float(bound)
+        self.settle_time = float(settle_time)
+        self.still_speed = float(still_speed)
+        #: Largest link displacement (m) since :meth:`reset` and in the current control step.
+        self.max_error = 0.0
+        self.step_error = 0.0
+        #: Largest joint error ``max_i |q_i - q_ref,i|`` (rad) in the current control step.
+        self.step_joint_error = 0.0
+        #: Physics steps on which a check failed since :meth:`reset`.
+        self.violations = 0
+        self._violations_before = 0
+        self._rest_for = np.inf
+
+    def reset(self) -> None:
+        """A new episode (the arm placed at rest on its path)."""
+        self.max_error = self.step_error = self.step_joint_error = 0.0
+        self.violations = self._violations_before = 0
+        self._rest_for = np.inf
+
+    def begin_step(self) -> None:
+        """A new control step: :attr:`step_error` and :attr:`step_exceeded` restart."""
+        self.step_error = self.step_joint_error = 0.0
+        self._violations_before = self.violations
+
+    @property
+    def step_exceeded(self) -> bool:
+        """Whether a check failed in the current control step."""
+        return self.violations > self._violations_before
+
+    def check(self, q_ref: np.ndarray, q: np.ndarray, qdot: np.ndarray, rest: bool, h: float):
+        """One physics step of length ``h``: the arm at ``q``, ``qdot`` against the path point
+        ``q_ref``; ``rest`` whether the commanded path is at rest over it. Returns whether
+        both checks hold."""
+        self.step_joint_error = max(self.step_joint_error, float(np.max(np.abs(q - q_ref))))
+        err = link_displacement(self.model, q, q_ref)
+        self.step_error = max(self.step_error, err)
+        self.max_error = max(self.max_error, err)
+        self._rest_for = self._rest_for + h if rest else 0.0
+        ok = err <= self.bound
+        if self._rest_for > self.settle_time + 1e-12:
+            ok = ok and float(np.max(np.abs(qdot))) <= self.still_speed
+        if not ok:
+            self.violations += 1
+        return ok
