@@ -90,13 +90,19 @@ CONDITIONS: dict[str, dict[str, Any]] = {
 MAX_REPRODUCERS = 10
 
 
-def make_env(condition: str) -> tuple[Any, ChasingHuman]:
-    """The env of ``condition`` (shielded or not) and its adversary."""
+def make_env(
+    condition: str, robot: str = "panda", control: str = "kinematic"
+) -> tuple[Any, ChasingHuman]:
+    """The env of ``condition`` (shielded or not) for ``robot`` under ``control``, and its
+    adversary."""
     c = CONDITIONS[condition]
     preset = ShieldConfig.load(c["shield"] or "default")
     adv = ChasingHuman(**model_bounds(preset), strategies=c["strategies"], **c.get("adversary", {}))
     env = DrawLetterEnv(
-        motion=adv, sensor=c.get("sensor", {}), terminate_on_collision=c["shield"] is None
+        motion=adv,
+        sensor=c.get("sensor", {}),
+        terminate_on_collision=c["shield"] is None,
+        robot={"name": robot, "control": control},
     )
     if c["shield"] is not None:
         env = ShieldWrapper(env, config=preset)
@@ -119,6 +125,7 @@ class _Contacts:
     def __init__(self) -> None:
         self.steps: list[dict[str, Any]] = []
         self.moving = 0  # steps on which the joints moved: the robot did move (not vacuous)
+        self.bound_exceeded = 0  # steps on which the tracking bound failed (dynamic control)
         self._q: np.ndarray | None = None
 
     def __call__(self, step: Step) -> None:
@@ -127,6 +134,7 @@ class _Contacts:
         if step.t == 0:
             return
         self.moving += bool(np.any(self._q != q))
+        self.bound_exceeded += bool(step.info.get("tracking_bound_exceeded", False))
         if not step.info["cost"]:  # cost: a contact while the joints moved
             return
         links, parts = set(), set()
@@ -153,6 +161,7 @@ def run_episode(
     return {
         "steps": ep.steps,
         "moving_steps": hook.moving,
+        "tracking_bound_exceeded_steps": hook.bound_exceeded,
         "contacts_while_moving": ep.contacts_while_moving,
         "contacts": hook.steps,
         "interventions": ep.interventions,
@@ -163,13 +172,22 @@ def run_episode(
     }
 
 
-def run_condition(condition: str, episodes: int, steps: int, base_seed: int) -> dict[str, Any]:
-    """Summary of ``episodes`` episodes of ``condition``."""
-    env, adv = make_env(condition)
+def run_condition(
+    condition: str,
+    episodes: int,
+    steps: int,
+    base_seed: int,
+    robots: tuple[str, ...] = ("panda",),
+    control: str = "kinematic",
+) -> dict[str, Any]:
+    """Summary of ``episodes`` episodes of ``condition``, split evenly over ``robots`` (episode
+    ``i`` on robot ``i mod len(robots)``)."""
+    made = {r: make_env(condition, r, control) for r in robots}
     t0 = time.perf_counter()
     res: list[tuple[tuple[str, int, str, int], dict[str, Any]]] = []
     for i in range(episodes):
         plan = episode_plan(condition, i, base_seed)
+        env, adv = made[robots[i % len(robots)]]
         res.append((plan, run_episode(env, adv, *plan, steps)))
         if (i + 1) % 50 == 0 or i + 1 == episodes:
             hit = sum(r["contacts_while_moving"] > 0 for _, r in res)
@@ -178,7 +196,8 @@ def run_condition(condition: str, episodes: int, steps: int, base_seed: int) -> 
                 f"{time.perf_counter() - t0:.0f} s",
                 file=sys.stderr, flush=True,
             )  # fmt: skip
-    env.close()
+    for env, _ in made.values():
+        env.close()
     stats = [r for _, r in res]
     by_strategy = {}
     for s in CONDITIONS[condition]["strategies"]:
@@ -196,6 +215,10 @@ def run_condition(condition: str, episodes: int, steps: int, base_seed: int) -> 
         "contacts_while_moving": int(sum(r["contacts_while_moving"] for r in stats)),
         "episodes_with_contact": sum(r["contacts_while_moving"] > 0 for r in stats),
         "moving_steps_mean": float(np.mean([r["moving_steps"] for r in stats])),
+        "episodes_robot_moved": sum(r["moving_steps"] > 0 for r in stats),
+        "tracking_bound_exceeded_steps": int(
+            sum(r["tracking_bound_exceeded_steps"] for r in stats)
+        ),
         "interventions_mean": float(np.mean([r["interventions"] for r in stats])),
         "stops_mean": float(np.mean([r["stops"] for r in stats])),
         "contact_robot_links": {
@@ -228,6 +251,8 @@ def main() -> None:
     ap.add_argument("--unshielded", type=int, default=140, help="episodes without the shield")
     ap.add_argument("--steps", type=int, default=90, help="control steps per episode (60 Hz)")
     ap.add_argument("--seed", type=int, default=0, help="base seed")
+    ap.add_argument("--robots", nargs="+", default=["panda"], help="episodes split over them")
+    ap.add_argument("--control", choices=("kinematic", "dynamic"), default="kinematic")
     args = ap.parse_args()
     counts = {
         "body": args.episodes,
@@ -240,13 +265,23 @@ def main() -> None:
     if args.steps < 1 or min(counts.values()) < 0:
         ap.error("--steps must be >= 1 and episode counts >= 0")
     t0 = time.perf_counter()
-    out = {name: run_condition(name, n, args.steps, args.seed) for name, n in counts.items() if n}
+    robots = tuple(args.robots)
+    out = {
+        name: run_condition(name, n, args.steps, args.seed, robots, args.control)
+        for name, n in counts.items()
+        if n
+    }
     shielded = [out[k] for k in ("body", "links", "slow") if k in out]
     _timing.emit(
         {
             "shielded_episodes": sum(c["episodes"] for c in shielded),
             "shielded_contacts_while_moving": sum(c["contacts_while_moving"] for c in shielded),
             "steps_per_episode": args.steps,
+            "robots": list(robots),
+            "control": args.control,
+            "tracking_bound_exceeded_steps": sum(
+                c["tracking_bound_exceeded_steps"] for c in out.values()
+            ),
             "conditions": out,
             "wall_s": time.perf_counter() - t0,
         }
