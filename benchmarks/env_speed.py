@@ -12,8 +12,16 @@ What one step simulates differs, so the figures are also given per simulated sec
 - PandaReach-v3: 1/25 s; 20 PyBullet physics steps at 500 Hz (motor-driven joints, PyBullet's
   own IK for the EE target), no human.
 
-Last line: ``{"env_steps_per_s", "shielded_steps_per_s", "panda_reach_steps_per_s", "ratio",
-"shielded_ratio", "sim_s_per_s": {...}, ...}``. Each env is measured in ``--rounds`` alternating
+Both robot control modes are measured: ``kinematic`` (joints set on the path, as above) and
+``dynamic`` (4 PyBullet physics steps per control step, computed-torque control from PyBullet's
+inverse dynamics at each, the tracking check at each; the shield's verification is the same with
+inflated capsules and one more interval).
+
+Last line: ``{"steps_per_s": {name: ...}, "sim_s_per_s": {...}, "ratio_per_step": {name: x
+PandaReach-v3}, "ratio_per_sim_s": {...}, "env_steps_per_s", "shielded_steps_per_s",
+"panda_reach_steps_per_s", "ratio", "shielded_ratio", ...}`` with names ``draw_letter``,
+``draw_letter_shielded``, ``draw_letter_dynamic``, ``draw_letter_shielded_dynamic``,
+``panda_reach``. Each env is measured in ``--rounds`` alternating
 rounds; the median round is reported, so a burst of load on the machine hits all alike.
 """
 
@@ -51,38 +59,45 @@ def main() -> None:
     ap.add_argument("--rounds", type=int, default=3)
     args = ap.parse_args()
 
-    ours = gym.make("SafeShield/DrawLetter-v0", terminate_on_collision=False)
-    shielded = gym.make("SafeShield/DrawLetterShielded-v0", terminate_on_collision=False)
+    envs: dict[str, gym.Env] = {}
+    for control in ("kinematic", "dynamic"):
+        kw = {"terminate_on_collision": False, "robot": {"control": control}}
+        suffix = "" if control == "kinematic" else "_dynamic"
+        envs["draw_letter" + suffix] = gym.make("SafeShield/DrawLetter-v0", **kw)
+        envs["draw_letter_shielded" + suffix] = gym.make("SafeShield/DrawLetterShielded-v0", **kw)
     try:
         import panda_gym  # noqa: F401
 
-        panda = gym.make("PandaReach-v3")
+        envs["panda_reach"] = gym.make("PandaReach-v3")
     except ImportError:
-        panda = None
-    a, s, b = [], [], []
+        pass
+    rates: dict[str, list[float]] = {name: [] for name in envs}
     for r in range(args.rounds):
-        a.append(steps_per_s(ours, args.steps, seed=r))
-        s.append(steps_per_s(shielded, args.steps, seed=r))
-        if panda is not None:
-            b.append(steps_per_s(panda, args.steps, seed=r))
-    dt_ours = ours.unwrapped.dt
+        for name, env in envs.items():
+            rates[name].append(steps_per_s(env, args.steps, seed=r))
+    steps = {name: float(np.median(v)) for name, v in rates.items()}
+    dt = {name: float(env.unwrapped.dt) for name, env in envs.items() if name != "panda_reach"}
+    if "panda_reach" in envs:
+        dt["panda_reach"] = float(envs["panda_reach"].unwrapped.sim.dt)
+    sim = {name: steps[name] * dt[name] for name in steps}
     res = {
-        "env_steps_per_s": float(np.median(a)),
-        "shielded_steps_per_s": float(np.median(s)),
+        "steps_per_s": steps,
+        "sim_s_per_s": sim,
+        "sim_s_per_step": dt,
         "rounds": args.rounds,
         "steps": args.steps,
-        "sim_s_per_step": {"draw_letter": dt_ours},
+        # the old keys (kinematic control)
+        "env_steps_per_s": steps["draw_letter"],
+        "shielded_steps_per_s": steps["draw_letter_shielded"],
+        "panda_reach_steps_per_s": steps.get("panda_reach"),
     }
-    res["sim_s_per_s"] = {"draw_letter": res["env_steps_per_s"] * dt_ours}
-    res["sim_s_per_s"]["draw_letter_shielded"] = res["shielded_steps_per_s"] * dt_ours
-    res["panda_reach_steps_per_s"] = float(np.median(b)) if b else None
-    if b:
-        dt_panda = float(panda.unwrapped.sim.dt)
-        res["sim_s_per_step"]["panda_reach"] = dt_panda
-        res["sim_s_per_s"]["panda_reach"] = res["panda_reach_steps_per_s"] * dt_panda
-        res["ratio"] = res["env_steps_per_s"] / res["panda_reach_steps_per_s"]
-        res["shielded_ratio"] = res["shielded_steps_per_s"] / res["panda_reach_steps_per_s"]
-    for env in (ours, shielded) + ((panda,) if panda is not None else ()):
+    if "panda_reach" in steps:
+        pr, ps = steps["panda_reach"], sim["panda_reach"]
+        res["ratio_per_step"] = {k: v / pr for k, v in steps.items() if k != "panda_reach"}
+        res["ratio_per_sim_s"] = {k: v / ps for k, v in sim.items() if k != "panda_reach"}
+        res["ratio"] = res["ratio_per_step"]["draw_letter"]
+        res["shielded_ratio"] = res["ratio_per_step"]["draw_letter_shielded"]
+    for env in envs.values():
         env.close()
     _timing.emit(res)
 

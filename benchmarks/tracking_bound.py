@@ -105,8 +105,10 @@ def run(robot: str, episodes: int, steps: int, seed: int, args: argparse.Namespa
     rng = np.random.default_rng(seed)
     r = env.cfg.robot
     t0 = time.perf_counter()
+    worst = (0.0, -1, -1)  # (link error, episode, control step)
     for ep in range(episodes):
         env.reset(seed=seed + ep)
+        n0 = len(rec.link)
         driver = "bang" if ep % 2 == 0 else "stop"
         t = 0
         while t < steps:
@@ -134,6 +136,9 @@ def run(robot: str, episodes: int, steps: int, seed: int, args: argparse.Namespa
                     env.step(np.zeros(3))
                     rec.after_step()
                     t += 1
+        k = int(np.argmax(rec.link[n0:]))
+        if rec.link[n0 + k] > worst[0]:
+            worst = (rec.link[n0 + k], ep, k)
     wall = time.perf_counter() - t0
     link, joint = np.asarray(rec.link), np.asarray(rec.joint)
     env.close()
@@ -145,6 +150,7 @@ def run(robot: str, episodes: int, steps: int, seed: int, args: argparse.Namespa
         "joint_error_max_rad": float(joint.max()),
         "joint_error_p99_rad": float(np.percentile(joint, 99)),
         "settle_time_max_s": rec.settle_max,
+        "worst": {"link_error_m": worst[0], "episode": worst[1], "step": worst[2]},
         "bound_m": args.margin * float(link.max()),
         "settle_bound_s": args.margin * rec.settle_max,
         "wall_s": wall,
@@ -162,9 +168,7 @@ def main() -> None:
     ap.add_argument("--stiff", action="store_true", help="position motors instead")
     ap.add_argument("--margin", type=float, default=1.5)
     args = ap.parse_args()
-    out = {
-        name: run(name, args.episodes, args.steps, args.seed, args) for name in args.robots
-    }
+    out = {name: run(name, args.episodes, args.steps, args.seed, args) for name in args.robots}
     out["config"] = {
         "substeps": args.substeps,
         "omega": args.omega,

@@ -135,6 +135,13 @@ def _add_reproduce(sub) -> None:
         "letter of the file)",
     )
     p.add_argument("--demos", default=None, help=DEMOS_HELP)
+    p.add_argument("--robot", default=None, help="robot name (panda, iiwa; default: the env's)")
+    p.add_argument(
+        "--control",
+        choices=("kinematic", "dynamic"),
+        default=None,
+        help="robot.control (default: the env's, kinematic)",
+    )
     p.add_argument("--resume", action="store_true", help="skip cells already in <out>/cells")
     p.add_argument(
         "--video", action="store_true", help=VIDEO_HELP.format("<out>/videos/<L>_<C>_s<seed>.mp4")
@@ -155,6 +162,12 @@ def _reproduce(args: argparse.Namespace) -> int:
     cfg = load_experiment(args.config, **over)
     if args.demos:
         cfg = dataclasses.replace(cfg, env={**cfg.env, "demos": args.demos})
+    robot = {k: v for k, v in (("name", args.robot), ("control", args.control)) if v}
+    if robot:
+        env_robot = cfg.env.get("robot") or {}
+        if isinstance(env_robot, str):
+            env_robot = {"name": env_robot}
+        cfg = dataclasses.replace(cfg, env={**cfg.env, "robot": {**env_robot, **robot}})
     res = reproduce(
         cfg, args.out, resume=args.resume, video=args.video, ray_address=args.ray_address
     )

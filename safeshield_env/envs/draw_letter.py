@@ -186,6 +186,7 @@ class DrawLetterEnv(gym.Env):
             self.robot_model, *self.cfg.robot.tracking(), MOVING_JOINT_SPEED
         )
         self._qdot_ref = np.zeros(self.robot_model.dof)  # the path's joint velocity
+        self._no_qdd = np.zeros(self.robot_model.dof)
         self._bound_warned = False
         self._robot_view = _RobotView(self)
         # Restoring a snapshot makes every reset start from bit-identical physics (solver warm
@@ -342,7 +343,7 @@ class DrawLetterEnv(gym.Env):
                 self.human.set_pose(centres[i - 1], quats[i - 1])
             if not kinematic:
                 q_from = q_prev + (q_end - q_prev) * ((i - 1) / n)
-                qdd = qdd_first if i == 1 else 0.0 * qdd_first
+                qdd = qdd_first if i == 1 else self._no_qdd
                 moving = self._dynamic_substep(q_from, qdot, qdd, q_i, hold, h)
             if self.human is not None and not contact and moving and self.human.in_contact():
                 contact = True
@@ -405,10 +406,9 @@ class DrawLetterEnv(gym.Env):
             self._bound_warned = True
             warnings.warn(
                 f"robot.tracking_bound exceeded at t = {self.time:.4f} s (a link "
-                f"{self.tracking.step_error:.4g} m from its path > {self.tracking.bound:.4g}, or "
-                "motion "
-                f"after settle_time {self.tracking.settle_time} s): the shield's guarantee "
-                "does not hold from here",
+                f"{self.tracking.step_error:.4g} m from its path > {self.tracking.bound:.4g}, "
+                f"or motion after settle_time {self.tracking.settle_time} s): the shield's "
+                "guarantee does not hold from here",
                 TrackingBoundExceeded,
                 stacklevel=3,
             )

@@ -9,12 +9,17 @@ from typing import Literal
 from safeshield_env.config import require
 from safeshield_env.robot.model import ROBOT_SPECS
 
-#: ``control: dynamic``'s measured tracking figures per robot at the default substeps (4, 240
-#: Hz physics): ``(tracking_bound m, settle_time s)``, each the largest seen times the margin
-#: (:mod:`benchmarks.tracking_bound`, figures in its docstring).
+#: ``control: dynamic``'s tracking figures per robot at the default substeps (4: 240 Hz physics,
+#: computed torque at w = 120 rad/s): ``(tracking_bound m, settle_time s)``, each 1.5 times the
+#: largest seen in ``benchmarks/tracking_bound.py --episodes 100 --steps 600 --seed 1`` (60,600
+#: control steps per robot of full-acceleration bang-bang actions and fail-safe stops from
+#: full speed, 4 min each). Panda: link error max 0.0539 m (p99 0.0026 m; the max is one
+#: reversal near the top of the workspace, stretched, where the path needs more than the URDF's
+#: 87 N m), joint error max 0.276 rad, settle 0.104 s. iiwa: link error max 0.0022 m (p99
+#: 0.0017 m), joint error max 0.0096 rad, settle 0.083 s.
 DYNAMIC_TRACKING: dict[str, tuple[float, float]] = {
-    "panda": (0.01, 0.1),
-    "iiwa": (0.01, 0.1),
+    "panda": (0.081, 0.16),
+    "iiwa": (0.0033, 0.125),
 }
 
 
@@ -48,8 +53,9 @@ class RobotConfig:
     tracking_bound : float or None
         Bound (m) on every link's distance from its place on the joint path at every physics
         step (:func:`~safeshield_env.robot.tracking.link_displacement`); the shield inflates
-        every link capsule (and the EE ball) by it, and the env flags any step that exceeds it. ``None`` (default): 0 for ``kinematic``, the
-        measured :data:`DYNAMIC_TRACKING` value of the robot for ``dynamic``.
+        every link capsule (and the EE ball) by it, and the env flags any step that exceeds
+        it. ``None`` (default): 0 for ``kinematic``, the measured :data:`DYNAMIC_TRACKING`
+        value of the robot for ``dynamic``.
     settle_time : float or None
         How long (s) the arm may still move after its commanded path comes to rest (the shield
         appends this interval to every fail-safe stop; the env flags motion after it). ``None``:

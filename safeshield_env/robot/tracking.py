@@ -29,9 +29,12 @@ void: the env flags the step (``info["tracking_bound_exceeded"]``) and warns wit
 from __future__ import annotations
 
 import dataclasses
+import math
 
 import numpy as np
 
+from safeshield_env.robot._jit import jit
+from safeshield_env.robot.kinematics import fk_frames
 from safeshield_env.robot.model import RobotModel
 
 
@@ -40,13 +43,40 @@ class TrackingBoundExceeded(UserWarning):
     guarantee does not hold for that step."""
 
 
-def link_displacement(model: RobotModel, q: np.ndarray, q_ref: np.ndarray) -> float:
+def link_displacement(
+    model: RobotModel, q: np.ndarray, q_ref: np.ndarray, scratch: np.ndarray | None = None
+) -> float:
     """Largest distance (m) of any link capsule's axis end at joints ``q`` from the same end at
-    ``q_ref``: the task-space tracking error (every axis point moves at most this far)."""
-    a, b = model.capsules_at(q), model.capsules_at(q_ref)
-    da = np.einsum("ij,ij->i", a.a - b.a, a.a - b.a)
-    db = np.einsum("ij,ij->i", a.b - b.b, a.b - b.b)
-    return float(np.sqrt(max(da.max(), db.max())))
+    ``q_ref``: the task-space tracking error (every axis point moves at most this far).
+    ``scratch``: ``(2, n + 1, 3, 4)`` frames, allocated per call when None."""
+    if scratch is None:
+        scratch = np.empty((2, model.dof + 1, 3, 4))
+    jp, jr = model.chain_arrays.jp, model.chain_arrays.jr
+    caps = model.capsule_arrays
+    return _end_displacement(
+        np.ascontiguousarray(q, dtype=float),
+        np.ascontiguousarray(q_ref, dtype=float),
+        jp, jr, caps.frame, caps.a, caps.b, scratch,
+    )  # fmt: skip
+
+
+@jit
+def _end_displacement(q, q_ref, jp, jr, frame, cap_a, cap_b, scratch):
+    fa, fb = scratch[0], scratch[1]
+    fk_frames(q, jp, jr, fa)
+    fk_frames(q_ref, jp, jr, fb)
+    worst = 0.0
+    for j in range(frame.shape[0]):
+        f = frame[j]
+        for pts in (cap_a, cap_b):
+            d2 = 0.0
+            for i in range(3):
+                da = fa[f, i, 3] - fb[f, i, 3]
+                for c in range(3):
+                    da += (fa[f, i, c] - fb[f, i, c]) * pts[j, c]
+                d2 += da * da
+            worst = max(worst, d2)
+    return math.sqrt(worst)
 
 
 def inflated(model: RobotModel, bound: float) -> RobotModel:
@@ -77,6 +107,7 @@ class TrackingMonitor:
 
     def __init__(self, model: RobotModel, bound: float, settle_time: float, still_speed: float):
         self.model = model
+        self._scratch = np.empty((2, model.dof + 1, 3, 4))
         self.bound = float(bound)
         self.settle_time = float(settle_time)
         self.still_speed = float(still_speed)
@@ -111,7 +142,7 @@ class TrackingMonitor:
         ``q_ref``; ``rest`` whether the commanded path is at rest over it. Returns whether
         both checks hold."""
         self.step_joint_error = max(self.step_joint_error, float(np.max(np.abs(q - q_ref))))
-        err = link_displacement(self.model, q, q_ref)
+        err = link_displacement(self.model, q, q_ref, self._scratch)
         self.step_error = max(self.step_error, err)
         self.max_error = max(self.max_error, err)
         self._rest_for = self._rest_for + h if rest else 0.0

@@ -59,8 +59,9 @@ class ShieldWrapper(gym.Wrapper, gym.utils.RecordConstructorArgs):
     so far this episode), ``stops`` (times the shield brought the moving robot to rest),
     ``reason`` (the verdict's), ``proposed_action`` and ``executed_action``, and
     ``tracking_error`` (m, the largest distance of a link from its place on the verified joint
-    path in the step, 0 under kinematic control) with ``tracking_bound_exceeded`` (the guarantee is void:
-    the env also warns :class:`~safeshield_env.robot.tracking.TrackingBoundExceeded`).
+    path in the step, 0 under kinematic control) with ``tracking_bound_exceeded`` (the
+    guarantee is void: the env also warns
+    :class:`~safeshield_env.robot.tracking.TrackingBoundExceeded`).
 
     Under ``robot.control: dynamic`` the verification inflates every link capsule (and the EE
     ball) by what ``robot.tracking_bound`` lets the link move, and checks the rest pose after

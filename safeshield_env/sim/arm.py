@@ -7,8 +7,9 @@ shield predicts the arm with; PyBullet's own inverse kinematics is not used), ei
 PyBullet's physics (``control: dynamic``): joint torques at every physics step from computed
 torque control, ``tau = ID(q, qdot, qdd_ref + Kp (q_ref - q) + Kd (qdot_ref - qdot)) + b qdot``
 with ``ID`` PyBullet's inverse dynamics of the same URDF (:meth:`Simulation.inverse_dynamics`)
-and ``b`` the URDF's joint damping, clipped to the URDF's effort limits. The arm then lags its path by a bounded tracking error
-(:mod:`safeshield_env.robot.tracking`), which the shield inflates every link by.
+and ``b`` the URDF's joint damping, clipped to the URDF's effort limits. The arm then lags its
+path by a bounded tracking error (:mod:`safeshield_env.robot.tracking`), which the shield
+inflates every link by.
 """
 
 from __future__ import annotations
@@ -80,12 +81,16 @@ class Arm:
         self.q = self.home.copy()
         sim.reset_joints(self.body, self.joints, self.q, None)
         self._zero_qdd = np.zeros(len(self.dofs))
+        #: Every movable joint's (angles, velocities) as :meth:`joint_state` last read them
+        #: after a physics step (the next :meth:`track` starts from them); None: read anew.
+        self._state: tuple[np.ndarray, np.ndarray] | None = None
 
     def reset(self, pos: np.ndarray) -> None:
         """Place the arm at rest with its EE at ``pos`` (the controller's converged pose from
         home)."""
         self.q = self.model.controller.solve(np.asarray(pos, dtype=float))
         self.sim.reset_joints(self.body, self.joints, self.q, None)
+        self._state = None
 
     def drive(self, q: np.ndarray, qdot: np.ndarray) -> None:
         """Set the joint angles ``q`` and velocities ``qdot`` exactly (``control:
@@ -96,7 +101,8 @@ class Arm:
         """Joint torques of the computed-torque law (module docstring) toward the reference
         ``q_ref``, ``qdot_ref``, ``qddot_ref`` at the arm's measured state, applied during the
         next physics step (``control: dynamic``)."""
-        q_all, qd_all = self.sim.joint_states(self.body, self.dofs)
+        state, self._state = self._state, None
+        q_all, qd_all = state if state is not None else self.sim.joint_states(self.body, self.dofs)
         idx = self._arm_dofs
         q, qd = q_all[idx], qd_all[idx]
         qdd = self._zero_qdd.copy()
@@ -106,8 +112,11 @@ class Arm:
         self.sim.torque_control(self.body, self.joints, tau.tolist())
 
     def joint_state(self) -> tuple[np.ndarray, np.ndarray]:
-        """Measured joint angles (rad) and velocities (rad/s) of the arm joints."""
-        return self.sim.joint_states(self.body, self.joints)
+        """Measured joint angles (rad) and velocities (rad/s) of the arm joints (call it after
+        each physics step of ``control: dynamic``: the next :meth:`track` reuses the read)."""
+        self._state = self.sim.joint_states(self.body, self.dofs)
+        idx = self._arm_dofs
+        return self._state[0][idx], self._state[1][idx]
 
     def ee_state(self) -> tuple[np.ndarray, np.ndarray]:
         """Measured EE position and linear velocity from the simulation."""

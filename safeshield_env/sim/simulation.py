@@ -276,9 +276,7 @@ class Simulation:
     def disable_motors(self, body: int, joints: Sequence[int]) -> None:
         """Switch off PyBullet's default joint velocity motors (they brake every joint with
         a large force until disabled), so that :meth:`torque_control` alone drives them."""
-        self._motor_array(
-            body, list(joints), pybullet.VELOCITY_CONTROL, forces=[0.0] * len(joints)
-        )
+        self._motor_array(body, list(joints), pybullet.VELOCITY_CONTROL, forces=[0.0] * len(joints))
 
     def torque_control(self, body: int, joints: Sequence[int], torques: Sequence[float]) -> None:
         """Joint torques (N m) applied during the next :meth:`step` (motors disabled first,
