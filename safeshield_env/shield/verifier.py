@@ -199,9 +199,12 @@ class Verifier:
     3. the segment between two true joints lies in the convex hull of their spheres, inside the
        part capsule of every model; inflated, the part's surface stays inside it;
     4. every robot link stays inside its step's enclosure (:mod:`safeshield_env.robot.swept`;
-       the EE ball inside its Prop.-1 capsule for ``robot_model: ee``);
+       the EE ball inside its Prop.-1 capsule for ``robot_model: ee``), grown by
+       ``tracking_bound`` when the real arm is only within that of the predicted path
+       (``control: dynamic``, the bound checked online by the env);
     5. so a robot capsule that misses one model's part capsule misses the part, and the plan
-       ends at rest (Def. 2): no contact while moving.
+       ends at rest (Def. 2), or, with ``settle_time``, moves after its stop only within the
+       bound of its rest pose for that long, which is checked too: no contact while moving.
 
     So the wrapper must verify the input the env will actually execute (after any saturation),
     from the env's current joints, pass ``now`` and the stamps on one clock, and keep ``dy`` at
