@@ -91,6 +91,8 @@ class Arm:
         self.q = self.model.controller.solve(np.asarray(pos, dtype=float))
         self.sim.reset_joints(self.body, self.joints, self.q, None)
         self._state = None
+        if self.config.control == "dynamic":  # torques only, whatever a restore left
+            self.sim.disable_motors(self.body, self.joints)
 
     def drive(self, q: np.ndarray, qdot: np.ndarray) -> None:
         """Set the joint angles ``q`` and velocities ``qdot`` exactly (``control:
