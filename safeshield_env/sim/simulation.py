@@ -110,7 +110,9 @@ class Simulation:
             raise SafeShieldError("could not connect to the PyBullet physics server")
         cid = self._id
         # Hot-path functions with the client bound once (see the module notes).
-        self._reset_joint = functools.partial(pybullet.resetJointState, physicsClientId=cid)
+        self._reset_joints = functools.partial(
+            pybullet.resetJointStatesMultiDof, physicsClientId=cid
+        )
         self._reset_base = functools.partial(
             pybullet.resetBasePositionAndOrientation, physicsClientId=cid
         )
@@ -237,14 +239,11 @@ class Simulation:
     def reset_joints(
         self, body: int, joints: Sequence[int], q: Sequence[float], qdot: Sequence[float] | None
     ) -> None:
-        """Set joint angles (and velocities, default 0) exactly, without dynamics."""
-        reset = self._reset_joint
-        if qdot is None:
-            for j, qj in zip(joints, q):
-                reset(body, j, float(qj), 0.0)
-        else:
-            for j, qj, vj in zip(joints, q, qdot):
-                reset(body, j, float(qj), float(vj))
+        """Set joint angles (and velocities, default 0) exactly, without dynamics (one call
+        for all joints: a call per joint costs ~20 us each, the env's largest cost)."""
+        targets = [[float(qj)] for qj in q]
+        vels = [[0.0]] * len(targets) if qdot is None else [[float(vj)] for vj in qdot]
+        self._reset_joints(body, list(joints), targets, vels)
 
     def reset_multidof_joints(
         self, body: int, joints: Sequence[int], targets: Sequence[Sequence[float]]
