@@ -24,6 +24,22 @@ computed-torque law.
 
 The env's own online check is disabled here (huge bound) so that the error seen is not capped.
 Last line: one JSON object per robot.
+
+Measured (4 episodes x 300 steps, seed 0, loaded 2-core machine; link error max m / settle s):
+
+=========================================  ===============  ===============
+law, physics rate                          Panda            iiwa
+=========================================  ===============  ===============
+computed torque w = 30, 240 Hz             0.0177 / 0.20    0.0039 / 0.20
+computed torque w = 60, 240 Hz             0.0089 / 0.19    0.0025 / 0.14
+computed torque w = 120, 240 Hz (chosen)   0.0064 / 0.10    0.0019 / 0.075
+computed torque w = 120, 480 Hz            0.0073 / 0.09    0.0012 / 0.06
+stiff joint control (motors), 240 Hz       0.0116 / 0.11    0.0044 / 0.04
+=========================================  ===============  ===============
+
+480 Hz costs 1.6-2x the wall time and does not track the Panda better (its errors come from
+the URDF's effort limits, not the rate); w = 240 at 240 Hz is unstable. The long run behind
+:data:`~safeshield_env.robot.config.DYNAMIC_TRACKING`: ``--episodes 100 --steps 600 --seed 1``.
 """
 
 from __future__ import annotations
