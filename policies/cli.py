@@ -252,6 +252,12 @@ def _add_reproduce(sub) -> None:
         help="shield preset of C1-C3 (a name under configs/shield or a YAML path); not given: "
         "the config's",
     )
+    p.add_argument(
+        "--control",
+        choices=("kinematic", "dynamic"),
+        default=None,
+        help="robot.control; not given: the config's (kinematic)",
+    )
     p.add_argument("--resume", action="store_true", help="skip cells already in <out>/cells")
     p.add_argument(
         "--video", action="store_true", help=VIDEO_HELP.format("<out>/videos/<L>_<C>_s<seed>.mp4")
@@ -276,8 +282,12 @@ def _reproduce(args: argparse.Namespace) -> int:
     env = dict(cfg.env)
     if args.demos:
         env["demos"] = args.demos
-    if args.robot:
-        env["robot"] = args.robot
+    robot = {k: v for k, v in (("name", args.robot), ("control", args.control)) if v}
+    if robot:
+        env_robot = env.get("robot") or {}
+        if isinstance(env_robot, str):
+            env_robot = {"name": env_robot}
+        env["robot"] = {**env_robot, **robot}
     cfg = dataclasses.replace(cfg, env=env)
     if args.video:
         check_experiment(cfg)  # a bad letter or motion first, as one line

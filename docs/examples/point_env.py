@@ -24,7 +24,8 @@ class PointEnv(gym.Env):
     """A ball of radius 5 cm flies from ``start`` towards ``goal``; a person's straight arm
     (0.3 m upper arm and forearm, along x at height 1 m) reaches across the straight line
     between them and back. Observation: ball position and velocity, then ``shield_active``
-    (last slot, set by the shield through :meth:`set_shield_status`). Action: acceleration in [-1, 1]^3, times ``a_max``."""
+    (last slot, set by the shield through :meth:`set_shield_status`). Action: acceleration in
+    [-1, 1]^3, times ``a_max``."""
 
     metadata = {"render_modes": []}
 

@@ -217,8 +217,9 @@ def warm_up(policy: HSMMMPCPolicy, env: Any, seed: int = 0, steps: int = 40) -> 
     policy.step_times.clear()
     for times in policy.timings.values():
         times.clear()
-    if isinstance(env, ShieldWrapper):
-        env.verify_times_ns.clear()
+    shield = shield_of(env)
+    if shield is not None:
+        shield.verify_times_ns.clear()
 
 
 def run_cell(

@@ -3,6 +3,7 @@ arm draws a letter beside a motion-captured human) and ``SafeShield/Reach-v1``."
 
 from __future__ import annotations
 
+import warnings
 from typing import Any
 
 import gymnasium as gym
@@ -16,6 +17,7 @@ from safeshield_env.human.loaders import load_motion
 from safeshield_env.human.motion import ARM, HumanMotion, PlacementJitter, place
 from safeshield_env.human.sensor import Measurement, Sensor, SensorConfig
 from safeshield_env.robot import DoubleIntegrator, RobotConfig, RobotModel, saturate
+from safeshield_env.robot.tracking import TrackingBoundExceeded, TrackingMonitor
 from safeshield_env.sim.arm import Arm
 from safeshield_env.sim.camera import Camera
 from safeshield_env.sim.human_body import HumanBody
@@ -29,8 +31,6 @@ from safeshield_env.task.reach import GOAL_SIZE, Reach
 #: 1 mm/s at the links' ~1 m reach). Kinematic control moves the joints only while the command
 #: does, so there the arm is either exactly still or moving.
 MOVING_JOINT_SPEED = 1e-3
-#: Physics steps at reset for the arm to settle under gravity before the episode starts.
-SETTLE_STEPS = 48
 #: Bound of every observation slot.
 OBS_BOUND = 1e3
 
@@ -134,6 +134,15 @@ class DrawLetterEnv(gym.Env):
                                 reference (not at reset)
     ``drawing_error``           ``draw_letter``: the drawing error so far (m, not at reset)
     ``distance``                ``reach``: commanded EE to the target (m, not at reset)
+    ``link_tracking_error``     largest distance (m) of a link from its place on the verified
+                                joint path over the step's physics steps (0 under ``control:
+                                kinematic``); ``joint_tracking_error`` the same in joint
+                                space (rad, the largest joint's)
+    ``tracking_bound_exceeded`` whether, on one of them, the former exceeded
+                                ``robot.tracking_bound``
+                                or the arm moved after ``robot.settle_time`` at rest: the
+                                shield's guarantee is void (warns :class:`~safeshield_env.
+                                robot.tracking.TrackingBoundExceeded` the first time)
     ``shield``                  added by :class:`~safeshield_env.shield.ShieldWrapper`
     ==========================  ===========================================================
 
@@ -243,6 +252,13 @@ class DrawLetterEnv(gym.Env):
             # Reach's target moves every reset: only a drawing task's path is drawn.
             path = self.ref[:, :3] if isinstance(self.task, DrawLetter) else np.zeros((0, 3))
             add_scenery(self.sim, path, floor_z=floor)
+        #: The online check of ``control: dynamic``'s tracking bound and settle time.
+        self.tracking = TrackingMonitor(
+            self.robot_model, *self.cfg.robot.tracking(), MOVING_JOINT_SPEED
+        )
+        self._qdot_ref = np.zeros(self.robot_model.dof)  # the path's joint velocity
+        self._no_qdd = np.zeros(self.robot_model.dof)
+        self._bound_warned = False
         self._robot_view = _RobotView(self)
         # Restoring a snapshot makes every reset start from bit-identical physics (solver warm
         # starts included), which resetting the joints alone does not.
@@ -357,9 +373,9 @@ class DrawLetterEnv(gym.Env):
         start = self.task.reset(self.np_random)
         self.sim.restore(self._snapshot)
         self.arm.reset(start)
-        if self.cfg.robot.control == "dynamic":
-            for _ in range(SETTLE_STEPS):  # let the position controllers take the arm's weight
-                self.sim.step()
+        self.tracking.reset()
+        self._qdot_ref = np.zeros(self.robot_model.dof)
+        self._bound_warned = False
         self.integrator.reset(start)
         self.time = 0.0
         self.step_count = 0
@@ -427,15 +443,21 @@ class DrawLetterEnv(gym.Env):
             q_end = self.robot_model.controller.step(q_prev, self.integrator.at(u, self.dt)[0])
             qdot = (q_end - q_prev) / self.dt
         moving = bool(np.any(q_end != q_prev))
+        if not kinematic:
+            self.tracking.begin_step()
+            # the path's velocity jump at the step's start, made over its first physics step
+            qdd_first = (qdot - self._qdot_ref) / h
+            self._qdot_ref = qdot
         for i in range(1, n + 1):
-            if not hold or (kinematic and i == 1):
-                q_i = q_end if i == n else q_prev + (q_end - q_prev) * (i / n)
-                self.arm.drive(q_i, qdot, kinematic)
+            q_i = q_end if i == n else q_prev + (q_end - q_prev) * (i / n)
+            if kinematic and (not hold or i == 1):
+                self.arm.drive(q_i, qdot)
             if self.human is not None:
                 self.human.set_pose(centres[i - 1], quats[i - 1])
             if not kinematic:
-                self.sim.step()
-                moving = bool(np.max(np.abs(self.arm.joint_speeds())) > MOVING_JOINT_SPEED)
+                q_from = q_prev + (q_end - q_prev) * ((i - 1) / n)
+                qdd = qdd_first if i == 1 else self._no_qdd
+                moving = self._dynamic_substep(q_from, qdot, qdd, q_i, hold, h)
             if self.human is not None and not contact and moving and self.human.in_contact():
                 contact = True
         self.arm.q = q_end
@@ -466,6 +488,33 @@ class DrawLetterEnv(gym.Env):
             bool(truncated),
             self._info(obs, cost=1.0 if contact else 0.0, success=success),
         )
+
+    def _dynamic_substep(
+        self,
+        q_from: np.ndarray,
+        qdot: np.ndarray,
+        qddot: np.ndarray,
+        q_to: np.ndarray,
+        hold: bool,
+        h: float,
+    ) -> bool:
+        """One physics step of ``control: dynamic``: torques toward the path point ``q_from``
+        (velocity ``qdot``, feed-forward ``qddot``), the step, and the tracking check against
+        the next path point ``q_to``. Returns whether the arm moves."""
+        self.arm.track(q_from, qdot, qddot)
+        self.sim.step()
+        q, qd = self.arm.joint_state()
+        if not self.tracking.check(q_to, q, qd, hold, h) and not self._bound_warned:
+            self._bound_warned = True
+            warnings.warn(
+                f"robot.tracking_bound exceeded at t = {self.time:.4f} s (a link "
+                f"{self.tracking.step_error:.4g} m from its path > {self.tracking.bound:.4g}, "
+                f"or motion after settle_time {self.tracking.settle_time} s): the shield's "
+                "guarantee does not hold from here",
+                TrackingBoundExceeded,
+                stacklevel=3,
+            )
+        return bool(np.max(np.abs(qd)) > MOVING_JOINT_SPEED)
 
     def _obs(self) -> np.ndarray | dict[str, np.ndarray]:
         flat = self._flat_obs()
@@ -518,6 +567,10 @@ class DrawLetterEnv(gym.Env):
             "time": float(self.time),
             # commanded (integrator) vs measured EE: the arm's tracking error
             "ee_tracking_error": float(np.linalg.norm(x_m - self.integrator.x)),
+            # the arm vs its verified joint path (control: dynamic; 0 for kinematic)
+            "link_tracking_error": float(self.tracking.step_error),
+            "joint_tracking_error": float(self.tracking.step_joint_error),
+            "tracking_bound_exceeded": bool(self.tracking.step_exceeded),
         }
         info.update(self.task.info())
         return info

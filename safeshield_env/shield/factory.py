@@ -14,6 +14,7 @@ sees every truncation. :func:`make_env` is ``gym.make`` of the matching id, noth
 from __future__ import annotations
 
 import inspect
+import warnings
 from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
@@ -89,10 +90,19 @@ def make_env(
         known = sorted(set(SHIELDED_IDS) | shielded_ids)
         raise ConfigError(f"env_id: unknown id {env_id!r}; known: {known}")
     if env_id in shielded_ids:
-        return gym.make(env_id, **({} if options is None else {"shield": options}), **env_kwargs)
+        return _gym_make(env_id, **({} if options is None else {"shield": options}), **env_kwargs)
     if options is None:
-        return gym.make(env_id, **env_kwargs)
-    return gym.make(SHIELDED_IDS[env_id], shield=options, **env_kwargs)
+        return _gym_make(env_id, **env_kwargs)
+    return _gym_make(SHIELDED_IDS[env_id], shield=options, **env_kwargs)
+
+
+def _gym_make(env_id: str, **kwargs: Any) -> gym.Env:
+    """``gym.make`` without Gymnasium's "out of date" notice for a v0 id: v0 is kept on
+    purpose (the shipped agents and the paper's experiment use it), so jobs that ask for it
+    by name should not print a deprecation on every env they build."""
+    with warnings.catch_warnings():
+        warnings.filterwarnings("ignore", message=r".*is out of date", category=DeprecationWarning)
+        return gym.make(env_id, **kwargs)
 
 
 def make_base(shield: Mapping[str, Any] | bool | None = None, **env_kwargs: Any) -> DrawLetterEnv:
