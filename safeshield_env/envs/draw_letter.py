@@ -301,7 +301,7 @@ class DrawLetterEnv(gym.Env):
         contact = False
         q_prev = self.arm.q
         if self.human is not None:
-            centres, quats, _ = self.human.poses(self.time + h * np.arange(1, n + 1))
+            body_poses = self.human.poses(self.time + h * np.arange(1, n + 1))
         # Commanded to stay at rest: the joints stay exactly where they are (the shield's plans
         # end at rest, and a robot at rest is safe by definition).
         hold = not (np.any(u) or np.any(self.integrator.v))
@@ -319,7 +319,7 @@ class DrawLetterEnv(gym.Env):
                 q_i = q_end if i == n else q_prev + (q_end - q_prev) * (i / n)
                 self.arm.drive(q_i, qdot, kinematic)
             if self.human is not None:
-                self.human.set_pose(centres[i - 1], quats[i - 1])
+                self.human.set_pose(body_poses, i - 1)
             if not kinematic:
                 self.sim.step()
                 moving = bool(np.max(np.abs(self.arm.joint_speeds())) > MOVING_JOINT_SPEED)
