@@ -130,10 +130,9 @@ class _Contacts:
         if not step.info["cost"]:  # cost: a contact while the joints moved
             return
         links, parts = set(), set()
-        for part, body in zip(base.human.parts, base.human.bodies):
-            for pt in base.sim.closest_points(base.arm.body, body, 0.005):
-                links.add(int(pt.link_a))  # PyBullet link index (-1: the base)
-                parts.add(part.name)
+        for part, pt in base.human.closest_points(0.005):
+            links.add(int(pt.link_a))  # PyBullet link index (-1: the base)
+            parts.add(part.name)
         self.steps.append({"step": step.t, "links": sorted(links), "parts": sorted(parts)})
 
 

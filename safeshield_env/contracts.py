@@ -66,8 +66,8 @@ class MotionSource(Protocol):
     names : tuple of str
         Keypoint names, the row order of :meth:`positions_many`.
     keypoints : mapping of str to ndarray, shape (T, 3)
-        Sample poses of every keypoint: the env sizes the body's collision capsules (bone
-        lengths) from them.
+        Sample poses of every keypoint (the env poses the body's collision capsules from the
+        keypoints of each instant, not from these).
     """
 
     source: str

@@ -93,17 +93,15 @@ def test_adversary_within_bounds_and_inside_the_model(unshielded, adversary, str
     adversary.strategies = (strategy,)
     env = unshielded
     tracking = TrackingController(env.cfg.robot.a_max)
-    sim = env.sim
     for seed in (0, 1):
         obs, _ = env.reset(seed=seed)
         gap = np.inf  # the trunk, head and other arm to the robot
         aim = np.inf  # the wrist to the attacked robot link's box centre (elbow strategy)
         for _ in range(60):  # 1 s: enough for the elbow chase at the 2 m/s speed bound
             obs, *_ = env.step(tracking(obs))
-            for part, body in zip(env.human.parts, env.human.bodies):
+            for part, pt in env.human.closest_points(0.2):
                 if part.name not in ("forearm", "upper_arm"):
-                    for pt in sim.closest_points(env.arm.body, body, 0.2):
-                        gap = min(gap, pt.distance)
+                    gap = min(gap, pt.distance)
             lo, hi = env.arm.link_boxes()[adversary.target_link + 1]
             centre = 0.5 * (np.asarray(lo) + np.asarray(hi))
             wrist = adversary.positions(env.time, ("wrist",))[0]
@@ -139,12 +137,6 @@ def test_adversary_within_bounds_and_inside_the_model(unshielded, adversary, str
         assert upper.min() >= UPPER_ARM - (0.205 - 0.05)
         assert upper.max() <= UPPER_ARM + 0.1
         assert pos[:, :, 2].min() > 0.0  # above the floor
-
-
-def test_adversary_nominal_pose_sets_the_capsule_lengths(unshielded):
-    lengths = dict(zip([p.name for p in unshielded.human.parts], unshielded.human.lengths))
-    assert lengths["forearm"] == pytest.approx(FOREARM - FOREARM_SLACK + 0.15)
-    assert lengths["upper_arm"] == pytest.approx(UPPER_ARM)
 
 
 def test_adversary_queries_are_consistent(unshielded, adversary):

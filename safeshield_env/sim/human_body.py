@@ -10,10 +10,11 @@ model by construction, whatever the motion source does to bone lengths.
 
 PyBullet's collision shapes cannot change length, so each part owns a *ladder* of fixed
 capsules, all created with the body (so that a physics snapshot taken after construction
-restores every reset bit-identically): rung ``k`` holds two capsules of length
-``l_k = MIN_PIECE * 2**k``. A part of length ``L`` with ``l_k <= L < 2 l_k`` is covered exactly
-by rung ``k``'s two pieces, one anchored at each end: each lies inside the segment (``l_k <=
-L``) and together they cover it (``2 l_k > L``). Below the smallest rung two spheres at the ends
+restores every reset bit-identically): rung ``k`` is one body holding two capsules of length
+``l_k = MIN_PIECE * 2**k``, the second sliding along the first's axis on a prismatic joint (so
+one closest-point query covers the part). A part of length ``L`` with ``l_k <= L < 2 l_k`` is
+covered exactly by rung ``k``'s two pieces, one anchored at each end: each lies inside the
+segment (``l_k <= L``) and together they cover it (``2 l_k > L``). Below the smallest rung two spheres at the ends
 stand in (the segment between them, shorter than ``MIN_PIECE``, is covered up to
 ``MIN_PIECE**2 / (8 r)``, under 0.3 mm). Parts longer than twice the largest rung (5.12 m) keep
 the two longest pieces at their ends, still inside the segment. The pieces not in use are parked
@@ -37,7 +38,8 @@ MIN_PIECE = 0.01
 #: Number of rungs: 0.01 m to 2.56 m.
 RUNGS = 9
 #: Where unused pieces wait (the position every body is created at).
-PARK = (0.0, 0.0, -5.0)
+PARK = [0.0, 0.0, -5.0]
+IDENTITY = [0.0, 0.0, 0.0, 1.0]
 
 
 def quats_z_to(d: np.ndarray) -> np.ndarray:
@@ -55,13 +57,9 @@ def rung_of(length: np.ndarray) -> np.ndarray:
     """The ladder rung (int array) covering parts of ``length`` m: the ``k`` with
     ``MIN_PIECE 2**k <= length < MIN_PIECE 2**(k+1)``, clipped to the ladder; -1 (two spheres)
     below ``MIN_PIECE``."""
-    length = np.asarray(length, dtype=float)
-    with np.errstate(divide="ignore"):
-        k = np.floor(np.log2(np.maximum(length, 1e-300) / MIN_PIECE)).astype(np.int64)
-    # log2's rounding at a power of two: make l_k <= L (inside) and L < 2 l_k (covering) exact
-    k = np.where(MIN_PIECE * np.exp2(k) > length, k - 1, k)
-    k = np.where(MIN_PIECE * np.exp2(k + 1) <= length, k + 1, k)
-    return np.clip(k, -1, RUNGS - 1)
+    # frexp: x = m 2**e with m in [0.5, 1), so floor(log2 x) = e - 1 exactly (no log rounding)
+    _, e = np.frexp(np.asarray(length, dtype=float) / MIN_PIECE)
+    return np.clip(e - 1, -1, RUNGS - 1)
 
 
 @dataclass(frozen=True)
@@ -75,16 +73,29 @@ class BodyPoses:
         extension).
     rungs : ndarray of int, shape (N, P)
         The ladder rung in use (-1: the two end spheres).
-    centres : ndarray, shape (N, P, 2, 3)
-        Centres of the two pieces (anchored at the segment's first and far end).
+    starts : ndarray, shape (N, P, 3)
+        Centre of the piece anchored at the segment's first end.
+    slides : ndarray, shape (N, P)
+        Distance (m) from it to the centre of the piece anchored at the far end.
     quats : ndarray, shape (N, P, 4)
         Orientation of both pieces (+z along the segment).
     """
 
     segments: np.ndarray
     rungs: np.ndarray
-    centres: np.ndarray
+    starts: np.ndarray
+    slides: np.ndarray
     quats: np.ndarray
+
+    def __post_init__(self) -> None:
+        # plain lists once for all rows: the per-substep loop passes them to PyBullet as they are
+        rows = (
+            self.rungs.tolist(),
+            self.starts.tolist(),
+            self.quats.tolist(),
+            self.slides.tolist(),
+        )
+        object.__setattr__(self, "_rows", rows)
 
 
 class HumanBody:
@@ -116,32 +127,28 @@ class HumanBody:
         self._ia = np.array([names.index(s.a) for s in self.parts], dtype=int)
         self._ib = np.array([names.index(s.b) for s in self.parts], dtype=int)
         self._ext = np.array([s.extend for s in self.parts])
-        self._piece_half = 0.5 * MIN_PIECE * np.exp2(np.arange(RUNGS))  # (R,)
-        #: Per part, per rung + 1 (index 0: the end spheres), the two pieces' body ids (a
-        #: one-keypoint part, the head, has one sphere, twice).
-        self._ladder: list[list[tuple[int, int]]] = []
+        self._piece = MIN_PIECE * np.exp2(np.arange(RUNGS))  # (R,)
+        #: Per part, per rung + 1 (index 0: the end spheres), the body holding both pieces
+        #: (:meth:`Simulation.add_shape_pair`); a one-keypoint part (the head) has one sphere.
+        self._ladder: list[list[int]] = []
         for spec in self.parts:
             if spec.a == spec.b and spec.extend == 0.0:
-                ball = sim.add_shape("sphere", spec.radius)
-                self._ladder.append([(ball, ball)])
+                self._ladder.append([sim.add_shape("sphere", spec.radius)])
                 continue
-            rungs = [(sim.add_shape("sphere", spec.radius), sim.add_shape("sphere", spec.radius))]
-            for k in range(RUNGS):
-                length = MIN_PIECE * 2.0**k
-                rungs.append(tuple(sim.add_shape("capsule", spec.radius, length) for _ in "ab"))
+            rungs = [sim.add_shape_pair("sphere", spec.radius)]
+            rungs += [sim.add_shape_pair("capsule", spec.radius, p) for p in self._piece]
             self._ladder.append(rungs)
-        self._single = np.array([len(r) == 1 for r in self._ladder])
+        self._single = [len(r) == 1 for r in self._ladder]
+        self._single_mask = np.array(self._single)
         for rungs in self._ladder:
-            for pair in rungs:
-                for body in set(pair):
-                    sim.disable_collisions(robot_body, body)
+            for body in rungs:
+                sim.disable_collisions(robot_body, body)
         self.robot_body = robot_body
         # Rung in use per part (-1: spheres). Every piece starts parked (as in a snapshot taken
         # after construction), so parking the previous rung on a change is always consistent.
-        self._active = np.full(len(self.parts), -1)
-        self._bodies = [rungs[0][0] for rungs in self._ladder]
+        self._active = [-1] * len(self.parts)
+        self._bodies = [rungs[0] for rungs in self._ladder]
         self.segments = np.zeros((len(self.parts), 2, 3))
-        self._park = np.tile(PARK, (2, 1))
 
     def poses(self, times: np.ndarray) -> BodyPoses:
         """The parts' segments and pieces at the env ``times`` (one spline evaluation)."""
@@ -153,29 +160,30 @@ class HumanBody:
         u[n[..., 0] <= 1e-9] = (0.0, 0.0, 1.0)
         b = b + u * self._ext[:, None]
         length = n[..., 0] + self._ext
-        rungs = np.where(self._single, -1, rung_of(length))
-        half = np.where(rungs >= 0, self._piece_half[np.maximum(rungs, 0)], 0.0)[..., None]
-        centres = np.stack([a + u * half, b - u * half], axis=-2)
-        return BodyPoses(np.stack([a, b], axis=-2), rungs, centres, quats_z_to(u))
+        rungs = np.where(self._single_mask, -1, rung_of(length))
+        piece = np.where(rungs >= 0, self._piece[np.maximum(rungs, 0)], 0.0)
+        return BodyPoses(
+            segments=np.stack([a, b], axis=-2),
+            rungs=rungs,
+            starts=a + u * (0.5 * piece)[..., None],
+            slides=np.maximum(length - piece, 0.0),
+            quats=quats_z_to(u),
+        )
 
     def set_pose(self, poses: BodyPoses, i: int = 0) -> None:
         """Move the pieces to row ``i`` of :meth:`poses`, parking the rungs that go out of use."""
-        rungs = poses.rungs[i]
-        centres, quats = poses.centres[i], poses.quats[i]
-        move = self.sim.set_base_poses
-        bodies = []
-        for p, (ladder, k) in enumerate(zip(self._ladder, rungs.tolist())):
-            if self._single[p]:
-                move([ladder[0][0]], centres[p, :1], quats[p : p + 1])
-                bodies.append(ladder[0][0])
+        rungs, starts, quats, slides = (rows[i] for rows in poses._rows)  # type: ignore[attr-defined]
+        sim, active, ladder, single = self.sim, self._active, self._ladder, self._single
+        bodies = self._bodies
+        for p, k in enumerate(rungs):
+            if single[p]:
+                sim.place(ladder[p][0], starts[p], quats[p])
                 continue
-            if k != self._active[p]:
-                move(ladder[self._active[p] + 1], self._park)
-                self._active[p] = k
-            pair = ladder[k + 1]
-            move(pair, centres[p], np.stack([quats[p], quats[p]]))
-            bodies.extend(pair)
-        self._bodies = bodies
+            if k != active[p]:
+                sim.place(ladder[p][active[p] + 1], PARK, IDENTITY)
+                active[p] = k
+                bodies[p] = ladder[p][k + 1]
+            sim.place_pair(bodies[p], starts[p], quats[p], slides[p])
         self.segments = poses.segments[i]
 
     def update(self, time: float) -> np.ndarray:
@@ -184,13 +192,12 @@ class HumanBody:
         return self.segments
 
     def active_bodies(self) -> list[tuple[PartSpec, int]]:
-        """The pieces in use now, as ``(part, PyBullet body id)`` pairs (two per part, one for
-        the head)."""
-        out = []
-        for p, (spec, ladder) in enumerate(zip(self.parts, self._ladder)):
-            pair = ladder[0] if self._single[p] else ladder[self._active[p] + 1]
-            out.extend((spec, body) for body in dict.fromkeys(pair))
-        return out
+        """The bodies in use now, one per part (holding its two pieces), as ``(part, PyBullet
+        body id)`` pairs."""
+        return [
+            (spec, ladder[0] if single else ladder[k + 1])
+            for spec, ladder, single, k in zip(self.parts, self._ladder, self._single, self._active)
+        ]
 
     def closest_points(self, max_distance: float) -> list[tuple[PartSpec, ContactPoint]]:
         """Robot-human closest-point pairs within ``max_distance`` (m), with the human part."""

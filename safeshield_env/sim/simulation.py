@@ -202,11 +202,66 @@ class Simulation:
             0.0, col if collide else -1, vis, basePosition=[0.0, 0.0, -5.0], physicsClientId=cid
         )
 
+    def add_shape_pair(
+        self,
+        kind: str,
+        radius: float,
+        length: float = 0.0,
+        rgba: Sequence[float] = (0.9, 0.3, 0.3, 1.0),
+    ) -> int:
+        """Two equal static shapes (``"sphere"`` or ``"capsule"`` along the local z) in one body:
+        the base, and a link that slides along the base's z axis (a prismatic joint, moved with
+        :meth:`set_pair_poses`), so one closest-point query covers both; placed out of the way."""
+        cid = self._id
+        if kind == "sphere":
+            geom, size = pybullet.GEOM_SPHERE, {"radius": radius}
+            vsize = size
+        elif kind == "capsule":
+            geom, size = pybullet.GEOM_CAPSULE, {"radius": radius, "height": length}
+            vsize = {"radius": radius, "length": length}
+        else:
+            raise ValueError(f"shape kind must be 'sphere' or 'capsule', got {kind!r}")
+        col = [pybullet.createCollisionShape(geom, physicsClientId=cid, **size) for _ in "ab"]
+        vis = [
+            pybullet.createVisualShape(geom, rgbaColor=list(rgba), physicsClientId=cid, **vsize)
+            for _ in "ab"
+        ]
+        return pybullet.createMultiBody(
+            0.0,
+            col[0],
+            vis[0],
+            basePosition=[0.0, 0.0, -5.0],
+            linkMasses=[0.0],
+            linkCollisionShapeIndices=[col[1]],
+            linkVisualShapeIndices=[vis[1]],
+            linkPositions=[[0.0, 0.0, 0.0]],
+            linkOrientations=[[0.0, 0.0, 0.0, 1.0]],
+            linkInertialFramePositions=[[0.0, 0.0, 0.0]],
+            linkInertialFrameOrientations=[[0.0, 0.0, 0.0, 1.0]],
+            linkParentIndices=[0],
+            linkJointTypes=[pybullet.JOINT_PRISMATIC],
+            linkJointAxis=[[0.0, 0.0, 1.0]],
+            physicsClientId=cid,
+        )
+
+    def place(self, body: int, position: list, quat: list) -> None:
+        """Move one body's base (``position``: 3 floats, ``quat``: ``x, y, z, w``)."""
+        self._reset_base(body, position, quat)
+
+    def place_pair(self, body: int, position: list, quat: list, slide: float) -> None:
+        """Place an :meth:`add_shape_pair` body: its base at ``position`` with orientation
+        ``quat`` (``x, y, z, w``), the second shape ``slide`` m further along the base's z."""
+        self._reset_base(body, position, quat)
+        self._reset_joint(body, 0, slide, 0.0)
+
     def disable_collisions(self, body_a: int, body_b: int) -> None:
-        """No dynamic collision between any link of ``body_a`` and ``body_b``'s base (contacts
+        """No dynamic collision between any link of ``body_a`` and any of ``body_b`` (contacts
         are *measured* with closest-point queries instead)."""
         for link in range(-1, self.num_joints(body_a)):
-            pybullet.setCollisionFilterPair(body_a, body_b, link, -1, 0, physicsClientId=self._id)
+            for link_b in range(-1, self.num_joints(body_b)):
+                pybullet.setCollisionFilterPair(
+                    body_a, body_b, link, link_b, 0, physicsClientId=self._id
+                )
 
     def num_joints(self, body: int) -> int:
         """Number of joints (= links besides the base) of ``body``."""

@@ -95,9 +95,13 @@ def bone_length_attack(
     if not 0.0 < short < long:
         raise SafeShieldError(f"bone_length_attack: need 0 < short < long, got {short}, {long}")
     if not (hold > 0.0 and slide > 0.0 and hold + slide < duration):
-        raise SafeShieldError("bone_length_attack: need hold, slide > 0 and hold + slide < duration")
+        raise SafeShieldError(
+            "bone_length_attack: need hold, slide > 0 and hold + slide < duration"
+        )
     if aim not in ("mean_body", "keypoints"):
-        raise SafeShieldError(f"bone_length_attack: aim must be mean_body or keypoints, got {aim!r}")
+        raise SafeShieldError(
+            f"bone_length_attack: aim must be mean_body or keypoints, got {aim!r}"
+        )
     m = attack.motion
     pose = {n: m.positions(0.0, (n,))[0] for n in m.names}
     u = _unit(pose["wrist"] - pose["elbow"])
