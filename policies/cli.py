@@ -339,17 +339,24 @@ def _motion_stats(args: argparse.Namespace) -> int:
     from safeshield_env.human.stats import motion_stats_report
     from safeshield_env.shield.config import ShieldConfig
 
+    from safeshield_env.human.loaders import load_motion
+    from safeshield_env.human.motion import place
+    from safeshield_env.shield.coverage import describe_coverage
+
     env = make_config(args.env_config, human_motion=args.spec)
-    bounds = {name: ShieldConfig.load(name).bounds() for name in args.shield or ["default"]}
+    presets = {name: ShieldConfig.load(name) for name in args.shield or ["default"]}
+    motion = load_motion(args.spec, cleaning=env.human_filter)
+    placement = None if args.raw else env.human_placement
     print(
         motion_stats_report(
-            args.spec,
-            placement=None if args.raw else env.human_placement,
-            bounds=bounds,
+            motion,
+            placement=placement,
+            bounds={name: cfg.bounds() for name, cfg in presets.items()},
             fmt="markdown" if args.markdown else "text",
-            cleaning=env.human_filter,
         )
     )
+    for name, cfg in presets.items():
+        print("\n" + describe_coverage(cfg, place(motion, placement).names, name))
     return 0
 
 

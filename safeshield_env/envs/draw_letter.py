@@ -166,7 +166,7 @@ class DrawLetterEnv(gym.Env):
         )
         #: The robot in numpy: kinematics, link capsules and the controller the arm follows
         #: (the shield predicts the arm with the same).
-        self.robot_model = RobotModel.load(self.cfg.robot.name)
+        self.robot_model = RobotModel.load(self.cfg.robot.name, dt=self.dt)
         self.arm = Arm(self.sim, self.cfg.robot, self.robot_model)
         self.human = (
             HumanBody(self.sim, self.motion, self.arm.body) if self.motion is not None else None

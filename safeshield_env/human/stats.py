@@ -26,10 +26,12 @@ from typing import Literal
 import numpy as np
 
 from safeshield_env.errors import ConfigError
+from safeshield_env.human.body import simulated_parts
 from safeshield_env.human.loaders import load_motion
 from safeshield_env.human.motion import HumanMotion, HumanPlacement, keypoint_class, place
 
 __all__ = [
+    "BoneStats",
     "BoundCheck",
     "Bounds",
     "Exceedance",
@@ -79,6 +81,33 @@ class KeypointStats:
 
 
 @dataclass(frozen=True)
+class BoneStats:
+    """Length (m) of one simulated part's bone (its two keypoints' distance) over the span.
+
+    The env's body is posed from the current keypoints, so a bone that changes length changes
+    the simulated part with it: the variation is information (a marker swap or a pose
+    estimator's jitter shows here), not a gap in the model.
+
+    Attributes
+    ----------
+    part : str
+        The part (:data:`~safeshield_env.human.body.PARTS`).
+    min, max, mean : float
+        Its length's extremes and mean, m.
+    """
+
+    part: str
+    min: float
+    max: float
+    mean: float
+
+    @property
+    def variation(self) -> float:
+        """``max - min``, m."""
+        return self.max - self.min
+
+
+@dataclass(frozen=True)
 class MotionStats:
     """:func:`motion_stats` of a motion.
 
@@ -98,6 +127,9 @@ class MotionStats:
         Uniform times the percentiles are taken over.
     speed, accel : ndarray, shape (N, K)
         Speed and acceleration magnitude on ``grid``, columns in ``keypoints`` order.
+    bones : dict of str to BoneStats
+        Bone lengths of the simulated parts with two keypoints (sampled on ``grid`` and at the
+        sample times).
     """
 
     source: str
@@ -108,6 +140,7 @@ class MotionStats:
     grid: np.ndarray = field(repr=False, compare=False)
     speed: np.ndarray = field(repr=False, compare=False)
     accel: np.ndarray = field(repr=False, compare=False)
+    bones: dict[str, BoneStats] = field(default_factory=dict)
 
 
 def motion_stats(
@@ -157,7 +190,19 @@ def motion_stats(
             t_accel_max=float(times[ia]),
             end_speed=0.0 if motion.loop else float(speed_all[-1, j]),
         )
-    return MotionStats(motion.source, (t0, t1), motion.loop, quantile, out, grid, speed, accel)
+    pos = motion.positions_many(times)
+    bones = {}
+    for part in simulated_parts(motion.names):
+        if part.a == part.b:
+            continue
+        ia, ib = motion.names.index(part.a), motion.names.index(part.b)
+        length = np.linalg.norm(pos[:, ib] - pos[:, ia], axis=-1)
+        bones[part.name] = BoneStats(
+            part.name, float(length.min()), float(length.max()), float(length.mean())
+        )
+    return MotionStats(
+        motion.source, (t0, t1), motion.loop, quantile, out, grid, speed, accel, bones
+    )
 
 
 @dataclass(frozen=True)
@@ -330,6 +375,15 @@ def format_stats(
         widths = [max(len(h), *(len(r[i]) for r in rows)) for i, h in enumerate(head)]
         lines = [title, "  ".join(h.ljust(w) for h, w in zip(head, widths))]
         lines += ["  ".join(c.ljust(w) for c, w in zip(r, widths)) for r in rows]
+    if stats.bones:
+        lines += [
+            "",
+            "bone lengths, m (the simulated body follows them; information, not a bound): "
+            + ", ".join(
+                f"{b.part} {b.min:.3g}-{b.max:.3g} (varies {b.variation:.3g})"
+                for b in stats.bones.values()
+            ),
+        ]
     for c in checks:
         verdict = "within all bounds" if c.ok else f"{len(c.exceedances)} bound(s) exceeded"
         lines += ["", f"{c.name}: {verdict}"] + [f"- {e.describe()}" for e in c.exceedances]

@@ -3,7 +3,8 @@ arrays the kernels take, for one arm from ``pybullet_data``."""
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+
+from dataclasses import dataclass, replace
 from functools import lru_cache
 
 import numpy as np
@@ -164,9 +165,15 @@ class RobotModel:
     capsule_arrays: CapsuleArrays
 
     @staticmethod
-    def load(name: str, controller: ControllerConfig | None = None) -> RobotModel:
+    def load(
+        name: str, controller: ControllerConfig | None = None, dt: float | None = None
+    ) -> RobotModel:
         """The model of a known arm (cached per name and controller config; the arm's own
         default config, ``ROBOT_SPECS[name].controller``, when ``controller`` is None).
+
+        ``dt`` (s), when given, is the controller's step (the env's control period): the joint
+        speed limits bound the change per step by ``qdot_max dt``, so it must be the period the
+        controller is actually stepped at, whatever the control rate.
 
         Raises
         ------
@@ -175,7 +182,10 @@ class RobotModel:
         """
         if name not in ROBOT_SPECS:
             raise ConfigError(f"unknown robot {name!r}; known: {sorted(ROBOT_SPECS)}")
-        return _load(name, controller or ROBOT_SPECS[name].controller)
+        config = controller or ROBOT_SPECS[name].controller
+        if dt is not None and dt != config.dt:
+            config = replace(config, dt=float(dt))
+        return _load(name, config)
 
     @property
     def ee_link(self) -> str:

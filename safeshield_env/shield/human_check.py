@@ -16,6 +16,7 @@ from safeshield_env.errors import ConfigError
 from safeshield_env.human.motion import HumanMotion
 from safeshield_env.human.stats import Exceedance, check_bounds, motion_stats
 from safeshield_env.shield.config import ShieldConfig
+from safeshield_env.shield.coverage import check_coverage
 
 
 class HumanOutsideModelWarning(UserWarning):
@@ -46,7 +47,15 @@ def describe(found: list[Exceedance], source: str) -> str:
 
 def check_human(config: ShieldConfig, motion: MotionSource | None) -> list[Exceedance]:
     """Warn (:class:`HumanOutsideModelWarning`) or, with ``config.strict``, raise
-    :class:`~safeshield_env.errors.ConfigError` when ``motion`` exceeds ``config``'s bounds."""
+    :class:`~safeshield_env.errors.ConfigError` when ``motion`` exceeds ``config``'s bounds;
+    and the same (:class:`~safeshield_env.shield.coverage.UnprotectedWarning`) when ``config``
+    leaves robot links or simulated body parts unmodelled, or inflates a part less than the
+    simulated body's radius (+ hand) (:func:`~safeshield_env.shield.coverage.check_coverage`).
+
+    Bone lengths are not checked: the simulated body is posed from the current keypoints, so
+    a bone that changes length stays inside the model (``safeshield motion-stats`` reports
+    the variation as information)."""
+    check_coverage(config, motion)
     found = exceedances(config, motion)
     if found:
         msg = describe(found, getattr(motion, "source", "?"))
