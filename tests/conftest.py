@@ -1,12 +1,29 @@
-"""Shared fixtures: the location of ../shared/data (tests using it skip when it is absent)."""
+"""Shared fixtures: the location of ../shared/data (tests using it skip when it is absent), and
+a fresh numba cache per test session.
+
+Numba invalidates its on-disk cache per source file: a function compiled with another file's
+function inlined (``shield/kernel.py`` and ``shield/plan.py`` calling ``robot/swept.py``) keeps
+running the old inlined code after that other file is edited. Tests therefore compile into a
+temporary ``NUMBA_CACHE_DIR`` set here, before anything imports numba.
+"""
 
 from __future__ import annotations
 
+import atexit
 import os
+import shutil
+import sys
+import tempfile
 from pathlib import Path
 
 import numpy as np
 import pytest
+
+if "numba" in sys.modules:  # too late to move the cache: say so rather than test stale code
+    raise RuntimeError("tests/conftest.py must set NUMBA_CACHE_DIR before numba is imported")
+_NUMBA_CACHE = tempfile.mkdtemp(prefix="safeshield-numba-")
+os.environ["NUMBA_CACHE_DIR"] = _NUMBA_CACHE
+atexit.register(shutil.rmtree, _NUMBA_CACHE, ignore_errors=True)
 
 #: ``<repo>/../shared/data``: CI clones the repo elsewhere with shared/ beside it;
 #: ``$SAFESHIELD_SHARED_DATA`` points elsewhere (e.g. from a git worktree).

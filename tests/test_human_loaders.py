@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import time
 from pathlib import Path
 
 import numpy as np
@@ -11,8 +10,9 @@ import pytest
 from safeshield_env.errors import MotionFileError
 from safeshield_env.human import DEEPMIMIC_CLIPS, HumanMotion, HumanPlacement, load_motion, place
 from safeshield_env.human.loaders import deepmimic
+from tests.conftest import SHARED_DATA
 
-SHARED = Path(__file__).resolve().parents[2] / "shared" / "data" / "mocap"
+SHARED = SHARED_DATA / "mocap"  # honours $SAFESHIELD_SHARED_DATA (tests/conftest.py)
 VICON = sorted((SHARED / "vicon_csv").glob("*.csv"))
 BVH = sorted((SHARED / "bvh").glob("*.bvh"))
 EMITTED = {
@@ -130,9 +130,10 @@ def test_deepmimic_unknown_clip_lists_available():
 def test_deepmimic_cached_and_independent():
     a = load_motion("deepmimic:kick")
     a.keypoints["right_wrist"][:] = 0.0
-    t0 = time.perf_counter()
+    hits = deepmimic._load_cached.cache_info().hits
     b = load_motion("deepmimic:kick")
-    assert time.perf_counter() - t0 < 0.05
+    # the second load is served from the cache (no forward kinematics), as a fresh copy
+    assert deepmimic._load_cached.cache_info().hits == hits + 1
     assert not np.allclose(b.keypoints["right_wrist"], 0.0)
 
 
