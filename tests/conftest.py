@@ -19,11 +19,13 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-if "numba" in sys.modules:  # too late to move the cache: say so rather than test stale code
-    raise RuntimeError("tests/conftest.py must set NUMBA_CACHE_DIR before numba is imported")
-_NUMBA_CACHE = tempfile.mkdtemp(prefix="safeshield-numba-")
-os.environ["NUMBA_CACHE_DIR"] = _NUMBA_CACHE
-atexit.register(shutil.rmtree, _NUMBA_CACHE, ignore_errors=True)
+if os.environ.get("SAFESHIELD_TEST_NUMBA_CACHE") != os.environ.get("NUMBA_CACHE_DIR"):
+    # first import in this session (a re-import under another module name keeps the cache)
+    if "numba" in sys.modules:  # too late to move the cache: say so rather than test stale code
+        raise RuntimeError("tests/conftest.py must set NUMBA_CACHE_DIR before numba is imported")
+    _NUMBA_CACHE = tempfile.mkdtemp(prefix="safeshield-numba-")
+    os.environ["NUMBA_CACHE_DIR"] = os.environ["SAFESHIELD_TEST_NUMBA_CACHE"] = _NUMBA_CACHE
+    atexit.register(shutil.rmtree, _NUMBA_CACHE, ignore_errors=True)
 
 #: ``<repo>/../shared/data``: CI clones the repo elsewhere with shared/ beside it;
 #: ``$SAFESHIELD_SHARED_DATA`` points elsewhere (e.g. from a git worktree).

@@ -3,7 +3,6 @@ arrays the kernels take, for one arm from ``pybullet_data``."""
 
 from __future__ import annotations
 
-
 from dataclasses import dataclass, replace
 from functools import lru_cache
 

@@ -53,6 +53,12 @@ def quats_z_to(d: np.ndarray) -> np.ndarray:
     return q / n
 
 
+def _rotate_z(q: np.ndarray) -> np.ndarray:
+    """The unit vector +z rotated by quaternion ``q`` (x, y, z, w)."""
+    x, y, z, w = q
+    return np.array([2 * (x * z + w * y), 2 * (y * z - w * x), 1 - 2 * (x * x + y * y)])
+
+
 def rung_of(length: np.ndarray) -> np.ndarray:
     """The ladder rung (int array) covering parts of ``length`` m: the ``k`` with
     ``MIN_PIECE 2**k <= length < MIN_PIECE 2**(k+1)``, clipped to the ladder; -1 (two spheres)
@@ -198,6 +204,21 @@ class HumanBody:
             (spec, ladder[0] if single else ladder[k + 1])
             for spec, ladder, single, k in zip(self.parts, self._ladder, self._single, self._active)
         ]
+
+    def piece_segments(self) -> list[tuple[PartSpec, np.ndarray, float]]:
+        """Where PyBullet has every piece in use now: ``(part, (2, 3) axis end points, radius)``
+        per piece (a sphere's two ends coincide), read back from the simulation."""
+        out = []
+        for p, (spec, body) in enumerate(self.active_bodies()):
+            k = -1 if self._single[p] else self._active[p]
+            half = 0.0 if k < 0 else 0.5 * self._piece[k]
+            frames = [self.sim.base_pose(body)]
+            if not self._single[p]:
+                frames.append(self.sim.link_state(body, 0)[:2])
+            for pos, quat in frames:
+                axis = _rotate_z(np.asarray(quat))
+                out.append((spec, np.stack([pos - half * axis, pos + half * axis]), spec.radius))
+        return out
 
     def closest_points(self, max_distance: float) -> list[tuple[PartSpec, ContactPoint]]:
         """Robot-human closest-point pairs within ``max_distance`` (m), with the human part."""

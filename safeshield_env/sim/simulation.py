@@ -330,6 +330,11 @@ class Simulation:
         states = pybullet.getJointStates(body, list(joints), physicsClientId=self._id)
         return np.array([s[1] for s in states], dtype=float)
 
+    def base_pose(self, body: int) -> tuple[np.ndarray, np.ndarray]:
+        """World position and quaternion (``x, y, z, w``) of a body's base."""
+        pos, quat = pybullet.getBasePositionAndOrientation(body, physicsClientId=self._id)
+        return np.asarray(pos), np.asarray(quat)
+
     def link_state(self, body: int, link: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """World position and quaternion of a link's URDF frame and its linear velocity."""
         s = self._link_state(body, link, computeLinkVelocity=1, computeForwardKinematics=1)
