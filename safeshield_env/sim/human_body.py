@@ -14,11 +14,11 @@ restores every reset bit-identically): rung ``k`` is one body holding two capsul
 ``l_k = MIN_PIECE * 2**k``, the second sliding along the first's axis on a prismatic joint (so
 one closest-point query covers the part). A part of length ``L`` with ``l_k <= L < 2 l_k`` is
 covered exactly by rung ``k``'s two pieces, one anchored at each end: each lies inside the
-segment (``l_k <= L``) and together they cover it (``2 l_k > L``). Below the smallest rung two spheres at the ends
-stand in (the segment between them, shorter than ``MIN_PIECE``, is covered up to
-``MIN_PIECE**2 / (8 r)``, under 0.3 mm). Parts longer than twice the largest rung (5.12 m) keep
-the two longest pieces at their ends, still inside the segment. The pieces not in use are parked
-far below the floor and left out of every contact query.
+segment (``l_k <= L``) and together they cover it (``2 l_k > L``). Below the smallest rung
+two spheres at the ends stand in (the segment between them, shorter than ``MIN_PIECE``, is
+covered up to ``MIN_PIECE**2 / (8 r)``, under 0.3 mm). Parts longer than twice the largest rung
+(5.12 m) keep the two longest pieces at their ends, still inside the segment. The pieces not in
+use are parked far below the floor and left out of every contact query.
 """
 
 from __future__ import annotations
