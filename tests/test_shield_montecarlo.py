@@ -251,16 +251,18 @@ def test_the_acceleration_model_holds_against_fast_humans():
         config={"human_models": ["acceleration"]},
     )
     a_max = env.unwrapped.cfg.robot.a_max
-    contacts, fastest = [], 0.0
+    contacts, fastest, moving = [], 0.0, 0
     for i in range(12):
         adv.strategies = (STRATEGIES[i % len(STRATEGIES)],)
-        info, _ = _episode(env, _policy(i, 500 + i, a_max), seed=500 + i)
+        info, mv = _episode(env, _policy(i, 500 + i, a_max), seed=500 + i)
+        moving += mv
         fastest = max(fastest, float(np.linalg.norm(adv.trajectory()["vel"], axis=-1).max()))
         if info["contacts_while_moving"]:
             contacts.append((adv.strategy, 500 + i, info["contacts_while_moving"]))
     env.close()
     assert contacts == [], contacts
     assert fastest > 2.5  # faster than the default preset's speed bound
+    assert moving > 12 * 5  # not vacuous: the robot moved
 
 
 def test_adversary_keeps_its_speed_bounds():

@@ -5,6 +5,8 @@ robot link takes while drawing (:mod:`safeshield_env.testing.link_humans`), far 
 effector: without a shield the robot hits them (so these tests can fail), under the default
 shield it never touches them while moving. Both robots, links 1-5, letters S, M and C, and the
 approaches rotated across the links (a representative subset: each case runs two episodes).
+Every case is a walker, so that the robot can start before the hand is in its way: a shield that
+always refused would fail the test (the robot must have moved).
 """
 
 from __future__ import annotations
@@ -34,21 +36,30 @@ A_MAX = 10.0
 #: Control steps of a chase (1 s: the elbow chase reaches its link well within it).
 CHASE_STEPS = 60
 
-#: (robot, link, letter, human, approach, level): links 1-5 of both robots, letters and
-#: approaches rotated. Link 1 turns only about its own (vertical) axis, so a still hand beside it
-#: touches it at the start in most placements: the iiwa's gets a walker. The iiwa's link 5 is
-#: close to its flange: its hand is only > 0.2 m from the EE (``EE_DISTANCE``).
+#: (robot, link, letter, human, approach, level): links 1-5 of both robots. Every human is a
+#: walker that arrives after the robot has started (a still hand in a link's path is inside the
+#: reachable set from the first step: the shielded robot would rightly never start, and the
+#: test could not tell a working shield from one that always refuses); letter and approach per
+#: link are ones where such a walk exists. The iiwa's link 5 is close to its flange: its hand is
+#: only > 0.2 m from the EE (``EE_DISTANCE``).
 CASES: list[tuple[str, str, str, str, str, str]] = [
-    ("panda", "panda_link1", "S", "still", "behind", "low"),
+    ("panda", "panda_link1", "S", "walker", "behind", "low"),
     ("panda", "panda_link2", "M", "walker", "behind", "low"),
     ("panda", "panda_link3", "C", "walker", "left", "high"),
-    ("panda", "panda_link4", "S", "still", "behind", "low"),
-    ("panda", "panda_link5", "M", "still", "right", "high"),
+    ("panda", "panda_link4", "S", "walker", "left", "low"),
+    ("panda", "panda_link5", "S", "walker", "left", "high"),
     ("iiwa", "lbr_iiwa_link_1", "S", "walker", "behind", "low"),
-    ("iiwa", "lbr_iiwa_link_2", "M", "still", "behind", "low"),
-    ("iiwa", "lbr_iiwa_link_3", "C", "still", "right", "low"),
-    ("iiwa", "lbr_iiwa_link_4", "S", "still", "right", "low"),
-    ("iiwa", "lbr_iiwa_link_5", "M", "still", "left", "high"),
+    ("iiwa", "lbr_iiwa_link_2", "S", "walker", "left", "low"),
+    ("iiwa", "lbr_iiwa_link_3", "S", "walker", "left", "low"),
+    ("iiwa", "lbr_iiwa_link_4", "S", "walker", "right", "low"),
+    ("iiwa", "lbr_iiwa_link_5", "S", "walker", "left", "low"),
+]
+#: Walks tried in turn (walking_human's default first; shorter ones arrive earlier, for links
+#: the robot reaches early in the letter).
+WALKS: list[dict[str, float]] = [
+    {},
+    {"distance": 0.1, "ramp": 0.2},
+    {"distance": 0.05, "speed": 0.15, "ramp": 0.15},
 ]
 #: The hand's least distance from the EE while it touches the link (the module's default: 0.3).
 EE_DISTANCE = {"lbr_iiwa_link_5": 0.2}
@@ -79,10 +90,17 @@ def paths() -> dict[tuple[str, str], np.ndarray]:
 
 def _attack(models, paths, robot: str, link: str, letter: str, human: str, approach: str,
             level: str) -> LinkAttack:  # fmt: skip
-    place = still_human if human == "still" else walking_human
     path = paths[robot, letter]
     ee = EE_DISTANCE.get(link, 0.3)
-    return place(models[robot], path, link, approach, level=level, ee_distance=ee)
+    if human == "still":
+        return still_human(models[robot], path, link, approach, level=level, ee_distance=ee)
+    for walk in WALKS:  # the first walk that arrives before the link meets the hand
+        try:
+            return walking_human(models[robot], path, link, approach, level=level,
+                                 ee_distance=ee, **walk)  # fmt: skip
+        except SafeShieldError as exc:
+            error = exc
+    raise error
 
 
 def _run(attack: LinkAttack, robot: str, letter: str, shield: bool) -> dict[str, Any]:
@@ -135,10 +153,10 @@ def test_link_attack_hits_without_shield_and_never_under_it(models, paths, case)
     )
     assert shielded["start_distance"] > 0
     assert shielded["contacts"] == 0, f"{shielded['contacts']} contacts while moving, {case}"
-    if human == "walker":  # not vacuous: the robot drew until the walker came near
-        assert shielded["moved"] > 10
-    # (a still hand millimetres from the robot is inside the human's reachable set within one
-    # step: the shielded robot rightly never starts)
+    # not vacuous: the robot drew until the human came near (a still hand millimetres from
+    # the robot's start would be inside the reachable set from the first step, and a shield
+    # that always refused would pass; the walkers arrive after the robot has started)
+    assert shielded["moved"] > 10, f"the shielded robot moved on {shielded['moved']} steps"
 
 
 def test_walker_is_slow_smooth_rigid_and_within_the_default_model(models, paths):
@@ -179,15 +197,21 @@ def test_chasing_each_link_within_the_default_model(robot):
     """The reactive adversary's ``elbow`` strategy aimed at links 1-5 (within the default
     preset's bounds): contacts without the shield, none under it."""
     adversary = ChasingHuman(**model_bounds(ShieldConfig.load("default")), strategies="elbow")
-    hits, contacts = 0, []
+    hits, contacts, moved = 0, [], {}
     for shield in (False, True):
         env = make_env(shield=shield, robot=robot, letter="C", motion=adversary,
                        terminate_on_collision=False)  # fmt: skip
         try:
             for link in range(1, 6):
                 adversary.target_link = link - 1  # robot box ``link``
+
+                def chase(step: Step, link: int = link, shield: bool = shield) -> bool:
+                    v = step.env.unwrapped.plan_state()[1]
+                    moved[shield, link] = moved.get((shield, link), 0) + bool(np.any(v))
+                    return _stop_after_chase(step)
+
                 stats = run_episodes(env, TrackingController(A_MAX), seed=10 * link,
-                                     on_step=_stop_after_chase)  # fmt: skip
+                                     on_step=chase)  # fmt: skip
                 n = stats[0].contacts_while_moving
                 hits += (not shield) and n > 0
                 if shield and n:
@@ -197,3 +221,7 @@ def test_chasing_each_link_within_the_default_model(robot):
     print(f"{robot}: unshielded chases that touched the robot: {hits}/5")
     assert contacts == [], f"contacts under the shield (link, steps): {contacts}"
     assert hits >= 3  # the converse: without the shield the chases do touch
+    # not vacuous: under the shield the robot moved before the chases cornered it (Panda
+    # 8/3/4/1/0 moving steps on links 1-5; a shield that always refused would have none)
+    shielded = [moved.get((True, link), 0) for link in range(1, 6)]
+    assert sum(shielded) >= 10 and sum(m > 0 for m in shielded) >= 3, shielded
