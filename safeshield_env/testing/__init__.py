@@ -6,6 +6,9 @@ attacks the robot with accelerations at (or below) per-class bounds; pass it to 
 :func:`still_human` and :func:`walking_human` (:mod:`~safeshield_env.testing.link_humans`) place a
 human who stands still, or walks in slowly, with a hand in the path of one robot link, far from
 the end effector: the case a shield that models only part of the robot misses.
+:class:`BoneLengthHuman` and :func:`bone_length_attack` (:mod:`~safeshield_env.testing.bones`)
+change bone lengths over time within the bounds: the attack on a contact monitor whose body
+does not follow the keypoints.
 """
 
 from safeshield_env.shield.config import ShieldConfig
@@ -16,6 +19,7 @@ from safeshield_env.testing.adversary import (
     TABLE_I,
     ChasingHuman,
 )
+from safeshield_env.testing.bones import BoneLengthHuman, bone_length_attack
 from safeshield_env.testing.link_humans import (
     APPROACHES,
     LEVELS,
@@ -31,9 +35,11 @@ __all__ = [
     "EXTRA_STRATEGIES",
     "STRATEGIES",
     "TABLE_I",
+    "BoneLengthHuman",
     "ChasingHuman",
     "LEVELS",
     "LinkAttack",
+    "bone_length_attack",
     "joint_path",
     "model_bounds",
     "still_human",
