@@ -29,11 +29,10 @@ its own bound: the elbow tracks a two-bone inverse kinematics of the shoulder an
 the wrist, whose bound is the larger, follows the elbow at the forearm's length first and uses
 what its bound leaves for its own goal. So the arm keeps a plausible shape (the lengths vary a
 little under saturation, which the human model allows: it has no kinematic constraints). The
-capsule lengths the env's
-:class:`~safeshield_env.sim.human_body.HumanBody` builds come from :attr:`ChasingHuman.keypoints`,
-a nominal pose whose forearm is :data:`FOREARM_SLACK` shorter than the controlled one, so the
-physical hand stays inside the model's 0.205 m forearm inflation even when the forearm is
-compressed by up to that much.
+env's :class:`~safeshield_env.sim.human_body.HumanBody` is posed from the keypoints of each
+instant, so a varying forearm stays inside the model whatever its length;
+:attr:`ChasingHuman.keypoints` is a nominal pose (forearm :data:`FOREARM_SLACK` shorter than the
+controlled one, from when the body's capsules were sized from it).
 
 Strategies (:data:`STRATEGIES`, one per episode, drawn from the env's ``np_random`` or fixed):
 
