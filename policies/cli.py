@@ -336,11 +336,10 @@ def _add_motion_stats(sub) -> None:
 
 def _motion_stats(args: argparse.Namespace) -> int:
     from safeshield_env.envs.config import make_config
-    from safeshield_env.human.stats import motion_stats_report
-    from safeshield_env.shield.config import ShieldConfig
-
     from safeshield_env.human.loaders import load_motion
     from safeshield_env.human.motion import place
+    from safeshield_env.human.stats import motion_stats_report
+    from safeshield_env.shield.config import ShieldConfig
     from safeshield_env.shield.coverage import describe_coverage
 
     env = make_config(args.env_config, human_motion=args.spec)
