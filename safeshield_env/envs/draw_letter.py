@@ -234,7 +234,7 @@ class DrawLetterEnv(gym.Env):
         )
         #: The robot in numpy: kinematics, link capsules and the controller the arm follows
         #: (the shield predicts the arm with the same).
-        self.robot_model = RobotModel.load(self.cfg.robot.name)
+        self.robot_model = RobotModel.load(self.cfg.robot.name, dt=self.dt)
         self.arm = Arm(self.sim, self.cfg.robot, self.robot_model)
         self.human = (
             HumanBody(self.sim, self.motion, self.arm.body) if self.motion is not None else None
@@ -430,7 +430,7 @@ class DrawLetterEnv(gym.Env):
         contact = False
         q_prev = self.arm.q
         if self.human is not None:
-            centres, quats, _ = self.human.poses(self.time + h * np.arange(1, n + 1))
+            body_poses = self.human.poses(self.time + h * np.arange(1, n + 1))
         # Commanded to stay at rest: the joints stay exactly where they are (the shield's plans
         # end at rest, and a robot at rest is safe by definition).
         hold = not (np.any(u) or np.any(self.integrator.v))
@@ -453,7 +453,7 @@ class DrawLetterEnv(gym.Env):
             if kinematic and (not hold or i == 1):
                 self.arm.drive(q_i, qdot)
             if self.human is not None:
-                self.human.set_pose(centres[i - 1], quats[i - 1])
+                self.human.set_pose(body_poses, i - 1)
             if not kinematic:
                 q_from = q_prev + (q_end - q_prev) * ((i - 1) / n)
                 qdd = qdd_first if i == 1 else self._no_qdd

@@ -1,9 +1,24 @@
 """The human played back kinematically in PyBullet as collision capsules, and the ground-truth
 contact monitor (robot links against those capsules).
 
-The capsules are the *physical* body (radii of a person with clothes); they lie inside the
-shield's inflated occupancy model, whose inflations (0.205 m forearm incl. hand, 0.08 m upper
-arm) are larger than the radii here.
+Every part is posed from the keypoints of the same instant: at every physics substep the part
+is the capsule whose ends ARE its two current keypoints (the forearm's far end the hand's tip,
+:attr:`~safeshield_env.human.body.PartSpec.extend` beyond the wrist along the forearm), of the
+part's radius. The shield models the same segment (between the same keypoints' reachable sets)
+inflated by at least that radius plus extension, so the simulated body lies inside the shield's
+model by construction, whatever the motion source does to bone lengths.
+
+PyBullet's collision shapes cannot change length, so each part owns a *ladder* of fixed
+capsules, all created with the body (so that a physics snapshot taken after construction
+restores every reset bit-identically): rung ``k`` is one body holding two capsules of length
+``l_k = MIN_PIECE * 2**k``, the second sliding along the first's axis on a prismatic joint (so
+one closest-point query covers the part). A part of length ``L`` with ``l_k <= L < 2 l_k`` is
+covered exactly by rung ``k``'s two pieces, one anchored at each end: each lies inside the
+segment (``l_k <= L``) and together they cover it (``2 l_k > L``). Below the smallest rung
+two spheres at the ends stand in (the segment between them, shorter than ``MIN_PIECE``, is
+covered up to ``MIN_PIECE**2 / (8 r)``, under 0.3 mm). Parts longer than twice the largest rung
+(5.12 m) keep the two longest pieces at their ends, still inside the segment. The pieces not in
+use are parked far below the floor and left out of every contact query.
 """
 
 from __future__ import annotations
@@ -13,30 +28,18 @@ from dataclasses import dataclass
 import numpy as np
 
 from safeshield_env.contracts import MotionSource
-from safeshield_env.sim.simulation import Simulation
+from safeshield_env.human.body import PARTS, PartSpec, simulated_parts
+from safeshield_env.sim.simulation import ContactPoint, Simulation
 
+__all__ = ["MIN_PIECE", "PARTS", "RUNGS", "BodyPoses", "HumanBody", "PartSpec", "quats_z_to"]
 
-@dataclass(frozen=True)
-class PartSpec:
-    """A capsule from keypoint ``a`` to keypoint ``b`` extended by ``extend`` m beyond ``b``."""
-
-    name: str
-    a: str
-    b: str
-    radius: float
-    extend: float = 0.0
-
-
-#: Physical body parts. The hand is the forearm's extension beyond the wrist (0.15 m + 0.04 m
-#: radius < 0.205 m hand length of the occupancy model).
-PARTS: tuple[PartSpec, ...] = (
-    PartSpec("upper_arm", "shoulder", "elbow", 0.05),
-    PartSpec("forearm", "elbow", "wrist", 0.04, extend=0.15),
-    PartSpec("other_upper_arm", "other_shoulder", "other_elbow", 0.05),
-    PartSpec("other_forearm", "other_elbow", "other_wrist", 0.04, extend=0.15),
-    PartSpec("torso", "pelvis", "neck", 0.13),
-    PartSpec("head", "head", "head", 0.10),
-)
+#: Length (m) of the shortest capsule piece (rung 0); rung ``k`` is ``MIN_PIECE * 2**k``.
+MIN_PIECE = 0.01
+#: Number of rungs: 0.01 m to 2.56 m.
+RUNGS = 9
+#: Where unused pieces wait (the position every body is created at).
+PARK = [0.0, 0.0, -5.0]
+IDENTITY = [0.0, 0.0, 0.0, 1.0]
 
 
 def quats_z_to(d: np.ndarray) -> np.ndarray:
@@ -50,8 +53,59 @@ def quats_z_to(d: np.ndarray) -> np.ndarray:
     return q / n
 
 
+def _rotate_z(q: np.ndarray) -> np.ndarray:
+    """The unit vector +z rotated by quaternion ``q`` (x, y, z, w)."""
+    x, y, z, w = q
+    return np.array([2 * (x * z + w * y), 2 * (y * z - w * x), 1 - 2 * (x * x + y * y)])
+
+
+def rung_of(length: np.ndarray) -> np.ndarray:
+    """The ladder rung (int array) covering parts of ``length`` m: the ``k`` with
+    ``MIN_PIECE 2**k <= length < MIN_PIECE 2**(k+1)``, clipped to the ladder; -1 (two spheres)
+    below ``MIN_PIECE``."""
+    # frexp: x = m 2**e with m in [0.5, 1), so floor(log2 x) = e - 1 exactly (no log rounding)
+    _, e = np.frexp(np.asarray(length, dtype=float) / MIN_PIECE)
+    return np.clip(e - 1, -1, RUNGS - 1)
+
+
+@dataclass(frozen=True)
+class BodyPoses:
+    """Where every part's pieces go at ``N`` instants (:meth:`HumanBody.poses`).
+
+    Attributes
+    ----------
+    segments : ndarray, shape (N, P, 2, 3)
+        Each part's segment: its first keypoint and its far end (the second keypoint plus the
+        extension).
+    rungs : ndarray of int, shape (N, P)
+        The ladder rung in use (-1: the two end spheres).
+    starts : ndarray, shape (N, P, 3)
+        Centre of the piece anchored at the segment's first end.
+    slides : ndarray, shape (N, P)
+        Distance (m) from it to the centre of the piece anchored at the far end.
+    quats : ndarray, shape (N, P, 4)
+        Orientation of both pieces (+z along the segment).
+    """
+
+    segments: np.ndarray
+    rungs: np.ndarray
+    starts: np.ndarray
+    slides: np.ndarray
+    quats: np.ndarray
+
+    def __post_init__(self) -> None:
+        # plain lists once for all rows: the per-substep loop passes them to PyBullet as they are
+        rows = (
+            self.rungs.tolist(),
+            self.starts.tolist(),
+            self.quats.tolist(),
+            self.slides.tolist(),
+        )
+        object.__setattr__(self, "_rows", rows)
+
+
 class HumanBody:
-    """Kinematic capsules following a world-frame motion.
+    """Kinematic capsules following a world-frame motion, posed from its current keypoints.
 
     Parameters
     ----------
@@ -62,40 +116,48 @@ class HumanBody:
     robot_body : int
         Robot body id: dynamic collisions with it are disabled (the human is not pushed and does
         not push); contacts are *measured* with closest-point queries instead.
+
+    Attributes
+    ----------
+    parts : tuple of PartSpec
+        The simulated parts (those whose keypoints the motion has).
+    segments : ndarray, shape (P, 2, 3)
+        The parts' segments at the last :meth:`set_pose`.
     """
 
     def __init__(self, sim: Simulation, motion: MotionSource, robot_body: int):
         self.sim = sim
         self.motion = motion
         names = motion.names
-        self.parts = [s for s in PARTS if s.a in names and s.b in names]
-        self._names = names
+        self.parts: tuple[PartSpec, ...] = simulated_parts(names)
         self._ia = np.array([names.index(s.a) for s in self.parts], dtype=int)
         self._ib = np.array([names.index(s.b) for s in self.parts], dtype=int)
         self._ext = np.array([s.extend for s in self.parts])
-        # Capsule length fixed at the clip's mean bone length; bone lengths of FK sources are
-        # constant, of marker sources nearly so.
-        kp = motion.keypoints
-        self.lengths = np.array(
-            [
-                float(np.mean(np.linalg.norm(kp[s.b] - kp[s.a], axis=1))) + s.extend
-                for s in self.parts
-            ]
-        )
-        self.bodies: list[int] = []
-        for spec, length in zip(self.parts, self.lengths):
-            if length < 1e-6:
-                body = sim.add_shape("sphere", spec.radius)
-            else:
-                body = sim.add_shape("capsule", spec.radius, length)
-            sim.disable_collisions(robot_body, body)
-            self.bodies.append(body)
+        self._piece = MIN_PIECE * np.exp2(np.arange(RUNGS))  # (R,)
+        #: Per part, per rung + 1 (index 0: the end spheres), the body holding both pieces
+        #: (:meth:`Simulation.add_shape_pair`); a one-keypoint part (the head) has one sphere.
+        self._ladder: list[list[int]] = []
+        for spec in self.parts:
+            if spec.a == spec.b and spec.extend == 0.0:
+                self._ladder.append([sim.add_shape("sphere", spec.radius)])
+                continue
+            rungs = [sim.add_shape_pair("sphere", spec.radius)]
+            rungs += [sim.add_shape_pair("capsule", spec.radius, p) for p in self._piece]
+            self._ladder.append(rungs)
+        self._single = [len(r) == 1 for r in self._ladder]
+        self._single_mask = np.array(self._single)
+        for rungs in self._ladder:
+            for body in rungs:
+                sim.disable_collisions(robot_body, body)
         self.robot_body = robot_body
+        # Rung in use per part (-1: spheres). Every piece starts parked (as in a snapshot taken
+        # after construction), so parking the previous rung on a change is always consistent.
+        self._active = [-1] * len(self.parts)
+        self._bodies = [rungs[0] for rungs in self._ladder]
         self.segments = np.zeros((len(self.parts), 2, 3))
 
-    def poses(self, times: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Capsule centres ``(N, P, 3)``, orientations ``(N, P, 4)`` and segments
-        ``(N, P, 2, 3)`` at the env ``times`` (one spline evaluation for all of them)."""
+    def poses(self, times: np.ndarray) -> BodyPoses:
+        """The parts' segments and pieces at the env ``times`` (one spline evaluation)."""
         pos = self.motion.positions_many(np.asarray(times, dtype=float))  # (N, K, 3)
         a, b = pos[:, self._ia], pos[:, self._ib]
         d = b - a
@@ -103,23 +165,73 @@ class HumanBody:
         u = np.divide(d, n, out=np.zeros_like(d), where=n > 1e-9)
         u[n[..., 0] <= 1e-9] = (0.0, 0.0, 1.0)
         b = b + u * self._ext[:, None]
-        return 0.5 * (a + b), quats_z_to(u), np.stack([a, b], axis=-2)
+        length = n[..., 0] + self._ext
+        rungs = np.where(self._single_mask, -1, rung_of(length))
+        piece = np.where(rungs >= 0, self._piece[np.maximum(rungs, 0)], 0.0)
+        return BodyPoses(
+            segments=np.stack([a, b], axis=-2),
+            rungs=rungs,
+            starts=a + u * (0.5 * piece)[..., None],
+            slides=np.maximum(length - piece, 0.0),
+            quats=quats_z_to(u),
+        )
 
-    def set_pose(self, centres: np.ndarray, quats: np.ndarray) -> None:
-        """Move the capsules (one row of :meth:`poses`)."""
-        self.sim.set_base_poses(self.bodies, centres, quats)
+    def set_pose(self, poses: BodyPoses, i: int = 0) -> None:
+        """Move the pieces to row ``i`` of :meth:`poses`, parking the rungs that go out of use."""
+        rungs, starts, quats, slides = (rows[i] for rows in poses._rows)  # type: ignore[attr-defined]
+        sim, active, ladder, single = self.sim, self._active, self._ladder, self._single
+        bodies = self._bodies
+        for p, k in enumerate(rungs):
+            if single[p]:
+                sim.place(ladder[p][0], starts[p], quats[p])
+                continue
+            if k != active[p]:
+                sim.place(ladder[p][active[p] + 1], PARK, IDENTITY)
+                active[p] = k
+                bodies[p] = ladder[p][k + 1]
+            sim.place_pair(bodies[p], starts[p], quats[p], slides[p])
+        self.segments = poses.segments[i]
 
     def update(self, time: float) -> np.ndarray:
-        """Move the capsules to the motion at env ``time``; returns the segments ``(P, 2, 3)``."""
-        c, q, seg = self.poses(np.array([time]))
-        self.set_pose(c[0], q[0])
-        self.segments = seg[0]
+        """Move the pieces to the motion at env ``time``; returns the segments ``(P, 2, 3)``."""
+        self.set_pose(self.poses(np.array([time])))
         return self.segments
 
+    def active_bodies(self) -> list[tuple[PartSpec, int]]:
+        """The bodies in use now, one per part (holding its two pieces), as ``(part, PyBullet
+        body id)`` pairs."""
+        return [
+            (spec, ladder[0] if single else ladder[k + 1])
+            for spec, ladder, single, k in zip(self.parts, self._ladder, self._single, self._active)
+        ]
+
+    def piece_segments(self) -> list[tuple[PartSpec, np.ndarray, float]]:
+        """Where PyBullet has every piece in use now: ``(part, (2, 3) axis end points, radius)``
+        per piece (a sphere's two ends coincide), read back from the simulation."""
+        out = []
+        for p, (spec, body) in enumerate(self.active_bodies()):
+            k = -1 if self._single[p] else self._active[p]
+            half = 0.0 if k < 0 else 0.5 * self._piece[k]
+            frames = [self.sim.base_pose(body)]
+            if not self._single[p]:
+                frames.append(self.sim.link_state(body, 0)[:2])
+            for pos, quat in frames:
+                axis = _rotate_z(np.asarray(quat))
+                out.append((spec, np.stack([pos - half * axis, pos + half * axis]), spec.radius))
+        return out
+
+    def closest_points(self, max_distance: float) -> list[tuple[PartSpec, ContactPoint]]:
+        """Robot-human closest-point pairs within ``max_distance`` (m), with the human part."""
+        return [
+            (spec, pt)
+            for spec, body in self.active_bodies()
+            for pt in self.sim.closest_points(self.robot_body, body, max_distance)
+        ]
+
     def in_contact(self) -> bool:
-        """Whether any robot link touches any human capsule now (PyBullet closest points)."""
-        return self.sim.touching(self.robot_body, self.bodies)
+        """Whether any robot link touches any human part now (PyBullet closest points)."""
+        return self.sim.touching(self.robot_body, self._bodies)
 
     def distance(self, max_distance: float = 2.0) -> float:
         """Smallest robot-human distance (m), capped at ``max_distance``."""
-        return self.sim.min_distance(self.robot_body, self.bodies, max_distance)
+        return self.sim.min_distance(self.robot_body, self._bodies, max_distance)
