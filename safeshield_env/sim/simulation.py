@@ -110,6 +110,7 @@ class Simulation:
             raise SafeShieldError("could not connect to the PyBullet physics server")
         cid = self._id
         # Hot-path functions with the client bound once (see the module notes).
+        self._reset_joint = functools.partial(pybullet.resetJointState, physicsClientId=cid)
         self._reset_joints = functools.partial(
             pybullet.resetJointStatesMultiDof, physicsClientId=cid
         )
