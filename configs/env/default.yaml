@@ -40,3 +40,7 @@ terminate_on_collision: true
 success_tolerance: 0.03
 demo_seed: 0
 demos: null                    # path of an .npz of demonstrations (any letter); null: generated
+# Who shares the workspace (configs/scenarios/: beside, reaching, placed, two_people), drawn per
+# reset from the pool with np_random; null: the one human_motion above.
+scenario: null
+scenario_pool: train           # train | test | all

@@ -99,6 +99,16 @@ class EnvConfig:
         Path of an ``.npz`` file of demonstrations to use instead of the generator (e.g. the
         shared ``data/letters/pbdlib_2Dletters_SMC.npz``); formats in
         :func:`safeshield_env.task.letters.load_demo_file`.
+    scenario : str or None
+        Who shares the workspace: a scenario under ``configs/scenarios`` (``beside``,
+        ``reaching``, ``placed``, ``two_people``) or a YAML path
+        (:mod:`safeshield_env.human.scenario`). Every reset draws the people from
+        ``scenario_pool`` with ``np_random``; ``human_motion``, ``human_placement`` and
+        ``human_jitter`` are then not used. ``None`` (default): the one human of
+        ``human_motion``.
+    scenario_pool : str
+        The scenario's pool to draw from: ``train`` (default), ``test`` (people a policy
+        never trained beside) or ``all``.
     """
 
     letter: str = "M"
@@ -116,6 +126,8 @@ class EnvConfig:
     success_tolerance: float = 0.03
     demo_seed: int = 0
     demos: str | None = None
+    scenario: str | None = None
+    scenario_pool: str = "train"
 
     def __post_init__(self) -> None:
         if isinstance(self.human_filter, bool):  # true: the defaults, false: off

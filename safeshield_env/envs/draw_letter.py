@@ -13,6 +13,7 @@ from safeshield_env.envs.layout import OBS, OBS_SIZE
 from safeshield_env.errors import SafeShieldError
 from safeshield_env.human.loaders import load_motion
 from safeshield_env.human.motion import ARM, HumanMotion, PlacementJitter, place
+from safeshield_env.human.scenario import Scenario
 from safeshield_env.human.sensor import Measurement, Sensor, SensorConfig
 from safeshield_env.robot import DoubleIntegrator, RobotConfig, RobotModel, saturate
 from safeshield_env.sim.arm import Arm
@@ -144,15 +145,23 @@ class DrawLetterEnv(gym.Env):
         self.motion: MotionSource | None = motion
         #: The loaded motion before placement (re-placed at every reset with ``human_jitter``).
         self._raw_motion: HumanMotion | None = None
-        if motion is None and self.cfg.human_motion is not None:
+        #: The scenario the people of every episode are drawn from (``scenario=``).
+        self.scenario: Scenario | None = None
+        if motion is None and self.cfg.scenario is not None:
+            self.scenario = Scenario(
+                self.cfg.scenario, self.cfg.scenario_pool, cleaning=self.cfg.human_filter
+            )
+            self.motion = self.scenario.first()
+        elif motion is None and self.cfg.human_motion is not None:
             self._raw_motion = load_motion(self.cfg.human_motion, cleaning=self.cfg.human_filter)
             self.motion = place(self._raw_motion, self.cfg.human_placement)
         if self.cfg.human_jitter is not None and (
-            self._raw_motion is None or self.cfg.human_placement is None
+            self._raw_motion is None or self.cfg.human_placement is None or self.scenario
         ):
             raise SafeShieldError(
                 "human_jitter needs a human_motion with a human_placement (it shifts the "
-                "placement); a motion given as an object or in world coordinates has none"
+                "placement); a motion given as an object or in world coordinates has none, and "
+                "a scenario jitters its own people"
             )
         if self.motion is not None:
             missing = [n for n in ARM if n not in self.motion.names]
@@ -267,7 +276,9 @@ class DrawLetterEnv(gym.Env):
         self.contacts_while_moving = 0
         self._commanded = None
         if self.motion is not None:
-            if self.cfg.human_jitter is not None:
+            if self.scenario is not None:
+                self._set_motion(self.scenario.draw(self.np_random))
+            elif self.cfg.human_jitter is not None:
                 self._replace_human(self.cfg.human_jitter)
             self.motion.on_env_reset(self._robot_view, self.np_random)
             if self.sensor is None:
@@ -285,10 +296,15 @@ class DrawLetterEnv(gym.Env):
         """Place the recorded human anew, ``human_placement`` jittered by a draw from
         ``np_random`` (bone lengths, hence the collision capsules, are unchanged)."""
         placement = jitter.apply(self.cfg.human_placement, self.np_random)
-        self.motion = place(self._raw_motion, placement)
-        self.human.motion = self.motion
+        self._set_motion(place(self._raw_motion, placement))
+
+    def _set_motion(self, motion: MotionSource) -> None:
+        """This episode's people (the same keypoint names as before: the body's capsules, the
+        sensor and the shield were built for them)."""
+        self.motion = motion
+        self.human.motion = motion
         if self.sensor is not None:
-            self.sensor.motion = self.motion
+            self.sensor.motion = motion
 
     def step(self, action):
         if self._commanded is not None:

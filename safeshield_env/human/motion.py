@@ -40,10 +40,33 @@ _JOINT_CLASS = {
 }
 
 
+#: Separator of a person's namespace in a scene's keypoint names: person 0 keeps the canonical
+#: names (``wrist``), person ``i > 0`` is ``p{i}/wrist`` (:mod:`safeshield_env.human.scene`).
+PERSON_SEP = "/"
+
+
+def person_prefix(index: int) -> str:
+    """The keypoint-name prefix of person ``index`` of a scene (``""`` for person 0)."""
+    return "" if index == 0 else f"p{index}{PERSON_SEP}"
+
+
+def split_person(name: str) -> tuple[str, str]:
+    """``(prefix, name within the person)``: ``"p1/wrist"`` -> ``("p1/", "wrist")``."""
+    head, sep, tail = name.rpartition(PERSON_SEP)
+    return (head + sep, tail) if sep else ("", name)
+
+
+def person_prefixes(names: tuple[str, ...] | list[str]) -> tuple[str, ...]:
+    """The person prefixes present in keypoint ``names``, person 0 (``""``) first."""
+    found = {split_person(n)[0] for n in names}
+    return tuple(sorted(found, key=lambda p: (p != "", len(p), p)))
+
+
 def keypoint_class(name: str) -> str | None:
-    """Bound class of a keypoint name, placed (``wrist``, ``other_elbow``) or as loaded
-    (``right_wrist``): hand, elbow, shoulder, trunk (pelvis, neck) or head; None if unknown.
-    The human models give their bounds per class."""
+    """Bound class of a keypoint name, placed (``wrist``, ``other_elbow``, ``p1/wrist``) or as
+    loaded (``right_wrist``): hand, elbow, shoulder, trunk (pelvis, neck) or head; None if
+    unknown. The human models give their bounds per class, the same for every person."""
+    name = split_person(name)[1]
     for prefix in ("other_", "left_", "right_"):
         if name.startswith(prefix):
             name = name[len(prefix) :]

@@ -13,6 +13,7 @@ from pathlib import Path
 from typing import Any, Literal
 
 from safeshield_env.config import config_path, from_mapping, load_yaml, merge, require
+from safeshield_env.human.motion import split_person
 
 
 def _nonneg(value: float | None, name: str) -> None:
@@ -142,6 +143,11 @@ class ShieldConfig:
         Radius of the robot's end-effector sphere (``robot_model: ee``), m.
     strict : bool
         Refuse (instead of warning about) a recorded human that exceeds the bounds.
+    people : tuple of str
+        Keypoint-name prefixes of the people in the scene (``""``: person 0, ``"p1/"``: the
+        next, :func:`~safeshield_env.human.motion.person_prefix`); every person's parts are
+        protected. :class:`~safeshield_env.shield.ShieldWrapper` sets it from the env's
+        keypoint names, so a preset never names it.
     """
 
     model: Literal["arm", "body"] = "arm"
@@ -155,8 +161,10 @@ class ShieldConfig:
     inflation: Inflations = field(default_factory=Inflations)
     ee_radius: float = 0.12
     strict: bool = False
+    people: tuple[str, ...] = ("",)
 
     def __post_init__(self) -> None:
+        require(len(self.people) > 0, "people", "needs at least one person prefix")
         require(self.model in MODEL_PARTS, "model", f"must be one of {list(MODEL_PARTS)}")
         require(
             self.robot_model in ROBOT_MODELS, "robot_model", f"must be one of {list(ROBOT_MODELS)}"
@@ -165,7 +173,7 @@ class ShieldConfig:
         if self.dv != "auto":
             _nonneg(self.dv, "dv")
         _nonneg(self.ee_radius, "ee_radius")
-        names = [p.name for p in self.parts]
+        names = [p.name for p in MODEL_PARTS[self.model]]
         hm = self.human_models
         if isinstance(hm, Mapping):
             extra = sorted(set(hm) - set(names))
@@ -203,14 +211,20 @@ class ShieldConfig:
 
     @property
     def parts(self) -> tuple[BodyPart, ...]:
-        """Body parts of the chosen model."""
-        return MODEL_PARTS[self.model]
+        """Body parts of the chosen model, for every person of :attr:`people` (person by
+        person; a person's part and keypoint names carry its prefix)."""
+        return tuple(
+            BodyPart(p + part.name, (p + part.joints[0], p + part.joints[1]), part.inflation)
+            for p in self.people
+            for part in MODEL_PARTS[self.model]
+        )
 
     def part_models(self) -> tuple[tuple[str, ...], ...]:
-        """The human models of every part, in :attr:`parts` order."""
+        """The human models of every part, in :attr:`parts` order (a mapping names the parts
+        without the person prefix: every person uses the same models)."""
         hm = self.human_models
         if isinstance(hm, Mapping):
-            return tuple(tuple(hm[p.name]) for p in self.parts)
+            return tuple(tuple(hm[split_person(p.name)[1]]) for p in self.parts)
         return tuple(tuple(hm) for _ in self.parts)
 
     def used_models(self) -> tuple[str, ...]:

@@ -3,17 +3,20 @@ shield protects stays within the bounds its human models assume (DESIGN.md, "Occ
 
 A recorded motion is measured as the env plays it back (:mod:`safeshield_env.human.stats`) and
 compared with :meth:`ShieldConfig.bounds`; a reactive human (an adversary) cannot be measured
-ahead and is not checked here (the adversaries of :mod:`safeshield_env.testing` keep their bounds
-by construction).
+ahead and is not checked here (the adversaries of :mod:`safeshield_env.testing` and the reaching
+co-worker of :mod:`safeshield_env.human.reaching` keep their bounds by construction).
 """
 
 from __future__ import annotations
 
+import dataclasses
 import warnings
 
 from safeshield_env.contracts import MotionSource
 from safeshield_env.errors import ConfigError
-from safeshield_env.human.motion import HumanMotion
+from safeshield_env.human.motion import HumanMotion, person_prefix, split_person
+from safeshield_env.human.reaching import ReachingMotion
+from safeshield_env.human.scene import Scene
 from safeshield_env.human.stats import Exceedance, check_bounds, motion_stats
 from safeshield_env.shield.config import ShieldConfig
 
@@ -23,10 +26,21 @@ class HumanOutsideModelWarning(UserWarning):
 
 
 def exceedances(config: ShieldConfig, motion: MotionSource | None) -> list[Exceedance]:
-    """The bounds the (recorded) ``motion`` exceeds on the keypoints ``config`` protects."""
+    """The bounds the (recorded) ``motion`` exceeds on the keypoints ``config`` protects; for a
+    :class:`~safeshield_env.human.scene.Scene`, every recorded person's (named with its
+    prefix)."""
+    if isinstance(motion, Scene):
+        found = []
+        for i, person in enumerate(motion.people):
+            prefix = person_prefix(i)
+            for e in exceedances(config, person):
+                found.append(dataclasses.replace(e, keypoint=prefix + e.keypoint))
+        return found
+    if isinstance(motion, ReachingMotion):
+        motion = motion.body  # the recording; its reaches keep the bounds by construction
     if not isinstance(motion, HumanMotion):
         return []
-    used = {j for part in config.parts for j in part.joints}
+    used = {split_person(j)[1] for part in config.parts for j in part.joints}
     check = check_bounds(motion_stats(motion), config.bounds(), "shield")
     return [e for e in check.exceedances if e.keypoint in used]
 

@@ -29,7 +29,7 @@ import numpy as np
 
 from safeshield_env.errors import ConfigError
 from safeshield_env.geometry import Capsule, Sphere
-from safeshield_env.human.motion import KEYPOINT_CLASS
+from safeshield_env.human.motion import keypoint_class
 from safeshield_env.human.sensor import Measurement, velocity_error_bound
 from safeshield_env.shield.config import HUMAN_MODELS, NEEDS_SPEED, ShieldConfig
 
@@ -158,10 +158,10 @@ class HumanOccupancy:
                 if j not in joints:
                     joints.append(j)
         self.joints: tuple[str, ...] = tuple(joints)
-        self.accel = np.array([acc.of(KEYPOINT_CLASS[j]) for j in self.joints])
+        self.accel = np.array([acc.of(str(keypoint_class(j))) for j in self.joints])
         vmax = config.max_speed
         self.speed = np.array(
-            [np.inf if vmax is None else vmax.of(KEYPOINT_CLASS[j]) for j in self.joints]
+            [np.inf if vmax is None else vmax.of(str(keypoint_class(j))) for j in self.joints]
         )
         self.part_joints = np.array(
             [[self.joints.index(j) for j in p.joints] for p in self.parts],

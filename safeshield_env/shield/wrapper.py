@@ -20,6 +20,7 @@ import numpy as np
 from safeshield_env.contracts import ShieldableEnv, missing_members
 from safeshield_env.envs.layout import SHIELD_ACTIVE
 from safeshield_env.errors import ConfigError, SafeShieldError
+from safeshield_env.human.motion import person_prefixes
 from safeshield_env.shield.config import ShieldConfig
 from safeshield_env.shield.human_check import check_human
 from safeshield_env.shield.verifier import Verifier
@@ -92,6 +93,9 @@ class ShieldWrapper(gym.Wrapper, gym.utils.RecordConstructorArgs):
             overrides["model"] = model
         if ee_radius is not None:
             overrides["ee_radius"] = float(ee_radius)
+        if base.motion is not None:
+            # Every person of the scene is protected (person 0 unprefixed, then p1/, ...).
+            overrides["people"] = person_prefixes(base.motion.names)
         cfg = _load_config(config, overrides)
         self.ball_offset, ball_radius = base.ee_ball()
         if ee_radius is None and cfg.ee_radius < ball_radius:

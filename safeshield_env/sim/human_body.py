@@ -8,11 +8,13 @@ arm) are larger than the radii here.
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 
 import numpy as np
 
 from safeshield_env.contracts import MotionSource
+from safeshield_env.human.motion import person_prefixes
 from safeshield_env.sim.simulation import Simulation
 
 
@@ -58,7 +60,8 @@ class HumanBody:
     sim : Simulation
         The simulation.
     motion : MotionSource
-        Placed motion (world frame, canonical keypoint names).
+        Placed motion (world frame, canonical keypoint names; several people's names
+        prefixed per person, :class:`~safeshield_env.human.scene.Scene`).
     robot_body : int
         Robot body id: dynamic collisions with it are disabled (the human is not pushed and does
         not push); contacts are *measured* with closest-point queries instead.
@@ -68,7 +71,13 @@ class HumanBody:
         self.sim = sim
         self.motion = motion
         names = motion.names
-        self.parts = [s for s in PARTS if s.a in names and s.b in names]
+        # Every person of a scene (person 0 unprefixed, then p1/..., human.motion) gets a body.
+        self.parts = [
+            dataclasses.replace(s, name=p + s.name, a=p + s.a, b=p + s.b)
+            for p in person_prefixes(names)
+            for s in PARTS
+            if p + s.a in names and p + s.b in names
+        ]
         self._names = names
         self._ia = np.array([names.index(s.a) for s in self.parts], dtype=int)
         self._ib = np.array([names.index(s.b) for s in self.parts], dtype=int)
