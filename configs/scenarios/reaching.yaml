@@ -1,7 +1,7 @@
 # A co-worker who, at random times, reaches to random points of the robot's workspace and back,
 # like picking parts from a table shared with the robot (safeshield_env/human/reaching.py).
 # Recorded bodies (the embedded CMU 62_07 clip, DeepMimic clips of the pybullet wheel) face the
-# robot across the letter, played in place and looped, the tracked shoulder 0.35 m behind the
+# robot across the letter, played in place and looped, the tracked shoulder 0.39 m behind the
 # wrist targets (placements: benchmarks/scenario_placements.py). Between reaches the body plays
 # as recorded; a reach moves the tracked wrist on a minimum-jerk path to a target (the shoulder
 # stays on the body, the elbow follows by two-bone IK with the recording's bone lengths), holds,
@@ -13,19 +13,19 @@ people:
   - pools:
       train:
         - motion: "embedded:cmu_62_07"
-          placement: {offset: [0.98, 0.201, -0.45], yaw_deg: 180.0, arm: left, time_offset: 0.0, loop: true, root_motion: false}
+          placement: {offset: [1.1, 0.201, -0.45], yaw_deg: 180.0, arm: left, time_offset: 0.0, loop: true, root_motion: false}
         - motion: "deepmimic:walk"
-          placement: {offset: [0.886, -0.08, -0.45], yaw_deg: 180.0, arm: right, speed: 0.5, loop: true, root_motion: false}
+          placement: {offset: [1.006, -0.08, -0.45], yaw_deg: 180.0, arm: right, speed: 0.5, loop: true, root_motion: false}
       test:
         - motion: "embedded:cmu_62_07"
-          placement: {offset: [0.952, -0.022, -0.45], yaw_deg: 180.0, arm: right, time_offset: 0.0, loop: true, root_motion: false}
+          placement: {offset: [1.072, -0.022, -0.45], yaw_deg: 180.0, arm: right, time_offset: 0.0, loop: true, root_motion: false}
         - motion: "deepmimic:dance_b"
-          placement: {offset: [0.965, -0.077, -0.45], yaw_deg: 180.0, arm: right, speed: 0.5, loop: true, root_motion: false}
+          placement: {offset: [1.085, -0.077, -0.45], yaw_deg: 180.0, arm: right, speed: 0.5, loop: true, root_motion: false}
     jitter: {offset_xy: 0.04, time_offset: 5.0}   # m, s: where in the clip the episode starts
     reach: &reach
-      first: [0.2, 1.5]          # s: the first reach starts in this window
-      pause_min: 0.3             # s between reaches: 0.3 + exponential(mean 1.2 - 0.3)
-      pause_mean: 1.2
+      first: [0.3, 3.0]          # s: the first reach starts in this window (the letter M takes 4.3 s)
+      pause_min: 1.0             # s between reaches: 1.0 + exponential(mean 3.0 - 1.0)
+      pause_mean: 3.0
       hold: [0.5, 1.5]           # s at the target (picking the part)
       # Wrist targets: the letters' box (x 0.49-0.50, y -0.11..0.10, z 0.31-0.59) moved 0.03-0.13 m
       # towards the person, so the hand (0.15 m beyond the wrist) crosses the drawing plane.

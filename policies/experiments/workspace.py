@@ -69,11 +69,12 @@ def run_pd(
             obs, _ = env.reset(seed=seed + k)
             touched, n = False, 0
             info: dict = {}
-            for n in range(1, steps + 1):
+            done = False
+            while n < steps and not done:
                 obs, _, terminated, truncated, info = env.step(pd(obs))
+                n += 1
                 touched = touched or info["cost"] > 0
-                if terminated or truncated:
-                    break
+                done = terminated or truncated
             contacts += touched
             successes += bool(info.get("is_success", False))
             lengths.append(n)

@@ -155,8 +155,11 @@ def two_bone(
     w = w - np.sum(w * u, axis=-1, keepdims=True) * u
     wn = np.linalg.norm(w, axis=-1, keepdims=True)
     down = np.cross(u, np.array([1.0, 0.0, 0.0]))
-    w = np.where(wn > 1e-6, w / np.maximum(wn, 1e-12), down / np.maximum(
-        np.linalg.norm(down, axis=-1, keepdims=True), 1e-12))
+    w = np.where(
+        wn > 1e-6,
+        w / np.maximum(wn, 1e-12),
+        down / np.maximum(np.linalg.norm(down, axis=-1, keepdims=True), 1e-12),
+    )
     elbow = shoulder + l1[..., None] * (cos_a[..., None] * u + sin_a[..., None] * w)
     return elbow, shoulder + d_eff[..., None] * u
 
@@ -236,15 +239,15 @@ class ReachingMotion(MotionSource):
         self.events[k] = new
 
     def _peak(self, k: int) -> tuple[float, float]:
-        """Largest speed and acceleration of the arm's keypoints over reach ``k``."""
+        """Largest speed and acceleration of the elbow and wrist over reach ``k``."""
         s, e = self.events[k, 0], self.events[k, 3]
         tt = np.arange(s - 2 * CHECK_STEP, e + 3 * CHECK_STEP, CHECK_STEP)
-        p = self.positions_many(tt)[:, self._i]
+        p = self.positions_many(tt)[
+            :, self._i[1:]
+        ]  # the elbow and wrist (the shoulder is the body's)
         vel = np.diff(p, axis=0) / CHECK_STEP
         acc = np.diff(vel, axis=0) / CHECK_STEP
-        return float(np.linalg.norm(vel, axis=-1).max()), float(
-            np.linalg.norm(acc, axis=-1).max()
-        )
+        return float(np.linalg.norm(vel, axis=-1).max()), float(np.linalg.norm(acc, axis=-1).max())
 
     # ------------------------------------------------------------------ playback
     def blend(self, times: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -275,10 +278,15 @@ class ReachingMotion(MotionSource):
         # so that the start and end of a reach are smooth.
         wrist = p[:, iwr] + s[:, None] * (target - p[:, iwr])
         n = len(times)
+        # The elbow bends towards the recorded elbow between reaches and towards below the
+        # shoulder during them: the recorded elbow alone can lie near the shoulder-target line,
+        # where the bend's direction turns fast (an acceleration spike).
+        pole = p[:, ish] + (1.0 - s)[:, None] * (p[:, iel] - p[:, ish])
+        pole[:, 2] -= s * self._l1
         p[:, iel], p[:, iwr] = two_bone(
             p[:, ish],
             wrist,
-            p[:, iel],
+            pole,
             np.full(n, self._l1),
             np.full(n, self._l2),
             self.config.reach_fraction,

@@ -34,9 +34,7 @@ class Scene(MotionSource):
             raise SafeShieldError("a Scene needs at least one person")
         self.people: tuple[MotionSource, ...] = tuple(people)
         self.source = " + ".join(p.source for p in self.people)
-        self.names = tuple(
-            person_prefix(i) + n for i, p in enumerate(self.people) for n in p.names
-        )
+        self.names = tuple(person_prefix(i) + n for i, p in enumerate(self.people) for n in p.names)
         self.keypoints = {
             person_prefix(i) + n: a
             for i, p in enumerate(self.people)

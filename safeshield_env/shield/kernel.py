@@ -285,7 +285,9 @@ def pack_human(occ: HumanOccupancy) -> tuple[np.ndarray, np.ndarray, np.ndarray]
     hf = np.concatenate([acc, occ.speed, infl]).astype(np.float64)
     pj, pm = np.asarray(occ.part_joints).reshape(-1), np.asarray(occ.part_models).reshape(-1)
     hi = np.concatenate([[nj, np_], pj, pm])
-    return hf, hi.astype(np.int64), np.zeros(20 * nj + 6 + 6 * MAX_LINKS + 6 * np_)
+    # the part boxes take 18 np_ (3 models x 2 corners x 3); a size of 6 np_ overran the
+    # buffer (heap corruption) from 9 parts on: two people's whole bodies are 12
+    return hf, hi.astype(np.int64), np.zeros(20 * nj + 18 * np_ + 6 + 6 * MAX_LINKS)
 
 
 def human_params(occ: HumanOccupancy) -> np.ndarray:

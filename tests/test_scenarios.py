@@ -1,0 +1,231 @@
+"""Scenarios (``scenario=``): people drawn per reset from named pools; the reaching co-worker;
+several people, every one sensed and shielded. The full measurement of what the scenarios do to
+an unshielded and a shielded PD tracker is ``benchmarks/shared_workspace.py``."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from policies.experiments.workspace import run_pd
+from policies.scripted import TrackingController
+from safeshield_env.config import config_names
+from safeshield_env.envs.config import make_config
+from safeshield_env.errors import ConfigError
+from safeshield_env.human.loaders import load_motion
+from safeshield_env.human.motion import (
+    KEYPOINTS,
+    HumanMotion,
+    HumanPlacement,
+    keypoint_class,
+    place,
+)
+from safeshield_env.human.reaching import ReachingMotion
+from safeshield_env.human.scenario import Scenario, load_scenario_config
+from safeshield_env.human.scene import Scene
+from safeshield_env.shield.config import ShieldConfig
+from safeshield_env.shield.factory import make_env
+from safeshield_env.shield.human_check import exceedances
+from safeshield_env.shield.wrapper import shield_of
+
+SCENARIOS = ("beside", "reaching", "placed", "two_people")
+#: The env's default cleaning of recorded files (the embedded BVH has marker glitches).
+CLEANING = make_config().human_filter
+REACHING = ("reaching", "two_people")
+
+
+def test_scenarios_are_shipped():
+    assert set(SCENARIOS) <= set(config_names("scenarios"))
+
+
+@pytest.mark.parametrize("name", SCENARIOS)
+def test_pools_are_disjoint(name):
+    cfg = load_scenario_config(name)
+    assert set(cfg.pools) >= {"train", "test"}
+    for person in cfg.people:
+        train, test = set(person.pools["train"]), set(person.pools["test"])
+        assert train and test and not train & test
+
+
+@pytest.mark.parametrize("pool", ["train", "test"])
+def test_draws_come_from_the_pool(pool):
+    scen = Scenario("placed", pool)
+    allowed = {b.motion for b in scen.bodies(0)}
+    other = {b.motion for b in Scenario("placed", "test" if pool == "train" else "train").bodies(0)}
+    rng = np.random.default_rng(0)
+    seen = {scen.draw(rng).source for _ in range(30)}
+    sources = {load_motion(m).source for m in allowed}
+    assert seen == sources  # every body of the pool is drawn, no other one
+    assert not seen & ({load_motion(m).source for m in other} - sources)
+
+
+def test_unknown_pool_is_named():
+    with pytest.raises(ConfigError, match="scenario_pool"):
+        Scenario("reaching", "validation")
+
+
+def test_beside_train_is_the_default_co_worker():
+    default, beside = make_env(letter="M"), make_env(letter="M", scenario="beside")
+    try:
+        default.reset(seed=1)
+        beside.reset(seed=1)
+        t = np.linspace(0.0, 8.0, 97)
+        np.testing.assert_array_equal(
+            beside.unwrapped.motion.positions_many(t), default.unwrapped.motion.positions_many(t)
+        )
+    finally:
+        default.close()
+        beside.close()
+
+
+@pytest.mark.parametrize("name", SCENARIOS)
+def test_recorded_bodies_inside_default_shield(name):
+    """Every body of every pool, as recorded, is inside the default shield's bounds."""
+    shield = ShieldConfig.load("default")
+    scen = Scenario(name, "all")
+    for i in range(len(scen.config.people)):
+        for body in scen.bodies(i):
+            motion = place(load_motion(body.motion, cleaning=CLEANING), body.placement)
+            assert exceedances(shield, motion) == [], (name, body)
+
+
+def _arm_stats(motion: ReachingMotion, t_end: float, step: float = 1.0 / 960.0):
+    t = np.arange(0.0, t_end, step)
+    p = motion.positions_many(t)
+    v = np.diff(p, axis=0) / step
+    a = np.diff(v, axis=0) / step
+    return t, p, np.linalg.norm(v, axis=-1), np.linalg.norm(a, axis=-1)
+
+
+@settings(max_examples=20, deadline=None)
+@given(seed=st.integers(0, 2**32 - 1), name=st.sampled_from(REACHING))
+def test_reaching_inside_default_shield_bounds(seed, name):
+    """Over random episodes: every keypoint within the default shield's speed and acceleration
+    bounds, bone lengths constant, and the wrist reaching its targets."""
+    shield = ShieldConfig.load("default")
+    bounds = shield.bounds()
+    rng = np.random.default_rng(seed)
+    scene = Scenario(name, "all", cleaning=CLEANING).draw(rng)
+    people = scene.people if isinstance(scene, Scene) else (scene,)
+    for person in people:
+        assert isinstance(person, ReachingMotion)
+        person.on_env_reset(None, rng)
+        assert len(person.events) > 0
+        t, p, speed, acc = _arm_stats(person, 12.0)
+        for j, n in enumerate(person.names):
+            b = bounds[keypoint_class(n)]
+            assert speed[:, j].max() <= b["v_max"], n
+            assert acc[:, j].max() <= b["a_max"], n
+        i_s, i_e, i_w = (person.names.index(n) for n in ("shoulder", "elbow", "wrist"))
+        upper = np.linalg.norm(p[:, i_e] - p[:, i_s], axis=-1)
+        fore = np.linalg.norm(p[:, i_w] - p[:, i_e], axis=-1)
+        assert np.ptp(upper) < 1e-9 and np.ptp(fore) < 1e-9
+        # at the middle of every hold the wrist is at the target, or as near as the arm allows
+        for (_, s1, s2, _), target in zip(person.events, person.targets):
+            if s2 > 12.0:
+                break
+            w = person.positions(0.5 * (s1 + s2), ("shoulder", "wrist"))
+            reach = 0.95 * (upper[0] + fore[0])
+            d_target = np.linalg.norm(target - w[0])
+            if d_target < 0.85 * reach:
+                np.testing.assert_allclose(w[1], target, atol=1e-9)
+            else:
+                assert np.linalg.norm(w[1] - w[0]) >= 0.85 * reach - 1e-9
+
+
+def test_same_seed_same_episode():
+    def episode(seed):
+        env = make_env(letter="M", scenario="two_people")
+        try:
+            pd = TrackingController(env.unwrapped.robot_config.a_max)
+            obs, _ = env.reset(seed=seed)
+            out = [obs]
+            for _ in range(40):
+                obs, *_ = env.step(pd(obs))
+                out.append(obs)
+            m = env.unwrapped.measurement
+            return np.array(out), m.pos.copy()
+        finally:
+            env.close()
+
+    a, ma = episode(3)
+    b, mb = episode(3)
+    c, mc = episode(4)
+    np.testing.assert_array_equal(a, b)
+    np.testing.assert_array_equal(ma, mb)
+    assert not np.array_equal(ma, mc)
+
+
+def test_two_people_both_sensed_and_shielded():
+    env = make_env(shield=True, letter="M", scenario="two_people")
+    try:
+        env.reset(seed=0)
+        base = env.unwrapped
+        names = base.measurement.names
+        assert set(KEYPOINTS) <= set(names)
+        assert {f"p1/{n}" for n in KEYPOINTS} <= set(names)
+        sh = shield_of(env)
+        assert sh.shield_config.people == ("", "p1/")
+        assert {"forearm", "p1/forearm", "p1/torso"} <= set(sh.verifier.parts)
+        assert {"forearm", "p1/forearm", "p1/torso"} <= {p.name for p in base.human.parts}
+    finally:
+        env.close()
+
+
+def _standing(offset, t_end=30.0) -> HumanMotion:
+    """The embedded clip's first pose, standing still at ``offset`` (facing -x)."""
+    raw = load_motion("embedded:cmu_62_07")
+    m = place(raw, HumanPlacement(offset=offset, yaw_deg=180.0, arm="left", loop=False))
+    t = np.linspace(0.0, t_end, 31)
+    return HumanMotion(t, {n: np.repeat(a[:1], t.size, 0) for n, a in m.keypoints.items()})
+
+
+def _walking_in(env_ref: np.ndarray, dt: float) -> HumanMotion:
+    """A person who walks in (minimum-jerk, 2 s) until the wrist is on the letter's path at
+    its 1.5 s point, and stays."""
+    far = _standing((1.9, 0.0, -0.45))
+    goal = env_ref[int(1.5 / dt), :3] + np.array([0.06, 0.0, 0.0])
+    shift = goal - far.keypoints["wrist"][0]
+    t = np.linspace(0.0, 30.0, 601)
+    s = np.clip(t / 2.0, 0.0, 1.0)
+    s = s**3 * (10 - 15 * s + 6 * s**2)
+    kps = {n: a[0] + s[:, None] * shift for n, a in far.keypoints.items()}
+    return HumanMotion(t, kps, source="walks in")
+
+
+@pytest.mark.parametrize("shielded", [False, True])
+def test_only_the_second_person_walks_into_the_robot(shielded):
+    """Person 0 stands far away; person 1 walks onto the letter's path. Unshielded the PD
+    tracker hits person 1; shielded it stops, with no contact."""
+    probe = make_env(letter="M", human_motion=None)
+    ref, dt = probe.unwrapped.ref, probe.unwrapped.dt
+    probe.close()
+    scene = Scene([_standing((3.0, 1.5, -0.45)), _walking_in(ref, dt)])
+    env = make_env(shield=shielded, letter="M", motion=scene, terminate_on_collision=False)
+    try:
+        pd = TrackingController(env.unwrapped.robot_config.a_max)
+        obs, _ = env.reset(seed=0)
+        cost = interventions = 0
+        for _ in range(300):
+            obs, _, terminated, truncated, info = env.step(pd(obs))
+            cost += info["cost"]
+            interventions += info.get("shield", {}).get("intervened", False)
+            if terminated or truncated:
+                break
+        if shielded:
+            assert cost == 0 and interventions > 0
+        else:
+            assert cost > 0
+    finally:
+        env.close()
+
+
+def test_pd_tracker_reaching_small():
+    """The benchmark in small: unshielded the PD tracker touches the reaching co-worker,
+    shielded it never does."""
+    free = run_pd("reaching", "panda", shield=False, episodes=4, seed=0)
+    safe = run_pd("reaching", "panda", shield=True, episodes=3, seed=0)
+    assert free.contact_episodes > 0
+    assert safe.contact_episodes == 0
