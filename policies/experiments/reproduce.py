@@ -56,7 +56,10 @@ class ExperimentConfig:
     human_motion : str
         Motion spec of the human (C1-C3).
     env : dict
-        Further env overrides (e.g. ``human_placement``), as ``gym.make`` kwargs.
+        Further env overrides (e.g. ``human_placement``), as ``gym.make`` kwargs. With a
+        ``scenario`` (``configs/scenarios``) the people come from it instead of
+        ``human_motion``: every seed index draws its own people (reset seed ``seed + i``) from
+        ``scenario_pool`` and ``jitter`` is not used.
     shield : str
         Shield config name or path (default ``default``; ``paper``: the tracked arm, as in the
         paper).
@@ -176,6 +179,9 @@ def run_cell(
     if condition == "C0":
         kwargs["human_motion"] = None
         kwargs.pop("human_placement", None)
+        kwargs.pop("scenario", None)
+    elif "scenario" in cfg.env:
+        pass  # the scenario draws its people at every reset: seed index i draws with seed + i
     else:
         kwargs["human_motion"] = cfg.human_motion
         kwargs["human_placement"] = _placement(cfg, seed_index)

@@ -1,0 +1,14 @@
+# A co-worker reaching into the robot's workspace at random times (configs/scenarios/reaching.yaml):
+# every seed index draws its own person (a body of the pool, placement jitter, reach times,
+# targets and speeds) with the reset seed `seed + i`. Shipped bodies only.
+letters: [S, M, C]
+conditions: [C0, C1, C2, C3]
+env:
+  scenario: reaching
+  scenario_pool: test          # evaluate beside people no policy was tuned beside
+shield: default
+policy: {}
+time_limit: 12.0
+rest_speed: 0.01
+seeds: 3
+seed: 0
