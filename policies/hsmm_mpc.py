@@ -94,7 +94,10 @@ class HSMMMPCPolicy:
         self.dt = float(dt)
         self.diff_dt = 1.0 / float(sensor_rate_hz)
         occ = occupancy if occupancy is not None else ShieldConfig.load("paper")
-        self.expected = HumanOccupancy(dataclasses.replace(occ, model="arm"), "expected")
+        # the observation's arm: person 0's tracked arm (the shield protects every person)
+        self.expected = HumanOccupancy(
+            dataclasses.replace(occ, model="arm", people=("",)), "expected"
+        )
         self._paper_vias = PaperViaPoints(self.expected)
         self.ee_radius = float(ee_radius)
         self.ball_offset = np.zeros(3) if ball_offset is None else np.asarray(ball_offset, float)

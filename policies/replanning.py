@@ -195,7 +195,11 @@ class ShieldAwareReplanner:
     ):
         self.config = config or ShieldAwareConfig()
         self.check = check
-        self.occ = HumanOccupancy(dataclasses.replace(shield, model="arm"), "reachable")
+        # It plans from the observation, which holds person 0's tracked arm; the shield it asks
+        # (``check``) protects every person.
+        self.occ = HumanOccupancy(
+            dataclasses.replace(shield, model="arm", people=("",)), "reachable"
+        )
         self.dt, self.a_brake = float(dt), float(a_brake)
         self._ha = np.ascontiguousarray(hand.a, dtype=float)
         self._hb = np.ascontiguousarray(hand.b, dtype=float)
