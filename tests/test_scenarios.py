@@ -28,6 +28,8 @@ from safeshield_env.human.scene import Scene
 from safeshield_env.shield.config import ShieldConfig
 from safeshield_env.shield.factory import make_env
 from safeshield_env.shield.human_check import exceedances
+from safeshield_env.shield.kernel import pack_human
+from safeshield_env.shield.occupancy import HumanOccupancy
 from safeshield_env.shield.wrapper import shield_of
 
 SCENARIOS = ("beside", "reaching", "placed", "two_people")
@@ -229,3 +231,14 @@ def test_pd_tracker_reaching_small():
     safe = run_pd("reaching", "panda", shield=True, episodes=3, seed=0)
     assert free.contact_episodes > 0
     assert safe.contact_episodes == 0
+
+
+@pytest.mark.parametrize("people", [("",), ("", "p1/"), ("", "p1/", "p2/")])
+def test_verifier_scratch_holds_every_part(people):
+    """The kernel writes 3 models x 2 corners x 3 coordinates of every part's box behind the
+    joint states (20 per joint); a buffer of 6 per part overran it from 9 parts on."""
+    occ = HumanOccupancy(ShieldConfig.load("default", people=people))
+    _, hi, hw = pack_human(occ)
+    nj, np_ = int(hi[0]), int(hi[1])
+    assert np_ == 6 * len(people)
+    assert hw.size >= 20 * nj + 18 * np_

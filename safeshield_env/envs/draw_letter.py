@@ -108,6 +108,13 @@ class DrawLetterEnv(gym.Env):
         ``letter="S"``, ``human_motion="deepmimic:kick"``, ``robot="iiwa"``,
         ``sensor={"latency": 0.05}``, ``letter="A", demos="letters.npz"``.
 
+    Scenarios (``scenario="reaching"``, ``scenario_pool="test"``): the people of every episode
+    are drawn at reset from the scenario's pool with ``np_random``
+    (:mod:`safeshield_env.human.scenario`; ``configs/scenarios``: ``beside``, ``reaching``,
+    ``placed``, ``two_people``). With several people, person 0 keeps the canonical keypoint
+    names (the observation's slots ``6:24`` are theirs) and person ``i`` is ``p{i}/...`` in the
+    measurement; the contact monitor and the shield cover every person.
+
     Human jitter (``human_jitter``, default off): ``human_jitter={"offset_xy": 0.05,
     "time_offset": 2.0}`` places the recorded human anew at every reset, ``human_placement``
     shifted uniformly by up to 5 cm in x and y and started up to 2 s later in the clip

@@ -56,6 +56,9 @@ class ShieldWrapper(gym.Wrapper, gym.utils.RecordConstructorArgs):
 
     Notes
     -----
+    Every person of the env's scene is protected: the config's ``people`` is set from the
+    keypoint names of ``env.unwrapped.motion`` (person 0 unprefixed, then ``p1/``, ...).
+
     ``info["shield"]`` per step: ``verified``, ``intervened``, ``interventions`` (steps replaced
     so far this episode), ``stops`` (times the shield brought the moving robot to rest),
     ``reason`` (the verdict's), ``proposed_action`` and ``executed_action``. The last step of an
