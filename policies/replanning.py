@@ -214,6 +214,11 @@ class ShieldAwareReplanner:
         self.holding = False
         #: Via-points of the last step: ``{h: (original, moved)}`` EE positions, for plotting.
         self.last_via_points: dict[int, tuple[np.ndarray, np.ndarray]] = {}
+        #: Non-causal reference only: ``oracle(t_ahead)`` gives the measurements the sensor
+        #: will take ``t_ahead`` (s, array) from now, from the recorded person's true future
+        #: (:func:`true_future`); the detours then plan around the region the shield will
+        #: reject at each step instead of the human extrapolated at its measured velocity.
+        self.oracle: Callable[[np.ndarray], list[Measurement]] | None = None
         self._held = 0  # consecutive steps held back
         self._free = 0  # steps left standing aside after a wait of max_hold
         self._since_hold = math.inf  # steps since the planner last held the robot back
@@ -261,6 +266,21 @@ class ShieldAwareReplanner:
         )  # fmt: skip
         return Capsule(ra, rb, rr) if ok else None
 
+    def _future_region(self, t_ahead: np.ndarray, t_plan: np.ndarray) -> Capsule | None:
+        """The region the shield will reject at each of ``t_ahead``, from :attr:`oracle`'s
+        measurements then (batch (H, P))."""
+        caps = []
+        for meas, tp in zip(self.oracle(t_ahead), t_plan):
+            c = self.region(meas, 0.0, tp)
+            if c is None:
+                return None
+            caps.append(c)
+        return Capsule(
+            np.ascontiguousarray(np.concatenate([c.a for c in caps])),
+            np.ascontiguousarray(np.concatenate([c.b for c in caps])),
+            np.ascontiguousarray(np.concatenate([c.radius for c in caps])),
+        )
+
     def gaps(self, ee: np.ndarray, caps: Capsule) -> np.ndarray:
         """Smallest gap (m) between the hand placed at each EE point ``ee`` (N, 3) and the
         region ``caps`` (batch (N, P), or (P,) for all points): (N,)."""
@@ -283,7 +303,10 @@ class ShieldAwareReplanner:
             return {}
         steps = np.arange(self.config.steps, len(traj), self.config.steps)
         speed = np.linalg.norm(traj[steps, 3:], axis=1)
-        caps = self.region(meas, steps * self.dt, self.plan_time(speed))
+        if self.oracle is None:
+            caps = self.region(meas, steps * self.dt, self.plan_time(speed))
+        else:
+            caps = self._future_region(steps * self.dt, self.plan_time(speed))
         if caps is None:
             return {}
         ee = np.ascontiguousarray(traj[steps, :3])
@@ -475,3 +498,25 @@ __all__ = [
     "hand_capsules",
     "via_weight",
 ]
+
+
+def true_future(env, names: tuple[str, ...], period: float):
+    """An :attr:`ShieldAwareReplanner.oracle` from the true future of ``env``'s (unwrapped)
+    recorded people: at ``t_ahead`` from ``env.time``, the keypoints ``names`` of
+    ``env.motion`` as the sensor (noise-free, at rate ``1 / period``) will measure them, with
+    their backward-difference velocities. Non-causal: for the reference that anchors C3's
+    figures, never for a deployable planner."""
+
+    def oracle(t_ahead: np.ndarray) -> list[Measurement]:
+        motion = env.motion
+        # the sample the shield will hold at time + t: the last one taken by then
+        stamps = np.floor((env.time + np.asarray(t_ahead, dtype=float)) / period + 1e-9) * period
+        pos = motion.positions_many(np.concatenate([stamps - period, stamps]))
+        idx = [motion.names.index(n) for n in names]
+        prev, cur = pos[: len(stamps)][:, idx], pos[len(stamps) :][:, idx]
+        return [
+            Measurement(stamp=0.0, names=names, pos=c, vel=(c - p) / period, diff_dt=period)
+            for p, c in zip(prev, cur)
+        ]
+
+    return oracle

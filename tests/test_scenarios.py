@@ -9,13 +9,16 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from policies.experiments.reproduce import load_experiment, run_cell
 from policies.experiments.workspace import run_pd
+from policies.replanning import true_future
 from policies.scripted import TrackingController
 from safeshield_env.config import config_names
 from safeshield_env.envs.config import make_config
 from safeshield_env.errors import ConfigError
 from safeshield_env.human.loaders import load_motion
 from safeshield_env.human.motion import (
+    ARM,
     KEYPOINTS,
     HumanMotion,
     HumanPlacement,
@@ -242,3 +245,36 @@ def test_verifier_scratch_holds_every_part(people):
     nj, np_ = int(hi[0]), int(hi[1])
     assert np_ == 6 * len(people)
     assert hw.size >= 20 * nj + 18 * np_
+
+
+def test_true_future_is_what_the_sensor_will_measure():
+    """The non-causal reference's oracle gives exactly the measurements the (noise-free)
+    sensor takes later."""
+    env = make_env(letter="M", scenario="reaching")
+    try:
+        base = env.unwrapped
+        env.reset(seed=2)
+        oracle = true_future(base, ARM, 1.0 / base.sensor_config.rate_hz)
+        ahead = np.array([1, 5, 20, 45]) * base.dt
+        future = oracle(ahead)
+        got = {}
+        for k in range(1, 46):
+            env.step(np.zeros(3, np.float32))
+            got[k] = base.measurement
+        for t, m in zip(ahead, future):
+            real = got[int(round(t / base.dt))]
+            rows = [real.index(n) for n in ARM]
+            np.testing.assert_allclose(m.pos, real.pos[rows], atol=1e-12)
+            np.testing.assert_allclose(m.vel, real.vel[rows], atol=1e-9)
+    finally:
+        env.close()
+
+
+def test_reproduce_cells_on_a_scenario():
+    """C1 and the non-causal C3 run on a scenario's people (drawn per seed index) with no
+    contact while moving."""
+    cfg = load_experiment("reaching", letters=["C"], seeds=1, time_limit=3.0)
+    for cond in ("C1", "C3nc"):
+        cell = run_cell(cfg, "C", cond, 0)
+        assert cell["contacts_while_moving"] == 0
+        assert np.isfinite(cell["min_distance_m"])

@@ -3,7 +3,7 @@
 # of the letter plane (configs/experiments/coworker_*.yaml place the shared recordings the same
 # way). Every seed index draws its own body and placement jitter (reset seed `seed + i`).
 letters: [S, M, C]
-conditions: [C0, C1, C2, C3]
+conditions: [C0, C1, C2, C3, C3nc]   # C3nc: C3 given the true future of the people (non-causal reference)
 env:
   scenario: placed
   scenario_pool: test
@@ -11,5 +11,5 @@ shield: default
 policy: {}
 time_limit: 12.0
 rest_speed: 0.01
-seeds: 3
+seeds: 10                   # seed index i draws its own people (reset seed `seed + i`)
 seed: 0

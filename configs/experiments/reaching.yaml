@@ -2,7 +2,7 @@
 # every seed index draws its own person (a body of the pool, placement jitter, reach times,
 # targets and speeds) with the reset seed `seed + i`. Shipped bodies only.
 letters: [S, M, C]
-conditions: [C0, C1, C2, C3]
+conditions: [C0, C1, C2, C3, C3nc]   # C3nc: C3 given the true future of the people (non-causal reference)
 env:
   scenario: reaching
   scenario_pool: test          # evaluate beside people no policy was tuned beside
@@ -10,5 +10,5 @@ shield: default
 policy: {}
 time_limit: 12.0
 rest_speed: 0.01
-seeds: 3
+seeds: 10                   # seed index i draws its own people (reset seed `seed + i`)
 seed: 0

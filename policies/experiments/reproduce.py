@@ -28,19 +28,24 @@ from policies.experiments.plots import reproduction_figures
 from policies.experiments.video import episode_video
 from policies.hsmm_mpc import HSMMMPCPolicy
 from policies.models import load_policy_config
+from policies.replanning import true_future
 from safeshield_env.atomic import atomic_open, atomic_path
 from safeshield_env.config import config_path, from_mapping, load_yaml, require
 from safeshield_env.envs.config import make_config
 from safeshield_env.envs.layout import OBS
-from safeshield_env.human.motion import HumanPlacement, PlacementJitter
+from safeshield_env.human.motion import ARM, HumanPlacement, PlacementJitter
 from safeshield_env.rollout import Step, run_episodes
 from safeshield_env.shield import ShieldWrapper
 from safeshield_env.shield.factory import make_env
 
 CONDITIONS = ("C0", "C1", "C2", "C3")
+#: Conditions an experiment may name: also ``C3nc``, the non-causal reference (C3 whose detours
+#: plan around the region the shield will reject given the recorded person's true future,
+#: :func:`policies.replanning.true_future`; the same shield, which still reads the sensor).
+KNOWN_CONDITIONS = CONDITIONS + ("C3nc",)
 #: Replanning of each condition with a human (policies.replanning): C1 none, C2 the paper's
 #: via-points around the expected occupancy, C3 ours (outside what the shield would reject).
-REPLANNING = {"C0": "none", "C1": "none", "C2": "paper", "C3": "shield"}
+REPLANNING = {"C0": "none", "C1": "none", "C2": "paper", "C3": "shield", "C3nc": "shield"}
 
 
 @dataclass(frozen=True)
@@ -91,8 +96,8 @@ class ExperimentConfig:
 
     def __post_init__(self) -> None:
         require(len(self.letters) > 0, "letters", "must name at least one letter")
-        bad = [c for c in self.conditions if c not in CONDITIONS]
-        require(not bad, "conditions", f"unknown {bad}; known: {list(CONDITIONS)}")
+        bad = [c for c in self.conditions if c not in KNOWN_CONDITIONS]
+        require(not bad, "conditions", f"unknown {bad}; known: {list(KNOWN_CONDITIONS)}")
         require(self.time_limit > 0, "time_limit", f"must be > 0, got {self.time_limit}")
         require(self.rest_speed > 0, "rest_speed", f"must be > 0, got {self.rest_speed}")
         require(self.seeds >= 1, "seeds", f"must be >= 1, got {self.seeds}")
@@ -190,6 +195,12 @@ def run_cell(
         base = env.unwrapped
         pcfg = load_policy_config(letter, **cfg.policy)
         policy = HSMMMPCPolicy.from_env(env, replanning=REPLANNING[condition], policy_config=pcfg)
+        if condition == "C3nc":
+            period = 1.0 / base.sensor_config.rate_hz
+            planner = policy.shield_aware
+            planner.oracle = true_future(base, ARM, period)
+            # knowing the future, it plans around it at every step, not only after a wait
+            planner.config = dataclasses.replace(planner.config, detour_window=None)
         rec = _CellRecorder(policy, cfg.time_limit, cfg.rest_speed)
         title = f"{letter} {condition} seed {seed_index}"
         with episode_video(video, env, policy, rec, title=title) as hook:
@@ -305,7 +316,7 @@ def table3(cells: list[dict]) -> list[dict]:
     """Rows of Table III: verification (us) and prediction (ms) times over all cells, then the
     prediction (the policy step, replanning included) per condition."""
     groups = [("verification", "verify_us", "us", cells), ("prediction", "predict_ms", "ms", cells)]
-    for cond in CONDITIONS:
+    for cond in KNOWN_CONDITIONS:
         sub = [c for c in cells if c["condition"] == cond]
         if sub:
             groups.append((f"prediction ({cond})", "predict_ms", "ms", sub))
