@@ -27,8 +27,8 @@ C3 (ours, :class:`ShieldAwareReplanner`)
     shield accepts a capsule that misses any one of them). Predicted EE positions whose hand is
     inside are moved out along the plane's normal, away from the human (the letter keeps its
     shape in the plane: the pen is lifted towards the robot), within the workspace box and at
-    most ``max_detour``; the MPC then tracks these via-points. After ``max_hold`` s of waiting
-    the planner stands aside for ``yield_time`` s.
+    most ``max_detour``; the MPC then tracks these via-points. Without the shield to ask, after
+    ``max_hold`` s of waiting the planner stands aside for ``yield_time`` s.
 
 Both are planning aids, not safety: the shield verifies whatever they propose.
 """
@@ -124,7 +124,9 @@ class ShieldAwareConfig:
     max_hold : float
         Longest wait (s) for the region to clear; then the proposal is passed on unchanged for
         ``yield_time`` s and the shield alone handles the human (as in C1), so that a person
-        who stays in the way does not stop the task for good.
+        who stays in the way does not stop the task for good. Only without the shield's own
+        check (``check``): with it the planner already waits exactly while the shield would
+        reject, and a proposal passed on would only be replaced.
     detour_window : float or None
         Via-points are planned only within this time (s) after the planner last held the robot
         back (the way ahead was blocked); None: always. Detours where the robot could have
@@ -332,8 +334,9 @@ class ShieldAwareReplanner:
         without its component in the letter's plane (the detour alone), ``u`` scaled by 1/2,
         1/4, 1/8; else braking along the velocity, or 0 at rest (the robot waits). Sets
         :attr:`holding` when it brakes or waits (the HSMM then pauses; a slowed-down proposal
-        lets it go on: pausing it too was measured slower). After ``max_hold`` s of holding,
-        ``u`` passes unchanged for ``yield_time`` s (the shield then decides alone)."""
+        lets it go on: pausing it too was measured slower). Without ``check``, after
+        ``max_hold`` s of holding ``u`` passes unchanged for ``yield_time`` s (the shield then
+        decides alone)."""
         self.holding = False
         if meas is None or self._free > 0:
             self._free = max(self._free - 1, 0)
@@ -341,7 +344,10 @@ class ShieldAwareReplanner:
         cand = self._limit(meas, x, v, u)
         self._held = self._held + 1 if self.holding else 0
         self._since_hold = 0 if self.holding else self._since_hold + 1
-        if self._held * self.dt > self.config.max_hold:
+        # Standing aside only helps where the planner guesses the shield's verdict (no check):
+        # passing the proposal to a shield it asked hands over one the shield rejects (on the
+        # reaching co-workers: the same times and completions, 20-80 more interventions).
+        if self.check is None and self._held * self.dt > self.config.max_hold:
             self._held, self._free = 0, int(round(self.config.yield_time / self.dt))
         return cand
 

@@ -223,3 +223,16 @@ def test_policy_rejects_an_unknown_mode(c3):
         HSMMMPCPolicy(
             policy.model, policy.mpc, load_policy_config("C"), 10.0, DT, replanning="magic"
         )
+
+
+def test_with_the_shields_check_it_waits_instead_of_standing_aside(c3):
+    """Asking the shield, the planner holds as long as the shield would reject: it never passes
+    a proposal the shield rejects after max_hold (that would only count interventions)."""
+    env, policy = c3
+    x = env.unwrapped.ref[0, :3].astype(float)
+    u = np.array([0.0, 5.0, 0.0])
+    sa = _planner(policy, max_hold=0.1, yield_time=0.05)
+    sa.check = lambda cand: not np.any(cand)  # the shield takes only "stay at rest"
+    near = _arm(x + [0.5, 0.0, 0.2], x + [0.25, 0.0, 0.0], x)
+    outs = [sa.limit_speed(near, x, np.zeros(3), u) for _ in range(30)]
+    assert all(not np.any(o) for o in outs) and sa.holding
