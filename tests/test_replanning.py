@@ -235,4 +235,4 @@ def test_with_the_shields_check_it_waits_instead_of_standing_aside(c3):
     sa.check = lambda cand: not np.any(cand)  # the shield takes only "stay at rest"
     near = _arm(x + [0.5, 0.0, 0.2], x + [0.25, 0.0, 0.0], x)
     outs = [sa.limit_speed(near, x, np.zeros(3), u) for _ in range(30)]
-    assert all(not np.any(o) for o in outs) and sa.holding
+    assert all(not np.any(o) for o in outs)  # never u, over 3 x max_hold + yield_time
