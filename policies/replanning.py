@@ -27,8 +27,8 @@ C3 (ours, :class:`ShieldAwareReplanner`)
     shield accepts a capsule that misses any one of them). Predicted EE positions whose hand is
     inside are moved out along the plane's normal, away from the human (the letter keeps its
     shape in the plane: the pen is lifted towards the robot), within the workspace box and at
-    most ``max_detour``; the MPC then tracks these via-points. After ``max_hold`` s of waiting
-    the planner stands aside for ``yield_time`` s.
+    most ``max_detour``; the MPC then tracks these via-points. Without the shield to ask, after
+    ``max_hold`` s of waiting the planner stands aside for ``yield_time`` s.
 
 Both are planning aids, not safety: the shield verifies whatever they propose.
 """
@@ -116,7 +116,9 @@ class ShieldAwareConfig:
     max_hold : float
         Longest wait (s) for the region to clear; then the proposal is passed on unchanged for
         ``yield_time`` s and the shield alone handles the human (as in C1), so that a person
-        who stays in the way does not stop the task for good.
+        who stays in the way does not stop the task for good. Only without the shield's own
+        check (``check``): with it the planner already waits exactly while the shield would
+        reject, and a proposal passed on would only be replaced.
     detour_window : float or None
         Via-points are planned only within this time (s) after the planner last held the robot
         back (the way ahead was blocked); None: always. Detours where the robot could have
@@ -187,7 +189,11 @@ class ShieldAwareReplanner:
     ):
         self.config = config or ShieldAwareConfig()
         self.check = check
-        self.occ = HumanOccupancy(dataclasses.replace(shield, model="arm"), "reachable")
+        # It plans from the observation, which holds person 0's tracked arm; the shield it asks
+        # (``check``) protects every person.
+        self.occ = HumanOccupancy(
+            dataclasses.replace(shield, model="arm", people=("",)), "reachable"
+        )
         self.dt, self.a_brake = float(dt), float(a_brake)
         self._ha = np.ascontiguousarray(hand.a, dtype=float)
         self._hb = np.ascontiguousarray(hand.b, dtype=float)
@@ -200,6 +206,11 @@ class ShieldAwareReplanner:
         self.holding = False
         #: Via-points of the last step: ``{h: (original, moved)}`` EE positions, for plotting.
         self.last_via_points: dict[int, tuple[np.ndarray, np.ndarray]] = {}
+        #: Non-causal reference only: ``oracle(t_ahead)`` gives the measurements the sensor
+        #: will take ``t_ahead`` (s, array) from now, from the recorded person's true future
+        #: (:func:`true_future`); the detours then plan around the region the shield will
+        #: reject at each step instead of the human extrapolated at its measured velocity.
+        self.oracle: Callable[[np.ndarray], list[Measurement]] | None = None
         self._held = 0  # consecutive steps held back
         self._free = 0  # steps left standing aside after a wait of max_hold
         self._since_hold = math.inf  # steps since the planner last held the robot back
@@ -239,6 +250,21 @@ class ShieldAwareReplanner:
         rows = self.occ.rows(meas.names)
         return self._sets.capsules(meas.pos, meas.vel, rows, t_from, t_plan, meas.diff_dt, shift)
 
+    def _future_region(self, t_ahead: np.ndarray, t_plan: np.ndarray) -> Capsule | None:
+        """The region the shield will reject at each of ``t_ahead``, from :attr:`oracle`'s
+        measurements then (batch (H, P))."""
+        caps = []
+        for meas, tp in zip(self.oracle(t_ahead), t_plan):
+            c = self.region(meas, 0.0, tp)
+            if c is None:
+                return None
+            caps.append(c)
+        return Capsule(
+            np.ascontiguousarray(np.concatenate([c.a for c in caps])),
+            np.ascontiguousarray(np.concatenate([c.b for c in caps])),
+            np.ascontiguousarray(np.concatenate([c.radius for c in caps])),
+        )
+
     def gaps(self, ee: np.ndarray, caps: Capsule) -> np.ndarray:
         """Smallest gap (m) between the hand placed at each EE point ``ee`` (N, 3) and the
         region ``caps`` (batch (N, P), or (P,) for all points): (N,)."""
@@ -261,7 +287,10 @@ class ShieldAwareReplanner:
             return {}
         steps = np.arange(self.config.steps, len(traj), self.config.steps)
         speed = np.linalg.norm(traj[steps, 3:], axis=1)
-        caps = self.region(meas, steps * self.dt, self.plan_time(speed))
+        if self.oracle is None:
+            caps = self.region(meas, steps * self.dt, self.plan_time(speed))
+        else:
+            caps = self._future_region(steps * self.dt, self.plan_time(speed))
         if caps is None:
             return {}
         ee = np.ascontiguousarray(traj[steps, :3])
@@ -287,8 +316,9 @@ class ShieldAwareReplanner:
         without its component in the letter's plane (the detour alone), ``u`` scaled by 1/2,
         1/4, 1/8; else braking along the velocity, or 0 at rest (the robot waits). Sets
         :attr:`holding` when it brakes or waits (the HSMM then pauses; a slowed-down proposal
-        lets it go on: pausing it too was measured slower). After ``max_hold`` s of holding,
-        ``u`` passes unchanged for ``yield_time`` s (the shield then decides alone)."""
+        lets it go on: pausing it too was measured slower). Without ``check``, after
+        ``max_hold`` s of holding ``u`` passes unchanged for ``yield_time`` s (the shield then
+        decides alone)."""
         self.holding = False
         if meas is None or self._free > 0:
             self._free = max(self._free - 1, 0)
@@ -296,7 +326,10 @@ class ShieldAwareReplanner:
         cand = self._limit(meas, x, v, u)
         self._held = self._held + 1 if self.holding else 0
         self._since_hold = 0 if self.holding else self._since_hold + 1
-        if self._held * self.dt > self.config.max_hold:
+        # Standing aside only helps where the planner guesses the shield's verdict (no check):
+        # passing the proposal to a shield it asked hands over one the shield rejects (on the
+        # reaching co-workers: the same times and completions, 20-80 more interventions).
+        if self.check is None and self._held * self.dt > self.config.max_hold:
             self._held, self._free = 0, int(round(self.config.yield_time / self.dt))
         return cand
 
@@ -425,3 +458,25 @@ __all__ = [
     "hand_capsules",
     "via_weight",
 ]
+
+
+def true_future(env, names: tuple[str, ...], period: float):
+    """An :attr:`ShieldAwareReplanner.oracle` from the true future of ``env``'s (unwrapped)
+    recorded people: at ``t_ahead`` from ``env.time``, the keypoints ``names`` of
+    ``env.motion`` as the sensor (noise-free, at rate ``1 / period``) will measure them, with
+    their backward-difference velocities. Non-causal: for the reference that anchors C3's
+    figures, never for a deployable planner."""
+
+    def oracle(t_ahead: np.ndarray) -> list[Measurement]:
+        motion = env.motion
+        # the sample the shield will hold at time + t: the last one taken by then
+        stamps = np.floor((env.time + np.asarray(t_ahead, dtype=float)) / period + 1e-9) * period
+        pos = motion.positions_many(np.concatenate([stamps - period, stamps]))
+        idx = [motion.names.index(n) for n in names]
+        prev, cur = pos[: len(stamps)][:, idx], pos[len(stamps) :][:, idx]
+        return [
+            Measurement(stamp=0.0, names=names, pos=c, vel=(c - p) / period, diff_dt=period)
+            for p, c in zip(prev, cur)
+        ]
+
+    return oracle

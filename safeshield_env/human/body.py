@@ -12,7 +12,10 @@ is inside the wrist's reachable set): :func:`reach` is the figure to compare.
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
+
+from safeshield_env.human.motion import person_prefixes
 
 
 @dataclass(frozen=True)
@@ -58,5 +61,12 @@ PARTS: tuple[PartSpec, ...] = (
 
 def simulated_parts(names: tuple[str, ...] | list[str]) -> tuple[PartSpec, ...]:
     """The parts the env simulates for a motion with keypoints ``names`` (both keypoints
-    present)."""
-    return tuple(p for p in PARTS if p.a in names and p.b in names)
+    present), for every person of a scene: person 0 unprefixed, then ``p1/...``
+    (:func:`~safeshield_env.human.motion.person_prefixes`), a part's names carrying its
+    person's prefix as the shield's parts do."""
+    return tuple(
+        dataclasses.replace(s, name=p + s.name, a=p + s.a, b=p + s.b)
+        for p in person_prefixes(names)
+        for s in PARTS
+        if p + s.a in names and p + s.b in names
+    )

@@ -19,6 +19,7 @@ import numpy as np
 
 from safeshield_env.contracts import ShieldableEnv, missing_members
 from safeshield_env.errors import ConfigError, SafeShieldError
+from safeshield_env.human.motion import person_prefixes
 from safeshield_env.shield.config import ShieldConfig
 from safeshield_env.shield.human_check import check_human
 from safeshield_env.shield.verifier import Verifier
@@ -56,6 +57,9 @@ class ShieldWrapper(gym.Wrapper, gym.utils.RecordConstructorArgs):
 
     Notes
     -----
+    Every person of the env's scene is protected: the config's ``people`` is set from the
+    keypoint names of ``env.unwrapped.motion`` (person 0 unprefixed, then ``p1/``, ...).
+
     ``info["shield"]`` per step: ``verified``, ``intervened``, ``interventions`` (steps replaced
     so far this episode), ``stops`` (times the shield brought the moving robot to rest),
     ``reason`` (the verdict's), ``proposed_action`` (a copy of the action passed to
@@ -105,6 +109,9 @@ class ShieldWrapper(gym.Wrapper, gym.utils.RecordConstructorArgs):
             overrides["model"] = model
         if ee_radius is not None:
             overrides["ee_radius"] = float(ee_radius)
+        if base.motion is not None:
+            # Every person of the scene is protected (person 0 unprefixed, then p1/, ...).
+            overrides["people"] = person_prefixes(base.motion.names)
         cfg = _load_config(config, overrides)
         self.ball_offset, ball_radius = base.ee_ball()
         if ee_radius is None and cfg.ee_radius < ball_radius:

@@ -112,7 +112,8 @@ class HumanBody:
     sim : Simulation
         The simulation.
     motion : MotionSource
-        Placed motion (world frame, canonical keypoint names).
+        Placed motion (world frame, canonical keypoint names; several people's names
+        prefixed per person, :class:`~safeshield_env.human.scene.Scene`).
     robot_body : int
         Robot body id: dynamic collisions with it are disabled (the human is not pushed and does
         not push); contacts are *measured* with closest-point queries instead.
