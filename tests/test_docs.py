@@ -54,9 +54,21 @@ def test_every_marker_is_generated_and_names_what_is_shipped():
     text = {name: gen() for name, gen in hooks.GENERATORS.items()}
     for env_id in (k for k in gym.registry if k.startswith("SafeShield/")):
         assert f"`{env_id}`" in text["env-ids"]
-    assert "`shield_active`" in text["obs-layout"]
+    from safeshield_env.envs.layout import LAYOUTS
+    from safeshield_env.human.body import PARTS
+    from safeshield_env.robot.config import DYNAMIC_TRACKING
+
+    for layout in LAYOUTS.values():  # every slot of v0 and v1
+        for name, _ in layout.fields:
+            assert f"`{name}`" in text["obs-layout"], name
+    for part in PARTS:
+        assert f"`{part.name}`" in text["body-coverage"], part.name
+    for robot in DYNAMIC_TRACKING:
+        assert f"`{robot}`" in text["robot-tracking"], robot
+    assert "`targets_low`" in text["reach-params"] and "`speed`" in text["reach-params"]
     for kind, marker in (("shield", "shield-presets"), ("experiments", "experiments"),
-                         ("train", "train-configs")):  # fmt: skip
+                         ("train", "train-configs"), ("scenarios", "scenarios"),
+                         ("shield", "body-coverage")):  # fmt: skip
         for name in config_names(kind):
             assert f"`{name}`" in text[marker], (kind, name)
     for name in shipped_agents():
