@@ -181,7 +181,11 @@ def scenarios() -> str:
                 for pool, bodies in person.pools.items()
             )  # fmt: skip
             j = person.jitter
-            jitter = "none" if j is None else f"±{j.offset_xy:g} m, 0-{j.time_offset:g} s later"
+            jitter = (
+                "none"
+                if j is None
+                else f"±{j.offset_xy:g} m in x, y; starts 0-{j.time_offset:g} s later"
+            )
             rows.append([
                 f"`{name}`" if i == 0 else "", cfg.description if i == 0 else "", i, pools,
                 jitter, "yes" if person.reach is not None else "no",
