@@ -247,8 +247,8 @@ def body_coverage() -> str:
         if coverage_gaps(cfg, names)
     ]
     return _table(head, rows) + (
-        "\n\nWhat `UnprotectedWarning` says for each preset (none: the preset protects every "
-        "simulated part):\n\n" + ("\n".join(gaps) if gaps else "- none")
+        "\n\nWhat `UnprotectedWarning` says when the shield is built (a preset not listed protects "
+        "every simulated part):\n\n" + ("\n".join(gaps) if gaps else "- nothing")
     )
 
 
