@@ -273,6 +273,17 @@ def parse_train_config(
 
 def _check_env_kwargs(env: Mapping[str, Any], source: str) -> None:
     kw = dict(env)
+    # env_id: which registered id make_env builds (default SafeShield/DrawLetter-v0)
+    env_id = kw.pop("env_id", None)
+    if env_id is not None:
+        from safeshield_env import SHIELDED_IDS
+
+        if env_id not in SHIELDED_IDS:
+            raise ConfigError(f"{source}: env.env_id: {env_id!r} is not one of {list(SHIELDED_IDS)}")
+        if env_id != "SafeShield/DrawLetter-v0":
+            kw.setdefault("version", 1)
+        if "Reach" in env_id:
+            kw.setdefault("task_kind", "reach")
     if "render_mode" in kw:
         raise ConfigError(f"{source}: env.render_mode: training envs do not render")
     from safeshield_env.envs.config import make_config  # imports the task; only when needed

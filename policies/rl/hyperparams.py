@@ -38,13 +38,14 @@ from stable_baselines3.common.noise import (
 from stable_baselines3.common.utils import LinearSchedule
 
 from policies.rl import ALGO_NAMES
+from policies.rl.ppo_lagrangian import PPOLagrangian
 from safeshield_env.config import require
 from safeshield_env.errors import ConfigError
 
 #: SB3 class of each algorithm name.
 ALGOS: dict[str, type[BaseAlgorithm]] = {
-    name: getattr(stable_baselines3, name.upper()) for name in ALGO_NAMES
-}
+    name: getattr(stable_baselines3, name.upper()) for name in ALGO_NAMES if name != "ppo_lag"
+} | {"ppo_lag": PPOLagrangian}
 #: Algorithms with a replay buffer.
 OFF_POLICY: frozenset[str] = frozenset({"sac", "td3"})
 

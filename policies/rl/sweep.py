@@ -83,25 +83,36 @@ def sweep_cells(
     ]
 
 
+def train_or_continue(
+    algo: str, config: str | Path, run_dir: Path, **settings: Any
+) -> tuple[Any, bool]:
+    """Train into ``run_dir``, or continue there from its latest checkpoint; a folder without
+    a checkpoint (interrupted before the first) starts again. ``settings``: :func:`train`'s
+    keyword arguments (``shield``, ``timesteps``, ``seed``, ``env_overrides``, ...).
+
+    Returns the :class:`~policies.rl.train.TrainResult` and whether it resumed.
+    """
+    from policies.rl.train import train
+
+    resume = bool(list_checkpoints(run_dir / "checkpoints")) and (run_dir / "config.yaml").is_file()
+    if run_dir.exists() and not resume:
+        shutil.rmtree(run_dir)  # interrupted before its first checkpoint: nothing to keep
+    if resume:
+        # the run's own config.yaml holds the env; only the step count may be given again
+        settings = {k: v for k, v in settings.items() if k != "env_overrides"}
+    res = train(algo, None if resume else config, out=run_dir, resume=resume, **settings)
+    return res, resume
+
+
 def run_sweep_cell(
     cell: SweepCell, out: str, timesteps: int | None, eval_episodes: int
 ) -> dict[str, Any]:
     """Train (or continue) one cell's agent, evaluate it; its row of the sweep table."""
     from policies.rl.evaluate import evaluate
-    from policies.rl.train import train
 
     run_dir = Path(out) / "runs" / cell.name
-    resume = bool(list_checkpoints(run_dir / "checkpoints")) and (run_dir / "config.yaml").is_file()
-    if run_dir.exists() and not resume:
-        shutil.rmtree(run_dir)  # interrupted before its first checkpoint: nothing to keep
-    res = train(
-        cell.algo,
-        None if resume else cell.config,
-        shield=cell.shield,
-        timesteps=timesteps,
-        seed=cell.seed,
-        out=run_dir,
-        resume=resume,
+    res, resume = train_or_continue(
+        cell.algo, cell.config, run_dir, shield=cell.shield, timesteps=timesteps, seed=cell.seed
     )
     ev = evaluate(model=res.model_path, shield=cell.shield, episodes=eval_episodes, seed=1000)
     tr, su = res.training, ev.summary
@@ -191,4 +202,12 @@ def write_table(rows: list[dict[str, Any]], out: Path) -> None:
         f.write("# Sweep\n\n" + "\n".join(lines) + "\n")
 
 
-__all__ = ["COLUMNS", "SweepCell", "run_sweep_cell", "sweep", "sweep_cells", "write_table"]
+__all__ = [
+    "COLUMNS",
+    "SweepCell",
+    "run_sweep_cell",
+    "sweep",
+    "sweep_cells",
+    "train_or_continue",
+    "write_table",
+]
