@@ -6,6 +6,7 @@
 ``fit-hsmm``   :func:`policies.models.get_model` (fit and cache a letter's HSMM)
 ``train``      :func:`policies.rl.train.train`
 ``sweep``      :func:`policies.rl.sweep.sweep` (train + evaluate over a grid; Ray optional)
+``benchmark``  :func:`policies.benchmark.run.run_suite` (a declared suite; Ray optional)
 ``evaluate``   :func:`policies.rl.evaluate.evaluate`
 ``motion-stats`` :func:`safeshield_env.human.stats.motion_stats_report` against shield presets
 =============  ==========================================================================
@@ -407,12 +408,48 @@ def _sweep(args: argparse.Namespace) -> int:
     return 0
 
 
+# --- benchmark --------------------------------------------------------------------------------
+def _add_benchmark(sub) -> None:
+    p = sub.add_parser(
+        "benchmark",
+        help="train and evaluate a declared suite (configs/benchmark) into tables and plots",
+        description="Train and evaluate a benchmark suite (policies.benchmark): every baseline "
+        "x task x shield setting x seed, evaluated on the suite's pools; writes benchmark.csv, "
+        "benchmark.json, benchmark.md and plots/ in --out. Finished cells are kept: running "
+        "again skips them and continues an interrupted learner from its checkpoint.",
+    )
+    p.add_argument("--suite", required=True, help="name under configs/benchmark or a YAML path")
+    p.add_argument("--out", default=None, help="output folder (default benchmark/<suite>)")
+    p.add_argument("--page", default=None, help="also write the results page here (markdown)")
+    p.add_argument("--report-only", action="store_true", help="only rebuild the report")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    _ray_flags(p)
+    p.set_defaults(func=_benchmark)
+
+
+def _benchmark(args: argparse.Namespace) -> int:
+    from policies.benchmark.report import write_report
+    from policies.benchmark.run import run_suite
+    from policies.benchmark.suite import load_suite
+
+    suite = load_suite(args.suite)
+    out = Path(args.out) if args.out else Path("benchmark") / suite.name
+    if args.report_only:
+        write_report(suite, out, args.page)
+    else:
+        run_suite(suite, out, args.ray_address, args.page, progress=not args.no_progress)
+    print((out / "benchmark.md").read_text())
+    print(f"wrote {out}/benchmark.csv, benchmark.json, benchmark.md, plots/")
+    return 0
+
+
 COMMANDS: tuple[Callable[[Any], None], ...] = (
     _add_demo,
     _add_reproduce,
     _add_fit_hsmm,
     _add_train,
     _add_sweep,
+    _add_benchmark,
     _add_evaluate,
     _add_motion_stats,
 )

@@ -279,7 +279,8 @@ def _check_env_kwargs(env: Mapping[str, Any], source: str) -> None:
         from safeshield_env import SHIELDED_IDS
 
         if env_id not in SHIELDED_IDS:
-            raise ConfigError(f"{source}: env.env_id: {env_id!r} is not one of {list(SHIELDED_IDS)}")
+            known = list(SHIELDED_IDS)
+            raise ConfigError(f"{source}: env.env_id: {env_id!r} is not one of {known}")
         if env_id != "SafeShield/DrawLetter-v0":
             kw.setdefault("version", 1)
         if "Reach" in env_id:

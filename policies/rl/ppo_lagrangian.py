@@ -148,9 +148,13 @@ class PPOLagrangian(PPO):
         dim = int(np.prod(self.observation_space.shape))
         # part of the policy, so that save/load carry it with the actor and the reward critic
         self.policy.cost_net = nn.Sequential(
-            nn.Flatten(), nn.Linear(dim, 64), nn.Tanh(), nn.Linear(64, 64), nn.Tanh(),
+            nn.Flatten(),
+            nn.Linear(dim, 64),
+            nn.Tanh(),
+            nn.Linear(64, 64),
+            nn.Tanh(),
             nn.Linear(64, 1),
-        ).to(self.device)  # fmt: skip
+        ).to(self.device)
         self.cost_optimizer = torch.optim.Adam(self.policy.cost_net.parameters(), self.cost_vf_lr)
         self._step_costs: list[np.ndarray] = []
         self._rollout_episode_costs: list[float] = []
@@ -180,9 +184,14 @@ class PPOLagrangian(PPO):
         values = self._cost_values(obs)
         last = self._cost_values(np.asarray(self._last_obs)[None])[0]
         adv_c, ret_c = gae(
-            values, costs, buf.episode_starts, last,
-            np.asarray(self._last_episode_starts, dtype=np.float32), self.gamma, self.gae_lambda,
-        )  # fmt: skip
+            values,
+            costs,
+            buf.episode_starts,
+            last,
+            np.asarray(self._last_episode_starts, dtype=np.float32),
+            self.gamma,
+            self.gae_lambda,
+        )
         self._fit_cost_critic(obs, ret_c)
         if self._rollout_episode_costs:
             self.lagrange_multiplier = dual_ascent(
@@ -198,7 +207,9 @@ class PPOLagrangian(PPO):
         self.logger.record("lagrangian/lambda", lam)
         self.logger.record("lagrangian/rollout_cost", float(costs.sum(0).mean()))
         if self._rollout_episode_costs:
-            self.logger.record("lagrangian/episode_cost", float(np.mean(self._rollout_episode_costs)))
+            self.logger.record(
+                "lagrangian/episode_cost", float(np.mean(self._rollout_episode_costs))
+            )
 
     def _fit_cost_critic(self, obs: np.ndarray, returns: np.ndarray) -> None:
         x = obs_as_tensor(obs.reshape(-1, *self.observation_space.shape), self.device).float()

@@ -1,0 +1,10 @@
+"""``safeshield benchmark --suite NAME``: declared suites of tasks x baselines x shield settings x
+seeds, trained with one budget per learner, evaluated on held-out people, aggregated across
+seeds with IQM and 95% stratified-bootstrap intervals.
+
+Modules: :mod:`~policies.benchmark.suite` (the suite YAML and its cells),
+:mod:`~policies.benchmark.cells` (one cell: train if a learner, then evaluate),
+:mod:`~policies.benchmark.stats` (IQM, bootstrap, performance profiles),
+:mod:`~policies.benchmark.report` (tables, JSON, plots, the results page),
+:mod:`~policies.benchmark.run` (the whole suite: resume, progress, Ray).
+"""
