@@ -422,6 +422,9 @@ def _add_benchmark(sub) -> None:
     p.add_argument("--out", default=None, help="output folder (default benchmark/<suite>)")
     p.add_argument("--page", default=None, help="also write the results page here (markdown)")
     p.add_argument("--report-only", action="store_true", help="only rebuild the report")
+    p.add_argument("--seeds", type=int, nargs="+", help="override the suite's seeds (a pilot)")
+    p.add_argument("--timesteps", type=int, help="override the suite's budget (a pilot)")
+    p.add_argument("--episodes", type=int, help="override the evaluation episodes (a pilot)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     _ray_flags(p)
     p.set_defaults(func=_benchmark)
@@ -433,6 +436,8 @@ def _benchmark(args: argparse.Namespace) -> int:
     from policies.benchmark.suite import load_suite
 
     suite = load_suite(args.suite)
+    changes = {"seeds": args.seeds, "timesteps": args.timesteps, "eval_episodes": args.episodes}
+    suite = suite.pilot(**{k: v for k, v in changes.items() if v is not None})
     out = Path(args.out) if args.out else Path("benchmark") / suite.name
     if args.report_only:
         write_report(suite, out, args.page)

@@ -122,6 +122,7 @@ def _train(suite: Suite, cell: Cell, out: Path) -> tuple[Any, dict[str, Any]]:
     b = suite.baselines[cell.baseline]
     people = {"scenario": suite.train_scenario, "scenario_pool": suite.train_pool}
     overrides = {**task_env_kwargs(suite, cell), **(people if suite.train_scenario else {})}
+    cpu0 = time.process_time()
     res, resumed = train_or_continue(
         str(b.options["algo"]),
         train_config_file(suite, b, out),
@@ -139,6 +140,8 @@ def _train(suite: Suite, cell: Cell, out: Path) -> tuple[Any, dict[str, Any]]:
         "episodes": tr.get("episodes"),
         "contacts_while_moving": tr.get("contacts_while_moving"),
         "resumed": resumed,
+        # CPU seconds of this segment (one process, one env): core-hours on a shared machine
+        "cpu_s": time.process_time() - cpu0,
         "model": str(res.model_path),
     }
     return load_trained(res.model_path).policy, info
@@ -168,7 +171,7 @@ def policy_factory(suite: Suite, cell: Cell, out: Path) -> tuple[Callable, dict 
 def run_cell(suite: Suite, cell: Cell, out: str | Path) -> dict[str, Any]:
     """Train (learners, resuming from a checkpoint if there is one) and evaluate one cell."""
     out = Path(out)
-    t0 = time.perf_counter()
+    t0, cpu0 = time.perf_counter(), time.process_time()
     make_policy, training = policy_factory(suite, cell, out)
     evals = {}
     for scenario, pool in suite.eval_settings:
@@ -198,6 +201,7 @@ def run_cell(suite: Suite, cell: Cell, out: str | Path) -> dict[str, Any]:
             "training": training,
             "evals": evals,
             "wall_s": time.perf_counter() - t0,
+            "cpu_s": time.process_time() - cpu0,
         }
     )
 

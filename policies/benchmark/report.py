@@ -175,14 +175,14 @@ def markdown(suite: Suite, rows: list[dict], cells: list[dict], st: dict[str, An
         lines += [
             "## Training",
             "",
-            "| run | steps | wall (s) | steps/s | resumed |",
-            "|---|---|---|---|---|",
+            "| run | steps | wall (s) | CPU (s) | steps per CPU s | resumed |",
+            "|---|---|---|---|---|---|",
         ]
         for c in sorted(trained, key=lambda c: c["name"]):
             t = c["training"]
             lines.append(
-                f"| {c['name']} | {t['timesteps']} | {t['wall_s']:.0f} | "
-                f"{t['steps_per_s']:.0f} | {t['resumed']} |"
+                f"| {c['name']} | {t['timesteps']} | {t['wall_s']:.0f} | {t['cpu_s']:.0f} | "
+                f"{t['timesteps'] / max(t['cpu_s'], 1e-9):.0f} | {t['resumed']} |"
             )
         lines.append("")
     return "\n".join(lines)

@@ -33,7 +33,7 @@ evaluated). A baseline's ``shield`` (default ``[true]``) is used in training and
 from __future__ import annotations
 
 from collections.abc import Mapping
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -131,6 +131,26 @@ class Suite:
             for sh in b.shields
             for s in self.seeds
         ]
+
+    def pilot(self, **changes: Any) -> Suite:
+        """The suite with ``seeds``, ``timesteps`` or ``eval_episodes`` changed, its
+        description saying so (a pilot's report must not read as the suite's); unchanged
+        without arguments."""
+        if not changes:
+            return self
+        seeds, ts = changes.get("seeds", self.seeds), changes.get("timesteps", self.timesteps)
+        _need(len(set(seeds)) == len(seeds) > 0, self.source, "--seeds", f"distinct, got {seeds}")
+        _need(ts > 0, self.source, "--timesteps", f"must be > 0, got {ts}")
+        ep = changes.get("eval_episodes", self.eval_episodes)
+        _need(1 <= ep <= SEED_STRIDE, self.source, "--episodes", f"1..{SEED_STRIDE}, got {ep}")
+        said = ", ".join(f"{k} {v}" for k, v in changes.items())
+        if "seeds" in changes:
+            changes["seeds"] = tuple(changes["seeds"])
+        if "timesteps" in changes:
+            changes.setdefault("checkpoint_every", max(changes["timesteps"] // 4, 1))
+        return replace(
+            self, description=f"PILOT of `{self.name}` ({said}). {self.description}", **changes
+        )
 
     def episode_seed(self, seed_index: int) -> int:
         """First reset seed of the evaluation episodes of the run with ``seed_index``."""
