@@ -207,3 +207,12 @@ def test_completion_time_is_none_without_a_success():
     s = run_summary(eps)
     assert s["completion_time_s"] is None and s["interventions"] == 2.0
     assert not any(isinstance(v, float) and math.isnan(v) for v in s.values())
+
+
+def test_a_pilot_says_so_and_checks_its_overrides():
+    suite = load_suite("smoke")
+    assert suite.pilot() is suite
+    p = suite.pilot(seeds=[3], timesteps=100)
+    assert p.seeds == (3,) and p.timesteps == 100 and p.description.startswith("PILOT")
+    with pytest.raises(ConfigError, match="--seeds"):
+        suite.pilot(seeds=[1, 1])
