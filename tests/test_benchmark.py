@@ -159,7 +159,9 @@ def test_the_cli_rebuilds_the_report_from_the_files(tiny, capsys):
 
 def test_iqm_and_intervals_by_hand():
     assert iqm(np.arange(1, 9)) == pytest.approx(4.5)  # mean of 3, 4, 5, 6
-    assert stratified_bootstrap_ci([np.full(5, 0.3), np.full(3, 0.7)]) == pytest.approx((0.5, 0.5))
+    # constant strata: every replicate pools 5 x 0.3 and 3 x 0.7, whose middle four are
+    # 0.3, 0.3, 0.3, 0.7
+    assert stratified_bootstrap_ci([np.full(5, 0.3), np.full(3, 0.7)]) == pytest.approx((0.4, 0.4))
     x = np.random.default_rng(1).normal(size=20)
     lo, hi = stratified_bootstrap_ci([x], np.mean, reps=4000)
     ref = bootstrap((x,), np.mean, n_resamples=4000, method="percentile", random_state=0)
