@@ -12,6 +12,7 @@ import io
 import json
 import os
 import platform
+import shutil
 import subprocess
 import time
 from pathlib import Path
@@ -175,6 +176,9 @@ def markdown(suite: Suite, rows: list[dict], cells: list[dict], st: dict[str, An
         lines += [
             "## Training",
             "",
+            "CPU s: the training process's CPU time (one env, one torch thread), the measure of "
+            "core-hours on a shared machine; a resumed run counts its last segment only.",
+            "",
             "| run | steps | wall (s) | CPU (s) | steps per CPU s | resumed |",
             "|---|---|---|---|---|---|",
         ]
@@ -218,7 +222,7 @@ def profile_plot(suite: Suite, cells: list[dict], setting: str, path: Path) -> N
 
 def write_report(suite: Suite, out: str | Path, page: str | Path | None = None) -> list[dict]:
     """Read ``<out>/cells/*.json`` of the suite's cells and write the outputs (and, with
-    ``page``, the results page: ``benchmark.md`` with its plots' paths made relative to it)."""
+    ``page``, the results page: ``benchmark.md`` with a copy of its plots beside it)."""
     out = Path(out)
     cells = []
     for c in suite.cells():
@@ -265,11 +269,14 @@ def write_report(suite: Suite, out: str | Path, page: str | Path | None = None) 
     with atomic_open(out / "benchmark.md") as f:
         f.write(md + "\n")
     if page is not None:
+        # the page and a copy of its plots (<page>_plots/ beside it), so that docs stand alone
         page = Path(page)
-        page.parent.mkdir(parents=True, exist_ok=True)
-        rel = os.path.relpath(out.resolve() / "plots", page.parent.resolve())
+        plots = page.with_name(f"{page.stem}_plots")
+        plots.mkdir(parents=True, exist_ok=True)
+        for png in (out / "plots").glob("*.png"):
+            shutil.copyfile(png, plots / png.name)
         with atomic_open(page) as f:
-            f.write(md.replace("](plots/", f"]({rel}/") + "\n")
+            f.write(md.replace("](plots/", f"]({plots.name}/") + "\n")
     return rows
 
 
