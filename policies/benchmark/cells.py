@@ -4,6 +4,7 @@ evaluation setting of the suite. The cell's result is a JSON-ready dict; the lea
 
 from __future__ import annotations
 
+import functools
 import math
 import time
 from collections.abc import Callable
@@ -11,12 +12,13 @@ from dataclasses import asdict
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import yaml
 
 from policies.benchmark.suite import Baseline, Cell, Suite
 from safeshield_env import ENV_ID, SHIELDED_ENV_ID
 from safeshield_env.atomic import atomic_open
-from safeshield_env.rollout import EpisodeStats, run_episodes
+from safeshield_env.rollout import EpisodeStats, Step, run_episodes
 from safeshield_env.shield.factory import make_env
 
 #: Per-run figures (means over the run's evaluation episodes), in table order.
@@ -46,6 +48,17 @@ def json_safe(x: Any) -> Any:
 def setting_key(scenario: str, pool: str) -> str:
     """``<scenario>/<pool>``: the name of an evaluation setting."""
     return f"{scenario}/{pool}"
+
+
+def _record_error(step: Step, errors: list[list[float]]) -> None:
+    """Per step, the distance from the task's reference: DrawLetter's ``tracking_error`` (to
+    the demonstration mean), Reach's ``distance`` (of the commanded EE to the target)."""
+    if step.t == 0:
+        errors.append([])
+        return
+    err = step.info.get("tracking_error", step.info.get("distance"))
+    if err is not None and math.isfinite(err):
+        errors[-1].append(float(err))
 
 
 def episode_record(e: EpisodeStats, dt: float) -> dict[str, Any]:
@@ -181,17 +194,21 @@ def run_cell(suite: Suite, cell: Cell, out: str | Path) -> dict[str, Any]:
             scenario=scenario,
             scenario_pool=pool,
         )
+        errors: list[list[float]] = []
         try:
             stats = run_episodes(
                 env,
                 make_policy(env),
                 episodes=suite.eval_episodes,
                 seed=suite.episode_seed(cell.seed),
+                on_step=functools.partial(_record_error, errors=errors),
             )
             dt = env.unwrapped.dt
         finally:
             env.close()
         eps = [episode_record(e, dt) for e in stats]
+        for e, errs in zip(eps, errors, strict=True):
+            e["tracking_error"] = float(np.mean(errs)) if errs else None
         evals[setting_key(scenario, pool)] = {"summary": run_summary(eps), "episodes": eps}
     return json_safe(
         {

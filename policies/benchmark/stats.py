@@ -44,9 +44,12 @@ def stratified_bootstrap_ci(
     if not strata or any(s.size == 0 for s in strata):
         raise SafeShieldError("bootstrap: every stratum needs a score")
     rng = np.random.default_rng(seed)
-    values = np.empty(reps)
-    for r in range(reps):
-        values[r] = statistic(np.concatenate([s[rng.integers(0, s.size, s.size)] for s in strata]))
+    # all replicates at once: (reps, total runs), each stratum resampled within itself
+    pooled = np.concatenate([s[rng.integers(0, s.size, (reps, s.size))] for s in strata], axis=1)
+    if statistic is iqm:
+        values = trim_mean(pooled, 0.25, axis=1)
+    else:
+        values = np.array([statistic(row) for row in pooled])
     a = (1.0 - confidence) / 2.0
     lo, hi = np.quantile(values, [a, 1.0 - a])
     return float(lo), float(hi)
