@@ -37,7 +37,7 @@ TINY = {
     "baselines": {
         "zero": {"kind": "zero"},
         "pd": {"kind": "pd", "shield": [True, False]},
-        "ppo_lag": {"kind": "sb3", "algo": "ppo_lag", "config": "ppo_lag", "hyperparams": LEARNER},
+        "ppo_lag": {"kind": "sb3", "algo": "ppolag", "config": "ppolag", "hyperparams": LEARNER},
     },
 }
 

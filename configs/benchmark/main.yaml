@@ -48,4 +48,4 @@ baselines:
   ppo: {kind: sb3, algo: ppo, config: ppo, shield: [true, false], hyperparams: {n_envs: 1}}
   sac: {kind: sb3, algo: sac, config: sac, hyperparams: {buffer_size: 50000}}
   td3: {kind: sb3, algo: td3, config: td3, hyperparams: {buffer_size: 50000}}
-  ppo_lag: {kind: sb3, algo: ppo_lag, config: ppo_lag, hyperparams: {n_envs: 1}}
+  ppo_lag: {kind: sb3, algo: ppolag, config: ppolag, hyperparams: {n_envs: 1}}

@@ -28,6 +28,6 @@ baselines:
     hyperparams: {n_envs: 1, n_steps: 512, batch_size: 64, n_epochs: 2}
   ppo_lag:
     kind: sb3
-    algo: ppo_lag
-    config: ppo_lag
+    algo: ppolag
+    config: ppolag
     hyperparams: {n_envs: 1, n_steps: 512, batch_size: 64, n_epochs: 2}

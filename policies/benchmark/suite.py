@@ -25,7 +25,7 @@ A suite file holds::
 Kinds: ``zero``; ``pd`` (:class:`~policies.scripted.TrackingController` on the observation's
 reference: the letter's demonstration mean, or Reach's goal at rest); ``hsmm_mpc`` (``replanning``
 ``none`` is the paper's C1, ``shield`` C3; only on DrawLetter tasks, which have demonstrations);
-``sb3`` (``algo`` one of ppo, sac, td3, ppo_lag, trained from the train config ``config`` with
+``sb3`` (``algo`` one of ppo, sac, td3, ppolag, trained from the train config ``config`` with
 ``hyperparams`` and ``train`` overrides, for ``budget.timesteps`` steps, the final model
 evaluated). A baseline's ``shield`` (default ``[true]``) is used in training and evaluation.
 """

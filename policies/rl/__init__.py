@@ -65,5 +65,5 @@ and the env kwargs of its ``args.yml``. rl_zoo3 itself is not a dependency: see
 """
 
 #: Algorithms of ``--algo`` (the SB3 class of each is ``stable_baselines3.<NAME>``).
-#: ``ppo_lag`` is :class:`~policies.rl.ppo_lagrangian.PPOLagrangian` (PPO constrained on a cost).
-ALGO_NAMES: tuple[str, ...] = ("ppo", "sac", "td3", "ppo_lag")
+#: ``ppolag`` is :class:`~policies.rl.ppo_lagrangian.PPOLagrangian` (PPO constrained on a cost).
+ALGO_NAMES: tuple[str, ...] = ("ppo", "sac", "td3", "ppolag")

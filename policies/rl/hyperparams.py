@@ -44,8 +44,8 @@ from safeshield_env.errors import ConfigError
 
 #: SB3 class of each algorithm name.
 ALGOS: dict[str, type[BaseAlgorithm]] = {
-    name: getattr(stable_baselines3, name.upper()) for name in ALGO_NAMES if name != "ppo_lag"
-} | {"ppo_lag": PPOLagrangian}
+    name: getattr(stable_baselines3, name.upper()) for name in ALGO_NAMES if name != "ppolag"
+} | {"ppolag": PPOLagrangian}
 #: Algorithms with a replay buffer.
 OFF_POLICY: frozenset[str] = frozenset({"sac", "td3"})
 
