@@ -219,3 +219,25 @@ def test_a_pilot_says_so_and_checks_its_overrides():
     assert p.seeds == (3,) and p.timesteps == 100 and p.description.startswith("PILOT")
     with pytest.raises(ConfigError, match="--seeds"):
         suite.pilot(seeds=[1, 1])
+
+
+def test_ray_runs_the_same_cells(tmp_path):
+    pytest.importorskip("ray")
+    small = {
+        **TINY,
+        "seeds": [0],
+        "eval": {"episodes": 1, "seed": 7, "settings": [{"scenario": "reaching", "pool": "test"}]},
+        "baselines": {"zero": {"kind": "zero"}, "pd": {"kind": "pd"}},
+    }
+    f = tmp_path / "small.yaml"
+    f.write_text(yaml.safe_dump(small))
+    suite = load_suite(f)
+    seq = run_module.run_suite(suite, tmp_path / "seq", progress=False)
+    par = run_module.run_suite(suite, tmp_path / "ray", ray_address="local", progress=False)
+    assert par == seq
+    for c in suite.cells():
+        a, b = (
+            json.loads((tmp_path / d / "cells" / f"{c.name}.json").read_text())
+            for d in ("seq", "ray")
+        )
+        assert a["evals"] == b["evals"]
