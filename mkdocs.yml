@@ -48,6 +48,8 @@ nav:
   - Command line: cli.md
   - Results:
       - Paper experiment: results/default/index.md
+      - Benchmark (smoke): results/benchmark_smoke.md
+      - Benchmark (main, pilot): results/benchmark_main_pilot.md
   - API reference:
       - safeshield_env: api/env.md
       - Shield: api/shield.md
