@@ -27,6 +27,7 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import os
 import sys
 import time
 from collections.abc import Callable
@@ -582,7 +583,9 @@ def shipped() -> dict[str, list[str]]:
     return {
         "env ids": sorted(k for k in gym.registry if k.startswith("SafeShield/")),
         "shield presets (--shield PRESET)": config_names("shield"),
-        "experiments and scenarios (reproduce --config)": config_names("experiments"),
+        "scenarios (env scenario=, scenario_pool= train / test / all)": config_names("scenarios"),
+        "experiments (reproduce --config)": config_names("experiments"),
+        "benchmark suites (benchmark --suite)": config_names("benchmark"),
         "train configs (train --config)": config_names("train"),
         "policy configs (fit-hsmm --config)": config_names("policy"),
         "env configs (motion-stats --env-config)": config_names("env"),
@@ -686,6 +689,10 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:
         print("safeshield: interrupted", file=sys.stderr)
         return 130
+    except BrokenPipeError:  # the reader left (``safeshield list | head``): nothing to report
+        # Python's recipe: stdout to devnull, so its flush at exit does not raise again
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 0
 
 
 if __name__ == "__main__":
