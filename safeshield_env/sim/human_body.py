@@ -147,9 +147,14 @@ class HumanBody:
             self._ladder.append(rungs)
         self._single = [len(r) == 1 for r in self._ladder]
         self._single_mask = np.array(self._single)
-        for rungs in self._ladder:
-            for body in rungs:
-                sim.disable_collisions(robot_body, body)
+        every = [body for rungs in self._ladder for body in rungs]
+        for i, body in enumerate(every):
+            sim.disable_collisions(robot_body, body)
+            # Nor between the pieces themselves: the parked ones all wait at one place and the
+            # active ones meet at the joints; under physics (control: dynamic) every such pair
+            # was a contact to solve at every step (10x slower).
+            for other in every[i + 1 :]:
+                sim.disable_collisions(body, other)
         self.robot_body = robot_body
         # Rung in use per part (-1: spheres). Every piece starts parked (as in a snapshot taken
         # after construction), so parking the previous rung on a change is always consistent.
