@@ -12,50 +12,21 @@
 #       --gym-packages safeshield_env --conf-file configs/train/ppo.yaml
 # `safeshield train` uses the SafeShield/DrawLetterShielded-v0 block when the shield is on (here
 # the same block, a YAML alias) and adds the env:, shield: and train: sections below.
+base: ppo
 SafeShield/DrawLetter-v0: &hyperparams
   n_timesteps: 307200             # 150 PPO updates of 2048 steps. The runs of the README (seeds
                                   # 0-2) were resumed: seed 0 at 102,400, all at 184,320 and
                                   # 245,760; up to 245,760 they evaluated every 20,480 steps on 5
                                   # episodes and kept the best return (train: below, before
                                   # best_by existed)
-  policy: MlpPolicy
-  n_envs: 2                       # the machine has 2 cores
-  normalize: true                 # VecNormalize of observations and rewards
-  n_steps: 1024                   # per env: 2048 steps per update, ~4 episodes of the letter M
-  batch_size: 64
-  n_epochs: 10
-  gamma: 0.99                     # ~100 steps (1.7 s) horizon at 60 Hz
-  gae_lambda: 0.95
-  learning_rate: !!float 3e-4
-  clip_range: 0.2
-  ent_coef: 0.0
-  max_grad_norm: 0.5
-  policy_kwargs: "dict(net_arch=dict(pi=[64, 64], vf=[64, 64]), log_std_init=-1.0)"
 SafeShield/DrawLetterShielded-v0: *hyperparams
-
-# gym.make kwargs of SafeShield/DrawLetter-v0 (defaults: configs/env/default.yaml)
 env:
-  letter: M
   reward: {success_bonus: 1.0}    # ending at rest at the end point pays (same task)
   human_jitter:                   # a new placement at every reset (training and evaluation),
     offset_xy: 0.05               # m, as the experiments' seeds (configs/experiments/default.yaml)
     time_offset: 2.0              # s later in the clip at most
-
-# ShieldWrapper options (--shield / --no-shield override enabled)
-shield:
-  enabled: true
-  config: default       # protects the whole body (both arms, torso, head); paper: the tracked arm
-  intervention_penalty: 0.0       # > 0 teaches the agent to propose what the shield accepts
-  store_executed_action: false    # off-policy only; PPO learns from the action it sampled
-
-# safeshield train's own settings (rl_zoo3 ignores them)
 train:
-  seed: 0
   eval_freq: 10240                # env steps, all envs together: every 5 PPO updates
   eval_episodes: 10               # a different human placement each (reset seeds 1,000,000+)
   best_by: success                # best_model.zip: the most successful evaluation (then return)
-  checkpoint_freq: 50000
-  keep_checkpoints: 3
-  num_threads: 1
-  log_interval: 1                 # PPO: every update
   vec_env: dummy                  # both envs in one process (measured on a shared 2-core machine)

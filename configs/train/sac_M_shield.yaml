@@ -12,49 +12,29 @@
 #
 # Hyperparameters in rl-baselines3-zoo's format, keyed by env id: this file is also rl_zoo3's
 # --conf-file (see configs/train/ppo.yaml); the env:, shield:, train: sections are safeshield's.
+base: sac
 SafeShield/DrawLetter-v0: &hyperparams
   n_timesteps: 250000             # seed 0 (README) was resumed at 50,000, 75,000, 100,000 and
                                   # 200,000; until 200,000 it evaluated on 5 episodes and kept
                                   # the best return (train: below, before best_by existed)
-  policy: MlpPolicy
-  n_envs: 1
-  normalize: "dict(norm_obs=True, norm_reward=False)"
   buffer_size: 100000             # the whole run: nothing is forgotten
   learning_starts: 1000
   batch_size: 128
-  tau: 0.005
-  gamma: 0.99
-  learning_rate: !!float 3e-4
-  train_freq: 1
-  gradient_steps: 1
   ent_coef: auto_0.001
   policy_kwargs: "dict(net_arch=[128, 128])"
 SafeShield/DrawLetterShielded-v0: *hyperparams
-
-# gym.make kwargs of SafeShield/DrawLetter-v0 (defaults: configs/env/default.yaml)
 env:
-  letter: M
   reward: {success_bonus: 1.0}
   human_jitter:                   # a new placement at every reset (training and evaluation),
     offset_xy: 0.05               # m, as the experiments' seeds (configs/experiments/default.yaml)
     time_offset: 2.0              # s later in the clip at most
-
 shield:
-  enabled: true
-  config: default       # protects the whole body (both arms, torso, head); paper: the tracked arm
-  intervention_penalty: 0.0
-  # false: learn from the proposed action (the shield is part of the dynamics);
   # true: store the action the shield executed in the replay buffer. Learning from the proposed
   # action, SAC stalled here (seed 0: 200 interventions an episode, success 0 at 20,000 steps,
   # README): a replaced step teaches the critic an outcome its action did not cause.
   store_executed_action: true
-
 train:
-  seed: 0
   eval_freq: 5000
   eval_episodes: 10               # a different human placement each (reset seeds 1,000,000+)
   best_by: success                # best_model.zip: the most successful evaluation (then return)
   checkpoint_freq: 10000
-  keep_checkpoints: 2             # replay buffers are large
-  num_threads: 1
-  log_interval: 10                # episodes

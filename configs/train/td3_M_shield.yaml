@@ -6,49 +6,25 @@
 #
 # Hyperparameters in rl-baselines3-zoo's format, keyed by env id: this file is also rl_zoo3's
 # --conf-file (see configs/train/ppo.yaml); the env:, shield:, train: sections are safeshield's.
+base: td3
 SafeShield/DrawLetter-v0: &hyperparams
   n_timesteps: 50000
-  policy: MlpPolicy
-  n_envs: 1
-  normalize: "dict(norm_obs=True, norm_reward=False)"
   buffer_size: 100000             # the whole run: nothing is forgotten
   learning_starts: 1000
   batch_size: 128
-  tau: 0.005
-  gamma: 0.99
-  learning_rate: !!float 1e-3
-  train_freq: 1
-  gradient_steps: 1
-  policy_delay: 2
-  target_policy_noise: 0.2
-  target_noise_clip: 0.5
-  noise_type: normal              # exploration noise (rl_zoo3's keys)
-  noise_std: 0.1
   policy_kwargs: "dict(net_arch=[128, 128])"
 SafeShield/DrawLetterShielded-v0: *hyperparams
-
-# gym.make kwargs of SafeShield/DrawLetter-v0 (defaults: configs/env/default.yaml)
 env:
-  letter: M
   reward: {success_bonus: 1.0}
   human_jitter:                   # a new placement at every reset (training and evaluation),
     offset_xy: 0.05               # m, as the experiments' seeds (configs/experiments/default.yaml)
     time_offset: 2.0              # s later in the clip at most
-
 shield:
-  enabled: true
-  config: default       # protects the whole body (both arms, torso, head); paper: the tracked arm
-  intervention_penalty: 0.0
   # false: learn from the proposed action (the shield is part of the dynamics);
   # true: store the action the shield executed in the replay buffer (as sac_M_shield.yaml: learning
   # from the proposed action stalled SAC here, README).
   store_executed_action: true
-
 train:
-  seed: 0
   eval_freq: 5000
   eval_episodes: 5                # a different human placement each
-  checkpoint_freq: 25000
   keep_checkpoints: 1             # replay buffers are large
-  num_threads: 1
-  log_interval: 10                # episodes

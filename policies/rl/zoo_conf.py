@@ -1,0 +1,59 @@
+"""Write a train config with its ``base:`` chain resolved, for rl_zoo3's ``--conf-file``.
+
+The variants under ``configs/train`` state only what differs from their base (``base: td3``);
+rl_zoo3 does not know ``base:``, so a variant is handed to it resolved::
+
+    python -m policies.rl.zoo_conf td3_M_shield runs/td3_M_shield_zoo.yaml
+    python -m rl_zoo3.train --algo td3 --env SafeShield/DrawLetterShielded-v0 \\
+        --gym-packages safeshield_env --conf-file runs/td3_M_shield_zoo.yaml
+
+The complete files (``ppo.yaml``, ``sac.yaml``, ``td3.yaml``) are read by the zoo as they are.
+"""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+import yaml
+
+from policies.rl.config import read_train_yaml
+from safeshield_env.atomic import atomic_open
+from safeshield_env.config import config_path
+
+
+def write_zoo_conf(config: str | Path, out: str | Path) -> Path:
+    """Resolve ``config`` (a name under ``configs/train`` or a YAML path) and write it to ``out``.
+
+    Parameters
+    ----------
+    config : str or Path
+        The train config, e.g. ``"td3_M_shield"``.
+    out : str or Path
+        The YAML file to write (atomically); its folder must exist.
+
+    Returns
+    -------
+    Path
+        ``out``. Raises :class:`~safeshield_env.errors.ConfigError` naming the file when the
+        config or a base in its chain is missing or malformed.
+    """
+    data = read_train_yaml(config_path("train", str(config)))
+    out = Path(out)
+    with atomic_open(out, "w") as f:
+        yaml.safe_dump(data, f, sort_keys=False)
+    return out
+
+
+def main(argv: list[str] | None = None) -> int:
+    """``python -m policies.rl.zoo_conf CONFIG OUT``."""
+    args = sys.argv[1:] if argv is None else argv
+    if len(args) != 2:
+        print("usage: python -m policies.rl.zoo_conf CONFIG OUT.yaml", file=sys.stderr)
+        return 2
+    print(write_zoo_conf(args[0], args[1]))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
