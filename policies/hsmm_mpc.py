@@ -124,21 +124,21 @@ class HSMMMPCPolicy:
         **kwargs: Any,
     ) -> HSMMMPCPolicy:
         """The policy for a DrawLetter env: the HSMM fitted on the env's own demonstrations
-        (``env.unwrapped.demos``, generated or from a file; cached), the letter's policy config
+        (from ``env.unwrapped.planning_context()``, :class:`~safeshield_env.contracts.PlanningEnv`:
+        generated or from a file; cached), the letter's policy config
         (:func:`~policies.models.load_policy_config`: K from ``hsmm_<L>.yaml``, else chosen from
         the demonstrations), its dt, acceleration limit, sensor rate and EE ball; for C2/C3 the
         via-point weight derived from the plan (:func:`~policies.replanning.via_weight`), for C3
         the shield's model (the env's own shield's when it has one, else the default preset)."""
-        base = env.unwrapped
-        cfg = base.cfg
-        demos = base.demos
+        ctx = env.unwrapped.planning_context()
+        demos = ctx.demos
         pcfg = policy_config if policy_config is not None else load_policy_config(demos.letter)
         model = get_model(demos, pcfg, cache_dir=cache_dir)
-        mpc = make_mpc(model, pcfg, dt=base.dt)
+        mpc = make_mpc(model, pcfg, dt=ctx.dt)
         if replanning != "none" and pcfg.c_x_fraction is not None:
             m = copy.deepcopy(model)
             m.reset()
-            xi0 = np.concatenate([base.ref[0, :3], np.zeros(3)])
+            xi0 = np.concatenate([ctx.reference[0, :3], np.zeros(3)])
             m.update(xi0)
             mpc.c_x = via_weight(mpc, xi0, m.predict(pcfg.horizon), pcfg.via_steps,
                                  pcfg.c_x_fraction)  # fmt: skip
@@ -146,25 +146,25 @@ class HSMMMPCPolicy:
         if replanning == "shield":
             wrapper = shield_of(env)
             shield = wrapper.shield_config if wrapper is not None else ShieldConfig.load("default")
-            start = base.robot_model.controller.solve(base.ref[0, :3])
+            start = ctx.robot_model.controller.solve(ctx.reference[0, :3])
             shield_aware = ShieldAwareReplanner(
                 shield,
-                base.dt,
-                cfg.robot.a_brake,
-                hand_capsules(base.robot_model, start),
-                base.arm.workspace,
-                cfg.task.axes()[2],
-                check=None if wrapper is None else _shield_check(wrapper, cfg.robot.a_max),
+                ctx.dt,
+                ctx.robot.a_brake,
+                hand_capsules(ctx.robot_model, start),
+                ctx.workspace,
+                ctx.plane_normal,
+                check=None if wrapper is None else _shield_check(wrapper, ctx.robot.a_max),
             )
         return cls(
             model,
             mpc,
             pcfg,
-            a_max=cfg.robot.a_max,
-            dt=base.dt,
-            sensor_rate_hz=cfg.sensor.rate_hz,
-            ee_radius=base.arm.ball_radius,
-            ball_offset=base.arm.ball_offset,
+            a_max=ctx.robot.a_max,
+            dt=ctx.dt,
+            sensor_rate_hz=ctx.sensor_rate_hz,
+            ee_radius=ctx.ee_ball_radius,
+            ball_offset=ctx.ee_ball_offset,
             replanning=replanning,
             shield_aware=shield_aware,
             **kwargs,

@@ -11,6 +11,9 @@
     Everything :class:`~safeshield_env.shield.ShieldWrapper` reads of the env it wraps, and a
     step that executes exactly the input it was given. The wrapper checks the whole protocol at
     construction (:func:`missing_members`) and names what is missing.
+:class:`PlanningEnv`
+    What a planner (the HSMM+MPC policy of :mod:`policies`) reads of a drawing env: one
+    :class:`PlanningContext`, so planners never reach into the env's config or simulation.
 
 These are :class:`typing.Protocol` classes: any object with the members qualifies; subclassing
 is how our own classes say that they implement one.
@@ -19,6 +22,7 @@ is how our own classes say that they implement one.
 from __future__ import annotations
 
 from collections.abc import Mapping
+from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any, Protocol, runtime_checkable
 
 import numpy as np
@@ -27,6 +31,7 @@ if TYPE_CHECKING:
     from safeshield_env.human.sensor import Measurement, SensorConfig
     from safeshield_env.robot.config import RobotConfig
     from safeshield_env.robot.model import RobotModel
+    from safeshield_env.task.letters import Demos
 
 
 class RobotView(Protocol):
@@ -152,6 +157,54 @@ class ShieldableEnv(Protocol):
     def set_shield_status(self, active: bool, failsafe_steps: int) -> None:
         """Before each step: whether it runs a fail-safe input (the observation's
         ``shield_active``) and the fail-safe inputs left after it; ``reset`` clears both."""
+        ...
+
+
+@dataclass(frozen=True)
+class PlanningContext:
+    """What a planner needs of a drawing env, read once (:meth:`PlanningEnv.planning_context`).
+
+    Attributes
+    ----------
+    demos : Demos
+        The letter's demonstrations (generated or from a file); ``demos.letter`` names it.
+    reference : ndarray, shape (T, 6)
+        The reference ``[x, xdot]`` per control step.
+    dt : float
+        Control period (s).
+    robot : RobotConfig
+        The robot's limits (``a_max``, ``a_brake``, speed).
+    robot_model : RobotModel
+        The arm's kinematics and controller (e.g. the joints of the start pose).
+    sensor_rate_hz : float
+        Rate of the human sensor and of the measured EE velocity's difference quotient.
+    workspace : tuple of ndarray
+        The EE workspace box ``(low, high)`` (m) that the env saturates the plan to.
+    ee_ball_offset : ndarray, shape (3,)
+        Centre of the EE's robot ball, offset from the commanded EE (m).
+    ee_ball_radius : float
+        Its radius (m).
+    plane_normal : ndarray, shape (3,)
+        Unit normal of the drawing plane (pointing away from the robot by default).
+    """
+
+    demos: Demos
+    reference: np.ndarray
+    dt: float
+    robot: RobotConfig
+    robot_model: RobotModel
+    sensor_rate_hz: float
+    workspace: tuple[np.ndarray, np.ndarray]
+    ee_ball_offset: np.ndarray
+    ee_ball_radius: float
+    plane_normal: np.ndarray
+
+
+class PlanningEnv(Protocol):
+    """A drawing env a planner can be built for (``HSMMMPCPolicy.from_env``)."""
+
+    def planning_context(self) -> PlanningContext:
+        """The demonstrations, reference, limits and geometry a planner plans with."""
         ...
 
 

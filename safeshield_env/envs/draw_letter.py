@@ -9,7 +9,7 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
-from safeshield_env.contracts import MotionSource
+from safeshield_env.contracts import MotionSource, PlanningContext
 from safeshield_env.envs.config import EnvConfig, make_config
 from safeshield_env.envs.layout import LAYOUTS, N_JOINTS, OBS, Layout
 from safeshield_env.errors import SafeShieldError
@@ -339,6 +339,32 @@ class DrawLetterEnv(gym.Env):
     def ee_ball(self) -> tuple[np.ndarray, float]:
         """The robot ball of the EE model: centre offset from the commanded EE (m), radius."""
         return self.arm.ball_offset.copy(), self.arm.ball_radius
+
+    # -- what a planner reads (safeshield_env.contracts.PlanningEnv) -------------------------
+    def planning_context(self) -> PlanningContext:
+        """The demonstrations, reference, limits and geometry of this env, for a planner.
+
+        Raises :class:`SafeShieldError` for a task without demonstrations (``task: reach``).
+        """
+        if not isinstance(self.task, DrawLetter):
+            raise SafeShieldError(
+                f"planning_context: task {self.cfg.task_kind!r} has no demonstrations "
+                "(a planner needs the drawing task)"
+            )
+        offset, radius = self.ee_ball()
+        lo, hi = self.arm.workspace
+        return PlanningContext(
+            demos=self.demos,
+            reference=self.ref.copy(),
+            dt=self.dt,
+            robot=self.cfg.robot,
+            robot_model=self.robot_model,
+            sensor_rate_hz=float(self.cfg.sensor.rate_hz),
+            workspace=(lo.copy(), hi.copy()),
+            ee_ball_offset=offset,
+            ee_ball_radius=float(radius),
+            plane_normal=np.asarray(self.cfg.task.axes()[2], float),
+        )
 
     def input_from_action(self, action: Any) -> np.ndarray:
         """The EE acceleration (m/s^2) that ``step(action)`` applies: scaled, clipped, speed-
