@@ -59,15 +59,15 @@ def geometry(ref: np.ndarray, dt: float) -> dict[str, float]:
 
 def closed_loop(model: HSMM, mpc, ref: np.ndarray, horizon: int) -> np.ndarray:
     """States of HSMM + MPC on the double integrator until the final state at rest."""
-    model.reset()
+    f = model.filter()
     xi, path = ref[0].copy(), [ref[0].copy()]
     for _ in range(2 * len(ref)):
-        model.update(xi)
-        u0, _, _ = mpc.solve(xi, model.predict(horizon))
+        f.update(xi)
+        u0, _, _ = mpc.solve(xi, f.predict(horizon))
         xi = mpc.A @ xi + mpc.B @ u0
         path.append(xi)
         at_rest = np.linalg.norm(xi[3:]) < 5e-3
-        if model.state_probabilities[model.final_state] > 0.9 and at_rest:
+        if f.state_probabilities[model.final_state_] > 0.9 and at_rest:
             break
     return np.array(path)
 

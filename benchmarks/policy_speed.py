@@ -55,7 +55,7 @@ def run(
     a, b = mpc.A, mpc.B
     a_max = 10.0
     policy = HSMMMPCPolicy(hsmm, mpc, cfg, a_max=a_max, dt=mpc.dt, replanning=replanning)
-    model = policy.model_for(0)
+    model = policy.model_for(0)  # the HSMMFilter of env 0
     obs = np.zeros(OBS_SIZE)
     obs[OBS["human_pos"]] = ARM_ACROSS.reshape(-1)
     episodes, k, vias = 0, 0, 0
@@ -72,7 +72,7 @@ def run(
         vias += i >= warmup and bool(policy.last_via_points)
         xi = a @ xi + b @ u
         k += 1
-        done = model.state_probabilities[model.final_state] > 0.9 and np.linalg.norm(xi[3:]) < 5e-3
+        done = model.state_probabilities[hsmm.final_state_] > 0.9 and np.linalg.norm(xi[3:]) < 5e-3
         if done or k >= max_len:
             policy.reset()
             model = policy.model_for(0)
@@ -92,7 +92,7 @@ def run(
         "replanning": replanning,
         "horizon": cfg.horizon,
         "n_states": hsmm.n_states,
-        "d_max": hsmm.d_max,
+        "d_max": hsmm.d_max_,
         "episodes": episodes,
         "steps_with_via_points": int(vias),
     }

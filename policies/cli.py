@@ -344,7 +344,7 @@ def _fit_hsmm(args: argparse.Namespace) -> int:
         t0 = time.perf_counter()
         model = get_model(demos, cfg, cache_dir=args.cache_dir, refit=args.refit)
         print(
-            f"HSMM {letter}: K={model.n_states}, d_max={model.d_max}, "
+            f"HSMM {letter}: K={model.n_states}, d_max={model.d_max_}, "
             f"log-likelihood {model.log_likelihood_:.1f} over {len(demos)} demonstrations "
             f"({time.perf_counter() - t0:.1f} s, cache {args.cache_dir or default_cache_dir()})"
         )

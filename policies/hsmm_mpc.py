@@ -11,7 +11,6 @@ MPC is solved again with those via-points (cost ``c_x I`` on position).
 
 from __future__ import annotations
 
-import copy
 import dataclasses
 import time
 from collections.abc import Callable
@@ -20,7 +19,7 @@ from typing import Any
 import numpy as np
 
 from policies.geometry_fast import PaperViaPoints
-from policies.hsmm import HSMM
+from policies.hsmm import HSMM, HSMMFilter
 from policies.models import HSMMPolicyConfig, get_model, load_policy_config, make_mpc
 from policies.mpc import TrackingMPC
 from policies.replanning import MODES, ShieldAwareReplanner, hand_capsules, via_weight
@@ -106,7 +105,7 @@ class HSMMMPCPolicy:
         self.margin = float(margin)
         self.horizon = int(config.horizon)
         self.via_steps = tuple(int(h) for h in config.via_steps)
-        self._models: dict[int, HSMM] = {}
+        self._models: dict[int, HSMMFilter] = {}
         self.timings: dict[str, list[int]] = {k: [] for k in PARTS}
         self.step_times: list[int] = []
         #: Via-points of the last step: ``{h: (original, moved)}`` positions, for plotting.
@@ -136,8 +135,7 @@ class HSMMMPCPolicy:
         model = get_model(demos, pcfg, cache_dir=cache_dir)
         mpc = make_mpc(model, pcfg, dt=ctx.dt)
         if replanning != "none" and pcfg.c_x_fraction is not None:
-            m = copy.deepcopy(model)
-            m.reset()
+            m = model.filter()
             xi0 = np.concatenate([ctx.reference[0, :3], np.zeros(3)])
             m.update(xi0)
             mpc.c_x = via_weight(mpc, xi0, m.predict(pcfg.horizon), pcfg.via_steps,
@@ -181,12 +179,11 @@ class HSMMMPCPolicy:
         """Normalised action for one observation (state kept inside; see :meth:`reset`)."""
         return self._act(self.model_for(0), np.asarray(obs, dtype=float))
 
-    def model_for(self, i: int) -> HSMM:
-        """The HSMM (forward variable) of env ``i``; env 0 is the single-env ``__call__``'s."""
+    def model_for(self, i: int) -> HSMMFilter:
+        """The HSMM forward variable of env ``i``; env 0 is the single-env ``__call__``'s."""
         m = self._models.get(i)
         if m is None:
-            m = copy.deepcopy(self.model)
-            m.reset()
+            m = self.model.filter()
             self._models[i] = m
         return m
 
@@ -222,7 +219,7 @@ class HSMMMPCPolicy:
         return (actions[0] if single else actions), tuple(alphas)
 
     # -- one step -------------------------------------------------------------------------
-    def _act(self, model: HSMM, obs: np.ndarray) -> np.ndarray:
+    def _act(self, model: HSMMFilter, obs: np.ndarray) -> np.ndarray:
         t0 = time.perf_counter_ns()
         xi = np.concatenate([obs[OBS["ee_pos"]], obs[OBS["ee_vel"]]])
         holding = self.shield_aware is not None and self.shield_aware.holding

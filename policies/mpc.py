@@ -374,7 +374,7 @@ class TrackingMPC:
     @classmethod
     def from_hsmm(cls, hsmm: Any, **kwargs: Any) -> TrackingMPC:
         """Build from a fitted :class:`policies.hsmm.HSMM` (its means and covariances)."""
-        return cls(hsmm.means, hsmm.covariances, **kwargs)
+        return cls(hsmm.means_, hsmm.covariances_, **kwargs)
 
     @property
     def n_states(self) -> int:

@@ -54,7 +54,7 @@ def letter_c():
 
 def _stepwise(model: HSMM, alpha: np.ndarray, n: int) -> np.ndarray:
     """Reference prediction: the duration-buffer recursion run step by step."""
-    p, a = model.duration_pmf, model.transitions
+    p, a = model.duration_pmf, model.transitions_
     out = []
     for _ in range(n):
         nxt = np.zeros_like(alpha)
@@ -96,16 +96,16 @@ def test_parameters_of_a_known_hsmm_are_recovered(known_data):
     n_per_state = 40 * np.array([20, 30, 25])
     for k in range(3):  # states come out in time order, so no permutation to undo
         se = np.sqrt(np.diag(KNOWN["covariances"][k]) / n_per_state[k])
-        assert np.all(np.abs(model.means[k] - KNOWN["means"][k]) < 5 * se + 1e-3)
-        assert np.allclose(model.covariances[k], KNOWN["covariances"][k], atol=0.04)
-    assert np.allclose(model.duration_means, KNOWN["duration_means"], atol=1.5)
+        assert np.all(np.abs(model.means_[k] - KNOWN["means"][k]) < 5 * se + 1e-3)
+        assert np.allclose(model.covariances_[k], KNOWN["covariances"][k], atol=0.04)
+    assert np.allclose(model.duration_means_, KNOWN["duration_means"], atol=1.5)
     # The fitted spread adds the duration_reg prior in quadrature: compare what remains.
-    bare = np.sqrt(np.maximum(model.duration_stds**2 - (0.1 * model.duration_means) ** 2 - 1, 0))
+    bare = np.sqrt(np.maximum(model.duration_stds_**2 - (0.1 * model.duration_means_) ** 2 - 1, 0))
     assert np.allclose(bare, KNOWN["duration_stds"], atol=1.0)
-    assert np.allclose(model.transitions, KNOWN["transitions"], atol=1e-6)
-    assert model.final_state == 2
-    assert model.priors[0] > 0.99
-    assert model.d_max >= np.max(model.duration_means + 4 * model.duration_stds)
+    assert np.allclose(model.transitions_, KNOWN["transitions"], atol=1e-6)
+    assert model.final_state_ == 2
+    assert model.priors_[0] > 0.99
+    assert model.d_max_ >= np.max(model.duration_means_ + 4 * model.duration_stds_)
 
 
 def test_bad_inputs_name_the_input():
@@ -126,7 +126,7 @@ def test_bad_inputs_name_the_input():
     with pytest.raises(DemoDataError, match="starts_at_rest"):
         HSMM(2).fit([np.random.default_rng(0).normal(size=(20, 6))], starts_at_rest=[True, True])
     with pytest.raises(SafeShieldError, match="not fitted"):
-        HSMM(3).update(np.zeros(6))
+        HSMM(3).filter()
 
 
 def test_from_params_validates(known):
@@ -140,7 +140,7 @@ def test_from_params_validates(known):
     with pytest.raises(SafeShieldError, match="even dimension"):
         HSMM.from_params(**odd)  # observing 'position' needs xi = [x, xdot]
     assert HSMM.from_params(**odd, observe="state").dim == 3
-    assert known.final_state == 2
+    assert known.final_state_ == 2
 
 
 # --- forward variable ------------------------------------------------------------------------
@@ -153,7 +153,7 @@ def test_forward_variable_sums_to_one_and_follows_the_states_in_order(letter_c):
         assert np.allclose(probs.sum(1), 1.0, atol=1e-12)
         assert np.isfinite(loglik)
         s = probs.argmax(1)
-        assert s[0] == 0 and s[-1] == model.final_state
+        assert s[0] == 0 and s[-1] == model.final_state_
         assert np.all(np.diff(s) >= 0)  # moves through the states in order
         assert len(np.unique(s)) >= model.n_states - 1
 
@@ -171,36 +171,34 @@ def test_forward_variable_tracks_the_true_states_of_a_known_hsmm(known, known_da
 def test_prediction_equals_the_stepwise_recursion(known, letter_c):
     _, model = letter_c
     for m, demo in ((known, known.sample(np.random.default_rng(0))[0]), (model, None)):
-        m.reset()
-        p0 = m.predict_probabilities(40)
-        alpha0 = m.priors[:, None] * m.duration_pmf
-        ref0 = np.concatenate([m.priors[None], _stepwise(m, alpha0, 39)])
+        f = m.filter()
+        p0 = f.predict_probabilities(40)
+        alpha0 = m.priors_[:, None] * m.duration_pmf
+        ref0 = np.concatenate([m.priors_[None], _stepwise(m, alpha0, 39)])
         assert np.allclose(p0, ref0, atol=1e-12)
         xs = demo if demo is not None else letter_c[0].full[0]
         for x in xs[:25]:
-            m.update(x)
-        for n in (1, 7, 50, m.d_max + 30):
-            assert np.allclose(m.predict_probabilities(n), _stepwise(m, m.alpha, n), atol=1e-12)
-        assert np.array_equal(m.predict(50), _stepwise(m, m.alpha, 50).argmax(1))
-        m.reset()
+            f.update(x)
+        for n in (1, 7, 50, m.d_max_ + 30):
+            assert np.allclose(f.predict_probabilities(n), _stepwise(m, f.alpha, n), atol=1e-12)
+        assert np.array_equal(f.predict(50), _stepwise(m, f.alpha, 50).argmax(1))
 
 
 def test_prediction_switches_states_after_their_durations(known):
-    known.reset()
-    known.update(KNOWN["means"][0])  # at the start of state 0
-    seq = known.predict(70)
+    f = known.filter()
+    f.update(KNOWN["means"][0])  # at the start of state 0
+    seq = f.predict(70)
     switch01 = int(np.argmax(seq == 1))
     switch12 = int(np.argmax(seq == 2))
     assert abs(switch01 + 1 - 20) <= 2  # state 0 lasts ~20 steps (it began one step ago)
     assert abs(switch12 - switch01 - 30) <= 3
-    known.reset()
 
 
 def _numpy_update(m: HSMM, alpha, xi):
-    """Reference of HSMM.update (the numpy recursion it compiles)."""
-    p, a = m.duration_pmf, m.transitions
+    """Reference of HSMMFilter.update (the numpy recursion it compiles)."""
+    p, a = m.duration_pmf, m.transitions_
     if alpha is None:
-        pred = m.priors[:, None] * p
+        pred = m.priors_[:, None] * p
     else:
         pred = np.zeros_like(alpha)
         pred[:, :-1] = alpha[:, 1:]
@@ -224,7 +222,7 @@ def test_update_equals_the_numpy_recursion(letter_c):
     for gate in (None, 3.0):
         m = HSMM.from_params(
             **{
-                k: getattr(model, k)
+                k: getattr(model, k + "_")
                 for k in (
                     "means",
                     "covariances",
@@ -238,64 +236,65 @@ def test_update_equals_the_numpy_recursion(letter_c):
         )
         xs = list(demos.full[0][::3]) + [rng.normal(0, 1, 6), np.full(6, np.nan)]
         xs += list(demos.full[1][::5] + rng.normal(0, 0.01, demos.full[1][::5].shape))
-        m.reset()
+        f = m.filter()
         alpha = None
         for x in xs:
             want = _numpy_update(m, alpha, x)
-            got = m.update(x)
-            np.testing.assert_allclose(m.alpha, want, rtol=1e-10, atol=1e-15)
+            got = f.update(x)
+            np.testing.assert_allclose(f.alpha, want, rtol=1e-10, atol=1e-15)
             np.testing.assert_allclose(got, want.sum(1), rtol=1e-10, atol=1e-15)
-            alpha = m.alpha
+            alpha = f.alpha
 
 
 def test_pause_freezes_the_forward_variable(letter_c):
     demos, model = letter_c
-    model.reset()
+    f = model.filter()
     for x in demos.full[0][:30]:
-        model.update(x)
-    before, seq = model.alpha, model.predict(50)
-    model.paused = True
+        f.update(x)
+    before, seq = f.alpha, f.predict(50)
+    f.paused = True
     for x in demos.full[0][30:60]:
-        model.update(x)
-    assert np.array_equal(model.alpha, before)
-    assert np.array_equal(model.predict(50), seq)
-    model.paused = False
-    model.update(demos.full[0][30])
-    assert not np.array_equal(model.alpha, before)
-    model.reset()
-    assert model.alpha is None and not model.paused
+        f.update(x)
+    assert np.array_equal(f.alpha, before)
+    assert np.array_equal(f.predict(50), seq)
+    f.paused = False
+    f.update(demos.full[0][30])
+    assert not np.array_equal(f.alpha, before)
+    f.reset()
+    assert f.alpha is None and not f.paused
+    assert model.filter().alpha is None  # the state is the filter's, not the model's
 
 
 def test_far_or_invalid_measurement_keeps_the_prediction(letter_c):
     demos, model = letter_c
-    model.reset()
+    f = model.filter()
     for x in demos.full[0][:40]:
-        model.update(x)
-    expect = _stepwise(model, model.alpha, 1)[0]
-    alpha = model.alpha
-    model.update(demos.full[0][40] + np.array([5.0, 5.0, 5.0, 0, 0, 0]))  # far from every state
-    assert np.allclose(model.state_probabilities, expect, atol=1e-12)
-    model.set_alpha(alpha)
-    model.update(np.full(6, np.nan))
-    assert np.allclose(model.state_probabilities, expect, atol=1e-12)
+        f.update(x)
+    expect = _stepwise(model, f.alpha, 1)[0]
+    alpha = f.alpha
+    f.update(demos.full[0][40] + np.array([5.0, 5.0, 5.0, 0, 0, 0]))  # far from every state
+    assert np.allclose(f.state_probabilities, expect, atol=1e-12)
+    f.set_alpha(alpha)
+    f.update(np.full(6, np.nan))
+    assert np.allclose(f.state_probabilities, expect, atol=1e-12)
     # Without the gate, a likelihood that underflows everywhere falls back as well.
     model.gate = None
-    model.set_alpha(alpha)
-    model.update(demos.full[0][40] + 1e3)
-    assert np.allclose(model.state_probabilities, expect, atol=1e-12)
-    assert np.all(np.isfinite(model.alpha))
+    f.set_alpha(alpha)
+    f.update(demos.full[0][40] + 1e3)
+    assert np.allclose(f.state_probabilities, expect, atol=1e-12)
+    assert np.all(np.isfinite(f.alpha))
     model.gate = 8.0
-    model.reset()
 
 
 def test_set_alpha_validates(letter_c):
     _, model = letter_c
+    f = model.filter()
     with pytest.raises(SafeShieldError, match="alpha"):
-        model.set_alpha(np.ones((2, 2)))
+        f.set_alpha(np.ones((2, 2)))
     with pytest.raises(SafeShieldError, match="alpha"):
-        model.set_alpha(-np.ones((model.n_states, model.d_max)))
-    model.set_alpha(None)
-    assert model.alpha is None
+        f.set_alpha(-np.ones((model.n_states, model.d_max_)))
+    f.set_alpha(None)
+    assert f.alpha is None
 
 
 # --- persistence -----------------------------------------------------------------------------
@@ -315,17 +314,17 @@ def test_save_load_round_trip(tmp_path, letter_c, suffix):
         "duration_means",
         "duration_stds",
     ):
-        assert np.array_equal(getattr(loaded, name), getattr(model, name)), name
-    assert loaded.final_state == model.final_state and loaded.d_max == model.d_max
+        assert np.array_equal(getattr(loaded, name + "_"), getattr(model, name + "_")), name
+    assert loaded.final_state_ == model.final_state_ and loaded.d_max_ == model.d_max_
     assert loaded.history_ == model.history_
     assert loaded.log_likelihood_ == model.log_likelihood_
     assert (loaded.observe, loaded.gate, loaded.reg) == (model.observe, model.gate, model.reg)
-    for m in (model, loaded):
-        m.reset()
+    filters = [model.filter(), loaded.filter()]
+    for f in filters:
         for x in demos.full[1][:50]:
-            m.update(x)
-    assert np.array_equal(loaded.predict(50), model.predict(50))
-    assert np.allclose(loaded.alpha, model.alpha, atol=1e-14)
+            f.update(x)
+    assert np.array_equal(filters[1].predict(50), filters[0].predict(50))
+    assert np.allclose(filters[1].alpha, filters[0].alpha, atol=1e-14)
     assert [p.name for p in tmp_path.iterdir()] == [path.name]  # no temporary file left
     if suffix == ".npz":
         with np.load(path, allow_pickle=False) as z:  # readable without pickle
@@ -337,7 +336,7 @@ def test_load_errors_name_the_file_and_entry(tmp_path, letter_c):
     with pytest.raises(SafeShieldError, match="missing.npz not found"):
         HSMM.load(tmp_path / "missing.npz")
     bad = tmp_path / "bad.npz"
-    np.savez(bad, meta=np.array(json.dumps({"format": 1})), means=model.means)
+    np.savez(bad, meta=np.array(json.dumps({"format": 1})), means=model.means_)
     with pytest.raises(SafeShieldError, match=r"bad.npz: array 'covariances' missing"):
         HSMM.load(bad)
     data = model.to_dict()
@@ -390,7 +389,7 @@ def test_get_model_fits_once_then_loads_from_the_cache(tmp_path, monkeypatch):
 
     monkeypatch.setattr(HSMM, "fit", no_fit)
     again = get_model(generate_demos("C"), cfg, cache_dir=tmp_path)  # equal content: cached
-    assert np.array_equal(again.means, first.means)
+    assert np.array_equal(again.means_, first.means_)
     monkeypatch.undo()
     # Anything the fit depends on changes the key: another file, not a stale model.
     other_task = generate_demos("C", LetterTaskConfig(height=0.2))

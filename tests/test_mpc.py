@@ -106,10 +106,10 @@ def letter_c_model() -> HSMM:
 def test_via_points_pull_the_trajectory(letter_c_model):
     model = letter_c_model
     demo = generate_demos("C", seed=0).full[0]
-    model.reset()
+    f = model.filter()
     for x in demo[:30]:
-        model.update(x)
-    seq = model.predict(50)
+        f.update(x)
+    seq = f.predict(50)
     xi = demo[29]
     _, free, _ = TrackingMPC.from_hsmm(model).solve(xi, seq)
     target = free[10, :3] + np.array([0.0, 0.03, 0.0])  # 3 cm sideways at step 10
@@ -172,15 +172,15 @@ def closed_loop(
     model: HSMM, mpc: TrackingMPC, xi0: np.ndarray, horizon: int, max_steps: int
 ) -> np.ndarray:
     """HSMM + MPC on the double integrator until the final state is reached at rest."""
-    model.reset()
+    f = model.filter()
     xi = xi0.copy()
     xs = [xi]
     for _ in range(max_steps):
-        model.update(xi)
-        u0, _, _ = mpc.solve(xi, model.predict(horizon))
+        f.update(xi)
+        u0, _, _ = mpc.solve(xi, f.predict(horizon))
         xi = mpc.A @ xi + mpc.B @ u0
         xs.append(xi)
-        if model.state_probabilities[model.final_state] > 0.9 and np.linalg.norm(xi[3:]) < 5e-3:
+        if f.state_probabilities[model.final_state_] > 0.9 and np.linalg.norm(xi[3:]) < 5e-3:
             break
     return np.array(xs)
 

@@ -75,10 +75,10 @@ def test_from_env_fits_on_the_env_demos_and_caches_by_content(tmp_path, monkeypa
         # the HSMM was fitted on these demonstrations: it decodes them left to right
         probs, _ = policy.model.forward(demos[0])
         states = probs.argmax(axis=1)
-        assert states[0] == 0 and states[-1] == policy.model.final_state
+        assert states[0] == 0 and states[-1] == policy.model.final_state_
         monkeypatch.setattr(HSMM, "fit", lambda *a, **k: pytest.fail("fitted again"))
         again = HSMMMPCPolicy.from_env(env, replanning="none", policy_config=cfg)
-        np.testing.assert_array_equal(again.model.means, policy.model.means)
+        np.testing.assert_array_equal(again.model.means_, policy.model.means_)
     finally:
         env.close()
     # other demonstrations of the same letter: another key, another model

@@ -45,8 +45,7 @@ def _arm(shoulder, elbow, wrist, vel=None) -> Measurement:
 
 def _plan(policy: HSMMMPCPolicy, env) -> tuple[np.ndarray, np.ndarray]:
     """The policy's first plan from the letter's start: state xi0 and trajectory (N + 1, 6)."""
-    model = copy.deepcopy(policy.model)
-    model.reset()
+    model = policy.model.filter()
     xi0 = np.concatenate([env.unwrapped.ref[0, :3], np.zeros(3)])
     model.update(xi0)
     seq = model.predict(policy.horizon)

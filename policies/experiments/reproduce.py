@@ -191,8 +191,9 @@ class _CellRecorder:
                 }
             )
         speed = float(np.linalg.norm(obs[OBS["ee_vel"]]))
-        model = self.policy.model_for(0)
-        if model.state_probabilities.argmax() == model.final_state and speed < self.rest_speed:
+        hsmm = self.policy.model_for(0)
+        final = hsmm.model.final_state_
+        if hsmm.state_probabilities.argmax() == final and speed < self.rest_speed:
             self.completed, self.termination = True, "final_state_at_rest"
             return True
         if step.terminated and step.info.get("is_success"):
