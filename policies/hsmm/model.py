@@ -10,7 +10,7 @@ from typing import Any
 import numpy as np
 from scipy.linalg import solve_triangular
 
-from policies.hsmm import io
+import policies.hsmm.io as model_io
 from policies.hsmm.em import (
     as_demos,
     duration_pmf,
@@ -511,19 +511,19 @@ class HSMM:
 
     def to_dict(self) -> dict[str, Any]:
         """Parameters and metadata as plain JSON-serialisable values (the saved format)."""
-        return io.to_dict(self)
+        return model_io.to_dict(self)
 
     @classmethod
     def from_dict(cls, data: dict[str, Any], where: str = "model") -> HSMM:
         """Inverse of :meth:`to_dict`; errors name ``where`` and the missing / bad entry."""
-        return io.from_dict(cls, data, where)
+        return model_io.from_dict(cls, data, where)
 
     def save(self, path: str | Path) -> Path:
         """Write the model to ``.npz`` (arrays + a JSON metadata string) or ``.json``, atomically,
         without pickle (:func:`~policies.hsmm.io.save`)."""
-        return io.save(self, path)
+        return model_io.save(self, path)
 
     @classmethod
     def load(cls, path: str | Path) -> HSMM:
         """Read a model written by :meth:`save` (``.npz`` or ``.json``)."""
-        return io.load(cls, path)
+        return model_io.load(cls, path)
