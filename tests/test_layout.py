@@ -239,3 +239,36 @@ def test_cli_robots_match_the_robot_specs():
     from safeshield_env.robot.config import ROBOT_SPECS
 
     assert set(cli.ROBOTS) == set(ROBOT_SPECS)
+
+
+# the env's simulation objects: policies/ reads the scene through the env's public methods
+# (planning_context, render_frame, human_distance, human_segments), never through these.
+_SIM_ATTRS = ("sim", "arm", "human")
+
+
+def _sim_accesses(source: str) -> list[int]:
+    """Lines reading ``<x>.sim`` at all, or through ``<x>.arm.<y>`` / ``<x>.human.<y>``."""
+    lines = []
+    for node in ast.walk(ast.parse(source)):
+        if not isinstance(node, ast.Attribute):
+            continue
+        if node.attr == "sim" or (
+            isinstance(node.value, ast.Attribute) and node.value.attr in _SIM_ATTRS
+        ):
+            lines.append(node.lineno)
+    return sorted(set(lines))
+
+
+def test_the_sim_access_scan_finds_chains():
+    src = "a = env.unwrapped.sim\nb = base.arm.workspace\nc = base.human.segments[0]\n"
+    assert _sim_accesses(src) == [1, 2, 3]
+    assert _sim_accesses("from safeshield_env.sim.camera import Camera\nx = env.dt\n") == []
+
+
+def test_policies_never_reach_into_the_envs_simulation():
+    found = [
+        f"{p.relative_to(REPO)}:{line}"
+        for p in sorted((REPO / "policies").rglob("*.py"))
+        for line in _sim_accesses(p.read_text())
+    ]
+    assert found == [], f"policies/ reads the env's sim objects: {found}"

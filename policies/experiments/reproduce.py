@@ -180,14 +180,15 @@ class _CellRecorder:
         stops = int(shield.get("stops", 0))
         self.stopped.append(stops > self._stops)
         self._stops = stops
-        self.distance.append(base.human.distance() if base.human is not None else float("nan"))
+        self.distance.append(base.human_distance())
         vias = self.policy.last_via_points
-        if vias and base.human is not None:
+        segments = base.human_segments() if vias else None
+        if segments is not None:
             self.via_points.append(
                 {
                     "t": base.time,
                     "points": {str(h): [a.tolist(), b.tolist()] for h, (a, b) in vias.items()},
-                    "arm": base.human.segments[:2].tolist(),
+                    "arm": segments[:2].tolist(),
                 }
             )
         speed = float(np.linalg.norm(obs[OBS["ee_vel"]]))

@@ -235,7 +235,7 @@ class EpisodeVideo:
 
         base = step.env.unwrapped
         cam = self.camera
-        img = base.sim.render(cam).astype(float)
+        img = base.render_frame(cam).astype(float)
         m = base.measurement
         expected_label = ""
         if m is not None:

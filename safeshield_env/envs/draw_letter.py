@@ -629,6 +629,21 @@ class DrawLetterEnv(gym.Env):
             return None
         return self.sim.render(self.camera)
 
+    # -- what experiments read of the scene (no caller touches self.sim) ----------------------
+    def render_frame(self, camera: Camera | None = None) -> np.ndarray:
+        """An RGB image ``(H, W, 3)`` uint8 of the scene from ``camera`` (default: the env's),
+        whatever the ``render_mode``."""
+        return self.sim.render(self.camera if camera is None else camera)
+
+    def human_distance(self) -> float:
+        """Smallest robot-human distance now (m, capped at 2 m); NaN without a human."""
+        return self.human.distance() if self.human is not None else float("nan")
+
+    def human_segments(self) -> np.ndarray | None:
+        """The body parts' segments ``(P, 2, 3)`` (m) as posed now, in the order of
+        :func:`~safeshield_env.human.body.simulated_parts`; None without a human."""
+        return None if self.human is None else self.human.segments.copy()
+
     def close(self):
         sim = getattr(self, "sim", None)
         if sim is not None:
