@@ -18,7 +18,7 @@ from typing import Any
 
 import numpy as np
 
-from policies.geometry_fast import PaperViaPoints
+from policies.geometry_kernels import PaperViaPoints
 from policies.hsmm import HSMM, HSMMFilter
 from policies.models import HSMMPolicyConfig, get_model, load_policy_config, make_mpc
 from policies.mpc import TrackingMPC

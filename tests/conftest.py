@@ -2,9 +2,9 @@
 a fresh numba cache per test session.
 
 Numba invalidates its on-disk cache per source file: a function compiled with another file's
-function inlined (``shield/kernel.py`` and ``shield/plan.py`` calling ``robot/swept.py``) keeps
-running the old inlined code after that other file is edited. Tests therefore compile into a
-temporary ``NUMBA_CACHE_DIR`` set here, before anything imports numba.
+function inlined (``shield/verifier_kernels.py`` and ``shield/plan.py`` calling
+``robot/swept.py``) keeps running the old inlined code after that other file is edited. Tests
+therefore compile into a temporary ``NUMBA_CACHE_DIR`` set here, before anything imports numba.
 """
 
 from __future__ import annotations
@@ -19,8 +19,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-if os.environ.get("SAFESHIELD_TEST_NUMBA_CACHE") != os.environ.get("NUMBA_CACHE_DIR"):
-    # first import in this session (a re-import under another module name keeps the cache)
+_SESSION_CACHE = os.environ.get("SAFESHIELD_TEST_NUMBA_CACHE")
+if _SESSION_CACHE is None or _SESSION_CACHE != os.environ.get("NUMBA_CACHE_DIR"):
+    # first import in this session (a re-import under another module name keeps the cache;
+    # neither variable set is the first import too, not a match)
     if "numba" in sys.modules:  # too late to move the cache: say so rather than test stale code
         raise RuntimeError("tests/conftest.py must set NUMBA_CACHE_DIR before numba is imported")
     _NUMBA_CACHE = tempfile.mkdtemp(prefix="safeshield-numba-")

@@ -17,7 +17,7 @@ from safeshield_env.geometry import (
     point_segment_distance,
     segment_distance,
 )
-from safeshield_env.shield.kernel import seg_dist as _seg_dist
+from safeshield_env.shield.verifier_kernels import seg_dist as _seg_dist
 
 N_GRID = 201
 GRID = np.linspace(0.0, 1.0, N_GRID)

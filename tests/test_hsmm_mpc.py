@@ -102,7 +102,7 @@ def test_no_human_no_via_points(setup):
 def _numpy_via_points(policy, obs, plan):
     """C2's via-points from the numpy occupancy (HumanOccupancy.capsules) and the tested
     geometry kernels: the reference of the compiled one-call version."""
-    from policies.geometry_fast import point_capsule_distances, push_out_of_arm
+    from policies.geometry_kernels import point_capsule_distances, push_out_of_arm
 
     steps = np.array(policy.via_steps)
     caps = policy.expected_capsules(obs, steps)

@@ -155,7 +155,7 @@ def test_the_scan_finds_lazy_and_aliased_imports():
 
 
 #: Modules that are a package's internals: only modules of the same package import them.
-INTERNAL_MODULES = ("safeshield_env.shield.kernel",)
+INTERNAL_MODULES = ("safeshield_env.shield.verifier_kernels",)
 
 
 def _package_of(module: str) -> str:
@@ -217,8 +217,8 @@ def test_the_private_import_scan_finds_what_it_should():
         {
             "policies.a": "from safeshield_env.robot._jit import jit\n"
             "from safeshield_env.shield.verifier import _load_config\n"
-            "def f():\n    import safeshield_env.shield.kernel\n",
-            "safeshield_env.shield.b": "from safeshield_env.shield.kernel import OK\n"
+            "def f():\n    import safeshield_env.shield.verifier_kernels\n",
+            "safeshield_env.shield.b": "from safeshield_env.shield.verifier_kernels import OK\n"
             "from safeshield_env.shield.verifier import _load_config\n"
             "from safeshield_env.robot.model import __doc__\n",
         }
@@ -226,7 +226,7 @@ def test_the_private_import_scan_finds_what_it_should():
     assert found == [
         "policies.a:1 safeshield_env.robot._jit.jit",
         "policies.a:2 safeshield_env.shield.verifier._load_config",
-        "policies.a:4 safeshield_env.shield.kernel",
+        "policies.a:4 safeshield_env.shield.verifier_kernels",
     ]
 
 

@@ -241,7 +241,7 @@ def _rel(x: np.ndarray, ref: np.ndarray) -> float:
 @pytest.mark.parametrize("r", [1e-8, 1e-2])
 @pytest.mark.parametrize("n_via", [0, 3, 12])
 def test_kernel_equals_lapack_reference(r, n_via):
-    from policies.mpc_lapack import LapackTrackingMPC
+    from tests.mpc_reference import LapackTrackingMPC
 
     means, covs = _random_model(k=8, seed=5)
     kw = {"R": r, "c_x": 1e4, "c_xdot": 3.0}
@@ -264,7 +264,7 @@ def test_kernel_equals_lapack_reference(r, n_via):
 
 
 def test_kernel_python_fallback_gives_the_compiled_result():
-    import policies.mpc as mpc_mod
+    import policies.mpc_kernels as mpc_mod
 
     kernel = mpc_mod.riccati_kernel
     if not hasattr(kernel, "py_func"):

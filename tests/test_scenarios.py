@@ -31,8 +31,8 @@ from safeshield_env.human.scene import Scene
 from safeshield_env.shield.config import ShieldConfig
 from safeshield_env.shield.factory import make_env
 from safeshield_env.shield.human_check import exceedances
-from safeshield_env.shield.kernel import pack_human
 from safeshield_env.shield.occupancy import HumanOccupancy
+from safeshield_env.shield.verifier_kernels import pack_human
 from safeshield_env.shield.wrapper import shield_of
 
 SCENARIOS = ("beside", "reaching", "placed", "two_people")

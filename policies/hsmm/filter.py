@@ -13,7 +13,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from policies.hsmm_kernels import forward_update, predict_probabilities
+from policies.hsmm.filter_kernels import forward_update, predict_probabilities
 from safeshield_env.errors import SafeShieldError
 
 if TYPE_CHECKING:

@@ -4,7 +4,7 @@ A planner that wants to stay clear of what the shield would reject (C2's via-poi
 expected occupancy, C3's detours around the reachable one, :mod:`policies.replanning`) needs
 the human's sets over future time intervals, computed by the *same compiled code* the verifier
 runs, and a fast distance check against them. This module gives both without exposing the
-verifier kernel's packed array layout (:mod:`safeshield_env.shield.kernel` is the shield's
+verifier kernel's packed array layout (:mod:`safeshield_env.shield.verifier_kernels` is the shield's
 internal; only this package imports it):
 
 - :class:`OccupancySets`: per interval ``[ta[h], tb[h]]`` after a measurement, one capsule per
@@ -26,7 +26,8 @@ import numpy as np
 
 from safeshield_env.geometry import Capsule
 from safeshield_env.jit import jit
-from safeshield_env.shield.kernel import (
+from safeshield_env.shield.occupancy import HumanOccupancy
+from safeshield_env.shield.verifier_kernels import (
     OK,
     P_DY,
     human_params,
@@ -35,7 +36,6 @@ from safeshield_env.shield.kernel import (
     pack_human,
     seg_dist,
 )
-from safeshield_env.shield.occupancy import HumanOccupancy
 
 #: The occupancy models by bit, as :class:`OccupancySets` takes them in ``models``.
 MODEL_BITS: dict[str, int] = {"acceleration": 1, "velocity": 2, "combined": 4}

@@ -16,8 +16,8 @@ the env's own controller and encloses every link over each step's joint path
 (:mod:`safeshield_env.robot.swept`); ``ee`` is the paper's Prop. 1 capsule of a ball around the
 end effector, which does not protect against contact by the upper links.
 
-:meth:`Verifier.verify` runs one compiled kernel (:mod:`safeshield_env.shield.kernel`; plain
-Python where numba is missing) that mirrors the numpy reference :meth:`Verifier.explain`; the
+:meth:`Verifier.verify` runs one compiled kernel (:mod:`safeshield_env.shield.verifier_kernels`;
+plain Python where numba is missing) that mirrors the numpy reference :meth:`Verifier.explain`; the
 tests check that both agree.
 """
 
@@ -34,7 +34,9 @@ from safeshield_env.human.sensor import Measurement
 from safeshield_env.robot.model import RobotModel
 from safeshield_env.robot.tracking import inflated
 from safeshield_env.shield.config import HUMAN_MODELS, ShieldConfig
-from safeshield_env.shield.kernel import (
+from safeshield_env.shield.occupancy import HumanOccupancy
+from safeshield_env.shield.plan import MAX_STOP_STEPS, fail_safe_stop, plan_capsules, rollout
+from safeshield_env.shield.verifier_kernels import (
     BIG,
     OK,
     P_BRAKE,
@@ -55,8 +57,6 @@ from safeshield_env.shield.kernel import (
     robot_work,
     verify_kernel,
 )
-from safeshield_env.shield.occupancy import HumanOccupancy
-from safeshield_env.shield.plan import MAX_STOP_STEPS, fail_safe_stop, plan_capsules, rollout
 
 __all__ = ["REASONS", "PlanCheck", "Verdict", "Verifier"]
 

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from policies.geometry_fast import point_capsule_distances, push_out, push_out_of_arm, ray_exit
+from policies.geometry_kernels import point_capsule_distances, push_out, push_out_of_arm, ray_exit
 from safeshield_env.geometry import Capsule
 
 

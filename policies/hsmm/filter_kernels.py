@@ -1,11 +1,11 @@
 """Compiled online HSMM forward variable (numba; plain Python without): the per-step update with
-a measurement and the N_p-step prediction of :class:`policies.hsmm.HSMM`.
+a measurement and the N_p-step prediction of :class:`policies.hsmm.HSMMFilter`.
 
 Both are a few hundred multiply-adds on small arrays (K states x d_max durations); in numpy each
 is a dozen calls of a few microseconds of overhead, 0.13 ms per step each, a quarter of the
 0.5 ms policy-step budget (benchmarks/policy_speed.py). The maths is the numpy one, documented
-in :meth:`HSMM.update` and :meth:`HSMM.predict_probabilities`; tests compare them against the
-step-by-step recursion.
+in :meth:`HSMMFilter.update` and :meth:`HSMMFilter.predict_probabilities`; tests compare them
+against the step-by-step recursion.
 """
 
 from __future__ import annotations
