@@ -34,6 +34,10 @@ _LOG2PI = math.log(2.0 * math.pi)
 class HSMM:
     """Hidden semi-Markov model with Gaussian emissions and Gaussian durations.
 
+    The fitted attributes (trailing underscore) exist after :meth:`fit`, :meth:`from_params` or
+    :meth:`load`; the model is then read-only. The online forward variable lives in an
+    :class:`~policies.hsmm.HSMMFilter` made by :meth:`filter`, one per reproduction.
+
     Parameters
     ----------
     n_states : int
@@ -80,15 +84,20 @@ class HSMM:
     Attributes
     ----------
     means_ : ndarray (K, D)
+        Gaussian means of the states.
     covariances_ : ndarray (K, D, D)
+        Their full covariances.
     priors_ : ndarray (K,)
+        Initial state probabilities.
     transitions_ : ndarray (K, K)
         HSMM transitions: zero diagonal, except the absorbing final state, whose row is its own
         unit vector. A state never left in the data moves on to the next state in time order.
     hmm_transitions_ : ndarray (K, K)
         The HMM's transitions (with self-transitions) learnt by EM.
-    duration_means_, duration_stds_ : ndarray (K,)
-        Gaussian state durations in steps.
+    duration_means_ : ndarray (K,)
+        Means of the Gaussian state durations (steps).
+    duration_stds_ : ndarray (K,)
+        Their standard deviations (steps).
     final_state_ : int
         The absorbing state reached at the end of the full demonstrations.
     d_max_ : int
@@ -99,10 +108,6 @@ class HSMM:
         Penalised log-likelihood per EM iteration of the kept restart (non-decreasing).
     restart_log_likelihoods_ : list of float
         Final data log-likelihood of every restart.
-
-    The fitted attributes (trailing underscore) exist after :meth:`fit`, :meth:`from_params` or
-    :meth:`load`; the model is then read-only. The online forward variable lives in an
-    :class:`~policies.hsmm.HSMMFilter` made by :meth:`filter`, one per reproduction.
     States are ordered by their mean time of occupancy in the demonstrations that start at rest,
     so state 0 starts the motion.
     """
