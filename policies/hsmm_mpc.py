@@ -11,7 +11,6 @@ MPC is solved again with those via-points (cost ``c_x I`` on position).
 
 from __future__ import annotations
 
-import copy
 import dataclasses
 import time
 from collections.abc import Callable
@@ -19,8 +18,8 @@ from typing import Any
 
 import numpy as np
 
-from policies.geometry_fast import PaperViaPoints
-from policies.hsmm import HSMM
+from policies.geometry_kernels import PaperViaPoints
+from policies.hsmm import HSMM, HSMMFilter
 from policies.models import HSMMPolicyConfig, get_model, load_policy_config, make_mpc
 from policies.mpc import TrackingMPC
 from policies.replanning import MODES, ShieldAwareReplanner, hand_capsules, via_weight
@@ -106,7 +105,7 @@ class HSMMMPCPolicy:
         self.margin = float(margin)
         self.horizon = int(config.horizon)
         self.via_steps = tuple(int(h) for h in config.via_steps)
-        self._models: dict[int, HSMM] = {}
+        self._models: dict[int, HSMMFilter] = {}
         self.timings: dict[str, list[int]] = {k: [] for k in PARTS}
         self.step_times: list[int] = []
         #: Via-points of the last step: ``{h: (original, moved)}`` positions, for plotting.
@@ -124,21 +123,20 @@ class HSMMMPCPolicy:
         **kwargs: Any,
     ) -> HSMMMPCPolicy:
         """The policy for a DrawLetter env: the HSMM fitted on the env's own demonstrations
-        (``env.unwrapped.demos``, generated or from a file; cached), the letter's policy config
+        (from ``env.unwrapped.planning_context()``, :class:`~safeshield_env.contracts.PlanningEnv`:
+        generated or from a file; cached), the letter's policy config
         (:func:`~policies.models.load_policy_config`: K from ``hsmm_<L>.yaml``, else chosen from
         the demonstrations), its dt, acceleration limit, sensor rate and EE ball; for C2/C3 the
         via-point weight derived from the plan (:func:`~policies.replanning.via_weight`), for C3
         the shield's model (the env's own shield's when it has one, else the default preset)."""
-        base = env.unwrapped
-        cfg = base.cfg
-        demos = base.demos
+        ctx = env.unwrapped.planning_context()
+        demos = ctx.demos
         pcfg = policy_config if policy_config is not None else load_policy_config(demos.letter)
         model = get_model(demos, pcfg, cache_dir=cache_dir)
-        mpc = make_mpc(model, pcfg, dt=base.dt)
+        mpc = make_mpc(model, pcfg, dt=ctx.dt)
         if replanning != "none" and pcfg.c_x_fraction is not None:
-            m = copy.deepcopy(model)
-            m.reset()
-            xi0 = np.concatenate([base.ref[0, :3], np.zeros(3)])
+            m = model.filter()
+            xi0 = np.concatenate([ctx.reference[0, :3], np.zeros(3)])
             m.update(xi0)
             mpc.c_x = via_weight(mpc, xi0, m.predict(pcfg.horizon), pcfg.via_steps,
                                  pcfg.c_x_fraction)  # fmt: skip
@@ -146,25 +144,25 @@ class HSMMMPCPolicy:
         if replanning == "shield":
             wrapper = shield_of(env)
             shield = wrapper.shield_config if wrapper is not None else ShieldConfig.load("default")
-            start = base.robot_model.controller.solve(base.ref[0, :3])
+            start = ctx.robot_model.controller.solve(ctx.reference[0, :3])
             shield_aware = ShieldAwareReplanner(
                 shield,
-                base.dt,
-                cfg.robot.a_brake,
-                hand_capsules(base.robot_model, start),
-                base.arm.workspace,
-                cfg.task.axes()[2],
-                check=None if wrapper is None else _shield_check(wrapper, cfg.robot.a_max),
+                ctx.dt,
+                ctx.robot.a_brake,
+                hand_capsules(ctx.robot_model, start),
+                ctx.workspace,
+                ctx.plane_normal,
+                check=None if wrapper is None else _shield_check(wrapper, ctx.robot.a_max),
             )
         return cls(
             model,
             mpc,
             pcfg,
-            a_max=cfg.robot.a_max,
-            dt=base.dt,
-            sensor_rate_hz=cfg.sensor.rate_hz,
-            ee_radius=base.arm.ball_radius,
-            ball_offset=base.arm.ball_offset,
+            a_max=ctx.robot.a_max,
+            dt=ctx.dt,
+            sensor_rate_hz=ctx.sensor_rate_hz,
+            ee_radius=ctx.ee_ball_radius,
+            ball_offset=ctx.ee_ball_offset,
             replanning=replanning,
             shield_aware=shield_aware,
             **kwargs,
@@ -181,12 +179,11 @@ class HSMMMPCPolicy:
         """Normalised action for one observation (state kept inside; see :meth:`reset`)."""
         return self._act(self.model_for(0), np.asarray(obs, dtype=float))
 
-    def model_for(self, i: int) -> HSMM:
-        """The HSMM (forward variable) of env ``i``; env 0 is the single-env ``__call__``'s."""
+    def model_for(self, i: int) -> HSMMFilter:
+        """The HSMM forward variable of env ``i``; env 0 is the single-env ``__call__``'s."""
         m = self._models.get(i)
         if m is None:
-            m = copy.deepcopy(self.model)
-            m.reset()
+            m = self.model.filter()
             self._models[i] = m
         return m
 
@@ -222,7 +219,7 @@ class HSMMMPCPolicy:
         return (actions[0] if single else actions), tuple(alphas)
 
     # -- one step -------------------------------------------------------------------------
-    def _act(self, model: HSMM, obs: np.ndarray) -> np.ndarray:
+    def _act(self, model: HSMMFilter, obs: np.ndarray) -> np.ndarray:
         t0 = time.perf_counter_ns()
         xi = np.concatenate([obs[OBS["ee_pos"]], obs[OBS["ee_vel"]]])
         holding = self.shield_aware is not None and self.shield_aware.holding

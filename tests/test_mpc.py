@@ -106,10 +106,10 @@ def letter_c_model() -> HSMM:
 def test_via_points_pull_the_trajectory(letter_c_model):
     model = letter_c_model
     demo = generate_demos("C", seed=0).full[0]
-    model.reset()
+    f = model.filter()
     for x in demo[:30]:
-        model.update(x)
-    seq = model.predict(50)
+        f.update(x)
+    seq = f.predict(50)
     xi = demo[29]
     _, free, _ = TrackingMPC.from_hsmm(model).solve(xi, seq)
     target = free[10, :3] + np.array([0.0, 0.03, 0.0])  # 3 cm sideways at step 10
@@ -172,15 +172,15 @@ def closed_loop(
     model: HSMM, mpc: TrackingMPC, xi0: np.ndarray, horizon: int, max_steps: int
 ) -> np.ndarray:
     """HSMM + MPC on the double integrator until the final state is reached at rest."""
-    model.reset()
+    f = model.filter()
     xi = xi0.copy()
     xs = [xi]
     for _ in range(max_steps):
-        model.update(xi)
-        u0, _, _ = mpc.solve(xi, model.predict(horizon))
+        f.update(xi)
+        u0, _, _ = mpc.solve(xi, f.predict(horizon))
         xi = mpc.A @ xi + mpc.B @ u0
         xs.append(xi)
-        if model.state_probabilities[model.final_state] > 0.9 and np.linalg.norm(xi[3:]) < 5e-3:
+        if f.state_probabilities[model.final_state_] > 0.9 and np.linalg.norm(xi[3:]) < 5e-3:
             break
     return np.array(xs)
 
@@ -241,7 +241,7 @@ def _rel(x: np.ndarray, ref: np.ndarray) -> float:
 @pytest.mark.parametrize("r", [1e-8, 1e-2])
 @pytest.mark.parametrize("n_via", [0, 3, 12])
 def test_kernel_equals_lapack_reference(r, n_via):
-    from policies.mpc_lapack import LapackTrackingMPC
+    from tests.mpc_reference import LapackTrackingMPC
 
     means, covs = _random_model(k=8, seed=5)
     kw = {"R": r, "c_x": 1e4, "c_xdot": 3.0}
@@ -264,7 +264,7 @@ def test_kernel_equals_lapack_reference(r, n_via):
 
 
 def test_kernel_python_fallback_gives_the_compiled_result():
-    import policies.mpc as mpc_mod
+    import policies.mpc_kernels as mpc_mod
 
     kernel = mpc_mod.riccati_kernel
     if not hasattr(kernel, "py_func"):

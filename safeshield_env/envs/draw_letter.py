@@ -9,7 +9,7 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
-from safeshield_env.contracts import MotionSource
+from safeshield_env.contracts import MotionSource, PlanningContext
 from safeshield_env.envs.config import EnvConfig, make_config
 from safeshield_env.envs.layout import LAYOUTS, N_JOINTS, OBS, Layout
 from safeshield_env.errors import SafeShieldError
@@ -340,6 +340,32 @@ class DrawLetterEnv(gym.Env):
         """The robot ball of the EE model: centre offset from the commanded EE (m), radius."""
         return self.arm.ball_offset.copy(), self.arm.ball_radius
 
+    # -- what a planner reads (safeshield_env.contracts.PlanningEnv) -------------------------
+    def planning_context(self) -> PlanningContext:
+        """The demonstrations, reference, limits and geometry of this env, for a planner.
+
+        Raises :class:`SafeShieldError` for a task without demonstrations (``task: reach``).
+        """
+        if not isinstance(self.task, DrawLetter):
+            raise SafeShieldError(
+                f"planning_context: task {self.cfg.task_kind!r} has no demonstrations "
+                "(a planner needs the drawing task)"
+            )
+        offset, radius = self.ee_ball()
+        lo, hi = self.arm.workspace
+        return PlanningContext(
+            demos=self.demos,
+            reference=self.ref.copy(),
+            dt=self.dt,
+            robot=self.cfg.robot,
+            robot_model=self.robot_model,
+            sensor_rate_hz=float(self.cfg.sensor.rate_hz),
+            workspace=(lo.copy(), hi.copy()),
+            ee_ball_offset=offset,
+            ee_ball_radius=float(radius),
+            plane_normal=np.asarray(self.cfg.task.axes()[2], float),
+        )
+
     def input_from_action(self, action: Any) -> np.ndarray:
         """The EE acceleration (m/s^2) that ``step(action)`` applies: scaled, clipped, speed-
         and workspace-saturated (:func:`~safeshield_env.robot.saturate`). Raises
@@ -602,6 +628,21 @@ class DrawLetterEnv(gym.Env):
         if self.render_mode != "rgb_array":
             return None
         return self.sim.render(self.camera)
+
+    # -- what experiments read of the scene (no caller touches self.sim) ----------------------
+    def render_frame(self, camera: Camera | None = None) -> np.ndarray:
+        """An RGB image ``(H, W, 3)`` uint8 of the scene from ``camera`` (default: the env's),
+        whatever the ``render_mode``."""
+        return self.sim.render(self.camera if camera is None else camera)
+
+    def human_distance(self) -> float:
+        """Smallest robot-human distance now (m, capped at 2 m); NaN without a human."""
+        return self.human.distance() if self.human is not None else float("nan")
+
+    def human_segments(self) -> np.ndarray | None:
+        """The body parts' segments ``(P, 2, 3)`` (m) as posed now, in the order of
+        :func:`~safeshield_env.human.body.simulated_parts`; None without a human."""
+        return None if self.human is None else self.human.segments.copy()
 
     def close(self):
         sim = getattr(self, "sim", None)
