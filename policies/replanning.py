@@ -306,6 +306,18 @@ class ShieldAwareReplanner:
             self.last_via_points[int(steps[j])] = (ee[j], moved[j])
         return out
 
+    def warm_up(self, meas: Measurement, traj: np.ndarray) -> None:
+        """Run the compiled detour search once as if just after a hold, keeping the planner's
+        state: numba compiles a kernel at its first call (0.8 s here), which would otherwise
+        land in a timed step of Table III. ``traj`` as for :meth:`via_points`."""
+        since = self._since_hold
+        self._since_hold = 0.0
+        try:
+            self.via_points(meas, traj)
+        finally:
+            self._since_hold = since
+            self.last_via_points = {}
+
     # -- speed and separation -------------------------------------------------------------
     def limit_speed(
         self, meas: Measurement | None, x: np.ndarray, v: np.ndarray, u: np.ndarray

@@ -223,6 +223,10 @@ def warm_up(policy: HSMMMPCPolicy, env: Any, seed: int = 0, steps: int = 40) -> 
     policy.reset()
     for _ in range(steps):
         policy(obs)
+    planner, meas = getattr(policy, "shield_aware", None), env.unwrapped.measurement
+    if planner is not None and meas is not None:  # C3's detours run only after a hold
+        traj = np.tile(np.concatenate([ref, [0.3, 0.0, 0.0]]), (steps + 1, 1))
+        planner.warm_up(meas, traj)
     policy.reset()
     policy.step_times.clear()
     for times in policy.timings.values():
