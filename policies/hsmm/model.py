@@ -487,31 +487,6 @@ class HSMM:
         x = self.means_[st] + np.einsum("tij,tj->ti", chol[st], z)
         return x, st
 
-    # --- persistence -----------------------------------------------------------------------------
-
-    _ARRAYS = (
-        "means",
-        "covariances",
-        "priors",
-        "transitions",
-        "hmm_transitions",
-        "duration_means",
-        "duration_stds",
-    )
-    _HYPER = (
-        "n_restarts",
-        "max_iter",
-        "tol",
-        "reg",
-        "duration_reg",
-        "d_max_sigmas",
-        "rest_speed",
-        "observe",
-        "gate",
-        "min_loglik",
-        "seed",
-    )
-
     # --- persistence (policies.hsmm.io) --------------------------------------------------------
 
     def to_dict(self) -> dict[str, Any]:
