@@ -37,12 +37,15 @@ def _git_show(rev: str, rel: str) -> str | None:
 
 @pytest.fixture(scope="module")
 def before_dir(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    """The configs at :data:`BEFORE_DEDUP`, with ``base: name`` made a path into this folder."""
+    """The configs at :data:`BEFORE_DEDUP`, with ``base: name`` made a path into this folder
+    (configs added since, e.g. ``ppolag.yaml``, are not there)."""
+    if _git_show(BEFORE_DEDUP, "configs/train/ppo.yaml") is None:
+        pytest.skip(f"git or commit {BEFORE_DEDUP} unavailable")
     out = tmp_path_factory.mktemp("before")
     for name in CONFIGS:
         text = _git_show(BEFORE_DEDUP, f"configs/train/{name}")
         if text is None:
-            pytest.skip(f"git or commit {BEFORE_DEDUP} unavailable")
+            continue  # new since the dedup: nothing to compare with
         lines = [
             f"{ln}.yaml" if ln.startswith("base:") and not ln.rstrip().endswith(".yaml") else ln
             for ln in text.splitlines()
@@ -53,7 +56,11 @@ def before_dir(tmp_path_factory: pytest.TempPathFactory) -> Path:
 
 @pytest.mark.parametrize("name", CONFIGS)
 def test_config_resolves_as_before(name: str, before_dir: Path) -> None:
-    assert read_train_yaml(TRAIN / name) == read_train_yaml(before_dir / name)
+    resolved = read_train_yaml(TRAIN / name)
+    if not (before_dir / name).is_file():  # added after the dedup: it must still resolve
+        assert resolved
+        return
+    assert resolved == read_train_yaml(before_dir / name)
 
 
 @pytest.mark.parametrize("name", CONFIGS)
