@@ -179,6 +179,22 @@ class Simulation:
             except pybullet.error as exc:
                 raise SafeShieldError(f"cannot load URDF {path}: {exc}") from None
 
+    def _shape(
+        self, kind: str, radius: float, length: float, rgba: Sequence[float]
+    ) -> tuple[int, int]:
+        """Collision and visual shape ids of a ``"sphere"`` or a ``"capsule"`` along local z."""
+        cid = self._id
+        if kind == "sphere":
+            geom, size, vsize = pybullet.GEOM_SPHERE, {"radius": radius}, {"radius": radius}
+        elif kind == "capsule":
+            geom = pybullet.GEOM_CAPSULE
+            size, vsize = {"radius": radius, "height": length}, {"radius": radius, "length": length}
+        else:
+            raise ValueError(f"shape kind must be 'sphere' or 'capsule', got {kind!r}")
+        col = pybullet.createCollisionShape(geom, physicsClientId=cid, **size)
+        vis = pybullet.createVisualShape(geom, rgbaColor=list(rgba), physicsClientId=cid, **vsize)
+        return col, vis
+
     def add_shape(
         self,
         kind: str,
@@ -189,27 +205,8 @@ class Simulation:
     ) -> int:
         """A static (mass 0) ``"sphere"`` or ``"capsule"`` (axis along its local z), placed
         out of the way; move it with :meth:`set_base_poses`."""
+        col, vis = self._shape(kind, radius, length, rgba)
         cid = self._id
-        if kind == "sphere":
-            col = pybullet.createCollisionShape(
-                pybullet.GEOM_SPHERE, radius=radius, physicsClientId=cid
-            )
-            vis = pybullet.createVisualShape(
-                pybullet.GEOM_SPHERE, radius=radius, rgbaColor=list(rgba), physicsClientId=cid
-            )
-        elif kind == "capsule":
-            col = pybullet.createCollisionShape(
-                pybullet.GEOM_CAPSULE, radius=radius, height=length, physicsClientId=cid
-            )
-            vis = pybullet.createVisualShape(
-                pybullet.GEOM_CAPSULE,
-                radius=radius,
-                length=length,
-                rgbaColor=list(rgba),
-                physicsClientId=cid,
-            )
-        else:
-            raise ValueError(f"shape kind must be 'sphere' or 'capsule', got {kind!r}")
         return pybullet.createMultiBody(
             0.0, col if collide else -1, vis, basePosition=[0.0, 0.0, -5.0], physicsClientId=cid
         )
@@ -252,21 +249,9 @@ class Simulation:
     ) -> int:
         """Two equal static shapes (``"sphere"`` or ``"capsule"`` along the local z) in one body:
         the base, and a link that slides along the base's z axis (a prismatic joint, moved with
-        :meth:`set_pair_poses`), so one closest-point query covers both; placed out of the way."""
+        :meth:`place_pair`), so one closest-point query covers both; placed out of the way."""
+        col, vis = zip(*(self._shape(kind, radius, length, rgba) for _ in "ab"))
         cid = self._id
-        if kind == "sphere":
-            geom, size = pybullet.GEOM_SPHERE, {"radius": radius}
-            vsize = size
-        elif kind == "capsule":
-            geom, size = pybullet.GEOM_CAPSULE, {"radius": radius, "height": length}
-            vsize = {"radius": radius, "length": length}
-        else:
-            raise ValueError(f"shape kind must be 'sphere' or 'capsule', got {kind!r}")
-        col = [pybullet.createCollisionShape(geom, physicsClientId=cid, **size) for _ in "ab"]
-        vis = [
-            pybullet.createVisualShape(geom, rgbaColor=list(rgba), physicsClientId=cid, **vsize)
-            for _ in "ab"
-        ]
         return pybullet.createMultiBody(
             0.0,
             col[0],
