@@ -501,14 +501,20 @@ class DrawLetterEnv(gym.Env):
             q_i = q_end if i == n else q_prev + (q_end - q_prev) * (i / n)
             if kinematic and (not hold or i == 1):
                 self.arm.drive(q_i, qdot)
-            if self.human is not None:
-                self.human.set_pose(body_poses, i - 1)
             if not kinematic:
                 q_from = q_prev + (q_end - q_prev) * ((i - 1) / n)
                 qdd = qdd_first if i == 1 else self._no_qdd
                 moving = self._dynamic_substep(q_from, qdot, qdd, q_i, hold, h)
-            if self.human is not None and not contact and moving and self.human.in_contact():
-                contact = True
+            if self.human is not None:
+                # The body is posed where something looks at it: the contact query of this
+                # substep, and the step's end (observations, rendering, distances). Its pieces
+                # take no part in the physics (no collisions, asleep), so skipping the
+                # intermediate poses changes nothing but the time.
+                check = moving and not contact
+                if check or i == n:
+                    self.human.set_pose(body_poses, i - 1)
+                if check and self.human.in_contact():
+                    contact = True
         self.arm.q = q_end
         self.integrator.step(u)
         self.time += self.dt

@@ -23,12 +23,14 @@ use are parked far below the floor and left out of every contact query.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
 
 from safeshield_env.contracts import MotionSource
 from safeshield_env.human.body import PARTS, PartSpec, simulated_parts
+from safeshield_env.jit import jit
 from safeshield_env.sim.simulation import ContactPoint, Simulation
 
 __all__ = ["MIN_PIECE", "PARTS", "RUNGS", "BodyPoses", "HumanBody", "PartSpec", "quats_z_to"]
@@ -66,6 +68,55 @@ def rung_of(length: np.ndarray) -> np.ndarray:
     # frexp: x = m 2**e with m in [0.5, 1), so floor(log2 x) = e - 1 exactly (no log rounding)
     _, e = np.frexp(np.asarray(length, dtype=float) / MIN_PIECE)
     return np.clip(e - 1, -1, RUNGS - 1)
+
+
+@jit
+def _pose_pieces(pos, ia, ib, ext, single, piece_len):
+    """:meth:`HumanBody.poses`'s geometry from the keypoints ``pos`` (N, K, 3): each part's
+    segment (its far end extended along it), rung, pieces' start centre, slide and orientation.
+    Compiled (the same operations as :func:`rung_of` and :func:`quats_z_to`, in the same order):
+    numpy's per-call overhead on these (4, 10)-sized arrays was ~0.1 ms per control step."""
+    n_t, n_p = pos.shape[0], ia.shape[0]
+    segments = np.empty((n_t, n_p, 2, 3))
+    rungs = np.empty((n_t, n_p), dtype=np.int64)
+    starts = np.empty((n_t, n_p, 3))
+    slides = np.empty((n_t, n_p))
+    quats = np.empty((n_t, n_p, 4))
+    for t in range(n_t):
+        for p in range(n_p):
+            a, b = pos[t, ia[p]], pos[t, ib[p]]
+            d0, d1, d2 = b[0] - a[0], b[1] - a[1], b[2] - a[2]
+            n = np.sqrt(d0 * d0 + d1 * d1 + d2 * d2)
+            if n > 1e-9:
+                u0, u1, u2 = d0 / n, d1 / n, d2 / n
+            else:
+                u0, u1, u2 = 0.0, 0.0, 1.0
+            e = ext[p]
+            segments[t, p, 0] = a
+            segments[t, p, 1, 0] = b[0] + u0 * e
+            segments[t, p, 1, 1] = b[1] + u1 * e
+            segments[t, p, 1, 2] = b[2] + u2 * e
+            length = n + e
+            if single[p]:
+                k = -1
+            else:
+                k = min(max(math.frexp(length / MIN_PIECE)[1] - 1, -1), RUNGS - 1)
+            rungs[t, p] = k
+            piece = piece_len[k] if k >= 0 else 0.0
+            half = 0.5 * piece
+            starts[t, p, 0] = a[0] + u0 * half
+            starts[t, p, 1] = a[1] + u1 * half
+            starts[t, p, 2] = a[2] + u2 * half
+            slides[t, p] = max(length - piece, 0.0)
+            q0, q1, q3 = -u1, u0, 1.0 + u2
+            nq = np.sqrt(q0 * q0 + q1 * q1 + 0.0 + q3 * q3)
+            if nq < 1e-9:
+                q0, q1, q3, nq = 1.0, 0.0, 0.0, 1.0
+            quats[t, p, 0] = q0 / nq
+            quats[t, p, 1] = q1 / nq
+            quats[t, p, 2] = 0.0 / nq
+            quats[t, p, 3] = q3 / nq
+    return segments, rungs, starts, slides, quats
 
 
 @dataclass(frozen=True)
@@ -165,21 +216,8 @@ class HumanBody:
     def poses(self, times: np.ndarray) -> BodyPoses:
         """The parts' segments and pieces at the env ``times`` (one spline evaluation)."""
         pos = self.motion.positions_many(np.asarray(times, dtype=float))  # (N, K, 3)
-        a, b = pos[:, self._ia], pos[:, self._ib]
-        d = b - a
-        n = np.linalg.norm(d, axis=-1, keepdims=True)
-        u = np.divide(d, n, out=np.zeros_like(d), where=n > 1e-9)
-        u[n[..., 0] <= 1e-9] = (0.0, 0.0, 1.0)
-        b = b + u * self._ext[:, None]
-        length = n[..., 0] + self._ext
-        rungs = np.where(self._single_mask, -1, rung_of(length))
-        piece = np.where(rungs >= 0, self._piece[np.maximum(rungs, 0)], 0.0)
         return BodyPoses(
-            segments=np.stack([a, b], axis=-2),
-            rungs=rungs,
-            starts=a + u * (0.5 * piece)[..., None],
-            slides=np.maximum(length - piece, 0.0),
-            quats=quats_z_to(u),
+            *_pose_pieces(pos, self._ia, self._ib, self._ext, self._single_mask, self._piece)
         )
 
     def set_pose(self, poses: BodyPoses, i: int = 0) -> None:

@@ -207,9 +207,11 @@ class Simulation:
         out of the way; move it with :meth:`set_base_poses`."""
         col, vis = self._shape(kind, radius, length, rgba)
         cid = self._id
-        return pybullet.createMultiBody(
+        body = pybullet.createMultiBody(
             0.0, col if collide else -1, vis, basePosition=[0.0, 0.0, -5.0], physicsClientId=cid
         )
+        self._never_simulate(body)
+        return body
 
     def add_visual(
         self,
@@ -252,7 +254,7 @@ class Simulation:
         :meth:`place_pair`), so one closest-point query covers both; placed out of the way."""
         col, vis = zip(*(self._shape(kind, radius, length, rgba) for _ in "ab"))
         cid = self._id
-        return pybullet.createMultiBody(
+        body = pybullet.createMultiBody(
             0.0,
             col[0],
             vis[0],
@@ -269,6 +271,21 @@ class Simulation:
             linkJointAxis=[[0.0, 0.0, 1.0]],
             physicsClientId=cid,
         )
+        self._never_simulate(body)
+        return body
+
+    def _never_simulate(self, body: int) -> None:
+        """Put a static shape body to sleep for good: the physics step skips it (moved only by
+        resets, it has no dynamics to solve). An awake pair body (a multibody with a prismatic
+        link) cost the solver ~4 us per physics step each, ~0.2 ms for the ladder of one
+        person, 4x the arm's own step; asleep, resets still move it and closest-point queries
+        still see it where it was put."""
+        for state in (
+            pybullet.ACTIVATION_STATE_ENABLE_SLEEPING,
+            pybullet.ACTIVATION_STATE_SLEEP,
+            pybullet.ACTIVATION_STATE_DISABLE_WAKEUP,
+        ):
+            pybullet.changeDynamics(body, -1, activationState=state, physicsClientId=self._id)
 
     def place(self, body: int, position: list, quat: list) -> None:
         """Move one body's base (``position``: 3 floats, ``quat``: ``x, y, z, w``)."""
