@@ -154,16 +154,27 @@ def _motions() -> list:
 
 
 class _Spy:
-    """Checks the body against the presets' inflations after every ``set_pose``."""
+    """Checks the body against the presets' inflations after every ``set_pose``, and that every
+    contact query sees a pose of its own substep (the env poses the body only where a query or
+    the step's end looks at it: a query on a stale pose would be a query between poses)."""
 
     def __init__(self, body: HumanBody, slack: dict[str, float]):
-        self.body, self.slack, self.calls = body, slack, 0
-        self._set = body.set_pose
+        self.body, self.slack, self.calls, self.queries = body, slack, 0, 0
+        self._set, self._query = body.set_pose, body.in_contact
+        self._fresh = False
+        body.set_pose, body.in_contact = self, self._in_contact
 
     def __call__(self, poses, i=0):
         self._set(poses, i)
         _check_inside(self.body, self.slack)
         self.calls += 1
+        self._fresh = True
+
+    def _in_contact(self) -> bool:
+        assert self._fresh, "contact query on the pose of an earlier substep"
+        self._fresh = False
+        self.queries += 1
+        return self._query()
 
 
 def _inflations(preset: str) -> dict[str, float]:
@@ -187,11 +198,11 @@ def test_every_motion_inside_the_model_at_every_substep(motion, rate):
             for k, v in _inflations(preset).items():
                 slack[k] = min(slack.get(k, np.inf), v)
         spy = _Spy(env.human, slack)
-        env.human.set_pose = spy
         steps = int(rate * 0.5)  # half a second of motion
         for _ in range(steps):
             env.step(env.action_space.sample() * 0.0 + 0.3)
-        assert spy.calls == steps * env.cfg.robot.substeps
+        # the robot moves: a contact query (after a pose) at every substep
+        assert spy.queries == spy.calls == steps * env.cfg.robot.substeps
     finally:
         env.close()
 
@@ -209,10 +220,32 @@ def test_bone_length_adversary_inside_the_model(rate):
     try:
         env.reset(seed=1)
         spy = _Spy(env.human, _inflations("default"))
-        env.human.set_pose = spy
         for _ in range(int(rate * 0.5)):
             env.step(np.zeros(3))
         lengths = human.bone_lengths(np.linspace(0.0, 0.5, 200))
         assert max(np.ptp(v) for v in lengths.values()) > 0.05  # the bones did change
+    finally:
+        env.close()
+
+
+def test_pieces_are_still_under_physics_and_seen_by_queries():
+    """The body's shapes sleep for good (the physics step skips them): physics steps leave
+    every piece where it was put, and the contact monitor still sees them there."""
+    env = DrawLetterEnv(letter="M", robot={"control": "dynamic"}, terminate_on_collision=False)
+    try:
+        env.reset(seed=0)
+        before = [ends.copy() for _, ends, _ in env.human.piece_segments()]
+        for _ in range(50):
+            env.sim.step()
+        after = [ends for _, ends, _ in env.human.piece_segments()]
+        # (the link's pose read back after a step differs by rounding only, 1e-16 m)
+        assert max(float(np.abs(a - b).max()) for a, b in zip(before, after)) <= 1e-12
+        # a piece moved onto the arm's EE (by a reset, as the env moves them) is seen at once
+        spec, body_id = env.human.active_bodies()[0]
+        ee, _ = env.arm.ee_state()
+        env.sim.place(body_id, ee.tolist(), [0.0, 0.0, 0.0, 1.0])
+        assert env.human.in_contact()
+        env.sim.step()
+        assert env.human.in_contact()
     finally:
         env.close()
