@@ -17,6 +17,12 @@ Both robot control modes are measured: ``kinematic`` (joints set on the path, as
 inverse dynamics at each, the tracking check at each; the shield's verification is the same with
 inflated capsules and one more interval).
 
+``dynamic_floor`` is not an env: it is the PyBullet calls alone that one step of the shielded
+dynamic env must make (per physics substep: inverse dynamics, the torques, the physics step,
+the joint read, the contact queries against the body's pieces in use; no Python around them,
+no shield, no observation), on that env's own simulation. Its rate bounds what any Python
+driving this PyBullet world at this control rate can reach.
+
 Last line: ``{"steps_per_s": {name: ...}, "sim_s_per_s": {...}, "ratio_per_step": {name: x
 PandaReach-v3}, "ratio_per_sim_s": {...}, "env_steps_per_s", "shielded_steps_per_s",
 "panda_reach_steps_per_s", "ratio", "shielded_ratio", ...}`` with names ``draw_letter``,
@@ -53,6 +59,32 @@ def steps_per_s(env: gym.Env, steps: int, seed: int) -> float:
     return steps / (time.perf_counter() - t0)
 
 
+def floor_steps_per_s(env: gym.Env, steps: int) -> float:
+    """Control steps/s of the PyBullet calls alone of a dynamic step (module docstring)."""
+    import pybullet
+
+    u = env.unwrapped
+    u.reset(seed=0)
+    sim, arm, human = u.sim, u.arm, u.human
+    cid, body = sim._id, arm.body
+    dofs, joints, n = list(arm.dofs), list(arm.joints), u.cfg.robot.substeps
+    q, qd = (list(x) for x in sim.joint_states(body, dofs))
+    zeros, tau = [0.0] * len(dofs), [0.0] * len(joints)
+    pieces = [b for _, b in human.active_bodies()]
+    t0 = time.perf_counter()
+    for _ in range(steps):
+        for _ in range(n):
+            pybullet.calculateInverseDynamics(body, q, qd, zeros, physicsClientId=cid)
+            pybullet.setJointMotorControlArray(
+                body, joints, pybullet.TORQUE_CONTROL, forces=tau, physicsClientId=cid
+            )
+            pybullet.stepSimulation(physicsClientId=cid)
+            pybullet.getJointStates(body, dofs, physicsClientId=cid)
+            for piece in pieces:
+                pybullet.getClosestPoints(body, piece, 0.0, physicsClientId=cid)
+    return steps / (time.perf_counter() - t0)
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument("--steps", type=int, default=3000)
@@ -75,8 +107,11 @@ def main() -> None:
     for r in range(args.rounds):
         for name, env in envs.items():
             rates[name].append(steps_per_s(env, args.steps, seed=r))
+    floor = envs["draw_letter_shielded_dynamic"]
+    rates["dynamic_floor"] = [floor_steps_per_s(floor, args.steps) for _ in range(args.rounds)]
     steps = {name: float(np.median(v)) for name, v in rates.items()}
     dt = {name: float(env.unwrapped.dt) for name, env in envs.items() if name != "panda_reach"}
+    dt["dynamic_floor"] = dt["draw_letter_shielded_dynamic"]
     if "panda_reach" in envs:
         dt["panda_reach"] = float(envs["panda_reach"].unwrapped.sim.dt)
     sim = {name: steps[name] * dt[name] for name in steps}
