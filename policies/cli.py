@@ -627,6 +627,15 @@ def _add_benchmark(sub) -> None:
     p.add_argument("--timesteps", type=int, help="override the suite's budget (a pilot)")
     p.add_argument("--episodes", type=int, help="override the evaluation episodes (a pilot)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.add_argument(
+        "--ship",
+        nargs="?",
+        const="",
+        default=None,
+        metavar="DIR",
+        help="then copy each task's chosen learner (picked on the train pool) as "
+        "pretrained:<baseline>_<task>_v1 into DIR (default: the package's shipped agents)",
+    )
     _ray_flags(p)
     p.set_defaults(func=_benchmark)
 
@@ -647,6 +656,11 @@ def _benchmark(args: argparse.Namespace) -> int:
         run_suite(suite, out, args.ray_address, args.page, progress=not args.no_progress)
     print((out / "benchmark.md").read_text())
     print(f"wrote {out}/benchmark.csv, benchmark.json, benchmark.md, plots/")
+    if args.ship is not None:
+        from policies.benchmark.ship import ship
+
+        for f in ship(suite, out, *([args.ship] if args.ship else [])):
+            print(f"shipped {f}")
     return 0
 
 

@@ -220,8 +220,11 @@ def test_bone_length_adversary_inside_the_model(rate):
     try:
         env.reset(seed=1)
         spy = _Spy(env.human, _inflations("default"))
-        for _ in range(int(rate * 0.5)):
+        steps = int(rate * 0.5)
+        for _ in range(steps):
             env.step(np.zeros(3))
+        # at rest: no contact query, the body posed (and checked) once per step, at its end
+        assert spy.queries == 0 and spy.calls == steps
         lengths = human.bone_lengths(np.linspace(0.0, 0.5, 200))
         assert max(np.ptp(v) for v in lengths.values()) > 0.05  # the bones did change
     finally:

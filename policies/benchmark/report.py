@@ -23,6 +23,7 @@ import numpy as np
 from policies.benchmark.cells import METRICS, json_safe
 from policies.benchmark.stats import iqm, performance_profile, stratified_bootstrap_ci
 from policies.benchmark.suite import Suite
+from policies.benchmark.verdict import REFERENCES, goal_check
 from safeshield_env.atomic import atomic_open
 
 #: Bootstrap replicates of every interval.
@@ -171,6 +172,7 @@ def markdown(suite: Suite, rows: list[dict], cells: list[dict], st: dict[str, An
             vals += [_cell_text(r, m, d) for m, _, d in _MD_METRICS]
             lines.append("| " + " | ".join(vals) + " |")
         lines += ["", f"![performance profile](plots/profile_{scenario}_{pool}.png)", ""]
+    lines += _goal_lines(suite, rows)
     trained = [c for c in cells if c.get("training")]
     if trained:
         lines += [
@@ -190,6 +192,37 @@ def markdown(suite: Suite, rows: list[dict], cells: list[dict], st: dict[str, An
             )
         lines.append("")
     return "\n".join(lines)
+
+
+def _goal_lines(suite: Suite, rows: list[dict]) -> list[str]:
+    """The goal check of :mod:`policies.benchmark.verdict` on the first evaluation setting."""
+    scenario, pool = suite.eval_settings[0]
+    setting = f"{scenario}/{pool}"
+    learners = [n for n, b in suite.baselines.items() if b.learns]
+    checks = goal_check(rows, learners, list(suite.tasks), setting)
+    if not checks:
+        return []
+    refs = " and ".join(f"`{r}`" for r in REFERENCES)
+    lines = [
+        f"## Goal check ({setting})",
+        "",
+        f"A learner under the shield beats {refs} under the shield when its success IQM is at "
+        "least theirs and its 95% interval of interventions/ep lies entirely below theirs "
+        "(computed from the rows above by `policies.benchmark.verdict`).",
+        "",
+        "| task | learner | goal | " + " | ".join(f"vs {r}" for r in REFERENCES) + " |",
+        "|" + "---|" * (3 + len(REFERENCES)),
+    ]
+    for c in checks:
+        cols = [
+            ("beats: " if c["reasons"][r][0] else "no: ") + c["reasons"][r][1]
+            if r in c["reasons"]
+            else "–"
+            for r in REFERENCES
+        ]
+        met = "**met**" if c["met"] else "not met"
+        lines.append(f"| {c['task']} | {c['learner']} | {met} | " + " | ".join(cols) + " |")
+    return [*lines, ""]
 
 
 def profile_plot(suite: Suite, cells: list[dict], setting: str, path: Path) -> None:
