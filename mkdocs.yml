@@ -49,7 +49,7 @@ nav:
   - Results:
       - Paper experiment: results/default/index.md
       - Benchmark (smoke): results/benchmark_smoke.md
-      - Benchmark (main, pilot): results/benchmark_main_pilot.md
+      - Benchmark (main): results/benchmark_main.md
   - API reference:
       - safeshield_env: api/env.md
       - Shield: api/shield.md
