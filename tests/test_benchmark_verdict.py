@@ -13,6 +13,7 @@ from policies.benchmark.ship import ship
 from policies.benchmark.suite import load_suite
 from policies.benchmark.verdict import beats, choose_shipped, goal_check
 from safeshield_env.errors import SafeShieldError
+from tests.test_benchmark import TINY
 
 
 def row(task, setting, baseline, success, interventions, lo, hi, ret=-10.0, shield=True):
@@ -100,18 +101,13 @@ def test_the_shipped_agent_is_chosen_on_the_train_pool_only():
     assert choose_shipped(rows, runs, ["td3"], "M", TRAIN) is None
 
 
-SUITE = {
-    "description": "ship test",
-    "shield": "default",
-    "seeds": [0, 1],
-    "budget": {"timesteps": 100},
-    "checkpoint_every": 50,
-    "train": {"scenario": "reaching", "pool": "train"},
-    "eval": {"episodes": 2, "seed": 50000, "settings": [
+#: test_benchmark's tiny suite, evaluated on the train pool too (the setting shipping chooses on)
+SUITE = dict(
+    TINY,
+    eval={"episodes": 2, "seed": 50000, "settings": [
         {"scenario": "reaching", "pool": "test"}, {"scenario": "reaching", "pool": "train"}]},
-    "tasks": {"M": {"env_id": "SafeShield/DrawLetter-v1"}},
-    "baselines": {"pd": {"kind": "pd"}, "sac": {"kind": "sb3", "algo": "sac", "config": "sac"}},
-}  # fmt: skip
+    baselines={"pd": {"kind": "pd"}, "sac": {"kind": "sb3", "algo": "sac", "config": "sac"}},
+)  # fmt: skip
 
 
 def test_ship_copies_the_chosen_run_with_its_provenance(tmp_path):
