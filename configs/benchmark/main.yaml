@@ -23,6 +23,9 @@
 # Evaluation: (10 M + 8 Reach cells) x 5 seeds x 3 settings x 10 episodes = 2,700 episodes of
 #   <= 600 steps at ~900 steps/CPU s (the pilot's evaluations)                      ~  1,800 CPU s (0.5 h)
 # Total ~ 2.2 core-hours, ~ 1.2 h wall with `--ray` on both cores of an otherwise idle machine.
+# Measured, the run behind docs/results/benchmark_main.md (2026-12-21, `--ray`, 2 cores, other work
+# beside it for the first 40 min): 3.07 core-hours of the cells' CPU (SAC 1.21, TD3 0.82, PPO 0.60,
+# PPO-Lag 0.25, the rest 0.20), 1 h 55 min wall.
 description: >-
   DrawLetter-M and Reach beside the reaching co-worker: zero, PD tracker, HSMM-MPC C1 and C3
   (M only), PPO, SAC, TD3 and PPO-Lagrangian (on the intervention cost), all under the shield;
