@@ -60,28 +60,24 @@ def steps_per_s(env: gym.Env, steps: int, seed: int) -> float:
 
 
 def floor_steps_per_s(env: gym.Env, steps: int) -> float:
-    """Control steps/s of the PyBullet calls alone of a dynamic step (module docstring)."""
-    import pybullet
-
+    """Control steps/s of the PyBullet calls alone of a dynamic step (module docstring), made
+    through the env's own :class:`~safeshield_env.sim.simulation.Simulation` (thin wrappers of
+    PyBullet's functions, the door the env goes through)."""
     u = env.unwrapped
     u.reset(seed=0)
     sim, arm, human = u.sim, u.arm, u.human
-    cid, body = sim._id, arm.body
-    dofs, joints, n = list(arm.dofs), list(arm.joints), u.cfg.robot.substeps
+    body, dofs, joints, n = arm.body, list(arm.dofs), list(arm.joints), u.cfg.robot.substeps
     q, qd = (list(x) for x in sim.joint_states(body, dofs))
     zeros, tau = [0.0] * len(dofs), [0.0] * len(joints)
     pieces = [b for _, b in human.active_bodies()]
     t0 = time.perf_counter()
     for _ in range(steps):
         for _ in range(n):
-            pybullet.calculateInverseDynamics(body, q, qd, zeros, physicsClientId=cid)
-            pybullet.setJointMotorControlArray(
-                body, joints, pybullet.TORQUE_CONTROL, forces=tau, physicsClientId=cid
-            )
-            pybullet.stepSimulation(physicsClientId=cid)
-            pybullet.getJointStates(body, dofs, physicsClientId=cid)
-            for piece in pieces:
-                pybullet.getClosestPoints(body, piece, 0.0, physicsClientId=cid)
+            sim.inverse_dynamics(body, q, qd, zeros)
+            sim.torque_control(body, joints, tau)
+            sim.step()
+            sim.joint_states(body, dofs)
+            sim.touching(body, pieces)
     return steps / (time.perf_counter() - t0)
 
 
