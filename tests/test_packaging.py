@@ -82,7 +82,7 @@ def test_the_wheel_works_outside_the_checkout(tmp_path):
     shipped = {
         f"policies/pretrained/{p.name}"
         for p in (REPO / "policies/pretrained").iterdir()
-        if p.suffix in (".zip", ".pkl", ".yaml")
+        if p.suffix in (".zip", ".pkl", ".yaml", ".json")
     }
     assert shipped and shipped <= names
     assert any(n.endswith(".dist-info/licenses/LICENSE") for n in names), "LICENSE not shipped"
