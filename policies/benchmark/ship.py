@@ -72,7 +72,11 @@ def ship(suite: Suite, out: str | Path, dest: str | Path = PRETRAINED_DIR) -> li
                 raise SafeShieldError(f"--ship: {a} is missing (run {run['name']})")
         for a, b in files.items():
             shutil.copyfile(a, b)
-        config = (src / "config.yaml").read_text().split("\n", 1)[1]  # drop its own header
+        # the run's own header comment gives way to the provenance one
+        lines = (src / "config.yaml").read_text().splitlines(keepends=True)
+        config = "".join(
+            lines[next((i for i, ln in enumerate(lines) if not ln.startswith("#")), len(lines)) :]
+        )
         with atomic_open(dest / f"{name}_config.yaml") as fh:
             fh.write(_header(suite, name, run, doc, setting) + config)
         with atomic_open(dest / f"{name}_benchmark.json") as fh:

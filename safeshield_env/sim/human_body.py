@@ -109,12 +109,12 @@ def _pose_pieces(pos, ia, ib, ext, single, piece_len):
             starts[t, p, 2] = a[2] + u2 * half
             slides[t, p] = max(length - piece, 0.0)
             q0, q1, q3 = -u1, u0, 1.0 + u2
-            nq = np.sqrt(q0 * q0 + q1 * q1 + 0.0 + q3 * q3)
+            nq = np.sqrt(q0 * q0 + q1 * q1 + q3 * q3)  # its z component is 0
             if nq < 1e-9:
                 q0, q1, q3, nq = 1.0, 0.0, 0.0, 1.0
             quats[t, p, 0] = q0 / nq
             quats[t, p, 1] = q1 / nq
-            quats[t, p, 2] = 0.0 / nq
+            quats[t, p, 2] = 0.0
             quats[t, p, 3] = q3 / nq
     return segments, rungs, starts, slides, quats
 
