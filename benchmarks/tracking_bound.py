@@ -17,7 +17,7 @@ TrackingMonitor`): the largest distance of any link capsule's end from its place
 (m, task space, what the bound is on), the largest joint error ``max_i |q_i - q_ref,i|`` (rad),
 and after
 each commanded rest the time until the joints stay below the contact monitor's 1e-3 rad/s (the
-settle time). The bound is ``--margin`` times the largest error seen. ``--omega`` and
+settle time). The bound is ``--margin`` times the largest error seen. ``--pole`` and
 ``--substeps`` compare gains and physics rates; ``--stiff`` measures PyBullet's position motors
 (stiff joint control: targets on the path, position gain 1, velocity gain 1) instead of the
 computed-torque law.
@@ -51,6 +51,7 @@ import numpy as np
 
 from safeshield_env.envs.draw_letter import MOVING_JOINT_SPEED, DrawLetterEnv
 from safeshield_env.shield.plan import fail_safe_stop
+from safeshield_env.sim.arm import TRACKING_POLE, tracking_gains
 
 try:
     import _timing
@@ -113,8 +114,8 @@ def run(robot: str, episodes: int, steps: int, seed: int, args: argparse.Namespa
         },
         terminate_on_collision=False,
     )
-    if args.omega is not None:
-        env.arm.kp, env.arm.kd = args.omega**2, 2.0 * args.omega
+    if args.pole is not None:
+        env.arm.kp, env.arm.kd = tracking_gains(env.dt / args.substeps, args.pole)
     if args.stiff:
         _stiff(env)
     rec = _Recorder(env)
@@ -180,14 +181,16 @@ def main() -> None:
     ap.add_argument("--steps", type=int, default=600, help="control steps per episode (60 Hz)")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--substeps", type=int, default=4)
-    ap.add_argument("--omega", type=float, default=None, help="computed-torque w (rad/s)")
+    ap.add_argument(
+        "--pole", type=float, default=None, help="computed-torque pole (default TRACKING_POLE)"
+    )
     ap.add_argument("--stiff", action="store_true", help="position motors instead")
     ap.add_argument("--margin", type=float, default=1.5)
     args = ap.parse_args()
     out = {name: run(name, args.episodes, args.steps, args.seed, args) for name in args.robots}
     out["config"] = {
         "substeps": args.substeps,
-        "omega": args.omega,
+        "pole": TRACKING_POLE if args.pole is None else args.pole,
         "stiff": args.stiff,
         "margin": args.margin,
     }

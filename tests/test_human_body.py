@@ -154,27 +154,35 @@ def _motions() -> list:
 
 
 class _Spy:
-    """Checks the body against the presets' inflations after every ``set_pose``, and that every
-    contact query sees a pose of its own substep (the env poses the body only where a query or
-    the step's end looks at it: a query on a stale pose would be a query between poses)."""
+    """Checks the body against the presets' inflations at every physics substep the env
+    computes a pose for (every row of every :meth:`HumanBody.poses`, placed in PyBullet and
+    read back), and that every contact query sees a pose of its own substep placed at once
+    (the env poses the body only where a query or the step's end looks at it, and defers the
+    latter: a query on a stale or deferred pose would be a query between poses)."""
 
     def __init__(self, body: HumanBody, slack: dict[str, float]):
-        self.body, self.slack, self.calls, self.queries = body, slack, 0, 0
-        self._set, self._query = body.set_pose, body.in_contact
+        self.body, self.slack, self.rows, self.queries = body, slack, 0, 0
+        self._poses, self._set, self._query = body.poses, body.set_pose, body.in_contact
         self._fresh = False
-        body.set_pose, body.in_contact = self, self._in_contact
+        body.poses, body.set_pose, body.in_contact = self._poses_checked, self, self._in_contact
 
-    def __call__(self, poses, i=0):
-        self._set(poses, i)
-        _check_inside(self.body, self.slack)
-        self.calls += 1
-        self._fresh = True
+    def _poses_checked(self, times):
+        poses = self._poses(times)
+        for i in range(len(poses.rungs)):
+            self._set(poses, i)
+            _check_inside(self.body, self.slack)
+            self.rows += 1
+        return poses
 
-    def _in_contact(self) -> bool:
+    def __call__(self, poses, i=0, defer=False):
+        self._set(poses, i, defer=defer)
+        self._fresh = not defer
+
+    def _in_contact(self, parts=None) -> bool:
         assert self._fresh, "contact query on the pose of an earlier substep"
         self._fresh = False
         self.queries += 1
-        return self._query()
+        return self._query(parts)
 
 
 def _inflations(preset: str) -> dict[str, float]:
@@ -198,11 +206,13 @@ def test_every_motion_inside_the_model_at_every_substep(motion, rate):
             for k, v in _inflations(preset).items():
                 slack[k] = min(slack.get(k, np.inf), v)
         spy = _Spy(env.human, slack)
+        start = env.arm.q.copy()
         steps = int(rate * 0.5)  # half a second of motion
         for _ in range(steps):
             env.step(env.action_space.sample() * 0.0 + 0.3)
-        # the robot moves: a contact query (after a pose) at every substep
-        assert spy.queries == spy.calls == steps * env.cfg.robot.substeps
+        # every substep's pose was checked; the queries (where a part was near) saw their own
+        assert spy.rows == steps * env.cfg.robot.substeps
+        assert float(np.abs(env.arm.q - start).max()) > 0.05  # the arm did move
     finally:
         env.close()
 
@@ -223,8 +233,8 @@ def test_bone_length_adversary_inside_the_model(rate):
         steps = int(rate * 0.5)
         for _ in range(steps):
             env.step(np.zeros(3))
-        # at rest: no contact query, the body posed (and checked) once per step, at its end
-        assert spy.queries == 0 and spy.calls == steps
+        # at rest: no contact query; every substep's pose checked
+        assert spy.queries == 0 and spy.rows == steps * env.cfg.robot.substeps
         lengths = human.bone_lengths(np.linspace(0.0, 0.5, 200))
         assert max(np.ptp(v) for v in lengths.values()) > 0.05  # the bones did change
     finally:

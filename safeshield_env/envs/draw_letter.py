@@ -3,6 +3,7 @@ arm draws a letter beside a motion-captured human) and ``SafeShield/Reach-v1``."
 
 from __future__ import annotations
 
+import math
 import warnings
 from typing import Any
 
@@ -34,6 +35,13 @@ from safeshield_env.task.reach import GOAL_SIZE, Reach
 MOVING_JOINT_SPEED = 1e-3
 #: Bound of every observation slot.
 OBS_BOUND = 1e3
+# The observation's slots, looked up once (v0's, kept in v1).
+_EE_POS, _EE_VEL, _PHASE = OBS["ee_pos"], OBS["ee_vel"], OBS["phase"]
+_SHIELD_ACTIVE = OBS["shield_active"]
+#: The measured arm's positions and velocities, side by side in the observation.
+_HUMAN_SLOTS = slice(OBS["human_pos"].start, OBS["human_vel"].stop)
+#: The reference's position and velocity, side by side.
+_REF = slice(OBS["ref_pos"].start, OBS["ref_vel"].stop)
 
 
 class DrawLetterEnv(gym.Env):
@@ -273,7 +281,11 @@ class DrawLetterEnv(gym.Env):
             self.robot_model, *self.cfg.robot.tracking(), MOVING_JOINT_SPEED
         )
         self._qdot_ref = np.zeros(self.robot_model.dof)  # the path's joint velocity
-        self._no_qdd = np.zeros(self.robot_model.dof)
+        self._no_qdd = [0.0] * self.robot_model.dof
+        # The GUI shows the scene all the time: pose it at once there.
+        self._defer_scene = render_mode != "human"
+        n = self.cfg.robot.substeps
+        self._fractions = np.arange(n + 1) / n  # where each substep ends on the step's path
         self._bound_warned = False
         self._robot_view = _RobotView(self)
         # Restoring a snapshot makes every reset start from bit-identical physics (solver warm
@@ -288,6 +300,8 @@ class DrawLetterEnv(gym.Env):
         self._last_action = np.zeros(3)
         self._shield_active = False
         self._failsafe_steps = 0
+        self._rows_for: tuple[str, ...] | None = None  # the measurement's names of _arm_rows
+        self._arm_rows: list[int] = []
         n = len(self.arm.q)
         if self.cfg.version == 1 and n != N_JOINTS:
             raise SafeShieldError(
@@ -376,7 +390,7 @@ class DrawLetterEnv(gym.Env):
             raise SafeShieldError(f"action must be 3 numbers, got {action!r}") from None
         if a.shape != (3,):
             raise SafeShieldError(f"action must have shape (3,), got shape {np.shape(action)}")
-        if not np.all(np.isfinite(a)):
+        if not np.isfinite(a).all():
             raise SafeShieldError(f"action must be finite, got {a.tolist()}")
         r = self.cfg.robot
         return saturate(
@@ -394,7 +408,7 @@ class DrawLetterEnv(gym.Env):
         action: the shield's verified inputs bypass the action's scaling and saturation, so
         they run bit for bit as verified."""
         u = np.array(u, dtype=float).reshape(3)
-        if not np.all(np.isfinite(u)):
+        if not np.isfinite(u).all():
             raise SafeShieldError(f"commanded input must be finite, got {u.tolist()}")
         self._commanded = u
 
@@ -478,11 +492,12 @@ class DrawLetterEnv(gym.Env):
         h = self.dt / n
         contact = False
         q_prev = self.arm.q
-        if self.human is not None:
+        human = self.human is not None
+        if human:
             body_poses = self.human.poses(self.time + h * np.arange(1, n + 1))
         # Commanded to stay at rest: the joints stay exactly where they are (the shield's plans
         # end at rest, and a robot at rest is safe by definition).
-        hold = not (np.any(u) or np.any(self.integrator.v))
+        hold = not (u.any() or self.integrator.v.any())
         kinematic = r.control == "kinematic"
         if hold:
             q_end, qdot = q_prev, np.zeros(len(q_prev))
@@ -491,30 +506,40 @@ class DrawLetterEnv(gym.Env):
             # substeps move the joints on the straight line to its result.
             q_end = self.robot_model.controller.step(q_prev, self.integrator.at(u, self.dt)[0])
             qdot = (q_end - q_prev) / self.dt
-        moving = bool(np.any(q_end != q_prev))
+        moving = bool((q_end != q_prev).any())
+        # the substeps' points on the straight joint-space line to the step's result
+        path = q_prev + (q_end - q_prev) * self._fractions[:, None]
+        path[n] = q_end
         if not kinematic:
             self.tracking.begin_step()
             # the path's velocity jump at the step's start, made over its first physics step
-            qdd_first = (qdot - self._qdot_ref) / h
+            qdd_first = ((qdot - self._qdot_ref) / h).tolist()
             self._qdot_ref = qdot
+            ref, qdot_l = path.tolist(), qdot.tolist()
         for i in range(1, n + 1):
-            q_i = q_end if i == n else q_prev + (q_end - q_prev) * (i / n)
             if kinematic and (not hold or i == 1):
-                self.arm.drive(q_i, qdot)
+                self.arm.drive(path[i], qdot)
             if not kinematic:
-                q_from = q_prev + (q_end - q_prev) * ((i - 1) / n)
                 qdd = qdd_first if i == 1 else self._no_qdd
-                moving = self._dynamic_substep(q_from, qdot, qdd, q_i, hold, h)
-            if self.human is not None:
-                # The body is posed where something looks at it: the contact query of this
-                # substep, and the step's end (observations, rendering, distances). Its pieces
-                # take no part in the physics (no collisions, asleep), so skipping the
-                # intermediate poses changes nothing but the time.
-                check = moving and not contact
-                if check or i == n:
-                    self.human.set_pose(body_poses, i - 1)
-                if check and self.human.in_contact():
-                    contact = True
+                moving = self._dynamic_substep(ref[i - 1], qdot_l, qdd, path[i], hold, h)
+            # The scene (the body and, under dynamic control, the arm's copy) is posed where
+            # something looks at it: the contact query of this substep, and the step's end
+            # (observations, rendering, distances). Neither takes part in the physics, so
+            # skipping the intermediate poses changes nothing but the time.
+            check = human and moving and not contact
+            if check:
+                # only the parts some link could reach are queried; none: no contact possible
+                near = self.human.near(self.arm.link_frames(), body_poses, i - 1)
+                check = bool(near.any())
+            if check or i == n:
+                # a query needs the scene now; the step's end only when something looks
+                later = not check and self._defer_scene
+                if not kinematic:
+                    self.arm.show(defer=later)
+                if human:
+                    self.human.set_pose(body_poses, i - 1, defer=later)
+            if check and self.human.in_contact(near):
+                contact = True
         self.arm.q = q_end
         self.integrator.step(u)
         self.time += self.dt
@@ -546,9 +571,9 @@ class DrawLetterEnv(gym.Env):
 
     def _dynamic_substep(
         self,
-        q_from: np.ndarray,
-        qdot: np.ndarray,
-        qddot: np.ndarray,
+        q_from: list[float],
+        qdot: list[float],
+        qddot: list[float],
         q_to: np.ndarray,
         hold: bool,
         h: float,
@@ -557,7 +582,7 @@ class DrawLetterEnv(gym.Env):
         (velocity ``qdot``, feed-forward ``qddot``), the step, and the tracking check against
         the next path point ``q_to``. Returns whether the arm moves."""
         self.arm.track(q_from, qdot, qddot)
-        self.sim.step()
+        self.arm.step_physics()
         q, qd = self.arm.joint_state()
         if not self.tracking.check(q_to, q, qd, hold, h) and not self._bound_warned:
             self._bound_warned = True
@@ -569,7 +594,7 @@ class DrawLetterEnv(gym.Env):
                 TrackingBoundExceeded,
                 stacklevel=3,
             )
-        return bool(np.max(np.abs(qd)) > MOVING_JOINT_SPEED)
+        return self.tracking.speed > MOVING_JOINT_SPEED
 
     def _obs(self) -> np.ndarray | dict[str, np.ndarray]:
         flat = self._flat_obs()
@@ -586,19 +611,23 @@ class DrawLetterEnv(gym.Env):
         ee_x, ee_v = self.arm.ee_state()
         ref, phase = self.reference_at(self.time)
         obs = np.zeros(self.layout.size, dtype=np.float32)
-        obs[OBS["ee_pos"]] = ee_x
-        obs[OBS["ee_vel"]] = ee_v
+        obs[_EE_POS] = ee_x
+        obs[_EE_VEL] = ee_v
         m = self.measurement
         if m is not None and self.cfg.observe_human:
-            idx = [m.index(nm) for nm in ARM]
+            if m.names is not self._rows_for:  # the arm's rows, once per set of names
+                self._rows_for, self._arm_rows = m.names, [m.index(nm) for nm in ARM]
+            idx = self._arm_rows
+            human = obs[_HUMAN_SLOTS]
+            human[:9] = m.pos[idx].reshape(-1)
+            human[9:] = m.vel[idx].reshape(-1)
             # A NaN measurement stays NaN-free in the observation (zeros), the shield reads the
-            # Measurement itself and stops on NaN.
-            obs[OBS["human_pos"]] = np.nan_to_num(m.pos[idx].reshape(-1))
-            obs[OBS["human_vel"]] = np.nan_to_num(m.vel[idx].reshape(-1))
-        obs[OBS["ref_pos"]] = ref[:3]
-        obs[OBS["ref_vel"]] = ref[3:]
-        obs[OBS["phase"]] = phase
-        obs[OBS["shield_active"]] = 1.0 if self._shield_active else 0.0
+            # Measurement itself and stops on NaN (an infinite one is clipped below, as
+            # np.nan_to_num's largest float would be).
+            human[np.isnan(human)] = 0.0
+        obs[_REF] = ref
+        obs[_PHASE] = phase
+        obs[_SHIELD_ACTIVE] = 1.0 if self._shield_active else 0.0
         if self.cfg.version == 1:
             sl = self.layout.slices
             obs[sl["cmd_pos"]] = self.integrator.x
@@ -609,11 +638,12 @@ class DrawLetterEnv(gym.Env):
             obs[sl["measurement_age"]] = 0.0 if m is None else self.time - m.stamp
             limit = self.max_episode_steps
             obs[sl["time_left"]] = max(limit - self.step_count, 0) * self.dt
-        return np.clip(obs, -OBS_BOUND, OBS_BOUND, out=obs)
+        np.maximum(obs, -OBS_BOUND, out=obs)
+        return np.minimum(obs, OBS_BOUND, out=obs)  # np.clip's values, less per-call overhead
 
     def _info(self, obs: np.ndarray | dict, cost: float, success: bool) -> dict:
         flat = obs["observation"] if isinstance(obs, dict) else obs
-        x_m = flat[OBS["ee_pos"]].astype(float)
+        d = flat[_EE_POS].astype(float) - self.integrator.x
         info = {
             "cost": float(cost),
             "cost_intervention": 0.0,  # a shield sets 1.0 on the steps it substitutes
@@ -621,7 +651,7 @@ class DrawLetterEnv(gym.Env):
             "is_success": bool(success),
             "time": float(self.time),
             # commanded (integrator) vs measured EE: the arm's tracking error
-            "ee_tracking_error": float(np.linalg.norm(x_m - self.integrator.x)),
+            "ee_tracking_error": math.sqrt(d.dot(d)),  # np.linalg.norm's operations
             # the arm vs its verified joint path (control: dynamic; 0 for kinematic)
             "link_tracking_error": float(self.tracking.step_error),
             "joint_tracking_error": float(self.tracking.step_joint_error),
@@ -651,6 +681,9 @@ class DrawLetterEnv(gym.Env):
         return None if self.human is None else self.human.segments.copy()
 
     def close(self):
+        arm = getattr(self, "arm", None)
+        if arm is not None:
+            arm.close()
         sim = getattr(self, "sim", None)
         if sim is not None:
             sim.close()

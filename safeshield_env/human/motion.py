@@ -18,6 +18,7 @@ from scipy.interpolate import CubicSpline
 from safeshield_env.config import require
 from safeshield_env.contracts import MotionSource, RobotView
 from safeshield_env.errors import MotionFileError
+from safeshield_env.jit import jit
 
 #: The tracked arm, as the shield and the observation see it.
 ARM: tuple[str, ...] = ("shoulder", "elbow", "wrist")
@@ -155,6 +156,10 @@ class HumanMotion(MotionSource):
             else:
                 self._spl = CubicSpline(self.t, stack, axis=0, bc_type="natural")
             self._spl_names = self.names
+            self._coefficients = np.ascontiguousarray(
+                self._spl.c.reshape(self._spl.c.shape[:2] + (-1,)), dtype=float
+            )
+            self._span = (float(self.t[0]), float(self.t[-1]))
         return self._spl
 
     @property
@@ -170,19 +175,25 @@ class HumanMotion(MotionSource):
 
     def positions(self, time: float, names: tuple[str, ...] | None = None) -> np.ndarray:
         """Positions ``(len(names), 3)`` at ``time`` (cubic spline; clamped or looped)."""
-        p = self._spline()(self._clip_time(time))
+        p = self._evaluate(np.array([float(time)]))[0]
         if names is None or names == self.names:
             return p
         return p[[self.names.index(n) for n in names]]
 
     def positions_many(self, times: np.ndarray) -> np.ndarray:
         """Positions ``(len(times), len(self.names), 3)`` at many times in one evaluation."""
-        t0 = float(self.t[0])
-        if self.loop:
-            tt = t0 + (times - t0) % self.period
-        else:
-            tt = np.clip(times, t0, float(self.t[-1]))
-        return self._spline()(tt)
+        return self._evaluate(np.asarray(times, dtype=float).reshape(-1))
+
+    def _evaluate(self, times: np.ndarray) -> np.ndarray:
+        """The spline at env ``times`` (1-D), clamped to the clip or looped: bit for bit what
+        ``CubicSpline.__call__`` gives at :meth:`_clip_time` (the periodic spline's own wrap
+        included), compiled (:func:`_spline_values`): scipy's and numpy's per-call overheads,
+        ~10 us, were paid several times per control step (the body's poses, every sensor
+        sample)."""
+        spl = self._spline()
+        t0, t1 = self._span
+        out = _spline_values(spl.x, self._coefficients, times, t0, t1, self.period, self.loop)
+        return out.reshape((len(times), -1, 3))
 
     def derivatives_many(self, times: np.ndarray, nu: int) -> np.ndarray:
         """Time derivative ``nu`` (1: velocity, 2: acceleration) of the played-back trajectory.
@@ -205,6 +216,38 @@ class HumanMotion(MotionSource):
         tt = np.linspace(self.t[0], t1, max(4 * self.t.size, 200))
         acc = np.linalg.norm(self._spline()(tt, 2), axis=-1).max(axis=0)
         return {n: float(a) for n, a in zip(self.names, acc)}
+
+
+@jit
+def _spline_values(x, c, times, t0, t1, period, loop):
+    """Piecewise polynomial ``c`` (``(k, m, D)``, highest power first) on breakpoints ``x``
+    at env ``times``: ``(len(times), D)``. Each time is first clamped to ``[t0, t1]``, or
+    looped (``t0 + (t - t0) % period``, then ``CubicSpline``'s periodic wrap onto ``x``), as
+    :meth:`HumanMotion._clip_time` and scipy do. The operations and their order are scipy's
+    ``PPoly`` evaluation (``_ppoly.evaluate``): the interval ``x[i] <= t < x[i + 1]`` (the
+    last one at ``t = x[-1]``), then ``sum c[k - 1 - j] * s**j`` accumulated from the
+    constant term up, ``s**j`` by repeated multiplication."""
+    n_t, k, d = times.shape[0], c.shape[0], c.shape[2]
+    last = x.shape[0] - 2
+    out = np.empty((n_t, d))
+    for n in range(n_t):
+        t = times[n]
+        if loop:
+            t = t0 + (t - t0) % period
+            t = x[0] + (t - x[0]) % (x[last + 1] - x[0])
+        else:
+            t = min(max(t, t0), t1)
+        i = min(max(np.searchsorted(x, t, side="right") - 1, 0), last)
+        s = t - x[i]
+        for j in range(d):
+            res = 0.0
+            z = 1.0
+            for p in range(k):
+                res = res + c[k - p - 1, i, j] * z
+                if p < k - 1:
+                    z *= s
+            out[n, j] = res
+    return out
 
 
 @dataclass(frozen=True)

@@ -97,6 +97,17 @@ def _saturate(x, v, u, dt, a_max, v_max, lo, hi, has_box, out):  # noqa: C901
 REST_SPEED = 1e-9
 
 
+@jit
+def _at(x, v, u, tau):
+    """:meth:`DoubleIntegrator.at` compiled (it runs every env step and in every plan), in
+    numpy's operations and order: ``x + v tau + ((0.5 u) tau) tau`` and ``v + u tau``."""
+    x1, v1 = np.empty(3), np.empty(3)
+    for i in range(3):
+        x1[i] = x[i] + v[i] * tau + 0.5 * u[i] * tau * tau
+        v1[i] = v[i] + u[i] * tau
+    return x1, v1
+
+
 class DoubleIntegrator:
     """Exact discretisation of ``x'' = u`` with ``u`` constant over a step (docs: Environment)."""
 
@@ -112,7 +123,7 @@ class DoubleIntegrator:
 
     def at(self, u: np.ndarray, tau: float) -> tuple[np.ndarray, np.ndarray]:
         """State ``tau`` seconds into a step with input ``u`` (the state is not changed)."""
-        return self.x + self.v * tau + 0.5 * u * tau * tau, self.v + u * tau
+        return _at(self.x, self.v, np.asarray(u, dtype=float), float(tau))
 
     def step(self, u: np.ndarray) -> None:
         """Advance by one control step ``dt``.

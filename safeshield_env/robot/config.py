@@ -10,16 +10,18 @@ from safeshield_env.config import require
 from safeshield_env.robot.model import ROBOT_SPECS
 
 #: ``control: dynamic``'s tracking figures per robot at the default substeps (4: 240 Hz physics,
-#: computed torque at w = 120 rad/s): ``(tracking_bound m, settle_time s)``, each 1.5 times the
-#: largest seen in ``benchmarks/tracking_bound.py --episodes 100 --steps 600 --seed 1`` (60,600
-#: control steps per robot of full-acceleration bang-bang actions and fail-safe stops from
-#: full speed, 4 min each). Panda: link error max 0.0539 m (p99 0.0026 m; the max is one
-#: reversal near the top of the workspace, stretched, where the path needs more than the URDF's
-#: 87 N m), joint error max 0.276 rad, settle 0.104 s. iiwa: link error max 0.0022 m (p99
-#: 0.0017 m), joint error max 0.0096 rad, settle 0.083 s.
+#: computed torque with both discrete poles at :data:`~safeshield_env.sim.arm.TRACKING_POLE`):
+#: ``(tracking_bound m, settle_time s)``, each 1.5 times the largest seen in
+#: ``benchmarks/tracking_bound.py --episodes 100 --steps 600 --seed 1`` (60,600 control steps
+#: per robot of full-acceleration bang-bang actions and fail-safe stops from full speed, rounded
+#: up). Panda: link error max 0.0437 m (p99 0.0022 m; the max is torque saturation: the path
+#: the controller commands at full acceleration needs more than the URDF's 87 N m at the
+#: shoulder on 17% of the physics steps of the first 12 episodes), joint error max 0.225 rad,
+#: settle 0.0375 s. iiwa: link error max 0.0015 m (p99 0.0012 m), joint error max 0.008 rad,
+#: settle 0.033 s.
 DYNAMIC_TRACKING: dict[str, tuple[float, float]] = {
-    "panda": (0.081, 0.16),
-    "iiwa": (0.0033, 0.125),
+    "panda": (0.066, 0.057),
+    "iiwa": (0.0024, 0.05),
 }
 
 

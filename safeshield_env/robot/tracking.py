@@ -120,6 +120,9 @@ class TrackingMonitor:
         self.violations = 0
         self._violations_before = 0
         self._rest_for = np.inf
+        #: The arm's largest joint speed (rad/s) at the last :meth:`check`.
+        self.speed = 0.0
+        self._jp, self._jr = model.chain_arrays.jp, model.chain_arrays.jr
 
     def reset(self) -> None:
         """A new episode (the arm placed at rest on its path)."""
@@ -140,15 +143,33 @@ class TrackingMonitor:
     def check(self, q_ref: np.ndarray, q: np.ndarray, qdot: np.ndarray, rest: bool, h: float):
         """One physics step of length ``h``: the arm at ``q``, ``qdot`` against the path point
         ``q_ref``; ``rest`` whether the commanded path is at rest over it. Returns whether
-        both checks hold."""
-        self.step_joint_error = max(self.step_joint_error, float(np.max(np.abs(q - q_ref))))
-        err = link_displacement(self.model, q, q_ref, self._scratch)
+        both checks hold; :attr:`speed` is then the arm's largest joint speed (rad/s)."""
+        caps = self.model.capsule_arrays
+        joint_err, err, self.speed = _errors(
+            q, q_ref, qdot, self._jp, self._jr, caps.frame, caps.a, caps.b, self._scratch
+        )
+        self.step_joint_error = max(self.step_joint_error, joint_err)
         self.step_error = max(self.step_error, err)
         self.max_error = max(self.max_error, err)
         self._rest_for = self._rest_for + h if rest else 0.0
         ok = err <= self.bound
         if self._rest_for > self.settle_time + 1e-12:
-            ok = ok and float(np.max(np.abs(qdot))) <= self.still_speed
+            ok = ok and self.speed <= self.still_speed
         if not ok:
             self.violations += 1
         return ok
+
+
+@jit
+def _errors(q, q_ref, qdot, jp, jr, frame, cap_a, cap_b, scratch):
+    """:meth:`TrackingMonitor.check`'s three figures in one compiled call: the joint error
+    ``max |q - q_ref|``, the link displacement and the largest joint speed ``max |qdot|``."""
+    joint_err = 0.0
+    speed = 0.0
+    for i in range(q.shape[0]):  # as numpy's max: a NaN stays
+        d, v = abs(q[i] - q_ref[i]), abs(qdot[i])
+        if d > joint_err or d != d:
+            joint_err = d
+        if v > speed or v != v:
+            speed = v
+    return joint_err, _end_displacement(q, q_ref, jp, jr, frame, cap_a, cap_b, scratch), speed

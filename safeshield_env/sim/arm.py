@@ -10,20 +10,46 @@ with ``ID`` PyBullet's inverse dynamics of the same URDF (:meth:`Simulation.inve
 and ``b`` the URDF's joint damping, clipped to the URDF's effort limits. The arm then lags its
 path by a bounded tracking error (:mod:`safeshield_env.robot.tracking`), which the shield
 inflates every link by.
+
+Under ``control: dynamic`` the arm's physics runs in a PyBullet client of its own
+(:attr:`Arm.physics`) that holds the arm alone, and the scene's arm (what contact queries,
+observations and frames see) is set to the simulated joint state wherever it is looked at
+(:meth:`Arm.show`). Nothing else in the scene takes part in the physics (the human's pieces
+are moved by resets and never collide with the arm), so the arm's motion is the same as in a
+shared client, while the physics step does not pay for the scene's ~50 other bodies (41-47 ->
+~21 us per step, ``benchmarks/env_speed.py``).
 """
 
 from __future__ import annotations
 
 import numpy as np
 
+from safeshield_env.errors import SafeShieldError
 from safeshield_env.robot.config import RobotConfig
 from safeshield_env.robot.model import RobotModel
 from safeshield_env.sim.simulation import Simulation
 
-#: Natural frequency (rad/s) and damping ratio of the computed-torque loop's error dynamics
-#: (``Kp = w^2``, ``Kd = 2 zeta w``); measured with :mod:`benchmarks.tracking_bound`.
-TRACKING_OMEGA = 120.0
-TRACKING_ZETA = 1.0
+#: Pole (per physics step) of the computed-torque loop's discrete error dynamics. The arm
+#: integrates semi-implicitly (``qdot' = qdot + h qdd``, ``q' = q + h qdot'``), so the error
+#: under ``qdd = -Kp e - Kd edot`` has the characteristic polynomial
+#: ``z^2 - (2 - h^2 Kp - h Kd) z + (1 - h Kd)``; both roots at ``TRACKING_POLE`` give
+#: ``Kp = (1 - p)^2 / h^2``, ``Kd = (1 - p^2) / h`` (:func:`tracking_gains`). The continuous
+#: design used before (w = 120 rad/s, critically damped: ``h^2 Kp = 0.25``, ``h Kd = 1`` at
+#: 240 Hz) put one root at 0.75: the arm settled after a stop in 0.07-0.08 s, and that settle
+#: time, checked against the human's growing occupancy, made the shield refuse nearly every
+#: move of the Panda beside a person. At p = 0.3 it settles in ~0.03 s and tolerates the same
+#: model error (the roots stay inside the unit circle while the true acceleration per unit
+#: torque is up to 1.73 times the model's; w = 120: 1.78); p = 0 (deadbeat) settles in
+#: ~0.01 s but tolerates 1.33 (measured with :mod:`benchmarks.tracking_bound`).
+TRACKING_POLE = 0.3
+
+
+def tracking_gains(h: float, pole: float = TRACKING_POLE) -> tuple[float, float]:
+    """``(Kp, Kd)`` placing both roots of the discrete error dynamics at ``pole`` for the
+    physics step ``h`` (s) (:data:`TRACKING_POLE`)."""
+    if not 0.0 <= pole < 1.0:
+        raise ValueError(f"pole must be in [0, 1), got {pole}")
+    return (1.0 - pole) ** 2 / h**2, (1.0 - pole**2) / h
 
 
 class Arm:
@@ -60,69 +86,153 @@ class Arm:
         self.home = model.home.copy()
         #: The URDF's effort limits (N m) of the arm joints, scaled by ``joint_force``.
         self.max_torque = np.array([infos[j].max_force * config.joint_force for j in self.joints])
-        #: Every movable joint (PyBullet's inverse dynamics takes them all, in joint order) and
-        #: where the arm's joints are among them.
+        #: Every movable joint (PyBullet's inverse dynamics takes them all, in joint order):
+        #: the arm's joints first (the Panda's fingers follow).
         self.dofs = [i.index for i in infos if i.movable]
-        self._arm_dofs = np.array([self.dofs.index(j) for j in self.joints])
+        if self.dofs[: len(self.joints)] != self.joints:
+            raise SafeShieldError(
+                f"{spec.urdf}: the arm's joints {self.joints} must be its first movable joints "
+                f"(movable: {self.dofs})"
+            )
         #: The URDF's joint damping (N m s/rad), which PyBullet applies explicitly: the law
         #: cancels it (uncancelled it drives the iiwa's light wrist joints unstable).
         self.damping = np.array([infos[j].damping for j in self.joints])
-        self.kp = TRACKING_OMEGA**2
-        self.kd = 2.0 * TRACKING_ZETA * TRACKING_OMEGA
+        self.kp, self.kd = tracking_gains(sim.time_step)
         #: PyBullet link indices of the whole arm, the base (-1) first.
         self.links = list(range(-1, sim.num_joints(self.body)))
-        frozen = [by_joint[name] for name, _ in spec.frozen]
-        values = [v for _, v in spec.frozen]
-        if frozen:  # held at their values (the Panda's fingers, closed: a pen, not a gripper)
-            sim.reset_joints(self.body, frozen, values, None)
-            sim.position_control(self.body, frozen, values, forces=[20.0] * len(frozen))
-        if config.control == "dynamic":  # torques only: PyBullet's velocity motors off
-            sim.disable_motors(self.body, self.joints)
+        self._all_links = self.links[1:]
+        self._frozen = [by_joint[name] for name, _ in spec.frozen]
+        self._frozen_values = [v for _, v in spec.frozen]
         self.q = self.home.copy()
+        self._hold_frozen(sim, self.body)
         sim.reset_joints(self.body, self.joints, self.q, None)
-        self._zero_qdd = np.zeros(len(self.dofs))
-        #: Every movable joint's (angles, velocities) as :meth:`joint_state` last read them
-        #: after a physics step (the next :meth:`track` starts from them); None: read anew.
-        self._state: tuple[np.ndarray, np.ndarray] | None = None
+        #: The client the arm's physics runs in (``control: dynamic``; module docstring), with
+        #: the arm alone as :attr:`physics_body`; None under ``kinematic``.
+        self.physics: Simulation | None = None
+        self.physics_body = -1
+        if config.control == "dynamic":
+            self.physics = Simulation(time_step=sim.time_step)
+            self.physics_body = self.physics.load_urdf(spec.urdf, fixed_base=True)
+            self._hold_frozen(self.physics, self.physics_body)
+            self.physics.reset_joints(self.physics_body, self.joints, self.q, None)
+            # torques only: PyBullet's velocity motors off
+            self.physics.disable_motors(self.physics_body, self.joints)
+            # every reset starts from bit-identical physics (solver warm starts included)
+            self._physics_snapshot = self.physics.snapshot()
+        #: Every movable joint's angles and velocities (lists, PyBullet's order) as
+        #: :meth:`joint_state` last read them after a physics step: the next :meth:`track`
+        #: starts from them (None: read anew) and :meth:`show` sets the scene's arm to them.
+        self._state: tuple[list[float], list[float]] | None = None
+        self._shown: tuple[list[float], list[float]] | None = None
+        # the torque law's per-joint constants as plain lists: the law runs on Python floats
+        # (the same IEEE operations as numpy's, in the same order; 7-9 joints cost less so
+        # than numpy's per-call overhead at every physics step)
+        self._n = len(self.joints)
+        self._fingers = [0.0] * (len(self.dofs) - self._n)  # no acceleration asked of them
+        self._damping = self.damping.tolist()
+        self._tau_max = self.max_torque.tolist()
+
+    def _hold_frozen(self, sim: Simulation, body: int) -> None:
+        """Hold the frozen joints at their values (the Panda's fingers, closed: a pen, not a
+        gripper)."""
+        if self._frozen:
+            sim.reset_joints(body, self._frozen, self._frozen_values, None)
+            sim.position_control(
+                body, self._frozen, self._frozen_values, forces=[20.0] * len(self._frozen)
+            )
 
     def reset(self, pos: np.ndarray) -> None:
         """Place the arm at rest with its EE at ``pos`` (the controller's converged pose from
         home)."""
         self.q = self.model.controller.solve(np.asarray(pos, dtype=float))
+        self.sim.cancel(self)
         self.sim.reset_joints(self.body, self.joints, self.q, None)
         self._state = None
-        if self.config.control == "dynamic":  # torques only, whatever a restore left
-            self.sim.disable_motors(self.body, self.joints)
+        if self.physics is not None:
+            self.physics.restore(self._physics_snapshot)
+            self.physics.reset_joints(self.physics_body, self.joints, self.q, None)
+            # torques only, whatever the restore left
+            self.physics.disable_motors(self.physics_body, self.joints)
 
     def drive(self, q: np.ndarray, qdot: np.ndarray) -> None:
         """Set the joint angles ``q`` and velocities ``qdot`` exactly (``control:
         kinematic``)."""
         self.sim.reset_joints(self.body, self.joints, q.tolist(), qdot.tolist())
 
-    def track(self, q_ref: np.ndarray, qdot_ref: np.ndarray, qddot_ref: np.ndarray) -> None:
+    def track(self, q_ref: list[float], qdot_ref: list[float], qddot_ref: list[float]) -> None:
         """Joint torques of the computed-torque law (module docstring) toward the reference
-        ``q_ref``, ``qdot_ref``, ``qddot_ref`` at the arm's measured state, applied during the
-        next physics step (``control: dynamic``)."""
+        ``q_ref``, ``qdot_ref``, ``qddot_ref`` (the arm joints' values, as lists) at the arm's
+        measured state, applied during the next physics step (``control: dynamic``)."""
+        phys, body = self.physics, self.physics_body
         state, self._state = self._state, None
-        q_all, qd_all = state if state is not None else self.sim.joint_states(self.body, self.dofs)
-        idx = self._arm_dofs
-        q, qd = q_all[idx], qd_all[idx]
-        qdd = self._zero_qdd.copy()
-        qdd[idx] = qddot_ref + self.kp * (q_ref - q) + self.kd * (qdot_ref - qd)
-        tau = self.sim.inverse_dynamics(self.body, q_all.tolist(), qd_all.tolist(), qdd.tolist())
-        tau = np.clip(tau[idx] + self.damping * qd, -self.max_torque, self.max_torque)
-        self.sim.torque_control(self.body, self.joints, tau.tolist())
+        q_all, qd_all = state if state is not None else self._read()
+        kp, kd = self.kp, self.kd
+        # (zip stops at the arm's joints: the fingers, the dofs after them, get no acceleration)
+        qdd = [
+            a + kp * (r - q) + kd * (v - qd)
+            for a, r, q, v, qd in zip(qddot_ref, q_ref, q_all, qdot_ref, qd_all)
+        ]
+        tau = phys.inverse_dynamics(body, q_all, qd_all, qdd + self._fingers)
+        phys.torque_control(
+            body,
+            self.joints,
+            [
+                min(max(t + b * qd, -m), m)
+                for t, b, qd, m in zip(tau, self._damping, qd_all, self._tau_max)
+            ],
+        )
+
+    def step_physics(self) -> None:
+        """One physics step of the arm under the torques of the last :meth:`track`
+        (``control: dynamic``)."""
+        self.physics.step()
+
+    def _read(self) -> tuple[list[float], list[float]]:
+        return self.physics.joint_state_lists(self.physics_body, self.dofs)
 
     def joint_state(self) -> tuple[np.ndarray, np.ndarray]:
         """Measured joint angles (rad) and velocities (rad/s) of the arm joints (call it after
-        each physics step of ``control: dynamic``: the next :meth:`track` reuses the read)."""
-        self._state = self.sim.joint_states(self.body, self.dofs)
-        idx = self._arm_dofs
-        return self._state[0][idx], self._state[1][idx]
+        each physics step of ``control: dynamic``: the next :meth:`track` and :meth:`show`
+        reuse the read)."""
+        self._state = self._shown = q_all, qd_all = self._read()
+        n = self._n
+        return np.array(q_all[:n]), np.array(qd_all[:n])
+
+    def show(self, defer: bool = False) -> None:
+        """Set the scene's arm to the simulated joint state of the last :meth:`joint_state`
+        (every movable joint, angles and velocities), where a contact query or a frame is about
+        to look at it (``control: dynamic``); ``defer``: only when something next looks at the
+        arm in the scene (:meth:`Simulation.defer`)."""
+        q_all, qd_all = self._shown
+        if defer:
+            self.sim.defer(self, (self.body,), lambda: self._set_scene(q_all, qd_all))
+            return
+        self.sim.cancel(self)
+        self._set_scene(q_all, qd_all)
+
+    def _set_scene(self, q_all: list[float], qd_all: list[float]) -> None:
+        self.sim.reset_joints(self.body, self.dofs, q_all, qd_all)
+
+    def link_frames(self) -> np.ndarray:
+        """World poses ``(n, 7)`` of every link's URDF frame (joint order) as the arm is now:
+        the physics' state under ``control: dynamic`` (where the scene's copy may lag until
+        :meth:`show`), the scene's under ``kinematic``."""
+        if self.physics is not None:
+            return self.physics.link_frames(self.physics_body, self._all_links)
+        return self.sim.link_frames(self.body, self._all_links)
+
+    def close(self) -> None:
+        """Disconnect the physics client (idempotent; the scene is the env's)."""
+        if self.physics is not None:
+            self.physics.close()
 
     def ee_state(self) -> tuple[np.ndarray, np.ndarray]:
-        """Measured EE position and linear velocity from the simulation."""
-        pos, _, vel = self.sim.link_state(self.body, self.ee_link)
+        """Measured EE position and linear velocity from the simulation (the physics' own arm
+        under ``control: dynamic``: the scene's copy may not be posed yet)."""
+        if self.physics is not None:
+            pos, _, vel = self.physics.link_state(self.physics_body, self.ee_link)
+        else:
+            pos, _, vel = self.sim.link_state(self.body, self.ee_link)
         return pos, vel
 
     def joint_speeds(self) -> np.ndarray:

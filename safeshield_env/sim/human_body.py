@@ -33,7 +33,16 @@ from safeshield_env.human.body import PARTS, PartSpec, simulated_parts
 from safeshield_env.jit import jit
 from safeshield_env.sim.simulation import ContactPoint, Simulation
 
-__all__ = ["MIN_PIECE", "PARTS", "RUNGS", "BodyPoses", "HumanBody", "PartSpec", "quats_z_to"]
+__all__ = [
+    "MIN_PIECE",
+    "NEAR_MARGIN",
+    "PARTS",
+    "RUNGS",
+    "BodyPoses",
+    "HumanBody",
+    "PartSpec",
+    "quats_z_to",
+]
 
 #: Length (m) of the shortest capsule piece (rung 0); rung ``k`` is ``MIN_PIECE * 2**k``.
 MIN_PIECE = 0.01
@@ -119,6 +128,45 @@ def _pose_pieces(pos, ia, ib, ext, single, piece_len):
     return segments, rungs, starts, slides, quats
 
 
+#: Slack (m) of :meth:`HumanBody.near` beyond the spheres and the part's radius, against
+#: rounding: a part this much farther from every link's sphere is never queried.
+NEAR_MARGIN = 0.01
+
+
+@jit
+def _near_parts(frames, centres, radii, base, segments, reach):
+    """:meth:`HumanBody.near`: per part, whether any link's bounding sphere (``centres`` in the
+    link frames ``frames`` (L, 7), ``radii``; the base's ``base`` in the world) comes within
+    ``reach`` of the part's segment (``segments`` (P, 2, 3))."""
+    n_l, n_p = frames.shape[0], segments.shape[0]
+    world = np.empty((n_l + 1, 4))
+    world[n_l, :] = base
+    for j in range(n_l):
+        x, y, z, w = frames[j, 3], frames[j, 4], frames[j, 5], frames[j, 6]
+        v0, v1, v2 = centres[j, 0], centres[j, 1], centres[j, 2]
+        # v + 2 w (q x v) + 2 q x (q x v): the centre rotated into the world
+        t0, t1, t2 = 2.0 * (y * v2 - z * v1), 2.0 * (z * v0 - x * v2), 2.0 * (x * v1 - y * v0)
+        world[j, 0] = frames[j, 0] + v0 + w * t0 + (y * t2 - z * t1)
+        world[j, 1] = frames[j, 1] + v1 + w * t1 + (z * t0 - x * t2)
+        world[j, 2] = frames[j, 2] + v2 + w * t2 + (x * t1 - y * t0)
+        world[j, 3] = radii[j]
+    out = np.zeros(n_p, dtype=np.bool_)
+    for p in range(n_p):
+        a, b = segments[p, 0], segments[p, 1]
+        d0, d1, d2 = b[0] - a[0], b[1] - a[1], b[2] - a[2]
+        dd = d0 * d0 + d1 * d1 + d2 * d2
+        for j in range(n_l + 1):
+            c0, c1, c2 = world[j, 0] - a[0], world[j, 1] - a[1], world[j, 2] - a[2]
+            t = (c0 * d0 + c1 * d1 + c2 * d2) / dd if dd > 1e-18 else 0.0
+            t = min(max(t, 0.0), 1.0)
+            e0, e1, e2 = c0 - t * d0, c1 - t * d1, c2 - t * d2
+            r = world[j, 3] + reach[p]
+            if e0 * e0 + e1 * e1 + e2 * e2 <= r * r:
+                out[p] = True
+                break
+    return out
+
+
 @dataclass(frozen=True)
 class BodyPoses:
     """Where every part's pieces go at ``N`` instants (:meth:`HumanBody.poses`).
@@ -199,6 +247,7 @@ class HumanBody:
         self._single = [len(r) == 1 for r in self._ladder]
         self._single_mask = np.array(self._single)
         every = [body for rungs in self._ladder for body in rungs]
+        self._every = every
         for i, body in enumerate(every):
             sim.disable_collisions(robot_body, body)
             # Nor between the pieces themselves: the parked ones all wait at one place and the
@@ -207,6 +256,13 @@ class HumanBody:
             for other in every[i + 1 :]:
                 sim.disable_collisions(body, other)
         self.robot_body = robot_body
+        # Where the robot's links can be: spheres around PyBullet's own boxes of their collision
+        # shapes (margins included), so that :meth:`near` never rules out a contact that a
+        # closest-point query would find (tests/test_human_body.py attacks it).
+        self._link_centres, self._link_radii, self._base_sphere = sim.link_bounding_spheres(
+            robot_body
+        )
+        self._reach = np.array([s.radius for s in self.parts]) + NEAR_MARGIN
         # Rung in use per part (-1: spheres). Every piece starts parked (as in a snapshot taken
         # after construction), so parking the previous rung on a change is always consistent.
         self._active = [-1] * len(self.parts)
@@ -220,8 +276,18 @@ class HumanBody:
             *_pose_pieces(pos, self._ia, self._ib, self._ext, self._single_mask, self._piece)
         )
 
-    def set_pose(self, poses: BodyPoses, i: int = 0) -> None:
-        """Move the pieces to row ``i`` of :meth:`poses`, parking the rungs that go out of use."""
+    def set_pose(self, poses: BodyPoses, i: int = 0, defer: bool = False) -> None:
+        """Move the pieces to row ``i`` of :meth:`poses`, parking the rungs that go out of use;
+        ``defer``: only when something next looks at them (:meth:`Simulation.defer`;
+        :attr:`segments` is the new pose at once)."""
+        if defer:
+            self.segments = poses.segments[i]
+            self.sim.defer(self, self._every, lambda: self._place(poses, i))
+            return
+        self.sim.cancel(self)
+        self._place(poses, i)
+
+    def _place(self, poses: BodyPoses, i: int) -> None:
         rungs, starts, quats, slides = (rows[i] for rows in poses._rows)  # type: ignore[attr-defined]
         sim, active, ladder, single = self.sim, self._active, self._ladder, self._single
         bodies = self._bodies
@@ -244,6 +310,7 @@ class HumanBody:
     def active_bodies(self) -> list[tuple[PartSpec, int]]:
         """The bodies in use now, one per part (holding its two pieces), as ``(part, PyBullet
         body id)`` pairs."""
+        self.sim.flush(self)
         return [
             (spec, ladder[0] if single else ladder[k + 1])
             for spec, ladder, single, k in zip(self.parts, self._ladder, self._single, self._active)
@@ -252,6 +319,7 @@ class HumanBody:
     def piece_segments(self) -> list[tuple[PartSpec, np.ndarray, float]]:
         """Where PyBullet has every piece in use now: ``(part, (2, 3) axis end points, radius)``
         per piece (a sphere's two ends coincide), read back from the simulation."""
+        self.sim.flush(self)
         out = []
         for p, (spec, body) in enumerate(self.active_bodies()):
             k = -1 if self._single[p] else self._active[p]
@@ -272,10 +340,32 @@ class HumanBody:
             for pt in self.sim.closest_points(self.robot_body, body, max_distance)
         ]
 
-    def in_contact(self) -> bool:
-        """Whether any robot link touches any human part now (PyBullet closest points)."""
-        return self.sim.touching(self.robot_body, self._bodies)
+    def near(self, link_frames: np.ndarray, poses: BodyPoses, i: int = 0) -> np.ndarray:
+        """The parts (bool ``(P,)``) that some robot link could touch with the links at
+        ``link_frames`` (``(L, 7)`` URDF frames, :meth:`Simulation.link_frames`) and the body at
+        row ``i`` of ``poses``: those within :data:`NEAR_MARGIN` plus their radius of a link's
+        bounding sphere (:meth:`Simulation.link_bounding_spheres`). No other part can be in
+        contact, so the monitor poses and queries the body only where some part is near (the
+        closest-point queries and the placements cost ~60 us a physics step)."""
+        return _near_parts(
+            link_frames,
+            self._link_centres,
+            self._link_radii,
+            self._base_sphere,
+            poses.segments[i],
+            self._reach,
+        )
+
+    def in_contact(self, parts: np.ndarray | None = None) -> bool:
+        """Whether any robot link touches any human part now (PyBullet closest points); only
+        the ``parts`` (bool mask, :meth:`near`) when given."""
+        self.sim.flush(self)
+        bodies = self._bodies
+        if parts is not None:
+            bodies = [b for b, near in zip(bodies, parts.tolist()) if near]
+        return self.sim.touching(self.robot_body, bodies)
 
     def distance(self, max_distance: float = 2.0) -> float:
         """Smallest robot-human distance (m), capped at ``max_distance``."""
+        self.sim.flush(self)
         return self.sim.min_distance(self.robot_body, self._bodies, max_distance)

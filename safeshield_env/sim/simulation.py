@@ -14,7 +14,7 @@ import contextlib
 import functools
 import os
 import sys
-from collections.abc import Iterator, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -108,6 +108,10 @@ class Simulation:
         self._id = pybullet.connect(pybullet.GUI if gui else pybullet.DIRECT)
         if self._id < 0:
             raise SafeShieldError("could not connect to the PyBullet physics server")
+        #: Physics step (s).
+        self.time_step = float(time_step)
+        #: Deferred updates (:meth:`defer`): key -> (bodies they set, the update).
+        self._pending: dict[object, tuple[frozenset[int], Callable[[], None]]] = {}
         cid = self._id
         # Hot-path functions with the client bound once (see the module notes).
         self._reset_joint = functools.partial(pybullet.resetJointState, physicsClientId=cid)
@@ -119,6 +123,7 @@ class Simulation:
         )
         self._closest = functools.partial(pybullet.getClosestPoints, physicsClientId=cid)
         self._link_state = functools.partial(pybullet.getLinkState, physicsClientId=cid)
+        self._link_states = functools.partial(pybullet.getLinkStates, physicsClientId=cid)
         self._step = functools.partial(pybullet.stepSimulation, physicsClientId=cid)
         self._joint_states = functools.partial(pybullet.getJointStates, physicsClientId=cid)
         self._motor_array = functools.partial(
@@ -152,6 +157,37 @@ class Simulation:
 
     def __exit__(self, *exc: object) -> None:
         self.close()
+
+    # -- deferred updates -------------------------------------------------------------------
+    def defer(self, key: object, bodies: Sequence[int], update: Callable[[], None]) -> None:
+        """Set ``bodies`` by calling ``update`` only when something next touches one of
+        them: any method of this class given one of those bodies, a method over the whole
+        world (:meth:`step`, :meth:`render`, :meth:`snapshot`, :meth:`restore`, the contact
+        queries), or :meth:`flush`. A later :meth:`defer` with the same ``key`` replaces the
+        update (only the newest pose of a thing matters). The env poses the scene this way at
+        the end of every control step, where usually nothing looks at it (the observation does
+        not: it reads the physics and the sensor), ~40 us a step."""
+        self._pending[key] = (frozenset(bodies), update)
+
+    def cancel(self, key: object) -> None:
+        """Drop ``key``'s deferred update (its owner is about to set the bodies itself)."""
+        self._pending.pop(key, None)
+
+    def flush(self, key: object = None) -> None:
+        """Apply the deferred updates now: all, or ``key``'s."""
+        if key is not None:
+            entry = self._pending.pop(key, None)
+            if entry is not None:
+                entry[1]()
+            return
+        while self._pending:
+            _, (_, update) = self._pending.popitem()
+            update()
+
+    def _flush_body(self, body: int) -> None:
+        """Apply the deferred updates that set ``body`` (before anything touches it)."""
+        for key in [k for k, (bodies, _) in self._pending.items() if body in bodies]:
+            self._pending.pop(key)[1]()
 
     # -- bodies -----------------------------------------------------------------------------
     def load_urdf(
@@ -289,17 +325,23 @@ class Simulation:
 
     def place(self, body: int, position: list, quat: list) -> None:
         """Move one body's base (``position``: 3 floats, ``quat``: ``x, y, z, w``)."""
+        if self._pending:
+            self._flush_body(body)
         self._reset_base(body, position, quat)
 
     def place_pair(self, body: int, position: list, quat: list, slide: float) -> None:
         """Place an :meth:`add_shape_pair` body: its base at ``position`` with orientation
         ``quat`` (``x, y, z, w``), the second shape ``slide`` m further along the base's z."""
+        if self._pending:
+            self._flush_body(body)
         self._reset_base(body, position, quat)
         self._reset_joint(body, 0, slide, 0.0)
 
     def disable_collisions(self, body_a: int, body_b: int) -> None:
         """No dynamic collision between any link of ``body_a`` and any of ``body_b`` (contacts
         are *measured* with closest-point queries instead)."""
+        if self._pending:
+            self.flush()
         for link in range(-1, self.num_joints(body_a)):
             for link_b in range(-1, self.num_joints(body_b)):
                 pybullet.setCollisionFilterPair(
@@ -328,6 +370,8 @@ class Simulation:
     ) -> None:
         """Set joint angles (and velocities, default 0) exactly, without dynamics (one call
         for all joints: a call per joint costs ~20 us each, the env's largest cost)."""
+        if self._pending:
+            self._flush_body(body)
         targets = [[float(qj)] for qj in q]
         vels = [[0.0]] * len(targets) if qdot is None else [[float(vj)] for vj in qdot]
         self._reset_joints(body, list(joints), targets, vels)
@@ -336,6 +380,8 @@ class Simulation:
         self, body: int, joints: Sequence[int], targets: Sequence[Sequence[float]]
     ) -> None:
         """Set spherical (quaternion ``x, y, z, w``) and revolute (``[angle]``) joints at once."""
+        if self._pending:
+            self._flush_body(body)
         pybullet.resetJointStatesMultiDof(body, list(joints), targets, physicsClientId=self._id)
 
     def position_control(
@@ -348,6 +394,8 @@ class Simulation:
         gains: Sequence[float] | None = None,
     ) -> None:
         """Joint position-control targets (the motors act during :meth:`step`)."""
+        if self._pending:
+            self._flush_body(body)
         kwargs: dict = {"targetPositions": list(q)}
         if qdot is not None:
             kwargs["targetVelocities"] = list(qdot)
@@ -362,32 +410,45 @@ class Simulation:
     def disable_motors(self, body: int, joints: Sequence[int]) -> None:
         """Switch off PyBullet's default joint velocity motors (they brake every joint with
         a large force until disabled), so that :meth:`torque_control` alone drives them."""
+        if self._pending:
+            self._flush_body(body)
         self._motor_array(body, list(joints), pybullet.VELOCITY_CONTROL, forces=[0.0] * len(joints))
 
     def torque_control(self, body: int, joints: Sequence[int], torques: Sequence[float]) -> None:
         """Joint torques (N m) applied during the next :meth:`step` (motors disabled first,
         :meth:`disable_motors`)."""
+        if self._pending:
+            self._flush_body(body)
         self._motor_array(body, joints, pybullet.TORQUE_CONTROL, forces=torques)
 
     def inverse_dynamics(
-        self, body: int, q: Sequence[float], qdot: Sequence[float], qddot: Sequence[float]
-    ) -> np.ndarray:
+        self, body: int, q: list[float], qdot: list[float], qddot: list[float]
+    ) -> list[float]:
         """Joint torques ``M(q) qddot + C(q, qdot) qdot + g(q)`` of PyBullet's own model of
-        the body (every movable joint, in joint order), from its URDF's inertias."""
-        return np.asarray(self._inverse_dynamics(body, list(q), list(qdot), list(qddot)))
+        the body (every movable joint, in joint order), from its URDF's inertias (lists in and
+        out: the per-physics-step path of ``control: dynamic``, without numpy's conversions)."""
+        if self._pending:
+            self._flush_body(body)
+        return self._inverse_dynamics(body, q, qdot, qddot)
 
     def joint_states(self, body: int, joints: Sequence[int]) -> tuple[np.ndarray, np.ndarray]:
         """Joint angles (rad) and velocities (rad/s) of ``joints``."""
-        states = self._joint_states(body, joints)
-        return (
-            np.array([s[0] for s in states], dtype=float),
-            np.array([s[1] for s in states], dtype=float),
-        )
+        q, qdot = self.joint_state_lists(body, joints)
+        return np.array(q, dtype=float), np.array(qdot, dtype=float)
+
+    def joint_state_lists(self, body: int, joints: Sequence[int]) -> tuple[list, list]:
+        """:meth:`joint_states` as two lists of floats (no numpy)."""
+        if self._pending:
+            self._flush_body(body)
+        q, qdot, *_ = zip(*self._joint_states(body, joints))
+        return list(q), list(qdot)
 
     def set_base_poses(
         self, bodies: Sequence[int], positions: np.ndarray, quats: np.ndarray | None = None
     ) -> None:
         """Move bodies' bases (positions ``(n, 3)``, quaternions ``(n, 4)`` ``x, y, z, w``)."""
+        if self._pending:
+            self.flush()
         reset = self._reset_base
         rows = quats.tolist() if quats is not None else [[0.0, 0.0, 0.0, 1.0]] * len(bodies)
         for body, c, q in zip(bodies, positions.tolist(), rows):
@@ -395,23 +456,64 @@ class Simulation:
 
     def joint_velocities(self, body: int, joints: Sequence[int]) -> np.ndarray:
         """Joint velocities (rad/s)."""
+        if self._pending:
+            self._flush_body(body)
         states = pybullet.getJointStates(body, list(joints), physicsClientId=self._id)
         return np.array([s[1] for s in states], dtype=float)
 
     def base_pose(self, body: int) -> tuple[np.ndarray, np.ndarray]:
         """World position and quaternion (``x, y, z, w``) of a body's base."""
+        if self._pending:
+            self._flush_body(body)
         pos, quat = pybullet.getBasePositionAndOrientation(body, physicsClientId=self._id)
         return np.asarray(pos), np.asarray(quat)
 
     def link_state(self, body: int, link: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """World position and quaternion of a link's URDF frame and its linear velocity."""
+        if self._pending:
+            self._flush_body(body)
         s = self._link_state(body, link, computeLinkVelocity=1, computeForwardKinematics=1)
         return np.asarray(s[4]), np.asarray(s[5]), np.asarray(s[6])
+
+    def link_frames(self, body: int, links: Sequence[int]) -> np.ndarray:
+        """World poses ``(n, 7)`` (position, quaternion ``x, y, z, w``) of links' URDF frames,
+        from the joints as they are now (one call)."""
+        if self._pending:
+            self._flush_body(body)
+        if not links:
+            return np.zeros((0, 7))
+        states = self._link_states(body, links, computeForwardKinematics=1)
+        return np.array([s[4] + s[5] for s in states], dtype=float)
+
+    def link_bounding_spheres(self, body: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Spheres that hold each link's collision shapes whatever the joints: per link (joint
+        order) the centre in the link's URDF frame ``(n, 3)`` and the radius ``(n,)`` (m), and
+        the base's sphere in the world ``(4,)`` (centre, radius; the base must be fixed). Each
+        is the sphere around PyBullet's own bounding box of the shapes (margins included) in
+        the pose they have now, carried along rigidly with its link."""
+        n = self.num_joints(body)
+        frames = self.link_frames(body, list(range(n)))
+        centres, radii = np.zeros((n, 3)), np.zeros(n)
+        for link in range(n):
+            lo, hi = self._aabb(body, link)
+            pos, quat = frames[link, :3], frames[link, 3:]
+            rot = np.asarray(pybullet.getMatrixFromQuaternion(quat.tolist())).reshape(3, 3)
+            centres[link] = rot.T @ (0.5 * (lo + hi) - pos)
+            radii[link] = 0.5 * float(np.linalg.norm(hi - lo))
+        lo, hi = self._aabb(body, -1)
+        base = np.append(0.5 * (lo + hi), 0.5 * float(np.linalg.norm(hi - lo)))
+        return centres, radii, base
+
+    def _aabb(self, body: int, link: int) -> tuple[np.ndarray, np.ndarray]:
+        lo, hi = pybullet.getAABB(body, link, physicsClientId=self._id)
+        return np.asarray(lo, dtype=float), np.asarray(hi, dtype=float)
 
     def link_positions(
         self, body: int, links: Sequence[int], centre_of_mass: bool = False
     ) -> np.ndarray:
         """World positions ``(n, 3)`` of links' URDF frames (or centres of mass)."""
+        if self._pending:
+            self._flush_body(body)
         states = pybullet.getLinkStates(
             body, list(links), computeForwardKinematics=True, physicsClientId=self._id
         )
@@ -420,36 +522,46 @@ class Simulation:
 
     def link_boxes(self, body: int) -> list[tuple[np.ndarray, np.ndarray]]:
         """Axis-aligned bounding boxes ``(low, high)`` of the base (first) and every link."""
-        out = []
-        for link in range(-1, self.num_joints(body)):
-            lo, hi = pybullet.getAABB(body, link, physicsClientId=self._id)
-            out.append((np.asarray(lo, dtype=float), np.asarray(hi, dtype=float)))
-        return out
+        if self._pending:
+            self._flush_body(body)
+        return [self._aabb(body, link) for link in range(-1, self.num_joints(body))]
 
     def snapshot(self) -> int:
         """Save the whole physics state in memory (solver warm starts included)."""
+        if self._pending:
+            self.flush()
         return pybullet.saveState(physicsClientId=self._id)
 
     def restore(self, state: int) -> None:
         """Restore a :meth:`snapshot` bit-identically."""
+        if self._pending:
+            self.flush()
         pybullet.restoreState(state, physicsClientId=self._id)
 
     def step(self) -> None:
         """One physics step (motors, gravity, contacts)."""
+        if self._pending:
+            self.flush()
         self._step()
 
     # -- contacts ---------------------------------------------------------------------------
     def closest_points(self, body_a: int, body_b: int, max_distance: float) -> list[ContactPoint]:
         """Closest-point pairs between two bodies within ``max_distance`` (m)."""
+        if self._pending:
+            self.flush()
         return [ContactPoint(p[3], p[4], p[8]) for p in self._closest(body_a, body_b, max_distance)]
 
     def touching(self, body: int, others: Sequence[int]) -> bool:
         """Whether ``body`` touches (distance <= 0) any of ``others``."""
+        if self._pending:
+            self.flush()
         closest = self._closest
         return any(closest(body, other, 0.0) for other in others)
 
     def min_distance(self, body: int, others: Sequence[int], max_distance: float) -> float:
         """Smallest distance (m) from ``body`` to any of ``others``, capped at ``max_distance``."""
+        if self._pending:
+            self.flush()
         best = max_distance
         closest = self._closest
         for other in others:
@@ -460,6 +572,8 @@ class Simulation:
     # -- rendering --------------------------------------------------------------------------
     def render(self, camera: Camera) -> np.ndarray:
         """An RGB image ``(camera.height, camera.width, 3)`` uint8 (CPU renderer, headless)."""
+        if self._pending:
+            self.flush()
         img = pybullet.getCameraImage(
             camera.width,
             camera.height,

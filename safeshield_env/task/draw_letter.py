@@ -2,10 +2,12 @@
 
 from __future__ import annotations
 
+import math
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from safeshield_env.jit import jit
 from safeshield_env.task.base import TaskStep
 from safeshield_env.task.letters import Demos, reference
 
@@ -14,6 +16,18 @@ if TYPE_CHECKING:
 
 #: Commanded EE speed (m/s) below which the EE counts as at rest.
 REST_SPEED = 1e-2
+
+
+@jit
+def _nearer(ref, p, nearest):
+    """``nearest = minimum(nearest, |ref[:, :3] - p|)`` in place, compiled (numpy's row norm
+    over the whole reference was ~15 us a step), in the operations of ``np.linalg.norm(...,
+    axis=1)``: ``sqrt((d0^2 + d1^2) + d2^2)``; a NaN stays, as in ``np.minimum``."""
+    for i in range(ref.shape[0]):
+        d0, d1, d2 = ref[i, 0] - p[0], ref[i, 1] - p[1], ref[i, 2] - p[2]
+        d = math.sqrt((d0 * d0 + d1 * d1) + d2 * d2)
+        if d < nearest[i] or d != d:
+            nearest[i] = d
 
 
 def drawing_error(ref: np.ndarray, path: np.ndarray) -> float:
@@ -101,13 +115,12 @@ class DrawLetter:
         """Record the step's tracking error and the drawn point."""
         ref, _ = self.reference_at(step.time)
         self._err = float(np.linalg.norm(step.ee_pos - ref[:3]))
-        d = np.linalg.norm(self.ref[:, :3] - np.asarray(step.ee_pos, dtype=float), axis=1)
-        np.minimum(self._nearest, d, out=self._nearest)
+        _nearer(self.ref, np.asarray(step.ee_pos, dtype=float), self._nearest)
 
     def drawing_error(self) -> float:
         """Mean distance (m) from the reference's samples to the nearest drawn point so far
         (:func:`drawing_error` of the path, kept incrementally)."""
-        return float(np.mean(self._nearest))
+        return float(self._nearest.mean())
 
     def _over(self, step: TaskStep) -> bool:
         return step.time >= self.ref_duration
@@ -131,7 +144,7 @@ class DrawLetter:
         a = step.action
         reward = -self.dt * (
             w.w_pos * (self._err / w.pos_scale) ** 2
-            + w.w_vel * float(np.sum((step.ee_vel - ref[3:]) ** 2))
+            + w.w_vel * float(((step.ee_vel - ref[3:]) ** 2).sum())
             + w.w_input * float(a @ a)
         )
         if self._over(step):
