@@ -13,22 +13,29 @@ What one step simulates differs, so the figures are also given per simulated sec
   own IK for the EE target), no human.
 
 Both robot control modes are measured: ``kinematic`` (joints set on the path, as above) and
-``dynamic`` (4 PyBullet physics steps per control step, computed-torque control from PyBullet's
-inverse dynamics at each, the tracking check at each; the shield's verification is the same with
-inflated capsules and one more interval).
+``dynamic`` (4 PyBullet physics steps per control step in a client holding the arm alone,
+computed-torque control from PyBullet's inverse dynamics at each, the tracking check at each;
+the shield's verification is the same with inflated capsules and one more interval). In both,
+the contact monitor queries PyBullet only for the body parts within reach of a link's bounding
+sphere (beside the default recorded person: none, so these rows make no closest-point query),
+and the scene is posed at a step's end only when something looks at it (nothing does here).
+``draw_letter_shielded_dynamic_reaching`` is the shielded dynamic env of ``SafeShield/
+DrawLetterShielded-v1`` in the ``reaching`` scenario, where people reach into the robot's path
+(and the monitor queries).
 
 ``dynamic_floor`` is not an env: it is the PyBullet calls alone that one step of the shielded
-dynamic env must make (per physics substep: inverse dynamics, the torques, the physics step,
-the joint read, the contact queries against the body's pieces in use; no Python around them,
-no shield, no observation), on that env's own simulation. Its rate bounds what any Python
+dynamic env makes here (per physics substep: inverse dynamics, the torques, the physics step,
+the joint read, the link frames the monitor's reach test reads; no Python around them, no
+shield, no observation), on that env's own physics client. Its rate bounds what any Python
 driving this PyBullet world at this control rate can reach.
 
 Last line: ``{"steps_per_s": {name: ...}, "sim_s_per_s": {...}, "ratio_per_step": {name: x
 PandaReach-v3}, "ratio_per_sim_s": {...}, "env_steps_per_s", "shielded_steps_per_s",
 "panda_reach_steps_per_s", "ratio", "shielded_ratio", ...}`` with names ``draw_letter``,
 ``draw_letter_shielded``, ``draw_letter_dynamic``, ``draw_letter_shielded_dynamic``,
-``panda_reach``. Each env is measured in ``--rounds`` alternating
-rounds; the median round is reported, so a burst of load on the machine hits all alike.
+``draw_letter_shielded_dynamic_reaching``, ``dynamic_floor``, ``panda_reach``. Each env is
+measured in ``--rounds`` alternating rounds; the median round is reported, so a burst of load
+on the machine hits all alike.
 """
 
 from __future__ import annotations
@@ -65,19 +72,19 @@ def floor_steps_per_s(env: gym.Env, steps: int) -> float:
     PyBullet's functions, the door the env goes through)."""
     u = env.unwrapped
     u.reset(seed=0)
-    sim, arm, human = u.sim, u.arm, u.human
-    body, dofs, joints, n = arm.body, list(arm.dofs), list(arm.joints), u.cfg.robot.substeps
-    q, qd = (list(x) for x in sim.joint_states(body, dofs))
+    arm = u.arm
+    phys, body, n = arm.physics, arm.physics_body, u.cfg.robot.substeps
+    dofs, joints, links = list(arm.dofs), list(arm.joints), arm.links[1:]
+    q, qd = phys.joint_state_lists(body, dofs)
     zeros, tau = [0.0] * len(dofs), [0.0] * len(joints)
-    pieces = [b for _, b in human.active_bodies()]
     t0 = time.perf_counter()
     for _ in range(steps):
         for _ in range(n):
-            sim.inverse_dynamics(body, q, qd, zeros)
-            sim.torque_control(body, joints, tau)
-            sim.step()
-            sim.joint_states(body, dofs)
-            sim.touching(body, pieces)
+            phys.inverse_dynamics(body, q, qd, zeros)
+            phys.torque_control(body, joints, tau)
+            phys.step()
+            phys.joint_state_lists(body, dofs)
+            phys.link_frames(body, links)
     return steps / (time.perf_counter() - t0)
 
 
@@ -93,6 +100,9 @@ def main() -> None:
         suffix = "" if control == "kinematic" else "_dynamic"
         envs["draw_letter" + suffix] = gym.make("SafeShield/DrawLetter-v0", **kw)
         envs["draw_letter_shielded" + suffix] = gym.make("SafeShield/DrawLetterShielded-v0", **kw)
+    envs["draw_letter_shielded_dynamic_reaching"] = gym.make(
+        "SafeShield/DrawLetterShielded-v1", scenario="reaching", robot={"control": "dynamic"}
+    )
     try:
         import panda_gym  # noqa: F401
 

@@ -25,21 +25,26 @@ computed-torque law.
 The env's own online check is disabled here (huge bound) so that the error seen is not capped.
 Last line: one JSON object per robot.
 
-Measured (4 episodes x 300 steps, seed 0, loaded 2-core machine; link error max m / settle s):
+Measured (4 episodes x 300 steps, seed 0; link error max m / settle s):
 
-=========================================  ===============  ===============
-law, physics rate                          Panda            iiwa
-=========================================  ===============  ===============
-computed torque w = 30, 240 Hz             0.0177 / 0.20    0.0039 / 0.20
-computed torque w = 60, 240 Hz             0.0089 / 0.19    0.0025 / 0.14
-computed torque w = 120, 240 Hz (chosen)   0.0064 / 0.10    0.0019 / 0.075
-computed torque w = 120, 480 Hz            0.0073 / 0.09    0.0012 / 0.06
-stiff joint control (motors), 240 Hz       0.0116 / 0.11    0.0044 / 0.04
-=========================================  ===============  ===============
+==================================================  ===============  ===============
+law, physics rate                                   Panda            iiwa
+==================================================  ===============  ===============
+computed torque, w = 120 rad/s (the earlier law)    0.0064 / 0.10    0.0019 / 0.075
+computed torque, pole 0.5, 240 Hz                   0.0064 / 0.058   0.0013 / 0.050
+computed torque, pole 0.3, 240 Hz (chosen)          0.0063 / 0.037   0.0014 / 0.033
+computed torque, pole 0 (deadbeat), 240 Hz          0.0060 / 0.013   0.0014 / 0.008
+computed torque, pole 0.3, 480 Hz                   0.0073 / 0.019   0.0008 / 0.017
+stiff joint control (motors), 240 Hz                0.0116 / 0.108   0.0044 / 0.042
+==================================================  ===============  ===============
 
-480 Hz costs 1.6-2x the wall time and does not track the Panda better (its errors come from
-the URDF's effort limits, not the rate); w = 240 at 240 Hz is unstable. The long run behind
-:data:`~safeshield_env.robot.config.DYNAMIC_TRACKING`: ``--episodes 100 --steps 600 --seed 1``.
+The pole is the discrete one per physics step (:data:`~safeshield_env.sim.arm.TRACKING_POLE`):
+the settle time falls with it, while the error, set by the URDF's effort limits on the Panda,
+does not. Deadbeat settles fastest but tolerates the least model error (the roots leave the
+unit circle once the true acceleration per unit torque is 1.33 times the model's; pole 0.3:
+1.73, as w = 120 did). 480 Hz halves the settle time at 1.6-2x the wall time. The long run
+behind :data:`~safeshield_env.robot.config.DYNAMIC_TRACKING`: ``--episodes 100 --steps 600
+--seed 1``.
 """
 
 from __future__ import annotations
@@ -89,14 +94,14 @@ class _Recorder:
 
 def _stiff(env: DrawLetterEnv) -> None:
     """Replace the computed-torque law with PyBullet's position motors (stiff joint control)."""
-    arm, sim = env.arm, env.sim
+    arm, phys = env.arm, env.arm.physics
     h = env.dt / env.cfg.robot.substeps
 
     def track(q_ref, qdot_ref, qddot_ref):
-        target = q_ref + qdot_ref * h
+        target = np.asarray(q_ref) + np.asarray(qdot_ref) * h
         n = len(arm.joints)
-        sim.position_control(
-            arm.body, arm.joints, target, qdot_ref, arm.max_torque.tolist(), [1.0] * n
+        phys.position_control(
+            arm.physics_body, arm.joints, target, qdot_ref, arm.max_torque.tolist(), [1.0] * n
         )
 
     arm.track = track

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from policies.scripted import RandomPolicy, TrackingController
-from safeshield_env.envs.draw_letter import DrawLetterEnv
+from safeshield_env.envs.draw_letter import MOVING_JOINT_SPEED, DrawLetterEnv
 from safeshield_env.errors import ConfigError
 from safeshield_env.human.sensor import Measurement
 from safeshield_env.robot.config import DYNAMIC_TRACKING, RobotConfig
@@ -18,7 +18,9 @@ from safeshield_env.robot.model import RobotModel
 from safeshield_env.robot.tracking import TrackingBoundExceeded, inflated, link_displacement
 from safeshield_env.shield import ShieldWrapper
 from safeshield_env.shield.config import ShieldConfig
+from safeshield_env.shield.plan import fail_safe_stop
 from safeshield_env.shield.verifier import Verifier
+from safeshield_env.sim.arm import TRACKING_POLE, tracking_gains
 from safeshield_env.testing import model_bounds
 from safeshield_env.testing.adversary import STRATEGIES, ChasingHuman
 
@@ -48,6 +50,54 @@ def test_inflated_model_grows_every_capsule_and_leaves_the_original():
     q2 = q.copy()
     q2[0] += 0.01  # the base joint: every link swings about the z axis
     assert 0.0 < link_displacement(model, q2, q) < 0.01 * 1.2
+
+
+def _error_map(h: float, kp: float, kd: float, gain: float = 1.0) -> np.ndarray:
+    """One semi-implicit physics step of the tracking error under ``qdd = -gain (kp e + kd ed)``
+    (``gain``: the true acceleration per unit of commanded, 1 for an exact model)."""
+    return np.array(
+        [[1.0 - gain * h * h * kp, h - gain * h * h * kd], [-gain * h * kp, 1.0 - gain * h * kd]]
+    )
+
+
+@pytest.mark.parametrize("substeps", [2, 4, 8])
+def test_tracking_gains_place_both_poles(substeps):
+    """The gains put both roots of the discrete error dynamics at TRACKING_POLE, and the roots
+    stay in the unit circle for a model error up to the 1.73 its docstring claims."""
+    h = (1.0 / 60.0) / substeps
+    kp, kd = tracking_gains(h)
+    roots = np.linalg.eigvals(_error_map(h, kp, kd))
+    np.testing.assert_allclose(np.abs(roots), TRACKING_POLE, atol=1e-6)
+    assert max(abs(np.linalg.eigvals(_error_map(h, kp, kd, 1.72)))) < 1.0
+    assert max(abs(np.linalg.eigvals(_error_map(h, kp, kd, 1.74)))) > 1.0
+    with pytest.raises(ValueError, match="pole"):
+        tracking_gains(h, 1.0)
+
+
+def test_arm_settles_within_the_settle_time():
+    """After a full-speed stop the arm's joints fall below the contact monitor's speed well
+    inside the robot's settle_time (the settle interval the shield checks)."""
+    env = DrawLetterEnv(
+        human_motion=None, robot={"control": "dynamic"}, terminate_on_collision=False
+    )
+    env.reset(seed=0)
+    for _ in range(8):
+        env.step(np.array([1.0, 1.0, 0.0]))
+    _, v = env.plan_state()
+    r = env.cfg.robot
+    for u in fail_safe_stop(v, r.a_brake, env.dt):
+        env.command_input(u)
+        env.step(u / r.a_max)
+    settle = r.tracking()[1]
+    speeds, flagged = [], False
+    for _ in range(int(settle / env.dt) + 3):
+        _, _, _, _, info = env.step(np.zeros(3))
+        speeds.append(env.tracking.speed)
+        flagged |= info["tracking_bound_exceeded"]
+    assert speeds[0] > MOVING_JOINT_SPEED  # it was still moving when the path came to rest
+    after = [s for k, s in enumerate(speeds, 1) if k * env.dt > settle]
+    assert after and max(after) <= MOVING_JOINT_SPEED and not flagged
+    env.close()
 
 
 def _still(pos: np.ndarray) -> Measurement:

@@ -124,10 +124,16 @@ def test_pieces_join_the_current_keypoints(sim, length):
     lengths=st.lists(st.floats(0.0, 3.0), min_size=2, max_size=8),
     direction=st.tuples(*[st.floats(-1.0, 1.0)] * 3).filter(lambda d: np.linalg.norm(d) > 0.1),
 )
-def test_bones_that_change_length_stay_inside(sim, lengths, direction):
+def test_bones_that_change_length_stay_inside(lengths, direction):
     """Any sequence of forearm lengths (rungs switching up and down, across the spheres): the
     pieces in use follow, the ones out of use leave no trace."""
-    s, robot = sim
+    # a world of its own per example: in a shared one every body added makes PyBullet's
+    # collision-filter calls slower (40 examples took ~2 min)
+    with Simulation() as s:
+        _bones_stay_inside(s, s.add_shape("sphere", 0.01), lengths, direction)
+
+
+def _bones_stay_inside(s: Simulation, robot: int, lengths: list, direction: tuple) -> None:
     a = np.array([0.1, 0.4, 1.0])
     u = _unit(np.array(direction))
     t = np.arange(len(lengths), dtype=float)
