@@ -497,7 +497,8 @@ class DrawLetterEnv(gym.Env):
             body_poses = self.human.poses(self.time + h * np.arange(1, n + 1))
         # Commanded to stay at rest: the joints stay exactly where they are (the shield's plans
         # end at rest, and a robot at rest is safe by definition).
-        hold = not (u.any() or self.integrator.v.any())
+        # (np.count_nonzero: ndarray.any costs 1.3 us a call, this 0.2)
+        hold = not (np.count_nonzero(u) or np.count_nonzero(self.integrator.v))
         kinematic = r.control == "kinematic"
         if hold:
             q_end, qdot = q_prev, np.zeros(len(q_prev))
@@ -506,7 +507,7 @@ class DrawLetterEnv(gym.Env):
             # substeps move the joints on the straight line to its result.
             q_end = self.robot_model.controller.step(q_prev, self.integrator.at(u, self.dt)[0])
             qdot = (q_end - q_prev) / self.dt
-        moving = bool((q_end != q_prev).any())
+        moving = bool(np.count_nonzero(q_end != q_prev))
         # the substeps' points on the straight joint-space line to the step's result
         path = q_prev + (q_end - q_prev) * self._fractions[:, None]
         path[n] = q_end
@@ -530,7 +531,7 @@ class DrawLetterEnv(gym.Env):
             if check:
                 # only the parts some link could reach are queried; none: no contact possible
                 near = self.human.near(self.arm.link_frames(), body_poses, i - 1)
-                check = bool(near.any())
+                check = bool(np.count_nonzero(near))
             if check or i == n:
                 # a query needs the scene now; the step's end only when something looks
                 later = not check and self._defer_scene

@@ -160,6 +160,7 @@ class HumanMotion(MotionSource):
                 self._spl.c.reshape(self._spl.c.shape[:2] + (-1,)), dtype=float
             )
             self._span = (float(self.t[0]), float(self.t[-1]))
+            self._knots = np.ascontiguousarray(self._spl.x)  # (scipy's x is a property)
         return self._spl
 
     @property
@@ -190,9 +191,9 @@ class HumanMotion(MotionSource):
         included), compiled (:func:`_spline_values`): scipy's and numpy's per-call overheads,
         ~10 us, were paid several times per control step (the body's poses, every sensor
         sample)."""
-        spl = self._spline()
+        self._spline()
         t0, t1 = self._span
-        out = _spline_values(spl.x, self._coefficients, times, t0, t1, self.period, self.loop)
+        out = _spline_values(self._knots, self._coefficients, times, t0, t1, self.period, self.loop)
         return out.reshape((len(times), -1, 3))
 
     def derivatives_many(self, times: np.ndarray, nu: int) -> np.ndarray:

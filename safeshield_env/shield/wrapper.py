@@ -206,7 +206,7 @@ class ShieldWrapper(gym.Wrapper, gym.utils.RecordConstructorArgs):
         base = self.env.unwrapped
         a_max = base.robot_config.a_max
         verified, reason, u, stop = self._verify(action)
-        moving_before = bool(base.plan_state()[1].any())
+        moving_before = bool(np.count_nonzero(base.plan_state()[1]))
         if verified:
             self._failsafe, self._next = stop, 0
             executed = u
@@ -230,7 +230,7 @@ class ShieldWrapper(gym.Wrapper, gym.utils.RecordConstructorArgs):
         obs, reward, terminated, truncated, info = self.env.step(executed / a_max)
         self._epoch += 1  # the state moved on: the last verdict no longer applies
         self.steps += 1
-        if not verified and moving_before and not base.plan_state()[1].any():
+        if not verified and moving_before and not np.count_nonzero(base.plan_state()[1]):
             self.stops += 1
         if not verified:
             reward = float(reward) - base.dt * self.intervention_penalty

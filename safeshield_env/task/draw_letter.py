@@ -94,6 +94,8 @@ class DrawLetter:
         self.ref, self.ref_duration = reference(demos, self.dt)
         self._nearest = np.full(len(self.ref), np.inf)
         self._err: float | None = None
+        self._rest = np.concatenate([self.ref[-1, :3], np.zeros(3)])  # the end point, at rest
+        self._rest.flags.writeable = False  # handed out by reference_at
 
     def reset(self, np_random: np.random.Generator) -> np.ndarray:
         """Start at the reference's first point (the letter is fixed: ``np_random`` unused)."""
@@ -104,17 +106,18 @@ class DrawLetter:
     def reference_at(self, time: float) -> tuple[np.ndarray, float]:
         """Reference ``xi = [x, xdot]`` (demonstration mean) and phase at env ``time``; after
         the reference's end, its end point at rest and phase 1."""
+        if time >= self.ref_duration:
+            return self._rest, 1.0
         k = int(round(time / self.dt))
         k = min(max(k, 0), len(self.ref) - 1)
         phase = min(time / self.ref_duration, 1.0) if self.ref_duration > 0 else 1.0
-        if time >= self.ref_duration:
-            return np.concatenate([self.ref[-1, :3], np.zeros(3)]), 1.0
         return self.ref[k], phase
 
     def update(self, step: TaskStep) -> None:
         """Record the step's tracking error and the drawn point."""
         ref, _ = self.reference_at(step.time)
-        self._err = float(np.linalg.norm(step.ee_pos - ref[:3]))
+        d = step.ee_pos - ref[:3]
+        self._err = math.sqrt(d.dot(d))  # np.linalg.norm's operations
         _nearer(self.ref, np.asarray(step.ee_pos, dtype=float), self._nearest)
 
     def drawing_error(self) -> float:
