@@ -7,7 +7,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
 from safeshield_env.envs.draw_letter import DrawLetterEnv
@@ -120,6 +120,8 @@ def test_pieces_join_the_current_keypoints(sim, length):
 
 
 @settings(max_examples=40, deadline=None)
+@example(lengths=[0.0, 1e-09], direction=(1.0, 0.0, 0.0))  # a forearm too short to point
+@example(lengths=[1e-9, 1.0000001e-9, 2e-9, 0.5], direction=(0.3, -0.2, 0.9))
 @given(
     lengths=st.lists(st.floats(0.0, 3.0), min_size=2, max_size=8),
     direction=st.tuples(*[st.floats(-1.0, 1.0)] * 3).filter(lambda d: np.linalg.norm(d) > 0.1),
@@ -148,7 +150,12 @@ def _bones_stay_inside(s: Simulation, robot: int, lengths: list, direction: tupl
         body.set_pose(poses, i)
         _check_inside(body)
         d = np.linalg.norm(body.segments[1, 1] - body.segments[1, 0])
-        assert d == pytest.approx(lengths[i] + 0.15, abs=1e-9)
+        # the hand extends the forearm 0.15 m along it; a forearm of 1 nm or less has no
+        # direction, and the hand then points up (+z)
+        bone = kp["wrist"][i] - a
+        n = np.sqrt(bone @ bone)
+        along = bone / n if n > 1e-9 else np.array([0.0, 0.0, 1.0])
+        assert d == pytest.approx(np.linalg.norm(bone + 0.15 * along), abs=1e-9)
 
 
 # -- every motion, at every control rate, at every physics substep, inside the shield's model --
