@@ -30,7 +30,7 @@ Measured (4 episodes x 300 steps, seed 0; link error max m / settle s):
 ==================================================  ===============  ===============
 law, physics rate                                   Panda            iiwa
 ==================================================  ===============  ===============
-computed torque, w = 120 rad/s (the earlier law)    0.0064 / 0.10    0.0019 / 0.075
+computed torque, w = 120 rad/s, 240 Hz (earlier)    0.0064 / 0.10    0.0019 / 0.075
 computed torque, pole 0.5, 240 Hz                   0.0064 / 0.058   0.0013 / 0.050
 computed torque, pole 0.3, 240 Hz (chosen)          0.0063 / 0.037   0.0014 / 0.033
 computed torque, pole 0 (deadbeat), 240 Hz          0.0060 / 0.013   0.0014 / 0.008
@@ -38,13 +38,15 @@ computed torque, pole 0.3, 480 Hz                   0.0073 / 0.019   0.0008 / 0.
 stiff joint control (motors), 240 Hz                0.0116 / 0.108   0.0044 / 0.042
 ==================================================  ===============  ===============
 
-The pole is the discrete one per physics step (:data:`~safeshield_env.sim.arm.TRACKING_POLE`):
-the settle time falls with it, while the error, set by the URDF's effort limits on the Panda,
-does not. Deadbeat settles fastest but tolerates the least model error (the roots leave the
-unit circle once the true acceleration per unit torque is 1.33 times the model's; pole 0.3:
-1.73, as w = 120 did). 480 Hz halves the settle time at 1.6-2x the wall time. The long run
-behind :data:`~safeshield_env.robot.config.DYNAMIC_TRACKING`: ``--episodes 100 --steps 600
---seed 1``.
+The w = 120 row is the earlier law's, measured before the gains were replaced (its law can
+not be set from ``--pole``). The pole is the discrete one per physics step
+(:data:`~safeshield_env.sim.arm.TRACKING_POLE`): the settle time falls with it, while the
+error, set by the URDF's effort limits on the Panda, does not. Deadbeat settles fastest but,
+by the error dynamics' polynomial, tolerates the least model error (the roots leave the unit
+circle once the true acceleration per unit torque is 1.33 times the model's; pole 0.3: 1.73;
+w = 120: 1.78). 480 Hz halves the settle time at ~1.4x the wall time (1.0 vs 0.7 s). The
+long run behind :data:`~safeshield_env.robot.config.DYNAMIC_TRACKING`: ``--episodes 100
+--steps 600 --seed 1``.
 """
 
 from __future__ import annotations

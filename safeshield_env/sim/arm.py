@@ -35,12 +35,13 @@ from safeshield_env.sim.simulation import Simulation
 #: ``z^2 - (2 - h^2 Kp - h Kd) z + (1 - h Kd)``; both roots at ``TRACKING_POLE`` give
 #: ``Kp = (1 - p)^2 / h^2``, ``Kd = (1 - p^2) / h`` (:func:`tracking_gains`). The continuous
 #: design used before (w = 120 rad/s, critically damped: ``h^2 Kp = 0.25``, ``h Kd = 1`` at
-#: 240 Hz) put one root at 0.75: the arm settled after a stop in 0.07-0.08 s, and that settle
+#: 240 Hz) put one root at 0.75: the arm settled after a stop in 0.07-0.1 s, and that settle
 #: time, checked against the human's growing occupancy, made the shield refuse nearly every
-#: move of the Panda beside a person. At p = 0.3 it settles in ~0.03 s and tolerates the same
-#: model error (the roots stay inside the unit circle while the true acceleration per unit
-#: torque is up to 1.73 times the model's; w = 120: 1.78); p = 0 (deadbeat) settles in
-#: ~0.01 s but tolerates 1.33 (measured with :mod:`benchmarks.tracking_bound`).
+#: move of the Panda beside a person. At p = 0.3 it settles in 0.03-0.04 s, p = 0 (deadbeat)
+#: in ~0.01 s (measured with :mod:`benchmarks.tracking_bound`). By the polynomial, the roots
+#: stay inside the unit circle while the true acceleration per unit torque is up to 1.73 times
+#: the model's at p = 0.3 (w = 120: 1.78, deadbeat: 1.33), so p = 0.3 keeps the old law's
+#: tolerance of model error.
 TRACKING_POLE = 0.3
 
 
@@ -120,10 +121,10 @@ class Arm:
             # every reset starts from bit-identical physics (solver warm starts included)
             self._physics_snapshot = self.physics.snapshot()
         #: Every movable joint's angles and velocities (lists, PyBullet's order) as
-        #: :meth:`joint_state` last read them after a physics step: the next :meth:`track`
-        #: starts from them (None: read anew) and :meth:`show` sets the scene's arm to them.
+        #: :meth:`joint_state` last read them; None once a physics step or a reset made them
+        #: stale (read anew then). :meth:`track` starts from them, :meth:`show` sets the
+        #: scene's arm to them.
         self._state: tuple[list[float], list[float]] | None = None
-        self._shown: tuple[list[float], list[float]] | None = None
         # the torque law's per-joint constants as plain lists: the law runs on Python floats
         # (the same IEEE operations as numpy's, in the same order; 7-9 joints cost less so
         # than numpy's per-call overhead at every physics step)
@@ -164,8 +165,7 @@ class Arm:
         ``q_ref``, ``qdot_ref``, ``qddot_ref`` (the arm joints' values, as lists) at the arm's
         measured state, applied during the next physics step (``control: dynamic``)."""
         phys, body = self.physics, self.physics_body
-        state, self._state = self._state, None
-        q_all, qd_all = state if state is not None else self._read()
+        q_all, qd_all = self._current()
         kp, kd = self.kp, self.kd
         # (zip stops at the arm's joints: the fingers, the dofs after them, get no acceleration)
         qdd = [
@@ -185,25 +185,29 @@ class Arm:
     def step_physics(self) -> None:
         """One physics step of the arm under the torques of the last :meth:`track`
         (``control: dynamic``)."""
+        self._state = None
         self.physics.step()
 
-    def _read(self) -> tuple[list[float], list[float]]:
-        return self.physics.joint_state_lists(self.physics_body, self.dofs)
+    def _current(self) -> tuple[list[float], list[float]]:
+        """Every movable joint's angles and velocities now (the last read while fresh)."""
+        if self._state is None:
+            self._state = self.physics.joint_state_lists(self.physics_body, self.dofs)
+        return self._state
 
     def joint_state(self) -> tuple[np.ndarray, np.ndarray]:
         """Measured joint angles (rad) and velocities (rad/s) of the arm joints (call it after
-        each physics step of ``control: dynamic``: the next :meth:`track` and :meth:`show`
-        reuse the read)."""
-        self._state = self._shown = q_all, qd_all = self._read()
+        each physics step of ``control: dynamic``: :meth:`track` and :meth:`show` reuse the
+        read until the next step)."""
+        q_all, qd_all = self._current()
         n = self._n
         return np.array(q_all[:n]), np.array(qd_all[:n])
 
     def show(self, defer: bool = False) -> None:
-        """Set the scene's arm to the simulated joint state of the last :meth:`joint_state`
-        (every movable joint, angles and velocities), where a contact query or a frame is about
+        """Set the scene's arm to the simulated joint state (every movable joint, angles and
+        velocities), where a contact query or a frame is about
         to look at it (``control: dynamic``); ``defer``: only when something next looks at the
         arm in the scene (:meth:`Simulation.defer`)."""
-        q_all, qd_all = self._shown
+        q_all, qd_all = self._current()
         if defer:
             self.sim.defer(self, (self.body,), lambda: self._set_scene(q_all, qd_all))
             return

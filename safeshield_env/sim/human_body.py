@@ -319,7 +319,6 @@ class HumanBody:
     def piece_segments(self) -> list[tuple[PartSpec, np.ndarray, float]]:
         """Where PyBullet has every piece in use now: ``(part, (2, 3) axis end points, radius)``
         per piece (a sphere's two ends coincide), read back from the simulation."""
-        self.sim.flush(self)
         out = []
         for p, (spec, body) in enumerate(self.active_bodies()):
             k = -1 if self._single[p] else self._active[p]
