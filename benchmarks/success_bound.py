@@ -21,7 +21,7 @@ from benchmarks._timing import emit
 from policies.experiments.reproduce import load_experiment, run_cell
 from safeshield_env import DRAW_LETTER_V1_ID
 from safeshield_env.envs.layout import OBS
-from safeshield_env.shield.factory import make_env
+from safeshield_env.envs.make import make_env
 from safeshield_env.task.draw_letter import drawing_error
 
 JITTER = {"offset_xy": 0.05, "time_offset": 2.0}

@@ -88,7 +88,7 @@ def _header_comment(path: Path) -> str:
 def env_ids() -> str:
     import gymnasium as gym
 
-    from safeshield_env.shield.factory import make_env  # registers the ids
+    from safeshield_env.envs.make import make_env  # registers the ids
 
     rows = []
     for env_id in sorted(k for k in gym.registry if k.startswith("SafeShield/")):

@@ -7,4 +7,42 @@
 - :mod:`~policies.rl`: SB3 baselines (config, envs, callbacks, checkpoints, train, evaluate);
 - :mod:`~policies.experiments`: the paper's reproduction, the demo, their figures;
 - :mod:`~policies.cli`: the ``safeshield`` command.
+
+What the docs use is importable from here (``from policies import HSMMMPCPolicy``), loaded on
+first use: ``import policies`` pulls neither torch nor PyBullet.
+
+The PyPI project named ``policies`` is unrelated; this import package comes with ours.
 """
+
+from importlib import import_module
+from typing import Any
+
+#: The import surface: name -> the module that defines it (loaded on first use).
+_EXPORTS: dict[str, str] = {
+    "HSMM": "policies.hsmm",
+    "TrackingMPC": "policies.mpc",
+    "HSMMMPCPolicy": "policies.hsmm_mpc",
+    "HSMMPolicyConfig": "policies.models",
+    "ShieldAwareReplanner": "policies.replanning",
+    "TrackingController": "policies.scripted",
+    "RandomPolicy": "policies.scripted",
+    "zero_policy": "policies.scripted",
+    # needs the `rl` extra (torch, stable-baselines3)
+    "PPOLagrangian": "policies.rl.ppo_lagrangian",
+}
+
+
+def __getattr__(name: str) -> Any:
+    module = _EXPORTS.get(name)
+    if module is None:
+        raise AttributeError(f"module 'policies' has no attribute {name!r}")
+    value = getattr(import_module(module), name)
+    globals()[name] = value
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(_EXPORTS))
+
+
+__all__ = sorted(_EXPORTS)

@@ -15,8 +15,14 @@ so ``--gym-packages safeshield_env`` style imports are how other tools find them
 
 The v0 ids carry the episode limit :data:`MAX_EPISODE_STEPS` (``env.spec``); the v1 ids none
 (the env's ``max_episode_time``, 10 s by default). Every shielded id is assembled by
-:mod:`safeshield_env.shield.factory` (the shield outermost, around Gymnasium's wrappers).
+:mod:`safeshield_env.envs.make` (the shield outermost, around Gymnasium's wrappers).
+
+What the docs use is importable from here (``from safeshield_env import make_env, Shield``);
+the names are loaded on first use, so ``import safeshield_env`` stays light (no PyBullet).
 """
+
+from importlib import import_module
+from typing import Any
 
 from gymnasium.envs.registration import WrapperSpec, register, registry
 
@@ -48,7 +54,7 @@ MAX_EPISODE_STEPS = 600
 
 _ENV_V0 = "safeshield_env.envs.draw_letter:DrawLetterEnv"
 _ENV_V1 = "safeshield_env.envs.draw_letter:make_task_env"
-_SHIELD = (WrapperSpec("ShieldWrapper", "safeshield_env.shield.factory:apply_shield", {}),)
+_SHIELD = (WrapperSpec("ShieldWrapper", "safeshield_env.envs.make:apply_shield", {}),)
 _IDS = (
     # id, shielded, env kwargs, max_episode_steps
     (ENV_ID, False, {}, MAX_EPISODE_STEPS),
@@ -63,7 +69,7 @@ for _id, _shielded, _kwargs, _steps in _IDS:
         register(
             id=_id,
             entry_point=(
-                "safeshield_env.shield.factory:make_base"
+                "safeshield_env.envs.make:make_base"
                 if _shielded
                 else (_ENV_V1 if _kwargs else _ENV_V0)
             ),
@@ -72,7 +78,58 @@ for _id, _shielded, _kwargs, _steps in _IDS:
             additional_wrappers=_SHIELD if _shielded else (),
         )
 
+#: The import surface: name -> the module that defines it (loaded on first use).
+_EXPORTS: dict[str, str] = {
+    # building envs
+    "make_env": "safeshield_env.envs.make",
+    "shield_options": "safeshield_env.envs.make",
+    "DrawLetterEnv": "safeshield_env.envs.draw_letter",
+    "EnvConfig": "safeshield_env.envs.config",
+    "make_config": "safeshield_env.envs.config",
+    "OBS": "safeshield_env.envs.layout",
+    "V1": "safeshield_env.envs.layout",
+    "SafetyGymnasiumStep": "safeshield_env.envs.safety",
+    # the shield
+    "Shield": "safeshield_env.shield.shield",
+    "ShieldConfig": "safeshield_env.shield.config",
+    "ShieldWrapper": "safeshield_env.shield.wrapper",
+    "Verifier": "safeshield_env.shield.verifier",
+    "shield_of": "safeshield_env.shield.wrapper",
+    "UnprotectedWarning": "safeshield_env.shield.coverage",
+    # people, robot, contracts
+    "HumanMotion": "safeshield_env.human.motion",
+    "load_motion": "safeshield_env.human.loaders",
+    "Scenario": "safeshield_env.human.scenario",
+    "Measurement": "safeshield_env.human.sensor",
+    "SensorConfig": "safeshield_env.human.sensor",
+    "RobotConfig": "safeshield_env.robot.config",
+    "RobotModel": "safeshield_env.robot.model",
+    "TrackingBoundExceeded": "safeshield_env.robot.tracking",
+    "MotionSource": "safeshield_env.contracts",
+    "RobotView": "safeshield_env.contracts",
+    "ShieldableEnv": "safeshield_env.contracts",
+    # running episodes, errors
+    "run_episodes": "safeshield_env.rollout",
+    "SafeShieldError": "safeshield_env.errors",
+    "ConfigError": "safeshield_env.errors",
+}
+
+
+def __getattr__(name: str) -> Any:
+    module = _EXPORTS.get(name)
+    if module is None:
+        raise AttributeError(f"module 'safeshield_env' has no attribute {name!r}")
+    value = getattr(import_module(module), name)
+    globals()[name] = value  # the next lookup skips this function
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(_EXPORTS))
+
+
 __all__ = [
+    *sorted(_EXPORTS),
     "DRAW_LETTER_SHIELDED_V1_ID",
     "DRAW_LETTER_V1_ID",
     "ENV_ID",

@@ -150,7 +150,7 @@ def run_episodes(
     Parameters
     ----------
     env : gymnasium.Env
-        E.g. ``make_env(shield=True)`` (:func:`safeshield_env.shield.factory.make_env`).
+        E.g. ``make_env(shield=True)`` (:func:`safeshield_env.envs.make.make_env`).
     policy : callable, SB3 model or predict-haver
         See the module docstring.
     episodes : int

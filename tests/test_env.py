@@ -320,7 +320,7 @@ def test_a_human_blind_observation_leaves_the_shield_seeing():
     decisions are those of the observed run, step for step."""
     from policies.scripted import TrackingController
     from safeshield_env.envs.layout import OBS
-    from safeshield_env.shield.factory import make_env
+    from safeshield_env.envs.make import make_env
 
     def run(observe):
         env = make_env(True, observe_human=observe)

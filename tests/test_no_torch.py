@@ -43,7 +43,7 @@ import gymnasium as gym
 import numpy as np
 import safeshield_env
 from safeshield_env.shield import ShieldWrapper
-from safeshield_env.shield.factory import make_env
+from safeshield_env.envs.make import make_env
 from policies.hsmm_mpc import HSMMMPCPolicy
 from policies.models import load_policy_config
 

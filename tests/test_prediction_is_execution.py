@@ -17,7 +17,7 @@ from policies.scripted import TrackingController
 from safeshield_env.geometry import point_segment_distance
 from safeshield_env.robot.model import RobotModel
 from safeshield_env.shield.config import ShieldConfig
-from safeshield_env.shield.factory import make_env
+from safeshield_env.envs.make import make_env
 from safeshield_env.testing import ChasingHuman, model_bounds
 
 #: minutes, not seconds: left out of `make test-fast` (pytest -m 'not slow')

@@ -29,7 +29,7 @@ from safeshield_env.human.reaching import ReachingMotion
 from safeshield_env.human.scenario import Scenario, load_scenario_config
 from safeshield_env.human.scene import Scene
 from safeshield_env.shield.config import ShieldConfig
-from safeshield_env.shield.factory import make_env
+from safeshield_env.envs.make import make_env
 from safeshield_env.shield.human_check import exceedances
 from safeshield_env.shield.occupancy import HumanOccupancy
 from safeshield_env.shield.verifier_kernels import pack_human

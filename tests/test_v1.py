@@ -23,7 +23,7 @@ from safeshield_env.envs.safety import SafetyGymnasiumStep
 from safeshield_env.errors import ConfigError, SafeShieldError
 from safeshield_env.rollout import run_episodes
 from safeshield_env.shield import ShieldWrapper, shield_of
-from safeshield_env.shield.factory import make_env
+from safeshield_env.envs.make import make_env
 
 A_MAX = 10.0
 DT = 1 / 60

@@ -21,7 +21,7 @@ from safeshield_env.errors import SafeShieldError
 from safeshield_env.robot.model import RobotModel
 from safeshield_env.rollout import Step, run_episodes
 from safeshield_env.shield.config import ShieldConfig
-from safeshield_env.shield.factory import make_env
+from safeshield_env.envs.make import make_env
 from safeshield_env.testing import (
     ChasingHuman,
     LinkAttack,

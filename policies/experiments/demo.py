@@ -16,7 +16,7 @@ from policies.scripted import TrackingController
 from safeshield_env.envs.layout import OBS
 from safeshield_env.jsonio import write_json
 from safeshield_env.rollout import Step, run_episodes
-from safeshield_env.shield.factory import make_env
+from safeshield_env.envs.make import make_env
 
 #: The demo's video in its output folder.
 VIDEO_NAME = "episode.mp4"
@@ -33,7 +33,7 @@ def run_demo(
 ) -> dict:
     """Run the demo episode and write ``frame.png``, ``paths.png``, ``summary.json`` to ``out``
     (with ``video`` also ``episode.mp4``: :mod:`policies.experiments.video`); ``shield`` as
-    :func:`~safeshield_env.shield.factory.make_env` takes it (a preset name, True, or None/False:
+    :func:`~safeshield_env.envs.make.make_env` takes it (a preset name, True, or None/False:
     none).
 
     The frame is rendered when half the reference time has passed (at the end if the episode

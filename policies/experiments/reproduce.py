@@ -41,7 +41,7 @@ from safeshield_env.human.motion import ARM, HumanPlacement, PlacementJitter
 from safeshield_env.jsonio import write_json
 from safeshield_env.rollout import Step, run_episodes
 from safeshield_env.shield import shield_of
-from safeshield_env.shield.factory import make_env
+from safeshield_env.envs.make import make_env
 
 CONDITIONS = ("C0", "C1", "C2", "C3")
 #: Conditions an experiment may name: also ``C3nc``, the non-causal reference (C3 whose detours

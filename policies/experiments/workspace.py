@@ -15,7 +15,7 @@ from typing import Any
 import numpy as np
 
 from policies.scripted import TrackingController
-from safeshield_env.shield.factory import make_env
+from safeshield_env.envs.make import make_env
 from safeshield_env.shield.wrapper import shield_of
 
 #: Steps after the reference ends for the tracker to come to rest at the letter's end.

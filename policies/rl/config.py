@@ -70,7 +70,7 @@ class ShieldSettings:
         return kw
 
     def shield_arg(self) -> dict[str, Any] | None:
-        """The ``shield`` argument of :func:`safeshield_env.shield.factory.make_env`: the
+        """The ``shield`` argument of :func:`safeshield_env.envs.make.make_env`: the
         wrapper's keyword arguments, or None when training without the shield."""
         return self.wrapper_kwargs() if self.enabled else None
 

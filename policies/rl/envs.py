@@ -13,7 +13,7 @@ from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecEnv,
 
 from policies.rl.config import ShieldSettings, TrainConfig
 from safeshield_env.errors import SafeShieldError
-from safeshield_env.shield.factory import make_env
+from safeshield_env.envs.make import make_env
 
 #: Per-episode figures Monitor writes to its CSV (from the final step's info).
 EPISODE_KEYS: tuple[str, ...] = ("is_success", "contacts_while_moving", "interventions", "stops")
@@ -40,7 +40,7 @@ def training_env_fn(
     monitor_dir: str | Path | None = None,
     append_monitor: bool = False,
 ) -> Callable[[], gym.Env]:
-    """A picklable factory of one training env: :func:`~safeshield_env.shield.factory.make_env`
+    """A picklable factory of one training env: :func:`~safeshield_env.envs.make.make_env`
     (inside the shield if ``shield.enabled``), :class:`EpisodeFigures`, and SB3's Monitor (CSV
     ``monitor_dir/<rank>.monitor.csv``).
 
