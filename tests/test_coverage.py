@@ -9,13 +9,13 @@ import warnings
 import numpy as np
 import pytest
 
+from safeshield_env.envs.make import make_env
 from safeshield_env.errors import ConfigError
 from safeshield_env.human.body import PARTS
 from safeshield_env.human.motion import KEYPOINTS
 from safeshield_env.robot.model import ROBOT_SPECS, RobotModel
 from safeshield_env.shield.config import ShieldConfig
 from safeshield_env.shield.coverage import UnprotectedWarning, coverage_gaps, part_margins
-from safeshield_env.envs.make import make_env
 
 BODY = tuple(KEYPOINTS)
 ARM_ONLY = ("shoulder", "elbow", "wrist")

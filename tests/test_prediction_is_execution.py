@@ -14,10 +14,10 @@ import numpy as np
 import pytest
 
 from policies.scripted import TrackingController
+from safeshield_env.envs.make import make_env
 from safeshield_env.geometry import point_segment_distance
 from safeshield_env.robot.model import RobotModel
 from safeshield_env.shield.config import ShieldConfig
-from safeshield_env.envs.make import make_env
 from safeshield_env.testing import ChasingHuman, model_bounds
 
 #: minutes, not seconds: left out of `make test-fast` (pytest -m 'not slow')

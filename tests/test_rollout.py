@@ -6,10 +6,10 @@ import numpy as np
 import pytest
 
 from policies.scripted import RandomPolicy, TrackingController, zero_policy
+from safeshield_env.envs.make import make_env, shield_options
 from safeshield_env.errors import ConfigError
 from safeshield_env.rollout import Step, run_episodes
 from safeshield_env.shield import ShieldWrapper
-from safeshield_env.envs.make import make_env, shield_options
 
 
 @pytest.fixture(scope="module")

@@ -15,6 +15,7 @@ from policies.replanning import true_future
 from policies.scripted import TrackingController
 from safeshield_env.config import config_names
 from safeshield_env.envs.config import make_config
+from safeshield_env.envs.make import make_env
 from safeshield_env.errors import ConfigError
 from safeshield_env.human.loaders import load_motion
 from safeshield_env.human.motion import (
@@ -29,7 +30,6 @@ from safeshield_env.human.reaching import ReachingMotion
 from safeshield_env.human.scenario import Scenario, load_scenario_config
 from safeshield_env.human.scene import Scene
 from safeshield_env.shield.config import ShieldConfig
-from safeshield_env.envs.make import make_env
 from safeshield_env.shield.human_check import exceedances
 from safeshield_env.shield.occupancy import HumanOccupancy
 from safeshield_env.shield.verifier_kernels import pack_human

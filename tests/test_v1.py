@@ -19,11 +19,11 @@ from safeshield_env import (
     V1_IDS,
 )
 from safeshield_env.envs.layout import OBS, V0, V1
+from safeshield_env.envs.make import make_env
 from safeshield_env.envs.safety import SafetyGymnasiumStep
 from safeshield_env.errors import ConfigError, SafeShieldError
 from safeshield_env.rollout import run_episodes
 from safeshield_env.shield import ShieldWrapper, shield_of
-from safeshield_env.envs.make import make_env
 
 A_MAX = 10.0
 DT = 1 / 60

@@ -8,10 +8,10 @@ import numpy as np
 import pytest
 
 from policies.scripted import TrackingController
+from safeshield_env.envs.make import make_env
 from safeshield_env.shield import Verifier
 from safeshield_env.shield.config import ShieldConfig
 from safeshield_env.shield.coverage import UnprotectedWarning
-from safeshield_env.envs.make import make_env
 from safeshield_env.testing import ChasingHuman, model_bounds
 from tests.test_verifier_default import A_MAX, DT, ROBOT, Scene, verifier
 

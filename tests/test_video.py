@@ -8,9 +8,9 @@ import pytest
 
 from policies.experiments.video import episode_video
 from policies.scripted import TrackingController
+from safeshield_env.envs.make import make_env
 from safeshield_env.errors import SafeShieldError
 from safeshield_env.rollout import run_episodes
-from safeshield_env.envs.make import make_env
 
 #: minutes, not seconds: left out of `make test-fast` (pytest -m 'not slow')
 pytestmark = pytest.mark.slow

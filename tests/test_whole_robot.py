@@ -17,11 +17,11 @@ import numpy as np
 import pytest
 
 from policies.scripted import TrackingController
+from safeshield_env.envs.make import make_env
 from safeshield_env.errors import SafeShieldError
 from safeshield_env.robot.model import RobotModel
 from safeshield_env.rollout import Step, run_episodes
 from safeshield_env.shield.config import ShieldConfig
-from safeshield_env.envs.make import make_env
 from safeshield_env.testing import (
     ChasingHuman,
     LinkAttack,

@@ -18,8 +18,8 @@ import yaml
 from policies.benchmark.suite import Baseline, Cell, Suite
 from safeshield_env import ENV_ID, SHIELDED_ENV_ID
 from safeshield_env.atomic import atomic_open
-from safeshield_env.rollout import EpisodeStats, Step, run_episodes
 from safeshield_env.envs.make import make_env
+from safeshield_env.rollout import EpisodeStats, Step, run_episodes
 
 #: Per-run figures (means over the run's evaluation episodes), in table order.
 METRICS: tuple[str, ...] = (

@@ -14,9 +14,9 @@ from policies.experiments import plots
 from policies.experiments.video import caption, episode_video, shield_counter
 from policies.scripted import TrackingController
 from safeshield_env.envs.layout import OBS
+from safeshield_env.envs.make import make_env
 from safeshield_env.jsonio import write_json
 from safeshield_env.rollout import Step, run_episodes
-from safeshield_env.envs.make import make_env
 
 #: The demo's video in its output folder.
 VIDEO_NAME = "episode.mp4"

@@ -35,13 +35,13 @@ from safeshield_env.atomic import atomic_open
 from safeshield_env.config import config_path, from_mapping, load_yaml, require
 from safeshield_env.envs.config import make_config
 from safeshield_env.envs.layout import OBS
+from safeshield_env.envs.make import make_env
 from safeshield_env.errors import MotionFileError
 from safeshield_env.human.loaders import load_motion
 from safeshield_env.human.motion import ARM, HumanPlacement, PlacementJitter
 from safeshield_env.jsonio import write_json
 from safeshield_env.rollout import Step, run_episodes
 from safeshield_env.shield import shield_of
-from safeshield_env.envs.make import make_env
 
 CONDITIONS = ("C0", "C1", "C2", "C3")
 #: Conditions an experiment may name: also ``C3nc``, the non-causal reference (C3 whose detours

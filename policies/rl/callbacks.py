@@ -24,8 +24,8 @@ from policies.rl.checkpoints import (
 from policies.rl.config import TrainConfig
 from safeshield_env import jsonio
 from safeshield_env.atomic import atomic_open
-from safeshield_env.rollout import run_episodes, summarize
 from safeshield_env.envs.make import make_env
+from safeshield_env.rollout import run_episodes, summarize
 
 
 @dataclass

@@ -12,8 +12,8 @@ from stable_baselines3.common.monitor import Monitor
 from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecEnv, VecNormalize
 
 from policies.rl.config import ShieldSettings, TrainConfig
-from safeshield_env.errors import SafeShieldError
 from safeshield_env.envs.make import make_env
+from safeshield_env.errors import SafeShieldError
 
 #: Per-episode figures Monitor writes to its CSV (from the final step's info).
 EPISODE_KEYS: tuple[str, ...] = ("is_success", "contacts_while_moving", "interventions", "stops")

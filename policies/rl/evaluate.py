@@ -20,9 +20,9 @@ import gymnasium as gym
 import numpy as np
 
 from policies.scripted import RandomPolicy, zero_policy
+from safeshield_env.envs.make import make_env
 from safeshield_env.errors import SafeShieldError
 from safeshield_env.rollout import EpisodeStats, run_episodes, summarize
-from safeshield_env.envs.make import make_env
 
 #: Named policies of ``--policy``.
 POLICIES: tuple[str, ...] = ("hsmm-mpc", "zero", "random")
