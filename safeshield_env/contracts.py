@@ -9,8 +9,9 @@
     The robot as a human may see it: the clock, the measured EE, the links' boxes. Read-only.
 :class:`ShieldableEnv`
     Everything :class:`~safeshield_env.shield.ShieldWrapper` reads of the env it wraps, and a
-    step that executes exactly the input it was given. The wrapper checks the whole protocol at
-    construction (:func:`missing_members`) and names what is missing.
+    step that executes an :class:`~safeshield_env.robot.command.ExactInput` action exactly.
+    The wrapper checks the whole protocol at construction (:func:`missing_members`) and names
+    what is missing.
 :class:`PlanningEnv`
     What a planner (the HSMM+MPC policy of :mod:`policies`) reads of a drawing env: one
     :class:`PlanningContext`, so planners never reach into the env's config or simulation.
@@ -23,7 +24,7 @@ from __future__ import annotations
 
 from collections.abc import Mapping
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Any, Protocol, runtime_checkable
+from typing import TYPE_CHECKING, Protocol, runtime_checkable
 
 import numpy as np
 
@@ -99,9 +100,11 @@ class MotionSource(Protocol):
 class ShieldableEnv(Protocol):
     """What the shield reads of the (unwrapped) env, and the step it relies on.
 
-    Besides these members, the env's observation is a flat array whose *last* element is the
-    ``shield_active`` slot (0.0 from the env; the wrapper writes 1.0 while a fail-safe stop
-    runs), so that the spaces are the same with and without the shield.
+    The shield passes its decision down as the action: an
+    :class:`~safeshield_env.robot.command.ExactInput`, whose ``input`` (m/s^2) the env's step
+    must execute exactly. On the way up it writes its status into the observation's
+    ``shield_active`` and ``failsafe_steps`` slots, found through the env's ``layout``
+    attribute (a :class:`~safeshield_env.envs.layout.Layout`), if it has one.
 
     Attributes
     ----------
@@ -123,6 +126,9 @@ class ShieldableEnv(Protocol):
         predicts every link with it, so it must be the one the env steps the arm with.
     sensor_config : SensorConfig
         The sensor's noise radius, against which the shield's ``dy`` is checked.
+    workspace : tuple of ndarray
+        The box ``(low, high)`` the commanded EE is kept in (the actions' saturation,
+        :class:`~safeshield_env.robot.command.ActionMap`).
     """
 
     dt: float
@@ -133,6 +139,7 @@ class ShieldableEnv(Protocol):
     robot_config: RobotConfig
     robot_model: RobotModel
     sensor_config: SensorConfig
+    workspace: tuple[np.ndarray, np.ndarray]
 
     def plan_state(self) -> tuple[np.ndarray, np.ndarray]:
         """Commanded EE state ``(x, v)`` now: where the plan to verify starts."""
@@ -142,21 +149,8 @@ class ShieldableEnv(Protocol):
         """The arm's joints now (rad): where the controller starts the next step."""
         ...
 
-    def input_from_action(self, action: Any) -> np.ndarray:
-        """The EE acceleration (m/s^2) that ``step(action)`` would execute (after saturation)."""
-        ...
-
-    def command_input(self, u: np.ndarray) -> None:
-        """Make the next ``step`` execute exactly the input ``u`` (m/s^2), whatever its action."""
-        ...
-
     def ee_ball(self) -> tuple[np.ndarray, float]:
         """The robot ball the EE model uses: centre offset from the commanded EE (m), radius."""
-        ...
-
-    def set_shield_status(self, active: bool, failsafe_steps: int) -> None:
-        """Before each step: whether it runs a fail-safe input (the observation's
-        ``shield_active``) and the fail-safe inputs left after it; ``reset`` clears both."""
         ...
 
 

@@ -10,9 +10,10 @@ import numpy as np
 import pytest
 
 from policies.scripted import RandomPolicy, TrackingController
-from safeshield_env.envs.draw_letter import MOVING_JOINT_SPEED, DrawLetterEnv
+from safeshield_env.envs.draw_letter import DrawLetterEnv
 from safeshield_env.errors import ConfigError
 from safeshield_env.human.sensor import Measurement
+from safeshield_env.robot.command import ExactInput
 from safeshield_env.robot.config import DYNAMIC_TRACKING, RobotConfig
 from safeshield_env.robot.model import RobotModel
 from safeshield_env.robot.tracking import TrackingBoundExceeded, inflated, link_displacement
@@ -21,6 +22,7 @@ from safeshield_env.shield.config import ShieldConfig
 from safeshield_env.shield.plan import fail_safe_stop
 from safeshield_env.shield.verifier import Verifier
 from safeshield_env.sim.arm import TRACKING_POLE, tracking_gains
+from safeshield_env.sim.robot import MOVING_JOINT_SPEED
 from safeshield_env.testing import model_bounds
 from safeshield_env.testing.adversary import STRATEGIES, ChasingHuman
 
@@ -86,8 +88,7 @@ def test_arm_settles_within_the_settle_time():
     _, v = env.plan_state()
     r = env.cfg.robot
     for u in fail_safe_stop(v, r.a_brake, env.dt):
-        env.command_input(u)
-        env.step(u / r.a_max)
+        env.step(ExactInput.of(u, r.a_max))
     settle = r.tracking()[1]
     speeds, flagged = [], False
     for _ in range(int(settle / env.dt) + 3):
@@ -186,8 +187,8 @@ def test_flag_fires_on_motion_after_the_settle_time():
         warnings.simplefilter("always")
         while np.any(env.plan_state()[1]):  # brake to rest, then hold
             v = env.plan_state()[1]
-            env.command_input(-v / max(np.linalg.norm(v) / (r.a_brake * env.dt), 1.0) / env.dt)
-            env.step(np.zeros(3))
+            u = -v / max(np.linalg.norm(v) / (r.a_brake * env.dt), 1.0) / env.dt
+            env.step(ExactInput.of(u, r.a_max))
         flags = [env.step(np.zeros(3))[4]["tracking_bound_exceeded"] for _ in range(3)]
     assert any(flags)
     assert any(issubclass(w.category, TrackingBoundExceeded) for w in caught)

@@ -8,7 +8,7 @@ import pytest
 
 import safeshield_env
 from safeshield_env.envs.layout import SHIELD_ACTIVE
-from safeshield_env.errors import ConfigError
+from safeshield_env.errors import ConfigError, SafeShieldError
 from safeshield_env.rollout import as_policy, run_episodes, summarize
 from safeshield_env.shield import ShieldWrapper, shield_of
 
@@ -86,10 +86,8 @@ def test_moving_robot_brakes_to_rest_when_the_human_comes_close(tmp_path):
     assert speeds[-1] == 0.0  # at rest at the end, exactly
 
 
-@pytest.mark.parametrize(
-    "bad", [[np.nan, 0, 0], [np.inf, 0, 0], [1e9, 0, 0], [0.0, 2.0, 0.0], [1, 2]]
-)
-def test_bad_proposals_get_the_failsafe_and_never_raise(tmp_path, bad):
+@pytest.mark.parametrize("bad", [[np.nan, 0, 0], [np.inf, 0, 0], [1e9, 0, 0], [0.0, 2.0, 0.0]])
+def test_bad_values_get_the_failsafe_and_never_raise(tmp_path, bad):
     env = _shielded(human_motion=_static_human(tmp_path, [3.0, 3.0, 0.0]))
     env.reset(seed=0)
     for _ in range(5):
@@ -98,6 +96,21 @@ def test_bad_proposals_get_the_failsafe_and_never_raise(tmp_path, bad):
     _, _, _, _, info = env.step(np.array(bad, dtype=float))
     assert info["shield"]["intervened"] and info["shield"]["reason"] == "invalid_input"
     assert np.linalg.norm(env.unwrapped.plan_state()[1]) < v0  # braking, not the bad input
+
+
+@pytest.mark.parametrize("bad", [np.zeros(7), [1, 2], "abc", [[1, 2, 3]] * 2])
+def test_a_wrong_shaped_action_raises_as_without_the_shield(tmp_path, bad):
+    # a programming error is an error with the shield too, not a silent stop
+    motion = _static_human(tmp_path, [3.0, 3.0, 0.0])
+    raised = []
+    plain = gym.make(safeshield_env.ENV_ID, human_motion=motion)
+    for env in (_shielded(human_motion=motion), plain):
+        env.reset(seed=0)
+        with pytest.raises(SafeShieldError) as err:
+            env.step(bad)
+        raised.append(str(err.value))
+        env.close()
+    assert raised[0] == raised[1]
 
 
 def test_intervention_penalty_is_subtracted(tmp_path):

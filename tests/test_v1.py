@@ -125,7 +125,7 @@ def test_v1_slots_hold_the_state(tmp_path):
     age = V1.field(obs, "measurement_age")[0]
     assert age == pytest.approx(base.time - base.measurement.stamp, abs=1e-6) and age >= 0.05 - 1e-9
     # the verified proposal's stop is in store: braking from |v| at a_brake takes these steps
-    assert V1.field(obs, "failsafe_steps")[0] == len(shield_of(env)._failsafe) > 0
+    assert V1.field(obs, "failsafe_steps")[0] == shield_of(env).shield.failsafe_left > 0
     env.close()
 
 
@@ -235,8 +235,8 @@ def test_goal_dict_observation_and_vectorised_compute_reward():
 def test_goal_observation_needs_a_goal_task():
     with pytest.raises(ConfigError, match="goal_observation"):
         gym.make(DRAW_LETTER_V1_ID, human_motion=None, goal_observation=True)
-    with pytest.raises(ConfigError, match="task_kind"):
-        gym.make(safeshield_env.ENV_ID, task_kind="reach")
+    with pytest.raises(ConfigError, match="task"):
+        gym.make(safeshield_env.ENV_ID, task="reach")
 
 
 @pytest.mark.parametrize("env_id", [REACH_V1_ID, REACH_SHIELDED_V1_ID])
@@ -520,8 +520,8 @@ def test_shielded_compute_reward_subtracts_the_intervention_penalty_per_second()
 def test_hsmm_mpc_passes_the_v1_drawing_test(condition):
     """The nominal policy, as ``safeshield reproduce`` builds it (seed 2: 123 interventions on C
     under the shield), meets v1's success, drawing test included."""
-    from policies.experiments.reproduce import REPLANNING, _placement, load_experiment
     from policies.hsmm_mpc import HSMMMPCPolicy
+    from policies.jobs.experiments.reproduce import REPLANNING, _placement, load_experiment
     from policies.models import load_policy_config
 
     cfg = load_experiment()

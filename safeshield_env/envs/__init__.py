@@ -1,12 +1,23 @@
-"""The environments: :class:`DrawLetterEnv` (:mod:`safeshield_env.envs.draw_letter`), its typed
-config (:mod:`safeshield_env.envs.config`) and the one definition of its observation layout
-(:mod:`safeshield_env.envs.layout`).
+"""The environments: the core env composed of a robot, the people and a task
+(:class:`SafeShieldEnv`, :mod:`safeshield_env.envs.core`), the two tasks' envs
+(:class:`DrawLetterEnv`, :class:`ReachEnv`), their typed config
+(:mod:`safeshield_env.envs.config`), the one definition of the observation layout
+(:mod:`safeshield_env.envs.layout`) and the assembly of every id (:mod:`safeshield_env.envs.make`).
 
-Importing this package imports the env class (and so PyBullet, through ``safeshield_env.sim``);
+Importing this package imports the env classes (and so PyBullet, through ``safeshield_env.sim``);
 ``import safeshield_env`` alone registers the Gymnasium ids without it.
 """
 
 from safeshield_env.envs.config import EnvConfig, make_config
+from safeshield_env.envs.core import SafeShieldEnv
 from safeshield_env.envs.draw_letter import DrawLetterEnv
+from safeshield_env.envs.reach import GoalConditionedEnv, ReachEnv
 
-__all__ = ["DrawLetterEnv", "EnvConfig", "make_config"]
+__all__ = [
+    "DrawLetterEnv",
+    "EnvConfig",
+    "GoalConditionedEnv",
+    "ReachEnv",
+    "SafeShieldEnv",
+    "make_config",
+]

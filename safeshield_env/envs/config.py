@@ -16,7 +16,7 @@ from safeshield_env.task.reach import ReachConfig
 
 #: Env API versions: 0 the ``-v0`` ids (unchanged), 1 the ``-v1`` ids.
 VERSIONS = (0, 1)
-#: The tasks (``task_kind``).
+#: The tasks (``task``).
 TASK_KINDS = ("draw_letter", "reach")
 #: Episode length (s) of a v1 env when ``max_episode_time`` is not given: 600 steps at 60 Hz.
 V1_EPISODE_TIME = 10.0
@@ -101,8 +101,10 @@ class EnvConfig:
         Cleaning of recorded (Vicon, BVH) motions: glitch rejection and zero-phase low-pass
         (:mod:`safeshield_env.human.loaders.cleaning`). ``true``: the defaults;
         ``null``/``false``: as recorded. DeepMimic clips and ``.npz`` files are never changed.
-    robot, sensor, task, reward
+    robot, sensor, reward
         Sub-configurations.
+    drawing : LetterTaskConfig
+        Where and how the letters are drawn (plane, size, speed, demonstration noise).
     observe_human : bool
         Whether the observation holds the human's measurement (slots ``6:24``; default true).
         False: those slots are zeros, as without a human, while the human is still there, is
@@ -117,7 +119,7 @@ class EnvConfig:
         Env API: 0 (the ``-v0`` ids, unchanged: 32-slot observation, only ``draw_letter``) or
         1 (the ``-v1`` ids: the Markov observation of :data:`~safeshield_env.envs.layout.V1`,
         the drawing test in ``DrawLetter``'s success, episodes of ``max_episode_time``).
-    task_kind : {"draw_letter", "reach"}
+    task : {"draw_letter", "reach"}
         The task (:mod:`safeshield_env.task`); ``reach`` needs version 1.
     reach : ReachConfig
         Parameters of the ``reach`` task.
@@ -161,7 +163,7 @@ class EnvConfig:
     human_filter: HumanFilterConfig | bool | None = field(default_factory=HumanFilterConfig)
     robot: RobotConfig = field(default_factory=RobotConfig)
     sensor: SensorConfig = field(default_factory=SensorConfig)
-    task: LetterTaskConfig = field(default_factory=LetterTaskConfig)
+    drawing: LetterTaskConfig = field(default_factory=LetterTaskConfig)
     reward: RewardConfig = field(default_factory=RewardConfig)
     observe_human: bool = True
     terminate_on_collision: bool | None = None
@@ -169,7 +171,7 @@ class EnvConfig:
     demo_seed: int = 0
     demos: str | None = None
     version: int = 0
-    task_kind: str = "draw_letter"
+    task: str = "draw_letter"
     reach: ReachConfig = field(default_factory=ReachConfig)
     goal_observation: bool = False
     max_episode_time: float | None = None
@@ -181,44 +183,40 @@ class EnvConfig:
         if isinstance(self.human_filter, bool):  # true: the defaults, false: off
             on = HumanFilterConfig() if self.human_filter else None
             object.__setattr__(self, "human_filter", on)
-        require(
-            self.control_rate_hz > 0, "control_rate_hz", f"must be > 0, got {self.control_rate_hz}"
-        )
-        require(
-            self.success_tolerance > 0,
-            "success_tolerance",
-            f"must be > 0, got {self.success_tolerance}",
-        )
-        require(
-            self.version in VERSIONS, "version", f"must be one of {VERSIONS}, got {self.version}"
-        )
-        require(
-            self.task_kind in TASK_KINDS,
-            "task_kind",
-            f"must be one of {TASK_KINDS}, got {self.task_kind!r}",
-        )
-        require(
-            self.version == 1 or self.task_kind == "draw_letter",
-            "task_kind",
-            f"{self.task_kind!r} needs version 1 (the -v1 ids)",
-        )
-        require(
-            not self.goal_observation or self.task_kind == "reach",
-            "goal_observation",
-            f"needs a goal-conditioned task (reach), not {self.task_kind!r}",
-        )
-        require(
-            self.max_episode_time is None or self.max_episode_time > 0,
-            "max_episode_time",
-            f"must be > 0, got {self.max_episode_time}",
-        )
-        require(
-            self.drawing_tolerance > 0,
-            "drawing_tolerance",
-            f"must be > 0, got {self.drawing_tolerance}",
-        )
+        for ok, name, why in self._rules():
+            require(ok, name, why)
         if self.terminate_on_collision is None:
             object.__setattr__(self, "terminate_on_collision", self.version == 0)
+
+    def _rules(self) -> list[tuple[bool, str, str]]:
+        """(holds, field, message) of every check."""
+        t, rate = self.max_episode_time, self.control_rate_hz
+        return [
+            (rate > 0, "control_rate_hz", f"must be > 0, got {rate}"),
+            (
+                self.success_tolerance > 0,
+                "success_tolerance",
+                f"must be > 0, got {self.success_tolerance}",
+            ),
+            (self.version in VERSIONS, "version", f"must be one of {VERSIONS}, got {self.version}"),
+            (self.task in TASK_KINDS, "task", f"must be one of {TASK_KINDS}, got {self.task!r}"),
+            (
+                self.version == 1 or self.task == "draw_letter",
+                "task",
+                f"{self.task!r} needs version 1 (the -v1 ids)",
+            ),
+            (
+                not self.goal_observation or self.task == "reach",
+                "goal_observation",
+                f"needs a goal-conditioned task (reach), not {self.task!r}",
+            ),
+            (t is None or t > 0, "max_episode_time", f"must be > 0, got {t}"),
+            (
+                self.drawing_tolerance > 0,
+                "drawing_tolerance",
+                f"must be > 0, got {self.drawing_tolerance}",
+            ),
+        ]
 
     @property
     def episode_time(self) -> float | None:
@@ -235,8 +233,8 @@ class EnvConfig:
     def make_demos(self) -> Demos:
         """The task's demonstrations (generated, or from :attr:`demos`) at the control period:
         what the env tracks and what the nominal policy is fitted on."""
-        task = dataclasses.replace(self.task, dt=self.dt)
-        return make_demos(self.letter, task, source=self.demos, seed=self.demo_seed)
+        drawing = dataclasses.replace(self.drawing, dt=self.dt)
+        return make_demos(self.letter, drawing, source=self.demos, seed=self.demo_seed)
 
 
 def make_config(config: str | None = None, **overrides: Any) -> EnvConfig:

@@ -86,6 +86,8 @@ class Layout:
         return obs[..., self.slices[name]]
 
 
+#: Bound of every observation slot.
+OBS_BOUND = 1e3
 #: Layout of the ``-v0`` ids.
 V0 = Layout(FIELDS)
 #: Layout of the ``-v1`` ids (``V0`` as a prefix).

@@ -6,6 +6,8 @@ Every shielded id (``SafeShield/DrawLetterShielded-v0``, ``...-v1``,
 
     ShieldWrapper(TimeLimit(OrderEnforcing(PassiveEnvChecker(DrawLetterEnv))))
 
+(or ``ReachEnv``)
+
 (``TimeLimit`` only where the id or ``max_episode_steps`` asks for one). The shield is the
 outermost wrapper, so ``isinstance(env, ShieldWrapper)`` tells a shielded env and the shield
 sees every truncation. :func:`make_env` is ``gym.make`` of the matching id, nothing else.
@@ -22,7 +24,11 @@ from typing import Any
 import gymnasium as gym
 
 from safeshield_env import ENV_ID, SHIELDED_IDS
-from safeshield_env.envs.draw_letter import DrawLetterEnv, make_task_env
+from safeshield_env.contracts import MotionSource
+from safeshield_env.envs.config import make_config
+from safeshield_env.envs.core import SafeShieldEnv
+from safeshield_env.envs.draw_letter import DrawLetterEnv
+from safeshield_env.envs.reach import GoalConditionedEnv, ReachEnv
 from safeshield_env.errors import ConfigError
 from safeshield_env.shield.wrapper import ShieldWrapper
 
@@ -105,7 +111,24 @@ def _gym_make(env_id: str, **kwargs: Any) -> gym.Env:
         return gym.make(env_id, **kwargs)
 
 
-def make_base(shield: Mapping[str, Any] | bool | None = None, **env_kwargs: Any) -> DrawLetterEnv:
+def make_task_env(
+    render_mode: str | None = None,
+    config: str | None = None,
+    motion: MotionSource | None = None,
+    **overrides: Any,
+) -> SafeShieldEnv:
+    """The env of the config's task: :class:`DrawLetterEnv`, :class:`ReachEnv`, or
+    :class:`GoalConditionedEnv` with ``goal_observation`` (the entry point of the v1 ids;
+    arguments as theirs)."""
+    cfg = make_config(config, **dict(overrides))
+    if cfg.task == "reach":
+        cls = GoalConditionedEnv if cfg.goal_observation else ReachEnv
+    else:
+        cls = DrawLetterEnv
+    return cls(render_mode=render_mode, config=config, motion=motion, **overrides)
+
+
+def make_base(shield: Mapping[str, Any] | bool | None = None, **env_kwargs: Any) -> SafeShieldEnv:
     """The entry point of the shielded ids: ``make_task_env(**env_kwargs)``; ``shield`` (the
     wrapper's options) stays in the spec's kwargs, where :func:`apply_shield` reads it."""
     if shield is False:

@@ -8,9 +8,11 @@ follows it through the task-space controller.
 from __future__ import annotations
 
 import math
+from typing import Any
 
 import numpy as np
 
+from safeshield_env.errors import SafeShieldError
 from safeshield_env.jit import jit
 
 
@@ -134,3 +136,70 @@ class DoubleIntegrator:
         self.x, self.v = self.at(u, self.dt)
         if float(self.v @ self.v) < REST_SPEED * REST_SPEED:
             self.v = np.zeros(3)
+
+
+class ActionMap:
+    """How an action becomes the EE input (m/s^2): scaled by ``a_max``, then saturated
+    (:func:`saturate`) from the commanded state. The env executes with it and a shield
+    verifies with it, so both compute the same input from the same state and action.
+
+    Parameters
+    ----------
+    dt : float
+        Control period (s).
+    a_max, v_max : float
+        The robot's acceleration (action 1.0) and speed limits.
+    workspace : tuple of ndarray
+        The box ``(low, high)`` the commanded EE is kept in.
+    """
+
+    def __init__(
+        self, dt: float, a_max: float, v_max: float, workspace: tuple[np.ndarray, np.ndarray]
+    ):
+        self.dt, self.a_max, self.v_max = float(dt), float(a_max), float(v_max)
+        self.workspace = workspace
+
+    def input(self, x: np.ndarray, v: np.ndarray, action: Any) -> np.ndarray:
+        """The input that ``action`` applies from the commanded state ``(x, v)``. Raises
+        :class:`~safeshield_env.errors.SafeShieldError` naming the action if it is not three
+        finite numbers."""
+        a = check_action(action, finite=True)
+        return saturate(x, v, a * self.a_max, self.dt, self.a_max, self.v_max, self.workspace)
+
+
+def check_action(action: Any, finite: bool) -> np.ndarray:
+    """``action`` as a float array of shape (3,); raises
+    :class:`~safeshield_env.errors.SafeShieldError` naming it if it is not three numbers (or,
+    with ``finite``, not three finite numbers)."""
+    try:
+        a = np.asarray(action, dtype=float).reshape(-1)
+    except (TypeError, ValueError):
+        raise SafeShieldError(f"action must be 3 numbers, got {action!r}") from None
+    if a.shape != (3,):
+        raise SafeShieldError(f"action must have shape (3,), got shape {np.shape(action)}")
+    if finite and not np.isfinite(a).all():
+        raise SafeShieldError(f"action must be finite, got {a.tolist()}")
+    return a
+
+
+class ExactInput(np.ndarray):
+    """An action that carries the exact EE input a shield verified (m/s^2).
+
+    Its array value is ``input / a_max``, the normalised action that the wrappers and checkers
+    between the shield and the env see; the env executes :attr:`input` itself, bit for bit as
+    verified (``(u / a_max) * a_max`` is not always ``u`` in floating point). Any array derived
+    from it (a slice, an arithmetic result) is a plain action again: its ``input`` is None.
+    """
+
+    input: np.ndarray | None
+
+    @classmethod
+    def of(cls, u: np.ndarray, a_max: float) -> ExactInput:
+        """The action executing exactly the input ``u`` of a robot with limit ``a_max``."""
+        u = np.array(u, dtype=float).reshape(3)
+        out = (u / a_max).view(cls)
+        out.input = u
+        return out
+
+    def __array_finalize__(self, obj: Any) -> None:
+        self.input = None

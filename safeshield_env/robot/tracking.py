@@ -118,7 +118,8 @@ class TrackingMonitor:
         self.step_joint_error = 0.0
         #: Physics steps on which a check failed since :meth:`reset`.
         self.violations = 0
-        self._violations_before = 0
+        #: Whether a check failed in the current control step.
+        self.step_exceeded = False
         self._rest_for = np.inf
         #: The arm's largest joint speed (rad/s) at the last :meth:`check`.
         self.speed = 0.0
@@ -127,18 +128,14 @@ class TrackingMonitor:
     def reset(self) -> None:
         """A new episode (the arm placed at rest on its path)."""
         self.max_error = self.step_error = self.step_joint_error = 0.0
-        self.violations = self._violations_before = 0
+        self.violations = 0
+        self.step_exceeded = False
         self._rest_for = np.inf
 
     def begin_step(self) -> None:
         """A new control step: :attr:`step_error` and :attr:`step_exceeded` restart."""
         self.step_error = self.step_joint_error = 0.0
-        self._violations_before = self.violations
-
-    @property
-    def step_exceeded(self) -> bool:
-        """Whether a check failed in the current control step."""
-        return self.violations > self._violations_before
+        self.step_exceeded = False
 
     def check(self, q_ref: np.ndarray, q: np.ndarray, qdot: np.ndarray, rest: bool, h: float):
         """One physics step of length ``h``: the arm at ``q``, ``qdot`` against the path point
@@ -157,6 +154,7 @@ class TrackingMonitor:
             ok = ok and self.speed <= self.still_speed
         if not ok:
             self.violations += 1
+            self.step_exceeded = True
         return ok
 
 

@@ -329,7 +329,7 @@ class Verifier:
             if self.robot is None:
                 qa = self._q_none
             else:
-                qa = _f64(q).reshape(self.robot.dof)
+                qa = _f64(q).reshape(len(self._q_none))
         except (TypeError, ValueError, AttributeError):
             return Verdict(False, _EMPTY, -math.inf, "invalid_input")
         if measurement is None:

@@ -1,17 +1,14 @@
-"""``ShieldWrapper``: executes only verified inputs (paper Sec. II, Alg. 1).
+"""``ShieldWrapper``: the :class:`~safeshield_env.shield.shield.Shield` as a Gymnasium wrapper.
 
-Each step, the proposal (the policy's action) is verified together with the fail-safe stop that
-would follow it (:class:`~safeshield_env.shield.verifier.Verifier`). Verified: the proposal is
-executed and the plan's stop becomes the current fail-safe. Not verified (a collision with the
-reachable occupancy, a NaN/inf or out-of-bounds proposal, an unknown human): the next input of
-the fail-safe verified earlier is executed; once it is used up the robot is at rest and holds
-still. So no input is executed without prior verification.
+It changes what goes down and what comes up, nothing else: the policy's action goes to the
+shield, the shield's decision goes down as the action (an
+:class:`~safeshield_env.robot.command.ExactInput`, executed bit for bit as verified), and the
+shield's status comes up in the observation's ``shield_active`` / ``failsafe_steps`` slots
+and in ``info["shield"]``.
 """
 
 from __future__ import annotations
 
-import dataclasses
-import time
 from typing import Any
 
 import gymnasium as gym
@@ -19,13 +16,8 @@ import numpy as np
 
 from safeshield_env.contracts import ShieldableEnv, missing_members
 from safeshield_env.errors import ConfigError, SafeShieldError
-from safeshield_env.human.motion import person_prefixes
-from safeshield_env.shield.config import ShieldConfig
-from safeshield_env.shield.human_check import check_human
-from safeshield_env.shield.verifier import Verifier
-
-#: Slack on the action bounds [-1, 1] before a proposal counts as invalid (float rounding).
-ACTION_TOL = 1e-6
+from safeshield_env.robot.command import check_action
+from safeshield_env.shield.shield import Check, Decision, PlanState, Shield
 
 
 class ShieldWrapper(gym.Wrapper, gym.utils.RecordConstructorArgs):
@@ -70,8 +62,8 @@ class ShieldWrapper(gym.Wrapper, gym.utils.RecordConstructorArgs):
     episode (terminated or truncated, the env's own time limit and a ``TimeLimit`` inside the
     shield alike) adds ``episode`` with the totals. ``info["cost_intervention"]`` is 1.0 on a
     substituted step. The env's observation carries ``shield_active`` and, in v1,
-    ``failsafe_steps`` (the fail-safe inputs left after this step), set through the env's
-    ``set_shield_status``.
+    ``failsafe_steps`` (the fail-safe inputs left after this step), written by this wrapper
+    on the way up (the env writes 0 there).
 
     Under ``robot.control: dynamic`` the verification inflates every link capsule (and the EE
     ball) by what ``robot.tracking_bound`` lets the link move, and checks the rest pose after
@@ -104,61 +96,43 @@ class ShieldWrapper(gym.Wrapper, gym.utils.RecordConstructorArgs):
             )
         if not intervention_penalty >= 0:
             raise ConfigError(f"intervention_penalty: must be >= 0, got {intervention_penalty}")
-        overrides: dict[str, Any] = {}
-        if model is not None:
-            overrides["model"] = model
-        if ee_radius is not None:
-            overrides["ee_radius"] = float(ee_radius)
-        if base.motion is not None:
-            # Every person of the scene is protected (person 0 unprefixed, then p1/, ...).
-            overrides["people"] = person_prefixes(base.motion.names)
-        cfg = _load_config(config, overrides)
-        self.ball_offset, ball_radius = base.ee_ball()
-        if ee_radius is None and cfg.ee_radius < ball_radius:
-            cfg = _load_config(cfg, {"ee_radius": ball_radius})
-        self.shield_config = cfg
-        check_human(cfg, base.motion)
-        noise = base.sensor_config.pos_noise
-        if self.shield_config.dy < noise:
-            raise ConfigError(
-                f"shield.dy ({self.shield_config.dy} m) must be >= the sensor's pos_noise "
-                f"({noise} m), or the reachable set is not sound"
-            )
-        r = base.robot_config
-        # The arm's tracking error under dynamic control (0 for kinematic): every link capsule
-        # inflated by it, and the settle interval after every stop.
-        bound, settle = r.tracking()
-        # The env clips per axis to a_max; the verifier bounds the Euclidean norm.
-        self.verifier = Verifier(
-            self.shield_config,
-            base.dt,
-            r.a_brake,
-            a_max=float(np.sqrt(3.0)) * r.a_max,
-            robot=base.robot_model,
-            tracking_bound=bound,
-            settle_time=settle,
-        )
-        self.verifier.warmup()
+        #: The shield itself (plain Python: usable without this wrapper).
+        self.shield = Shield.for_env(base, config, model=model, ee_radius=ee_radius)
+        self.shield_config = self.shield.config
+        self.verifier = self.shield.verifier
         self.intervention_penalty = float(intervention_penalty)
         self.verify_times_ns: list[int] = []
-        self._failsafe = np.zeros((0, 3))
-        self._next = 0
-        self.interventions = 0
+        self._find_slots(env)
         self.stops = 0
         self.steps = 0
-        # The last verdict, keyed on (state epoch, action): a planner's would_verify and the
+        # The last check, keyed on (state epoch, action): a planner's would_verify and the
         # step that follows it with the same action share one verification.
         self._epoch = 0
-        self._memo: tuple[tuple[int, bytes], tuple, int] | None = None
+        self._memo: tuple[tuple[int, bytes], Check] | None = None
+
+    def _find_slots(self, env: gym.Env) -> None:
+        """The observation's slots of the shield's status (an env without a layout has none)."""
+        layout = getattr(env.unwrapped, "layout", None)
+        slots = {} if layout is None else layout.slices
+        self._active_slot = slots.get("shield_active")
+        self._failsafe_slot = slots.get("failsafe_steps")
+        space = env.observation_space
+        flat_space = space["observation"] if isinstance(space, gym.spaces.Dict) else space
+        self._failsafe_high = (
+            float(flat_space.high[self._failsafe_slot][0]) if self._failsafe_slot else 0.0
+        )
+
+    @property
+    def interventions(self) -> int:
+        """Proposals replaced so far this episode."""
+        return self.shield.interventions
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         obs, info = self.env.reset(seed=seed, options=options)
-        # At reset the robot is at rest: "hold still" is the (trivially verified) fail-safe.
-        self._failsafe = np.zeros((0, 3))
-        self._next = 0
-        self.interventions = self.stops = self.steps = 0
+        self.shield.reset()
+        self.stops = self.steps = 0
         self._epoch += 1  # a new state: no earlier verdict applies
-        info["shield"] = self._shield_info(True, False, "verified", np.zeros(3), np.zeros(3))
+        info["shield"] = self._shield_info(info, None, np.zeros(3))
         return obs, info
 
     def would_verify(self, action: Any) -> bool:
@@ -167,77 +141,39 @@ class ShieldWrapper(gym.Wrapper, gym.utils.RecordConstructorArgs):
         planners that ask the shield before they propose (:mod:`policies.replanning`). The
         verdict of the last call is kept until the state changes, so a :meth:`step` with the
         same action (bit for bit) does not verify it again."""
-        return self._verify(action, record=False)[0]
+        return self._check(action).verified
 
-    def _verify(
-        self, action: Any, record: bool = True
-    ) -> tuple[bool, str, np.ndarray | None, np.ndarray]:
-        """(verified, reason, proposal input or None, stop inputs after it)."""
+    def _state(self) -> PlanState:
         base = self.env.unwrapped
-        try:
-            a = np.asarray(action, dtype=float).reshape(-1)
-            bad = a.shape != (3,) or not (np.abs(a) <= 1.0 + ACTION_TOL).all()
-            u = None if bad else base.input_from_action(a)
-        except (SafeShieldError, TypeError, ValueError):
-            u = None
-        if u is None:  # NaN/inf (comparisons are False), out of bounds, wrong shape
-            return False, "invalid_input", None, np.zeros((0, 3))
         x, v = base.plan_state()
-        if self.shield_config.robot_model == "ee":
-            x = x + self.ball_offset  # the ball translates with the EE (fixed orientation)
-        if not base.human_present:  # no human in the scene: nothing to protect
-            return True, "verified", u, self.verifier.plan_inputs(x, v, u)[1:]
-        key = (self._epoch, a.tobytes())
-        if self._memo is not None and self._memo[0] == key:
-            result, dt_ns = self._memo[1], self._memo[2]
-        else:
-            t0 = time.perf_counter_ns()
-            verdict = self.verifier.verify(
-                x, v, u, base.measurement, base.time, q=base.joint_positions()
-            )
-            dt_ns = time.perf_counter_ns() - t0
-            result = (verdict.verified, verdict.reason, u, verdict.stop_inputs)
-            self._memo = (key, result, dt_ns)
-        if record:  # the step's own check (timed once, when it was computed)
-            self.verify_times_ns.append(dt_ns)
-        return result
+        return PlanState(x, v, base.joint_positions(), base.time)
+
+    def _check(self, action: Any) -> Check:
+        # a wrong shape raises here, as in the env (NaN or out of range is a verdict)
+        key = (self._epoch, check_action(action, finite=False).tobytes())
+        if self._memo is None or self._memo[0] != key:
+            check = self.shield.check(self._state(), self.env.unwrapped.measurement, action)
+            self._memo = (key, check)
+        return self._memo[1]
 
     def step(self, action):
         base = self.env.unwrapped
-        a_max = base.robot_config.a_max
-        verified, reason, u, stop = self._verify(action)
-        moving_before = bool(np.count_nonzero(base.plan_state()[1]))
-        if verified:
-            self._failsafe, self._next = stop, 0
-            executed = u
-        else:
-            self.interventions += 1
-            if self._next < len(self._failsafe):
-                executed = self._failsafe[self._next]
-                self._next += 1
-            else:
-                executed = np.zeros(3)  # the fail-safe is used up: at rest, hold still
-        # A copy: the caller may reuse its action buffer, which must not rewrite the log.
-        proposed = (
-            np.array(action, dtype=np.float32).reshape(-1)
-            if u is not None
-            else (np.full(3, np.nan, np.float32))
-        )
-        # The env executes exactly the verified input; the action passed along the wrapper chain
-        # is its normalised value, for the wrappers and checkers in between.
-        base.command_input(executed)
-        base.set_shield_status(not verified, len(self._failsafe) - self._next)
-        obs, reward, terminated, truncated, info = self.env.step(executed / a_max)
+        check = self._check(action)
+        state = self._state()
+        decision = self.shield.step(state, base.measurement, action, check)
+        if check.input is not None and self.shield.people_present:
+            self.verify_times_ns.append(check.time_ns)
+        obs, reward, terminated, truncated, info = self.env.step(decision.action)
+        self._mark(obs, decision)
         self._epoch += 1  # the state moved on: the last verdict no longer applies
         self.steps += 1
-        if not verified and moving_before and not np.count_nonzero(base.plan_state()[1]):
+        moving_before = bool(np.count_nonzero(state.v))
+        if not decision.verified and moving_before and not np.count_nonzero(base.plan_state()[1]):
             self.stops += 1
-        if not verified:
+        if not decision.verified:
             reward = float(reward) - base.dt * self.intervention_penalty
-        info["cost_intervention"] = 0.0 if verified else 1.0
-        info["shield"] = self._shield_info(
-            verified, not verified, reason, proposed, (executed / a_max).astype(np.float32)
-        )
+        info["cost_intervention"] = 0.0 if decision.verified else 1.0
+        info["shield"] = self._shield_info(info, decision, action)
         if terminated or truncated:
             info["shield"]["episode"] = {
                 "steps": self.steps,
@@ -245,6 +181,15 @@ class ShieldWrapper(gym.Wrapper, gym.utils.RecordConstructorArgs):
                 "stops": self.stops,
             }
         return obs, float(reward), terminated, truncated, info
+
+    def _mark(self, obs: Any, decision: Decision) -> None:
+        """The shield's status into the observation's slots (in place): ``shield_active``
+        (this step ran a fail-safe input), ``failsafe_steps`` (fail-safe inputs left)."""
+        flat = obs["observation"] if isinstance(obs, dict) else obs
+        if self._active_slot is not None:
+            flat[self._active_slot] = 0.0 if decision.verified else 1.0
+        if self._failsafe_slot is not None:
+            flat[self._failsafe_slot] = min(float(decision.failsafe_left), self._failsafe_high)
 
     def compute_reward(self, achieved_goal: Any, desired_goal: Any, info: Any) -> np.ndarray:
         """The env's goal reward (goal-conditioned envs, for HER) minus this wrapper's
@@ -262,15 +207,23 @@ class ShieldWrapper(gym.Wrapper, gym.utils.RecordConstructorArgs):
             reward = reward - base.dt * self.intervention_penalty * cost
         return reward
 
-    def _shield_info(self, verified, intervened, reason, proposed, executed) -> dict:
-        # the arm vs the verified joint path (m, this step; control: dynamic); an env
-        # without a tracking monitor executes its path exactly
-        mon = getattr(self.env.unwrapped, "tracking", None)
+    def _shield_info(self, info: dict, decision: Decision | None, action: Any) -> dict:
+        """``info["shield"]``: the decision (None at reset: verified, nothing executed)."""
+        if decision is None:
+            verified, reason, executed, proposed = True, "verified", np.zeros(3), np.zeros(3)
+        else:
+            verified, reason = decision.verified, decision.reason
+            executed = decision.input / self.shield.a_max
+            # A copy: the caller may reuse its action buffer, which must not rewrite the log.
+            valid = decision.check.input is not None
+            proposed = np.array(action, np.float32).reshape(-1) if valid else np.full(3, np.nan)
         return {
-            "tracking_error": float(mon.step_error) if mon is not None else 0.0,
-            "tracking_bound_exceeded": bool(mon.step_exceeded) if mon is not None else False,
+            # the arm vs the verified joint path (m, this step; control: dynamic), from the
+            # env's info (an env that reports none executes its path exactly)
+            "tracking_error": float(info.get("link_tracking_error", 0.0)),
+            "tracking_bound_exceeded": bool(info.get("tracking_bound_exceeded", False)),
             "verified": bool(verified),
-            "intervened": bool(intervened),
+            "intervened": not verified,
             "interventions": int(self.interventions),
             "stops": int(self.stops),
             "reason": str(reason),
@@ -289,11 +242,3 @@ def shield_of(env: Any) -> ShieldWrapper | None:
         e = getattr(e, "env", None)
     return None
 
-
-def _load_config(config: Any, overrides: dict[str, Any]) -> ShieldConfig:
-    """A ShieldConfig from a name/path, a ShieldConfig, or a dict of overrides of ``default``."""
-    if isinstance(config, ShieldConfig):
-        return dataclasses.replace(config, **overrides) if overrides else config
-    if isinstance(config, dict):
-        return ShieldConfig.load("default", **{**config, **overrides})
-    return ShieldConfig.load(config, **overrides)

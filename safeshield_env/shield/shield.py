@@ -1,0 +1,262 @@
+"""The shield as a plain object (sara-shield's ``SafetyShield``): it owns the fail-safe state and
+answers, for a proposal, "verified, execute it" or "here is the input to execute instead".
+
+Each step, the proposal is verified together with the fail-safe stop that would follow it
+(:class:`~safeshield_env.shield.verifier.Verifier`). Verified: the proposal is executed and
+the plan's stop becomes the current fail-safe. Not verified (a collision with the reachable
+occupancy, a NaN/inf or out-of-range proposal, an unknown human): the next input of the
+fail-safe verified earlier is executed; once it is used up the robot is at rest and holds
+still. So no input is executed without prior verification (paper Sec. II, Alg. 1).
+
+No simulator is needed: :class:`Shield` takes the robot's plan state and the people's latest
+measurement and returns a :class:`Decision`. :class:`~safeshield_env.shield.ShieldWrapper`
+adapts it to Gymnasium; a planner or a real robot's loop can use it directly.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import time
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from safeshield_env.contracts import ShieldableEnv
+from safeshield_env.errors import ConfigError
+from safeshield_env.human.motion import person_prefixes
+from safeshield_env.human.sensor import Measurement
+from safeshield_env.robot.command import ActionMap, ExactInput, check_action
+from safeshield_env.robot.config import RobotConfig
+from safeshield_env.robot.model import RobotModel
+from safeshield_env.shield.config import ShieldConfig
+from safeshield_env.shield.human_check import check_human
+from safeshield_env.shield.verifier import Verifier
+
+#: Slack on the action bounds [-1, 1] before a proposal counts as invalid (float rounding).
+ACTION_TOL = 1e-6
+_NO_STOP = np.zeros((0, 3))
+_NO_STOP.flags.writeable = False
+
+
+@dataclass(frozen=True)
+class PlanState:
+    """The robot where the next plan starts.
+
+    Attributes
+    ----------
+    x, v : ndarray, shape (3,)
+        Commanded EE position (m) and velocity (m/s).
+    q : ndarray or None
+        Joint angles (rad) where the controller starts (``robot_model: links``).
+    time : float
+        Clock (s) of the measurements' stamps.
+    """
+
+    x: np.ndarray
+    v: np.ndarray
+    q: np.ndarray | None
+    time: float
+
+
+@dataclass(frozen=True)
+class Check:
+    """A proposal's verdict at one state (:meth:`Shield.check`); nothing is executed.
+
+    ``input`` is the proposal's EE input (m/s^2; None for an invalid proposal), ``stop`` the
+    fail-safe stop after it, ``time_ns`` the verification's wall time.
+    """
+
+    verified: bool
+    reason: str
+    input: np.ndarray | None
+    stop: np.ndarray
+    time_ns: int = 0
+
+
+@dataclass(frozen=True)
+class Decision:
+    """What to execute this step (:meth:`Shield.step`).
+
+    Attributes
+    ----------
+    action : ExactInput
+        The action to pass to the env: its value is ``input / a_max``, and an env that honours
+        :class:`~safeshield_env.robot.command.ExactInput` executes ``input`` bit for bit.
+    input : ndarray, shape (3,)
+        The EE input (m/s^2): the proposal's when verified, else the fail-safe's next (zero
+        once it is used up: at rest, hold still).
+    verified, reason
+        The proposal's verdict (``reason`` one of
+        :data:`~safeshield_env.shield.verifier.REASONS`).
+    failsafe_left : int
+        Fail-safe inputs left after this step.
+    check : Check
+        The verification behind it.
+    """
+
+    action: ExactInput
+    input: np.ndarray
+    verified: bool
+    reason: str
+    failsafe_left: int
+    check: Check
+
+
+class Shield:
+    """Verifies proposals and keeps the fail-safe stop (no simulator in it).
+
+    Parameters
+    ----------
+    config : ShieldConfig
+        The human models, protected parts and robot model.
+    dt : float
+        Control period (s).
+    robot : RobotConfig
+        The robot's limits (``a_max``, ``v_max``, ``a_brake``) and tracking figures.
+    robot_model : RobotModel
+        Kinematics and controller (``robot_model: links`` predicts every link with it).
+    workspace : tuple of ndarray
+        The box the commanded EE is kept in (the actions' saturation).
+    ee_ball_offset : ndarray, shape (3,)
+        Centre of the EE model's ball, from the commanded EE (``robot_model: ee``).
+    people_present : bool
+        Whether anybody is there to protect (False: every valid proposal is verified).
+    """
+
+    def __init__(
+        self,
+        config: ShieldConfig,
+        dt: float,
+        robot: RobotConfig,
+        robot_model: RobotModel,
+        workspace: tuple[np.ndarray, np.ndarray],
+        ee_ball_offset: np.ndarray | None = None,
+        people_present: bool = True,
+    ):
+        self.config = config
+        self.a_max = float(robot.a_max)
+        self.actions = ActionMap(dt, robot.a_max, robot.v_max, workspace)
+        offset = np.zeros(3) if ee_ball_offset is None else ee_ball_offset
+        self.ball_offset = np.asarray(offset, dtype=float)
+        self.people_present = bool(people_present)
+        # The arm's tracking error under dynamic control (0 for kinematic): every link capsule
+        # inflated by it, and the settle interval after every stop.
+        bound, settle = robot.tracking()
+        # The env clips per axis to a_max; the verifier bounds the Euclidean norm.
+        self.verifier = Verifier(
+            config,
+            dt,
+            robot.a_brake,
+            a_max=float(np.sqrt(3.0)) * robot.a_max,
+            robot=robot_model,
+            tracking_bound=bound,
+            settle_time=settle,
+        )
+        self.verifier.warmup()
+        self.reset()
+
+    @classmethod
+    def for_env(
+        cls,
+        env: ShieldableEnv,
+        config: Any = "default",
+        model: str | None = None,
+        ee_radius: float | None = None,
+    ) -> Shield:
+        """The shield of an env (:class:`~safeshield_env.contracts.ShieldableEnv`, read once):
+        every person of its scene protected, the EE ball at least the robot's own, the
+        recorded people checked against the model, ``dy`` against the sensor's noise.
+
+        ``config``: a preset name under ``configs/shield``, a YAML path, a
+        :class:`ShieldConfig`, or a dict of overrides of ``default``; ``model`` and
+        ``ee_radius`` override it."""
+        overrides: dict[str, Any] = {}
+        if model is not None:
+            overrides["model"] = model
+        if ee_radius is not None:
+            overrides["ee_radius"] = float(ee_radius)
+        if env.motion is not None:
+            # Every person of the scene is protected (person 0 unprefixed, then p1/, ...).
+            overrides["people"] = person_prefixes(env.motion.names)
+        cfg = load_config(config, overrides)
+        offset, ball_radius = env.ee_ball()
+        if ee_radius is None and cfg.ee_radius < ball_radius:
+            cfg = load_config(cfg, {"ee_radius": ball_radius})
+        check_human(cfg, env.motion)
+        noise = env.sensor_config.pos_noise
+        if cfg.dy < noise:
+            raise ConfigError(
+                f"shield.dy ({cfg.dy} m) must be >= the sensor's pos_noise ({noise} m), or the "
+                "reachable set is not sound"
+            )
+        return cls(
+            cfg, env.dt, env.robot_config, env.robot_model, env.workspace, offset,
+            people_present=env.human_present,
+        )  # fmt: skip
+
+    def reset(self) -> None:
+        """A new episode: the robot at rest, so "hold still" is the (trivially verified)
+        fail-safe."""
+        self._failsafe = _NO_STOP
+        self._next = 0
+        #: Proposals replaced so far this episode.
+        self.interventions = 0
+
+    @property
+    def failsafe_left(self) -> int:
+        """Fail-safe inputs left (0: at rest, or nothing verified to fall back on)."""
+        return len(self._failsafe) - self._next
+
+    def check(self, state: PlanState, measurement: Measurement | None, action: Any) -> Check:
+        """Whether ``action`` would be executed as it is at ``state`` (nothing changes).
+
+        Raises :class:`~safeshield_env.errors.SafeShieldError` for an action that is not three
+        numbers (as the env does); NaN, inf or out of ``[-1, 1]`` is a verdict
+        (``invalid_input``): the fail-safe runs."""
+        a = check_action(action, finite=False)
+        if not (np.abs(a) <= 1.0 + ACTION_TOL).all():  # NaN/inf compare False
+            return Check(False, "invalid_input", None, _NO_STOP)
+        u = self.actions.input(state.x, state.v, a)
+        x = state.x
+        if self.config.robot_model == "ee":
+            x = x + self.ball_offset  # the ball translates with the EE (fixed orientation)
+        if not self.people_present:  # nobody in the scene: nothing to protect
+            return Check(True, "verified", u, self.verifier.plan_inputs(x, state.v, u)[1:])
+        t0 = time.perf_counter_ns()
+        verdict = self.verifier.verify(x, state.v, u, measurement, state.time, q=state.q)
+        dt_ns = time.perf_counter_ns() - t0
+        return Check(verdict.verified, verdict.reason, u, verdict.stop_inputs, dt_ns)
+
+    def step(
+        self,
+        state: PlanState,
+        measurement: Measurement | None,
+        action: Any,
+        check: Check | None = None,
+    ) -> Decision:
+        """The input to execute for the proposal ``action`` at ``state``: the proposal when
+        verified (its stop becomes the fail-safe), else the fail-safe's next input.
+        ``check``: this state's :meth:`check` of ``action``, when already made."""
+        c = self.check(state, measurement, action) if check is None else check
+        if c.verified:
+            self._failsafe, self._next = c.stop, 0
+            u = c.input
+        else:
+            self.interventions += 1
+            if self._next < len(self._failsafe):
+                u = self._failsafe[self._next]
+                self._next += 1
+            else:
+                u = np.zeros(3)  # the fail-safe is used up: at rest, hold still
+        action_out = ExactInput.of(u, self.a_max)
+        return Decision(action_out, action_out.input, c.verified, c.reason, self.failsafe_left, c)
+
+
+def load_config(config: Any, overrides: dict[str, Any]) -> ShieldConfig:
+    """A ShieldConfig from a name/path, a ShieldConfig, or a dict of overrides of ``default``."""
+    if isinstance(config, ShieldConfig):
+        return dataclasses.replace(config, **overrides) if overrides else config
+    if isinstance(config, dict):
+        return ShieldConfig.load("default", **{**config, **overrides})
+    return ShieldConfig.load(config, **overrides)
