@@ -11,7 +11,7 @@ and posture over a long random run, and the size of the swept-volume enclosures.
   steps; ``joint_speed_max``: per joint (rad/s).
 - ``swept``: over the same run's steps, how much each enclosure's radius exceeds its link
   capsule's radius (median, max, m), with the construction of
-  :mod:`safeshield_env.robot.swept` and with the plain speed bound (``r + D/2 + travel/2``).
+  :mod:`safeshield_env.robot.reach.swept` and with the plain speed bound (``r + D/2 + travel/2``).
 
 Prints one JSON object last.
 """

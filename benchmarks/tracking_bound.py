@@ -9,7 +9,7 @@ drivers from a seeded generator:
     1-6 control steps, through the env's own saturation (speed limit, workspace box);
 ``stop``
     full acceleration in a random direction until the speed limit, then the shield's fail-safe
-    stop (braking at ``a_brake`` along the velocity, :func:`~safeshield_env.shield.plan.
+    stop (braking at ``a_brake`` along the velocity, :func:`~safeshield_env.robot.reach.stop.
     fail_safe_stop`), then rest, repeated.
 
 Measured at every physics step (the env's own :class:`~safeshield_env.robot.tracking.
@@ -56,9 +56,11 @@ import time
 
 import numpy as np
 
-from safeshield_env.envs.draw_letter import MOVING_JOINT_SPEED, DrawLetterEnv
-from safeshield_env.shield.plan import fail_safe_stop
+from safeshield_env.envs.draw_letter import DrawLetterEnv
+from safeshield_env.robot.command import ExactInput
+from safeshield_env.robot.reach.stop import fail_safe_stop
 from safeshield_env.sim.arm import TRACKING_POLE, tracking_gains
+from safeshield_env.sim.robot import MOVING_JOINT_SPEED
 
 try:
     import _timing
@@ -152,8 +154,7 @@ def run(robot: str, episodes: int, steps: int, seed: int, args: argparse.Namespa
                     t += 1
                 _, v = env.plan_state()
                 for u in fail_safe_stop(v, r.a_brake, env.dt):
-                    env.command_input(u)
-                    env.step(u / r.a_max)
+                    env.step(ExactInput.of(u, r.a_max))
                     rec.after_step()
                     t += 1
                 for _ in range(12):  # at rest: the settle

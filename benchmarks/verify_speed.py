@@ -34,8 +34,8 @@ from safeshield_env.shield.config import ShieldConfig
 
 #: Set-up name -> (shield preset, overrides, human keypoints).
 SETUPS: dict[str, tuple[str, dict, str]] = {
-    "arm": ("paper", {"robot_model": "ee"}, "arm"),
-    "body": ("paper", {"robot_model": "ee", "model": "body"}, "body"),
+    "arm": ("paper", {"robot_reach": "ee"}, "arm"),
+    "body": ("paper", {"robot_reach": "ee", "model": "body"}, "body"),
     "links": ("default", {}, "body"),
 }
 

@@ -2,8 +2,8 @@
 a fresh numba cache per test session.
 
 Numba invalidates its on-disk cache per source file: a function compiled with another file's
-function inlined (``shield/verifier_kernels.py`` and ``shield/plan.py`` calling
-``robot/swept.py``) keeps running the old inlined code after that other file is edited. Tests
+function inlined (``shield/verifier_kernels.py`` and ``robot/reach/stop.py`` calling
+``robot/reach/swept.py``) keeps running the old inlined code after that other file is edited. Tests
 therefore compile into a temporary ``NUMBA_CACHE_DIR`` set here, before anything imports numba.
 """
 

@@ -36,8 +36,8 @@ def test_gaps_are_named():
     [gap] = coverage_gaps(paper, BODY)
     assert "model: arm" in gap and "torso" in gap and "head" in gap and "other_forearm" in gap
     assert coverage_gaps(paper, ARM_ONLY) == []  # a tracked arm alone: all modelled
-    [gap] = coverage_gaps(ShieldConfig.load("default", robot_model="ee"), BODY)
-    assert "robot_model: ee" in gap
+    [gap] = coverage_gaps(ShieldConfig.load("default", robot_reach="ee"), BODY)
+    assert "robot_reach: ee" in gap
     thin = ShieldConfig.load("default", inflation={"forearm": 0.18, "head": 0.09})
     gaps = coverage_gaps(thin, BODY)
     assert len(gaps) == 3  # both forearms (one inflation) and the head
@@ -56,7 +56,7 @@ def _make(**shield):
     "shield, words",
     [
         ({"config": "paper"}, "model: arm"),
-        ({"config": {"robot_model": "ee"}}, "robot_model: ee"),
+        ({"config": {"robot_reach": "ee"}}, "robot_reach: ee"),
         ({"config": {"inflation": {"torso": 0.1}}}, "inflation.torso"),
     ],
 )

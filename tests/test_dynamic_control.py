@@ -16,10 +16,10 @@ from safeshield_env.human.sensor import Measurement
 from safeshield_env.robot.command import ExactInput
 from safeshield_env.robot.config import DYNAMIC_TRACKING, RobotConfig
 from safeshield_env.robot.model import RobotModel
+from safeshield_env.robot.reach.stop import fail_safe_stop
 from safeshield_env.robot.tracking import TrackingBoundExceeded, inflated, link_displacement
 from safeshield_env.shield import ShieldWrapper
 from safeshield_env.shield.config import ShieldConfig
-from safeshield_env.shield.plan import fail_safe_stop
 from safeshield_env.shield.verifier import Verifier
 from safeshield_env.sim.arm import TRACKING_POLE, tracking_gains
 from safeshield_env.sim.robot import MOVING_JOINT_SPEED
@@ -114,7 +114,7 @@ def _still(pos: np.ndarray) -> Measurement:
 @pytest.mark.parametrize("robot_model", ["links", "ee"])
 def test_bound_and_settle_interval_enter_the_verdict(robot_model):
     model = RobotModel.load("panda")
-    cfg = ShieldConfig.load("default", robot_model=robot_model)
+    cfg = ShieldConfig.load("default", robot_reach=robot_model)
     q = model.home.copy()
     x = model.kinematics.ee_pose(q)[0]
     u = np.array([3.0, 0.0, 0.0])

@@ -165,7 +165,7 @@ def test_models_per_part_and_config_errors():
         ShieldConfig.load(
             "paper", human_models={"forearm": ["acceleration"], "torso": ["velocity"]}
         )
-    with pytest.raises(ConfigError, match="robot_model"):
-        ShieldConfig.load("paper", robot_model="wrist")
+    with pytest.raises(ConfigError, match="robot_reach"):
+        ShieldConfig.load("paper", robot_reach="wrist")
     with pytest.raises(ValueError, match="expected occupancy"):
         HumanOccupancy(cfg, "expected").capsules(m, 0.0, 0.1, "velocity")

@@ -12,6 +12,7 @@ from hypothesis import strategies as st
 from safeshield_env.errors import ConfigError
 from safeshield_env.geometry import Sphere, point_segment_distance
 from safeshield_env.human.sensor import Measurement, velocity_error_bound
+from safeshield_env.robot.reach.stop import fail_safe_stop, plan_capsules, robot_capsule, rollout
 from safeshield_env.shield.config import BODY_PARTS, ShieldConfig
 from safeshield_env.shield.occupancy import (
     HumanOccupancy,
@@ -19,7 +20,6 @@ from safeshield_env.shield.occupancy import (
     interval_ball,
     reachable_ball,
 )
-from safeshield_env.shield.plan import fail_safe_stop, plan_capsules, robot_capsule, rollout
 
 ARM_NAMES = ("shoulder", "elbow", "wrist")
 BODY_NAMES = ARM_NAMES + ("other_shoulder", "other_elbow", "other_wrist", "pelvis", "neck", "head")

@@ -1,4 +1,4 @@
-"""The compiled swept-volume enclosure is the proven one: ``robot/swept.py``'s formula (its
+"""The compiled swept-volume enclosure is the proven one: ``robot/reach/swept.py``'s formula (its
 module docstring), recomputed here in plain numpy from the kinematics and the capsules' motion
 bounds, term by term. The dense-time check (``test_robot_swept.py``) shows the enclosure holds;
 this one pins it to the construction the proof is about, so a weakened term (a halved bulge

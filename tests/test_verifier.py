@@ -1,4 +1,4 @@
-"""Verifier with the paper's robot model (the EE ball, ``robot_model: ee``): soundness against
+"""Verifier with the paper's robot model (the EE ball, ``robot_reach: ee``): soundness against
 adversarial humans, agreement with the numpy reference, and robustness to bad input. The whole
 robot (``links``) is tested in ``test_verifier_links.py``."""
 
@@ -14,10 +14,10 @@ from hypothesis import strategies as st
 from safeshield_env.errors import ConfigError
 from safeshield_env.geometry import point_segment_distance
 from safeshield_env.human.sensor import Measurement
+from safeshield_env.robot.reach.stop import rollout
 from safeshield_env.shield import Verdict, Verifier
 from safeshield_env.shield.config import ShieldConfig
 from safeshield_env.shield.occupancy import HumanOccupancy
-from safeshield_env.shield.plan import rollout
 
 DT = 1 / 60
 A_LIM = 10.0  # robot per-axis acceleration limit (configs/env)
@@ -29,7 +29,7 @@ STRATEGIES = ("toward", "toward_end", "random_pc", "still", "random_start")
 
 def paper(**overrides) -> ShieldConfig:
     """The paper's human model with the paper's robot model (the EE ball)."""
-    return ShieldConfig.load("paper", robot_model="ee", **overrides)
+    return ShieldConfig.load("paper", robot_reach="ee", **overrides)
 
 
 def make_verifier(model: str = "arm", a_brake: float = 10.0, **overrides) -> Verifier:

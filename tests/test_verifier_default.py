@@ -1,4 +1,4 @@
-"""The default shield's compiled check (``robot_model: links``, every human model, models mixed
+"""The default shield's compiled check (``robot_reach: links``, every human model, models mixed
 per part) against the numpy reference (:meth:`Verifier.explain`), and against a brute-force
 reference that knows nothing of the verifier.
 
@@ -74,7 +74,7 @@ A_MAX = math.sqrt(3.0) * ROBOT.a_max  # the env clips per axis; the verifier bou
 def test_the_default_preset_is_the_published_one():
     """The brute-force reference types the published numbers; the preset must say the same."""
     cfg = ShieldConfig.load("default")
-    assert cfg.model == "body" and cfg.robot_model == "links"
+    assert cfg.model == "body" and cfg.robot_reach == "links"
     assert cfg.used_models() == ("acceleration", "combined")
     assert cfg.reachable.by_class() == TABLE_I
     assert set(cfg.max_speed.by_class().values()) == {V_MAX}

@@ -1,5 +1,5 @@
 """Edges of the verdict: an exact touch (clearance exactly 0: not disjoint, so not verified; the
-verdict's ``>`` and not ``>=``), for both robot models; and ``robot_model: ee`` through the
+verdict's ``>`` and not ``>=``), for both robot models; and ``robot_reach: ee`` through the
 ``ShieldWrapper``, whose ball sits at the commanded EE plus the robot's ``ball_offset``."""
 
 from __future__ import annotations
@@ -43,7 +43,7 @@ def test_an_exact_touch_is_not_verified(robot_model):
     if robot_model == "links":
         ver = verifier("panda", "default")
     else:
-        cfg = ShieldConfig.load("default", robot_model="ee")
+        cfg = ShieldConfig.load("default", robot_reach="ee")
         ver = Verifier(cfg, DT, ROBOT.a_brake, a_max=A_MAX)
     base = verifier("panda", "default")  # scenes are built around the Panda's links
     rng = np.random.default_rng(5)
@@ -75,9 +75,9 @@ def test_ee_model_through_the_wrapper_uses_the_ball_offset():
     0.15 m long): its verdicts equal a verifier's at the offset centre on every step of a chase,
     and differ from those at the EE itself on some (so a dropped offset is seen)."""
     adversary = ChasingHuman(**model_bounds(ShieldConfig.load("default")), strategies="chase")
-    with pytest.warns(UnprotectedWarning, match="robot_model: ee"):
+    with pytest.warns(UnprotectedWarning, match="robot_reach: ee"):
         env = make_env(
-            shield={"config": {"robot_model": "ee"}},
+            shield={"config": {"robot_reach": "ee"}},
             letter="M",
             motion=adversary,
             terminate_on_collision=False,

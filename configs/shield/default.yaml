@@ -1,6 +1,6 @@
 # The default shield: the whole body (both arms, torso, head: everything the env's contact
 # monitor can touch), every link of the robot, and two human models whose bounds the shared
-# co-worker recordings respect (see the README's motion table):
+# co-worker recordings respect (`safeshield motion-stats SPEC --shield default` measures it):
 #   acceleration - the paper's Table I (hand 189, elbow 163 m/s^2; the elbow's for the rest)
 #   combined     - the same accelerations, and speeds at most max_speed (2.0 m/s: the hand/arm
 #                  approach speed of ISO 13855, also SaRA's and human-robot-gym's joint v_max)
@@ -11,7 +11,7 @@
 # within both bounds; the env warns when a recorded human is not (strict: true refuses).
 # Every key not given here is paper.yaml's / the dataclass default.
 model: body
-robot_model: links
+robot_reach: links
 human_models: [acceleration, combined]
 max_speed:
   hand: 2.0

@@ -4,5 +4,5 @@
 # (wrist 177 of 189 m/s^2). Larger sets than default.yaml's, so more interventions.
 # Every key not given here is paper.yaml's / the dataclass default.
 model: body
-robot_model: links
+robot_reach: links
 human_models: [acceleration]

@@ -10,7 +10,7 @@ model: arm
 # Robot occupancy: links (every link of the arm along the joint path the controller will take;
 # the default everywhere) or ee (the paper's Prop. 1 ball around the end effector, which does not
 # protect against contact by the upper links).
-robot_model: links
+robot_reach: links
 
 # Human occupancy models: acceleration (the paper: |a| <= reachable), velocity (|v| <= max_speed),
 # combined (both). A part is avoided when the robot misses at least one model's set.
@@ -48,6 +48,6 @@ inflation:
   torso: 0.25       # half the shoulder width of a large adult, with clothes
   head: 0.15        # head radius around the head keypoint, with hair
 
-# Radius of the sphere around the robot's end effector (robot_model: ee), m; the robot's own
+# Radius of the sphere around the robot's end effector (robot_reach: ee), m; the robot's own
 # ball (the hand and the last links, 0.19 m for the Panda) is used when larger.
 ee_radius: 0.12

@@ -4,7 +4,7 @@
 # neck/head 25 m/s^2, the combined model (use_combined_model: true), and body thicknesses from
 # DIN 33402-2:2020-12 (95th percentiles).
 model: body
-robot_model: links
+robot_reach: links
 human_models: [acceleration, combined]
 reachable:
   hand: 50.0

@@ -28,8 +28,8 @@ from safeshield_env.robot.controller import (
 )
 from safeshield_env.robot.kinematics import ChainArrays, Kinematics, fk_frames
 from safeshield_env.robot.model import ROBOT_SPECS, RobotModel, RobotSpec
-from safeshield_env.robot.plan import plan_scratch, predict_plan
-from safeshield_env.robot.swept import CapsuleArrays, swept_capsules, swept_scratch
+from safeshield_env.robot.reach.predict import plan_scratch, predict_plan
+from safeshield_env.robot.reach.swept import CapsuleArrays, swept_capsules, swept_scratch
 
 __all__ = [
     "ROBOT_SPECS",

@@ -14,8 +14,8 @@ from safeshield_env.geometry import Capsule
 from safeshield_env.robot.capsules import PYBULLET_MARGIN, LinkCapsule, link_capsule
 from safeshield_env.robot.controller import Controller, ControllerConfig
 from safeshield_env.robot.kinematics import ChainArrays, Kinematics
-from safeshield_env.robot.plan import plan_scratch, predict_plan
-from safeshield_env.robot.swept import (
+from safeshield_env.robot.reach.predict import plan_scratch, predict_plan
+from safeshield_env.robot.reach.swept import (
     CapsuleArrays,
     motion_bounds,
     swept_capsules,
@@ -46,7 +46,7 @@ class RobotSpec:
         Box (m) the commanded EE is kept in (:func:`~safeshield_env.robot.saturate`): the
         controller tracks every point inside it to within a millimetre.
     ball_offset, ball_radius : (x, y, z), float
-        The paper's robot model (``robot_model: ee``): a ball of this radius centred at the EE
+        The paper's robot model (``robot_reach: ee``): a ball of this radius centred at the EE
         point plus this offset (world frame) encloses ``ball_links``. With the EE orientation
         held fixed, those links only translate with the EE or turn about the last joint's axis,
         which is fixed relative to the EE, so one ball with a fixed offset encloses them
@@ -202,7 +202,7 @@ class RobotModel:
 
     def swept(self, q_a: np.ndarray, q_b: np.ndarray) -> Capsule:
         """Capsules (batch (m,)) enclosing each link over the straight joint path ``q_a -> q_b``
-        (:func:`~safeshield_env.robot.swept.swept_capsules`)."""
+        (:func:`~safeshield_env.robot.reach.swept.swept_capsules`)."""
         m = len(self.capsules)
         out_a, out_b, out_r = np.empty((m, 3)), np.empty((m, 3)), np.empty(m)
         swept_capsules(
@@ -221,7 +221,7 @@ class RobotModel:
     def predict_plan(self, q0: np.ndarray, x_cmds: np.ndarray) -> tuple[np.ndarray, Capsule]:
         """Joints (K, n) after each commanded EE position ``x_cmds`` (K, 3) from ``q0`` and
         the link enclosures (batch (K, m)) of each interval
-        (:func:`~safeshield_env.robot.plan.predict_plan`)."""
+        (:func:`~safeshield_env.robot.reach.predict.predict_plan`)."""
         x = np.ascontiguousarray(x_cmds, dtype=float).reshape(-1, 3)
         k, m = len(x), len(self.capsules)
         qs = np.empty((k, self.dof))

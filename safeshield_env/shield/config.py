@@ -117,7 +117,7 @@ class ShieldConfig:
     model : {"arm", "body"}
         Protected human parts: the tracked arm (:data:`ARM_PARTS`) or the whole body
         (:data:`BODY_PARTS`).
-    robot_model : {"links", "ee"}
+    robot_reach : {"links", "ee"}
         Robot occupancy: ``links`` (every link's capsule along the joint path the controller will
         take; protects every part of the robot) or ``ee`` (the paper's ball around the end
         effector, Prop. 1; does not protect against contact by the upper links).
@@ -140,7 +140,7 @@ class ShieldConfig:
     inflation : Inflations
         Body-part radii, m.
     ee_radius : float
-        Radius of the robot's end-effector sphere (``robot_model: ee``), m.
+        Radius of the robot's end-effector sphere (``robot_reach: ee``), m.
     strict : bool
         Refuse (instead of warning about) a recorded human that exceeds the bounds.
     people : tuple of str
@@ -151,7 +151,7 @@ class ShieldConfig:
     """
 
     model: Literal["arm", "body"] = "arm"
-    robot_model: Literal["links", "ee"] = "links"
+    robot_reach: Literal["links", "ee"] = "links"
     human_models: tuple[str, ...] | dict[str, tuple[str, ...]] = ("acceleration",)
     dy: float = 0.005
     dv: float | Literal["auto"] = "auto"
@@ -167,7 +167,7 @@ class ShieldConfig:
         require(len(self.people) > 0, "people", "needs at least one person prefix")
         require(self.model in MODEL_PARTS, "model", f"must be one of {list(MODEL_PARTS)}")
         require(
-            self.robot_model in ROBOT_MODELS, "robot_model", f"must be one of {list(ROBOT_MODELS)}"
+            self.robot_reach in ROBOT_MODELS, "robot_reach", f"must be one of {list(ROBOT_MODELS)}"
         )
         _nonneg(self.dy, "dy")
         if self.dv != "auto":

@@ -43,10 +43,10 @@ def coverage_gaps(config: ShieldConfig, names: tuple[str, ...] | None) -> list[s
     if names is None:
         return []
     gaps = []
-    if config.robot_model == "ee":
+    if config.robot_reach == "ee":
         gaps.append(
-            "robot_model: ee models only a ball around the end effector: contacts by the other "
-            "links are not excluded (robot_model: links protects the whole arm)"
+            "robot_reach: ee models only a ball around the end effector: contacts by the other "
+            "links are not excluded (robot_reach: links protects the whole arm)"
         )
     modelled = {p.name: p for p in config.parts}
     sim = simulated_parts(names)

@@ -48,7 +48,7 @@ class PlanState:
     x, v : ndarray, shape (3,)
         Commanded EE position (m) and velocity (m/s).
     q : ndarray or None
-        Joint angles (rad) where the controller starts (``robot_model: links``).
+        Joint angles (rad) where the controller starts (``robot_reach: links``).
     time : float
         Clock (s) of the measurements' stamps.
     """
@@ -115,11 +115,11 @@ class Shield:
     robot : RobotConfig
         The robot's limits (``a_max``, ``v_max``, ``a_brake``) and tracking figures.
     robot_model : RobotModel
-        Kinematics and controller (``robot_model: links`` predicts every link with it).
+        Kinematics and controller (``robot_reach: links`` predicts every link with it).
     workspace : tuple of ndarray
         The box the commanded EE is kept in (the actions' saturation).
     ee_ball_offset : ndarray, shape (3,)
-        Centre of the EE model's ball, from the commanded EE (``robot_model: ee``).
+        Centre of the EE model's ball, from the commanded EE (``robot_reach: ee``).
     people_present : bool
         Whether anybody is there to protect (False: every valid proposal is verified).
     """
@@ -219,7 +219,7 @@ class Shield:
             return Check(False, "invalid_input", None, _NO_STOP)
         u = self.actions.input(state.x, state.v, a)
         x = state.x
-        if self.config.robot_model == "ee":
+        if self.config.robot_reach == "ee":
             x = x + self.ball_offset  # the ball translates with the EE (fixed orientation)
         if not self.people_present:  # nobody in the scene: nothing to protect
             return Check(True, "verified", u, self.verifier.plan_inputs(x, state.v, u)[1:])

@@ -2,7 +2,8 @@
 
 The short-term plan from the commanded EE state ``(x, v)`` (and, for the whole robot, the joints
 ``q``) at env time ``now`` is the proposed constant acceleration ``u`` for one control step, then
-the fail-safe stop (:func:`~safeshield_env.shield.plan.fail_safe_stop`) from the resulting state.
+the fail-safe stop (:func:`~safeshield_env.robot.reach.stop.fail_safe_stop`) from the resulting
+state.
 Step ``k`` of the plan (``k = 0`` the proposal) is one interval; counted from the measurement's
 stamp it is ``[now - stamp + k dt, now - stamp + (k + 1) dt]``. The plan is verified iff, for
 every step, every protected body part and every robot capsule of the step, the capsule misses
@@ -11,10 +12,10 @@ model's set holds the part, so missing one of them is missing the part). After t
 robot is at rest, which is safe by definition (Def. 2), so nothing after it is checked; a plan
 that never moves (``v = 0``, ``u = 0``) is verified without looking at the human.
 
-Robot capsules (``ShieldConfig.robot_model``): ``links`` (the default) predicts the joints with
+Robot capsules (``ShieldConfig.robot_reach``): ``links`` (the default) predicts the joints with
 the env's own controller and encloses every link over each step's joint path
-(:mod:`safeshield_env.robot.swept`); ``ee`` is the paper's Prop. 1 capsule of a ball around the
-end effector, which does not protect against contact by the upper links.
+(:mod:`safeshield_env.robot.reach.swept`); ``ee`` is the paper's Prop. 1 capsule of a ball around
+the end effector, which does not protect against contact by the upper links.
 
 :meth:`Verifier.verify` runs one compiled kernel (:mod:`safeshield_env.shield.verifier_kernels`;
 plain Python where numba is missing) that mirrors the numpy reference :meth:`Verifier.explain`; the
@@ -32,10 +33,10 @@ import numpy as np
 from safeshield_env.geometry import PARALLEL_EPS, POINT_EPS2, Capsule
 from safeshield_env.human.sensor import Measurement
 from safeshield_env.robot.model import RobotModel
+from safeshield_env.robot.reach.stop import MAX_STOP_STEPS, fail_safe_stop, plan_capsules, rollout
 from safeshield_env.robot.tracking import inflated
 from safeshield_env.shield.config import HUMAN_MODELS, ShieldConfig
 from safeshield_env.shield.occupancy import HumanOccupancy
-from safeshield_env.shield.plan import MAX_STOP_STEPS, fail_safe_stop, plan_capsules, rollout
 from safeshield_env.shield.verifier_kernels import (
     BIG,
     OK,
@@ -79,7 +80,7 @@ class Verdict:
         Smallest gap (m) between a robot capsule and a human capsule over the checked steps
         (for a part with several models, its largest gap among them): ``> 0`` iff verified by
         geometry; ``inf`` when nothing moves; ``-inf`` for an unknown human or an invalid input.
-        Diagnostics only; never above the true smallest gap: exact for ``robot_model: ee`` and
+        Diagnostics only; never above the true smallest gap: exact for ``robot_reach: ee`` and
         for plans not verified, a lower bound for verified ``links`` plans (the kernel stops
         looking at a part once one model avoids it).
     reason : str
@@ -114,7 +115,7 @@ class PlanCheck:
         Each step's ``[ta, tb]``, counted from the measurement's stamp; with a settle time,
         the settle interval last.
     joints : ndarray, shape (K, n) or None
-        The joints the controller reaches after each step (``robot_model: links``).
+        The joints the controller reaches after each step (``robot_reach: links``).
     robot : Capsule
         Robot capsules, batch (K, L) (K + 1 with a settle time: the rest pose last): the EE
         ball's (L = 1) or every link's.
@@ -167,7 +168,7 @@ class Verifier:
         tolerance ``tol``) are not verified. Default: no limit. With a per-axis box limit
         ``a_lim`` pass ``sqrt(3) * a_lim``.
     robot : RobotModel, optional
-        The arm whose controller and link capsules ``robot_model: links`` predicts (required
+        The arm whose controller and link capsules ``robot_reach: links`` predicts (required
         for it; the env's own, so that the prediction is what the env will execute).
     tol : float
         Relative tolerance on ``a_max`` (rounding in the caller's scaling).
@@ -198,8 +199,8 @@ class Verifier:
        time, see :mod:`~safeshield_env.shield.occupancy`);
     3. the segment between two true joints lies in the convex hull of their spheres, inside the
        part capsule of every model; inflated, the part's surface stays inside it;
-    4. every robot link stays inside its step's enclosure (:mod:`safeshield_env.robot.swept`;
-       the EE ball inside its Prop.-1 capsule for ``robot_model: ee``), grown by
+    4. every robot link stays inside its step's enclosure (:mod:`safeshield_env.robot.reach.swept`;
+       the EE ball inside its Prop.-1 capsule for ``robot_reach: ee``), grown by
        ``tracking_bound`` when the real arm is only within that of the predicted path
        (``control: dynamic``, the bound checked online by the env);
     5. so a robot capsule that misses one model's part capsule misses the part, and the plan
@@ -235,16 +236,16 @@ class Verifier:
             raise ValueError(f"a_brake ({a_brake}) exceeds the robot's a_max ({a_max})")
         if int(max_stop_steps) < 1:
             raise ValueError(f"max_stop_steps must be >= 1, got {max_stop_steps!r}")
-        if config.robot_model == "links" and robot is None:
+        if config.robot_reach == "links" and robot is None:
             raise ValueError(
-                "robot_model 'links' needs the robot (Verifier(..., robot=RobotModel.load(name)))"
+                "robot_reach 'links' needs the robot (Verifier(..., robot=RobotModel.load(name)))"
             )
         for name, value in (("tracking_bound", tracking_bound), ("settle_time", settle_time)):
             if not (math.isfinite(value) and value >= 0):
                 raise ValueError(f"{name} must be a finite number >= 0, got {value!r}")
         self.tracking_bound = float(tracking_bound)
         self.settle_time = float(settle_time)
-        #: Radius (m) the EE ball grows by for the tracking bound (``robot_model: ee``).
+        #: Radius (m) the EE ball grows by for the tracking bound (``robot_reach: ee``).
         self.ee_inflation = self.tracking_bound
         self.config = config
         self.dt = float(dt)
@@ -253,7 +254,7 @@ class Verifier:
         self.tol = float(tol)
         self.max_stop_steps = int(max_stop_steps)
         #: The robot model the plans are predicted with, its capsules inflated by the bound.
-        self.robot = inflated(robot, tracking_bound) if config.robot_model == "links" else None
+        self.robot = inflated(robot, tracking_bound) if config.robot_reach == "links" else None
         self.reachable = HumanOccupancy(config, "reachable")
         self.expected = HumanOccupancy(config, "expected")
         #: Names of the protected body parts, the order of the parts axis of occupancies.
@@ -264,9 +265,9 @@ class Verifier:
         self._prm[[P_DT, P_BRAKE, P_EE_R, P_ULIM, P_MAXSTEPS, P_EPS2, P_PAR, P_ROBOT, P_EXACT]] = (
             self.dt, self.a_brake, config.ee_radius + self.ee_inflation, lim * (1.0 + self.tol),
             float(self.max_stop_steps), POINT_EPS2, PARALLEL_EPS,
-            float(ROBOT_CODES[config.robot_model]),
+            float(ROBOT_CODES[config.robot_reach]),
             # exact clearances for the EE ball (one capsule: cheap); the links' lower bound
-            float(config.robot_model == "ee"),
+            float(config.robot_reach == "ee"),
         )  # fmt: skip
         self._prm[P_SETTLE] = self.settle_time
         if self.robot is not None:
@@ -300,7 +301,7 @@ class Verifier:
         ----------
         x, v : array_like, shape (3,)
             Commanded EE position (m) and velocity (m/s) at env time ``now`` (for
-            ``robot_model: ee``, the centre of the robot ball).
+            ``robot_reach: ee``, the centre of the robot ball).
         u : array_like, shape (3,)
             Proposed EE acceleration (m/s^2), constant over the next ``dt``.
         measurement : Measurement or None
@@ -308,7 +309,7 @@ class Verifier:
         now : float
             Env time, s; the measurement's age is ``now - measurement.stamp``.
         q : array_like, shape (n,), optional
-            The arm's joints now (required for ``robot_model: links``).
+            The arm's joints now (required for ``robot_reach: links``).
 
         Returns
         -------
@@ -421,7 +422,7 @@ class Verifier:
             robot = plan_capsules(xa, va, inputs, self.dt, ee_r)[:, None]
         else:
             if q is None:
-                raise ValueError("robot_model 'links' needs the joints q")
+                raise ValueError("robot_reach 'links' needs the joints q")
             joints, robot = self.robot.predict_plan(np.asarray(q, dtype=float), positions[1:])
         moving = ~(np.all(velocities[:-1] == 0, axis=1) & np.all(inputs == 0, axis=1))
         if self.settle_time > 0:  # the settle interval: the rest pose, after the stop

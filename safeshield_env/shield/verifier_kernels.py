@@ -1,7 +1,8 @@
 """The verifier's compiled core: one call per env step checks one short-term plan.
 
 :func:`verify_kernel` mirrors the numpy reference :meth:`Verifier.explain
-<safeshield_env.shield.verifier.Verifier.explain>`, built from :mod:`safeshield_env.shield.plan`,
+<safeshield_env.shield.verifier.Verifier.explain>`, built from
+:mod:`safeshield_env.robot.reach.stop`,
 :mod:`safeshield_env.shield.occupancy` and :meth:`RobotModel.predict_plan
 <safeshield_env.robot.model.RobotModel.predict_plan>`; the tests check that both agree.
 
@@ -11,10 +12,10 @@ Steps of a call:
    ``(x, v)``, then the fail-safe stop, integrated exactly as the env's double integrator does
    (same formula and operation order, the same snap of round-off speeds to rest), so the
    commanded positions the env will hand its controller are reproduced bit for bit;
-2. the robot's occupancy per step: the Prop. 1 capsule of the EE ball (``robot_model: ee``), or
+2. the robot's occupancy per step: the Prop. 1 capsule of the EE ball (``robot_reach: ee``), or
    (``links``) the joints the shared controller reaches after each step (the env's own
-   controller code, as :func:`~safeshield_env.robot.plan.predict_plan` does) and every link's
-   enclosure over each step's straight joint path;
+   controller code, as :func:`~safeshield_env.robot.reach.predict.predict_plan` does) and every
+   link's enclosure over each step's straight joint path;
 3. the human's occupancy per step and model, and the check: a robot capsule avoids a part in a
    step when it misses the part's capsule of at least one of the part's models.
 
@@ -36,8 +37,8 @@ from safeshield_env.robot.command import REST_SPEED
 from safeshield_env.robot.controller import PRM_ITERATIONS, ControllerParams, controller_step
 from safeshield_env.robot.kinematics import fk_frames
 from safeshield_env.robot.model import RobotModel
-from safeshield_env.robot.plan import within_limits
-from safeshield_env.robot.swept import CapsuleArrays, joint_steps, swept_link, travel_bound
+from safeshield_env.robot.reach.predict import within_limits
+from safeshield_env.robot.reach.swept import CapsuleArrays, joint_steps, swept_link, travel_bound
 
 if TYPE_CHECKING:
     from safeshield_env.shield.occupancy import HumanOccupancy
@@ -47,7 +48,7 @@ REASONS: tuple[str, ...] = ("verified", "collision", "invalid_input", "human_unk
 OK, COLLISION, INVALID, UNKNOWN, NO_STOP = range(5)
 #: Magnitude (m, m/s, s) above which a state, a keypoint or an age counts as corrupt.
 BIG = 1e6
-#: Robot occupancy models (``ShieldConfig.robot_model``), by kernel code.
+#: Robot occupancy models (``ShieldConfig.robot_reach``), by kernel code.
 ROBOT_CODES: dict[str, int] = {"ee": 0, "links": 1}
 #: Robot capsules the human check's scratch has room for (more are allocated per call).
 MAX_LINKS = 16
@@ -138,7 +139,7 @@ def task_plan(x, v, u, prm):  # noqa: C901
     """Status, inputs (K, 3) and commanded states ``xs``, ``vs`` (K + 1, 3) of the plan.
 
     The stop: ``m = ceil(|v1| / (a_brake dt))`` steps (relative slack 1e-12, as
-    :func:`~safeshield_env.shield.plan.stop_steps`) at ``a_brake`` along ``-v1 / |v1|``, the
+    :func:`~safeshield_env.robot.reach.stop.stop_steps`) at ``a_brake`` along ``-v1 / |v1|``, the
     last one ``|v_last| / dt`` (at most ``a_brake``) so that the plan ends at rest.
     """
     dt = prm[P_DT]
@@ -544,10 +545,10 @@ def human_check(ra, rb, rr, pos, vel, rows, hf, hi, hw, prm, age, diff_dt, n_pla
 def links_check(q0, xs, pos, vel, rows, hf, hi, hw, rf, ri, work, prm, age, diff_dt):  # noqa: C901
     """Status and clearance of the whole robot along the plan ``xs`` (K + 1, 3) from joints
     ``q0``: per step, the controller's next joints (the env's own step), then every link whose
-    box, grown by how far its points can travel in the step (:func:`~safeshield_env.robot.swept.
-    travel_bound`), meets a part's box gets its tight enclosure
-    (:func:`~safeshield_env.robot.swept.swept_link`) and the exact check; the others are apart
-    from every part by a positive margin, which is all the check needs of them."""
+    box, grown by how far its points can travel in the step
+    (:func:`~safeshield_env.robot.reach.swept.travel_bound`), meets a part's box gets its tight
+    enclosure (:func:`~safeshield_env.robot.reach.swept.swept_link`) and the exact check; the
+    others are apart from every part by a positive margin, which is all the check needs of them."""
     status, avail = human_state(pos, vel, rows, hf, hi, hw, prm, diff_dt)
     if status != OK:
         return status, -np.inf

@@ -76,7 +76,7 @@ class Arm:
         index = {i.link_name: i.index for i in infos}  # link -> PyBullet link (= joint) index
         by_joint = {i.name: i.index for i in infos}
         self.ee_link: int = index[spec.ee_link]
-        #: The paper's robot ball (``robot_model: ee``): centre EE point + offset, radius.
+        #: The paper's robot ball (``robot_reach: ee``): centre EE point + offset, radius.
         self.ball_offset = np.asarray(spec.ball_offset, dtype=float)
         self.ball_radius: float = float(spec.ball_radius)
         self.ball_links: tuple[int, ...] = tuple(index[n] for n in spec.ball_links)

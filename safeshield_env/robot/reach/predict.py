@@ -14,7 +14,7 @@ from safeshield_env.robot.controller import (
     controller_step,
 )
 from safeshield_env.robot.kinematics import fk_frames
-from safeshield_env.robot.swept import CapsuleArrays, swept_from_frames, swept_scratch
+from safeshield_env.robot.reach.swept import CapsuleArrays, swept_from_frames, swept_scratch
 
 
 @jit
@@ -48,7 +48,7 @@ def predict_plan(
     link enclosures ``[out_a[k], out_b[k]]`` (K, m, 3), radii ``out_r[k]`` (K, m).
 
     Equal, bit for bit, to :func:`~safeshield_env.robot.controller.controller_rollout`
-    followed by :func:`~safeshield_env.robot.swept.swept_capsules` per interval, with each
+    followed by :func:`~safeshield_env.robot.reach.swept.swept_capsules` per interval, with each
     state's frames computed once. With one controller iteration the step's own forward
     kinematics is that of its start state (left in ``scratch``), so only the last state needs
     another (for ``q0`` outside its limits, or more iterations, each state's is recomputed).
