@@ -10,11 +10,20 @@ $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
 	$(BIN)/pip install --quiet --upgrade pip
 
-# torch first, pinned (the `rl` extra's pin), so the CPU wheel this project is tested with is used
-# (a bare requirement can pull a multi-GB CUDA build); then the package with what `make demo`,
-# `make test` and `make docs` need: rl (train/evaluate tests), dev (pytest, ruff, ray), docs.
+# torch first, pinned (the `rl` extra's pin), from PyTorch's CPU index, so that the CPU wheel this
+# project is tested with is used (PyPI's build pulls several GB of CUDA libraries); where that
+# index cannot be reached (a mirror or an index of its own, no internet), from the default
+# index (the first attempt is bounded: 15 s per request, one retry; its messages go to
+# $(VENV)/torch-cpu-index.log). Then the package with what `make demo`, `make test` and
+# `make docs` need: rl (train/evaluate tests), dev (pytest, ruff, ray), docs.
+TORCH := torch==2.13.0
+TORCH_CPU_INDEX := https://download.pytorch.org/whl/cpu
+
 $(STAMP): $(BIN)/python pyproject.toml
-	$(BIN)/pip install --quiet torch==2.13.0
+	$(BIN)/pip install --quiet --timeout 15 --retries 1 --index-url $(TORCH_CPU_INDEX) $(TORCH) \
+	    2>$(VENV)/torch-cpu-index.log \
+	  || { echo "$(TORCH_CPU_INDEX) not reachable: $(TORCH) from the default index"; \
+	       $(BIN)/pip install --quiet $(TORCH); }
 	$(BIN)/pip install --quiet -e '.[rl,dev,docs]'
 	touch $(STAMP)
 

@@ -4,7 +4,7 @@ the people while moving in many episodes without the shield, and in none with it
 For each scenario x robot x shield setting: ``--episodes`` episodes (reset seeds ``--seed``,
 ``--seed + 1``, ...) of the letter M, each as long as the letter needs (its reference plus 1 s)
 and ended early on success or at the first contact while moving
-(:func:`policies.experiments.workspace.run_pd`). Prints one line per setting and ONE JSON
+(:func:`policies.jobs.experiments.workspace.run_pd`). Prints one line per setting and ONE JSON
 object as the last line: ``{"results": [...], "wall_s": ...}``.
 
     PYTHONPATH=. python benchmarks/shared_workspace.py --episodes 100
@@ -17,7 +17,7 @@ import time
 
 from _timing import emit
 
-from policies.experiments.workspace import as_dict, run_pd
+from policies.jobs.experiments.workspace import as_dict, run_pd
 
 
 def main() -> None:

@@ -18,7 +18,7 @@ import json
 import numpy as np
 
 from benchmarks._timing import emit
-from policies.experiments.reproduce import load_experiment, run_cell
+from policies.jobs.experiments.reproduce import load_experiment, run_cell
 from safeshield_env import DRAW_LETTER_V1_ID
 from safeshield_env.envs.layout import OBS
 from safeshield_env.envs.make import make_env

@@ -19,10 +19,9 @@ import time
 import numpy as np
 import torch
 
-from policies.rl.config import parse_train_config
-from policies.rl.envs import make_vec_env
-from policies.rl.hyperparams import OFF_POLICY
-from policies.rl.train import build_model
+from policies.jobs.rl.config import parse_train_config
+from policies.jobs.rl.hyperparams import OFF_POLICY
+from policies.jobs.rl.train import build_model, make_vec_env
 from safeshield_env import ENV_ID, SHIELDED_ENV_ID
 from safeshield_env.config import config_path, load_yaml
 

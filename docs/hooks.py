@@ -137,7 +137,7 @@ def shield_presets() -> str:
             [
                 f"`{name}`",
                 cfg.model,
-                cfg.robot_model,
+                cfg.robot_reach,
                 models,
                 f"{cfg.dy:g}",
                 _header_comment(CONFIG_DIR / "shield" / f"{name}.yaml"),

@@ -4,14 +4,20 @@
   :mod:`~policies.hsmm_mpc` (the two with via-points), :mod:`~policies.models` (per-letter
   configs and the fitted-model cache);
 - :mod:`~policies.scripted`: tracking controller, random and zero policies;
-- :mod:`~policies.rl`: SB3 baselines (config, envs, callbacks, checkpoints, train, evaluate);
-- :mod:`~policies.experiments`: the paper's reproduction, the demo, their figures;
-- :mod:`~policies.cli`: the ``safeshield`` command.
+- :mod:`~policies.learners`: what the RL learners are built from (PPO-Lagrangian, the
+  executed-action replay buffer, the training env wrappers);
+- :mod:`~policies.pretrained`: the shipped trained agents (data);
+- :mod:`~policies.jobs`: the jobs that run agents, none of which an agent imports:
+  :mod:`~policies.jobs.cli` (the ``safeshield`` command), :mod:`~policies.jobs.rl` (train,
+  evaluate, sweep), :mod:`~policies.jobs.experiments` (the paper's reproduction, the demo, their
+  figures), :mod:`~policies.jobs.benchmark` (the learner comparison suites) and
+  :mod:`~policies.jobs.parallel` (the Ray runner of reproduce, benchmark and sweep).
 
 What the docs use is importable from here (``from policies import HSMMMPCPolicy``), loaded on
 first use: ``import policies`` pulls neither torch nor PyBullet.
 
-The PyPI project named ``policies`` is unrelated; this import package comes with ours.
+The PyPI project named ``policies`` is unrelated; this import package comes with ours
+(the distribution ``safeshield-hrc``).
 """
 
 from importlib import import_module
@@ -28,7 +34,7 @@ _EXPORTS: dict[str, str] = {
     "RandomPolicy": "policies.scripted",
     "zero_policy": "policies.scripted",
     # needs the `rl` extra (torch, stable-baselines3)
-    "PPOLagrangian": "policies.rl.ppo_lagrangian",
+    "PPOLagrangian": "policies.learners.ppo_lagrangian",
 }
 
 

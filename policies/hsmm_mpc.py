@@ -7,6 +7,13 @@ predicted EE positions at the via-point steps (paper: 10 and 20) against the exp
 of the measured arm. Where the EE ball meets it, the point is moved along the normal of the plane
 of forearm and upper arm, on the side the EE approaches from, until it lies just outside, and the
 MPC is solved again with those via-points (cost ``c_x I`` on position).
+
+:meth:`HSMMMPCPolicy.from_env` without ``replanning`` builds :data:`DEFAULT_REPLANNING`: C3,
+the planner that asks the shield, as ``safeshield reproduce`` runs it (same policy config,
+same fitted model). C2 (``"paper"``) is the paper's baseline: its via-points around the
+*expected* occupancy pull the plan off the letter (0.1-0.27 m in the reproduction's Table II)
+and, under the shield, into hundreds of interventions, so it rarely passes the env's success
+test; ask for it explicitly.
 """
 
 from __future__ import annotations
@@ -34,6 +41,12 @@ from safeshield_env.shield.wrapper import ShieldWrapper, shield_of
 #: Parts of the timing breakdown (:attr:`HSMMMPCPolicy.timings`).
 PARTS = ("update", "predict", "mpc", "viapoints")
 
+#: Replanning of :meth:`HSMMMPCPolicy.from_env` when none is asked for: ``"shield"``, ours (C3:
+#: the mode ``safeshield reproduce`` runs for condition C3, ``REPLANNING["C3"]`` there; the
+#: tests check that they agree). It draws S, M and C to the env's success test with and
+#: without the default shield; ``"paper"`` (C2) does not.
+DEFAULT_REPLANNING = "shield"
+
 
 class HSMMMPCPolicy:
     """Minimal-intervention nominal policy with SB3's ``predict`` interface.
@@ -60,7 +73,8 @@ class HSMMMPCPolicy:
     ball_offset : array (3,), optional
         Offset of the robot ball's centre from the EE point (world frame), m.
     replanning : {"none", "paper", "shield"}
-        C1, C2 or C3 (module notes).
+        C1, C2 or C3 (module notes); default ``"none"`` (C3 needs ``shield_aware``:
+        :meth:`from_env` builds it, and :data:`DEFAULT_REPLANNING` is its default).
     shield_aware : ShieldAwareReplanner, optional
         C3's planner (required for ``replanning="shield"``; :meth:`from_env` builds it).
     margin : float
@@ -78,7 +92,7 @@ class HSMMMPCPolicy:
         occupancy: ShieldConfig | None = None,
         ee_radius: float = 0.19,
         ball_offset: np.ndarray | None = None,
-        replanning: str = "paper",
+        replanning: str = "none",
         shield_aware: ShieldAwareReplanner | None = None,
         margin: float = 0.02,
     ):
@@ -117,7 +131,7 @@ class HSMMMPCPolicy:
     def from_env(
         cls,
         env: Any,
-        replanning: str = "paper",
+        replanning: str = DEFAULT_REPLANNING,
         policy_config: HSMMPolicyConfig | None = None,
         cache_dir: str | None = None,
         **kwargs: Any,
@@ -128,7 +142,11 @@ class HSMMMPCPolicy:
         (:func:`~policies.models.load_policy_config`: K from ``hsmm_<L>.yaml``, else chosen from
         the demonstrations), its dt, acceleration limit, sensor rate and EE ball; for C2/C3 the
         via-point weight derived from the plan (:func:`~policies.replanning.via_weight`), for C3
-        the shield's model (the env's own shield's when it has one, else the default preset)."""
+        the shield's model (the env's own shield's when it has one, else the default preset).
+
+        ``replanning`` defaults to :data:`DEFAULT_REPLANNING` (C3, as the reproduction runs
+        it), so ``from_env(env)`` on the env's defaults draws the letter to its success test,
+        shielded or not; ``"paper"`` (C2) and ``"none"`` (C1) are the experiment's baselines."""
         ctx = env.unwrapped.planning_context()
         demos = ctx.demos
         pcfg = policy_config if policy_config is not None else load_policy_config(demos.letter)
@@ -307,4 +325,4 @@ def _shield_check(shield: ShieldWrapper, a_max: float) -> Callable[[np.ndarray],
     return lambda u: bool(shield.would_verify(_action(np.asarray(u), a_max)))
 
 
-__all__ = ["HSMMMPCPolicy", "PARTS"]
+__all__ = ["DEFAULT_REPLANNING", "HSMMMPCPolicy", "PARTS"]

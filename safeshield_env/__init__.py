@@ -5,7 +5,7 @@ so ``--gym-packages safeshield_env`` style imports are how other tools find them
 
 - ``SafeShield/DrawLetter-v0``: the env, no shield (the shipped agents' API, unchanged).
 - ``SafeShield/DrawLetterShielded-v0``: the same env inside
-  :class:`~safeshield_env.shield.ShieldWrapper`.
+  [`ShieldWrapper`][safeshield_env.shield.ShieldWrapper].
 - ``SafeShield/DrawLetter-v1``, ``SafeShield/DrawLetterShielded-v1``: the v1 API (Markov
   observation, drawing test in the success, a contact costs but does not end the episode,
   10 s episodes that the env itself truncates).
@@ -13,9 +13,9 @@ so ``--gym-packages safeshield_env`` style imports are how other tools find them
   shared workspace and rest there (goal-conditioned; ``goal_observation=True`` gives the
   ``Dict`` observation HER needs).
 
-The v0 ids carry the episode limit :data:`MAX_EPISODE_STEPS` (``env.spec``); the v1 ids none
+The v0 ids carry the episode limit ``MAX_EPISODE_STEPS`` (``env.spec``); the v1 ids none
 (the env's ``max_episode_time``, 10 s by default). Every shielded id is assembled by
-:mod:`safeshield_env.envs.make` (the shield outermost, around Gymnasium's wrappers).
+[`safeshield_env.envs.make`][] (the shield outermost, around Gymnasium's wrappers).
 
 What the docs use is importable from here (``from safeshield_env import make_env, Shield``);
 the names are loaded on first use, so ``import safeshield_env`` stays light (no PyBullet).
@@ -53,7 +53,7 @@ V1_IDS: tuple[str, ...] = (
 MAX_EPISODE_STEPS = 600
 
 _ENV_V0 = "safeshield_env.envs.draw_letter:DrawLetterEnv"
-_ENV_V1 = "safeshield_env.envs.draw_letter:make_task_env"
+_ENV_V1 = "safeshield_env.envs.make:make_task_env"
 _SHIELD = (WrapperSpec("ShieldWrapper", "safeshield_env.envs.make:apply_shield", {}),)
 _IDS = (
     # id, shielded, env kwargs, max_episode_steps
@@ -61,8 +61,8 @@ _IDS = (
     (SHIELDED_ENV_ID, True, {}, MAX_EPISODE_STEPS),
     (DRAW_LETTER_V1_ID, False, {"version": 1}, None),
     (DRAW_LETTER_SHIELDED_V1_ID, True, {"version": 1}, None),
-    (REACH_V1_ID, False, {"version": 1, "task_kind": "reach"}, None),
-    (REACH_SHIELDED_V1_ID, True, {"version": 1, "task_kind": "reach"}, None),
+    (REACH_V1_ID, False, {"version": 1, "task": "reach"}, None),
+    (REACH_SHIELDED_V1_ID, True, {"version": 1, "task": "reach"}, None),
 )
 for _id, _shielded, _kwargs, _steps in _IDS:
     if _id not in registry:
@@ -83,10 +83,13 @@ _EXPORTS: dict[str, str] = {
     # building envs
     "make_env": "safeshield_env.envs.make",
     "shield_options": "safeshield_env.envs.make",
+    "SafeShieldEnv": "safeshield_env.envs.core",
     "DrawLetterEnv": "safeshield_env.envs.draw_letter",
+    "ReachEnv": "safeshield_env.envs.reach",
     "EnvConfig": "safeshield_env.envs.config",
     "make_config": "safeshield_env.envs.config",
     "OBS": "safeshield_env.envs.layout",
+    "Layout": "safeshield_env.envs.layout",
     "V1": "safeshield_env.envs.layout",
     "SafetyGymnasiumStep": "safeshield_env.envs.safety",
     # the shield
@@ -103,6 +106,10 @@ _EXPORTS: dict[str, str] = {
     "Measurement": "safeshield_env.human.sensor",
     "SensorConfig": "safeshield_env.human.sensor",
     "RobotConfig": "safeshield_env.robot.config",
+    "ActionMap": "safeshield_env.robot.command",
+    "ExactInput": "safeshield_env.robot.command",
+    "PlanState": "safeshield_env.shield.shield",
+    "Decision": "safeshield_env.shield.shield",
     "RobotModel": "safeshield_env.robot.model",
     "TrackingBoundExceeded": "safeshield_env.robot.tracking",
     "MotionSource": "safeshield_env.contracts",

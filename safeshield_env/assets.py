@@ -1,7 +1,7 @@
 """Where the robot and humanoid models live: the data folder of the pybullet wheel.
 
 Found without importing anything, so that the pure-numpy robot model can read its URDFs while
-``pybullet`` itself is imported only under :mod:`safeshield_env.sim`.
+``pybullet`` itself is imported only under ``safeshield_env.sim``.
 """
 
 from __future__ import annotations

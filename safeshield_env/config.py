@@ -1,8 +1,8 @@
 """Typed configuration: YAML files under ``configs/`` validated into frozen dataclasses.
 
-Every config section is a dataclass; :func:`from_mapping` checks keys and types and names the
-offending field (``env.sensor.rate_hz``) in a :class:`~safeshield_env.errors.ConfigError`.
-Keyword arguments override the YAML values (:func:`merge`).
+Every config section is a dataclass; ``from_mapping`` checks keys and types and names the
+offending field (``env.sensor.rate_hz``) in a [`ConfigError`][safeshield_env.errors.ConfigError].
+Keyword arguments override the YAML values (``merge``).
 """
 
 from __future__ import annotations
@@ -159,7 +159,7 @@ def from_mapping(cls: type[T], data: Mapping[str, Any], where: str = "") -> T:
     """Build dataclass ``cls`` from ``data``, checking keys and types recursively.
 
     Unknown keys, wrong types and values rejected by the dataclass's ``__post_init__`` raise
-    :class:`ConfigError` naming the dotted field path (``where``).
+    ``ConfigError`` naming the dotted field path (``where``).
     """
     if not isinstance(data, Mapping):
         raise ConfigError(f"{where or cls.__name__}: expected a mapping, got {type(data).__name__}")

@@ -1,5 +1,5 @@
 """The one home of the numba decorator: every compiled kernel (robot, shield, policies) uses
-:data:`jit` from here; plain Python where numba is missing."""
+``jit`` from here; plain Python where numba is missing."""
 
 from __future__ import annotations
 

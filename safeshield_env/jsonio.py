@@ -38,12 +38,14 @@ def strict(obj: Any) -> Any:
 
 
 def dumps(obj: Any, **kwargs: Any) -> str:
-    """``json.dumps`` of :func:`strict` ``(obj)`` with ``allow_nan=False``."""
+    """``json.dumps`` of [`strict`][safeshield_env.jsonio.strict] ``(obj)`` with
+    ``allow_nan=False``."""
     return json.dumps(strict(obj), allow_nan=False, **kwargs)
 
 
 def dump(obj: Any, f: IO[str], **kwargs: Any) -> None:
-    """``json.dump`` of :func:`strict` ``(obj)`` into an open text file, ``allow_nan=False``."""
+    """``json.dump`` of [`strict`][safeshield_env.jsonio.strict] ``(obj)`` into an open text file,
+    ``allow_nan=False``."""
     json.dump(strict(obj), f, allow_nan=False, **kwargs)
 
 

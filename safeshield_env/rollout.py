@@ -27,7 +27,8 @@ Policy = Any  # callable, SB3 model, or object with .predict
 
 @dataclass(frozen=True)
 class Step:
-    """What :func:`run_episodes`' hook sees: the env and one step of an episode.
+    """What [`run_episodes`][safeshield_env.rollout.run_episodes]' hook sees: the env and one step
+    of an episode.
 
     Attributes
     ----------
@@ -150,7 +151,7 @@ def run_episodes(
     Parameters
     ----------
     env : gymnasium.Env
-        E.g. ``make_env(shield=True)`` (:func:`safeshield_env.envs.make.make_env`).
+        E.g. ``make_env(shield=True)`` ([`safeshield_env.envs.make.make_env`][]).
     policy : callable, SB3 model or predict-haver
         See the module docstring.
     episodes : int
@@ -160,11 +161,11 @@ def run_episodes(
     deterministic : bool
         Passed to ``predict``.
     on_step : callable, optional
-        ``on_step(step)`` with a :class:`Step` after each reset (``t == 0``) and after every
-        step. If it returns a true value the episode ends there, as if truncated (the figures
-        count the steps done so far; at ``t == 0``: none). Use it to record trajectories,
-        render frames, read the policy's or the simulation's state, or end an episode by a
-        rule of one's own.
+        ``on_step(step)`` with a [`Step`][safeshield_env.rollout.Step] after each reset (``t == 0``)
+        and after every step. If it returns a true value the episode ends there, as if truncated
+        (the figures count the steps done so far; at ``t == 0``: none). Use it to record
+        trajectories, render frames, read the policy's or the simulation's state, or end an episode
+        by a rule of one's own.
 
     Returns
     -------

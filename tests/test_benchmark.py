@@ -12,11 +12,11 @@ import pytest
 import yaml
 from scipy.stats import bootstrap
 
-from policies.benchmark import run as run_module
-from policies.benchmark.stats import iqm, performance_profile, stratified_bootstrap_ci
-from policies.benchmark.suite import load_suite
-from policies.cli import main
-from policies.rl.checkpoints import list_checkpoints
+from policies.jobs.benchmark import run as run_module
+from policies.jobs.benchmark.stats import iqm, performance_profile, stratified_bootstrap_ci
+from policies.jobs.benchmark.suite import load_suite
+from policies.jobs.cli import main
+from policies.jobs.rl.checkpoints import list_checkpoints
 from safeshield_env.errors import ConfigError
 
 LEARNER = {"n_envs": 1, "n_steps": 64, "batch_size": 32, "n_epochs": 1}
@@ -200,7 +200,7 @@ def test_bad_suites_name_the_field(tmp_path, change, field):
 
 
 def test_completion_time_is_none_without_a_success():
-    from policies.benchmark.cells import run_summary
+    from policies.jobs.benchmark.cells import run_summary
 
     eps = [
         {"success": False, "tracking_error": 0.1, "interventions": 2, "stops": 1,

@@ -1,6 +1,6 @@
-"""The benchmark's readings of its rows (``policies.benchmark.verdict``): the goal check against
-the PD tracker and HSMM-MPC C1, and the choice of the agent to ship, which must not look at the
-test pool; ``ship`` copies that run's files and heads its config with where it comes from."""
+"""The benchmark's readings of its rows (``policies.jobs.benchmark.verdict``): the goal check
+against the PD tracker and HSMM-MPC C1, and the choice of the agent to ship, which must not look
+at the test pool; ``ship`` copies that run's files and heads its config with where it comes from."""
 
 from __future__ import annotations
 
@@ -9,9 +9,9 @@ import json
 import pytest
 import yaml
 
-from policies.benchmark.ship import ship
-from policies.benchmark.suite import load_suite
-from policies.benchmark.verdict import beats, choose_shipped, goal_check
+from policies.jobs.benchmark.ship import ship
+from policies.jobs.benchmark.suite import load_suite
+from policies.jobs.benchmark.verdict import beats, choose_shipped, goal_check
 from safeshield_env.errors import SafeShieldError
 from tests.test_benchmark import TINY
 

@@ -5,10 +5,11 @@ from __future__ import annotations
 
 import argparse
 import json
+from pathlib import Path
 
 import pytest
 
-from policies.cli import build_parser, main, parse_seeds, shipped
+from policies.jobs.cli import build_parser, main, parse_seeds, shipped
 from safeshield_env import __version__
 
 
@@ -115,11 +116,65 @@ def test_bad_input_is_one_line_and_exit_2(argv, needle, capsys, tmp_path):
     assert not (tmp_path / "out" / "cells").exists()
 
 
+def test_evaluate_a_folder_without_a_model_names_it_and_what_was_looked_for(tmp_path, capsys):
+    run = tmp_path / "run"
+    (run / "checkpoints").mkdir(parents=True)
+    assert main(["evaluate", "--model", str(run)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and str(run) in err[0], err
+    assert "final_model.zip" in err[0] and "best_model.zip" in err[0]
+    (run / "checkpoints" / "ckpt_000000128.zip").write_bytes(b"")
+    assert main(["evaluate", "--model", str(run)]) == 2
+    assert "ckpt_000000128.zip" in capsys.readouterr().err  # what to pass instead
+
+
+def test_run_model_takes_the_final_model_else_the_best(tmp_path):
+    from policies.jobs.rl.checkpoints import run_model
+
+    (tmp_path / "best_model.zip").write_bytes(b"")
+    assert run_model(tmp_path) == tmp_path / "best_model.zip"
+    (tmp_path / "final_model.zip").write_bytes(b"")
+    assert run_model(tmp_path) == tmp_path / "final_model.zip"
+
+
+def test_python_m_policies_runs_the_cli():
+    import subprocess
+    import sys
+
+    out = subprocess.run(
+        [sys.executable, "-m", "policies", "--help"],
+        capture_output=True,
+        text=True,
+        timeout=120,
+        cwd=Path(__file__).resolve().parents[1],
+    )
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.startswith("usage: safeshield") and "evaluate" in out.stdout
+
+
 def test_demo_writes_its_files(tmp_path):
     assert main(["demo", "--out", str(tmp_path), "--human", "none", "--letter", "C"]) == 0
     for name in ("frame.png", "paths.png", "summary.json"):
         assert (tmp_path / name).stat().st_size > 0
-    json.loads((tmp_path / "summary.json").read_text(), parse_constant=_refuse)
+    summary = json.loads((tmp_path / "summary.json").read_text(), parse_constant=_refuse)
+    assert (summary["shield"], summary["interventions"], summary["stops"]) == (None, 0, 0)
+
+
+def test_demo_summary_has_the_shield_figures(tmp_path):
+    argv = ["demo", "--out", str(tmp_path), "--letter", "C", "--shield", "default"]
+    assert main(argv) == 0
+    summary = json.loads((tmp_path / "summary.json").read_text(), parse_constant=_refuse)
+    assert summary["shield"] == "default"
+    assert isinstance(summary["interventions"], int) and isinstance(summary["stops"], int)
+    assert 0 <= summary["stops"] <= summary["interventions"] <= summary["steps"]
+
+
+def test_shield_preset_names_what_was_asked_for():
+    from policies.jobs.experiments.demo import shield_preset
+
+    assert shield_preset(None) is None and shield_preset(False) is None
+    assert shield_preset(True) == "default" and shield_preset("paper") == "paper"
+    assert shield_preset({"config": {"dy": 0.1}}) == "custom"
 
 
 def _refuse(name):
@@ -127,7 +182,7 @@ def _refuse(name):
 
 
 def test_ppo_s_known_hyperparameters_have_no_action_noise():
-    from policies.rl.hyperparams import algo_kwargs
+    from policies.jobs.rl.hyperparams import algo_kwargs
     from safeshield_env.errors import ConfigError
 
     for algo, noisy in (("ppo", False), ("td3", True)):

@@ -6,7 +6,7 @@ import json
 
 import numpy as np
 
-from policies.rl import curves
+from policies.jobs.rl import curves
 
 HEAD = '#{"t_start": 0.0, "env_id": "SafeShield/DrawLetter-v0"}\nr,l,t,is_success\n'
 

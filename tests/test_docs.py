@@ -24,6 +24,39 @@ BLOCKS = [
 ]
 
 
+#: The packages whose examples import from their top level only (their ``_EXPORTS`` surface).
+OUR_PACKAGES = ("safeshield_env", "policies")
+#: Deep imports the docs' examples may keep, with the reason.
+DEEP_IMPORT_EXCEPTIONS = {
+    # a geometry helper of the worked example, deliberately not in the import surface
+    "safeshield_env.geometry",
+}
+#: Python files the docs show (``--8<--`` includes), checked like the blocks.
+INCLUDED = sorted((DOCS / "examples").glob("*.py"))
+#: A Sphinx cross-reference role, which mkdocstrings-python shows raw.
+RAW_ROLE = re.compile(r":(class|meth|func|mod|data|attr|exc|obj):`")
+
+
+def deep_imports(code: str) -> list[str]:
+    """Modules below ``safeshield_env`` / ``policies`` that ``code`` imports from (not allowed
+    ones): examples use ``from safeshield_env import ...`` / ``from policies import ...``."""
+    import ast
+
+    found = []
+    for node in ast.walk(ast.parse(code)):
+        if isinstance(node, ast.Import):
+            names = [a.name for a in node.names]
+        elif isinstance(node, ast.ImportFrom) and node.level == 0 and node.module:
+            names = [node.module]
+        else:
+            continue
+        for name in names:
+            root = name.split(".")[0]
+            if root in OUR_PACKAGES and name != root and name not in DEEP_IMPORT_EXCEPTIONS:
+                found.append(name)
+    return found
+
+
 def _hooks():
     spec = importlib.util.spec_from_file_location("docs_hooks", DOCS / "hooks.py")
     module = importlib.util.module_from_spec(spec)
@@ -40,6 +73,33 @@ def test_docs_example_runs(page, i, code, monkeypatch):
         compile(code, f"{page.relative_to(REPO)}[python block {i}]", "exec"),
         {"__name__": "__doc__"},
     )
+
+
+@pytest.mark.parametrize(
+    ("name", "code"),
+    [(f"{p.relative_to(DOCS)}[{i}]", c) for p, i, c in BLOCKS]
+    + [(str(f.relative_to(DOCS)), f.read_text()) for f in INCLUDED],
+)
+def test_docs_examples_import_from_the_top_level(name, code):
+    """The examples import what they use from ``safeshield_env`` and ``policies`` (the lazy import
+    surface, ``_EXPORTS``), not from the modules that define it; the API pages and the prose say
+    where a name lives."""
+    assert not deep_imports(code), f"{name}: {deep_imports(code)}"
+
+
+@pytest.mark.xfail(strict=False, reason="conversion pending on refactored modules")
+def test_no_raw_sphinx_roles_in_docstrings():
+    """mkdocstrings-python renders Markdown, not reST: a ``:class:`x``` role shows raw on the API
+    pages. Cross-references are autorefs links, ``[`Name`][dotted.path]`` (``/tmp/roles.py``
+    converts), or plain code for what the API pages do not render."""
+    left = [
+        f"{path.relative_to(REPO)}:{n}"
+        for package in OUR_PACKAGES
+        for path in sorted((REPO / package).rglob("*.py"))
+        for n, line in enumerate(path.read_text().splitlines(), start=1)
+        if RAW_ROLE.search(line)
+    ]
+    assert not left, f"{len(left)} raw roles, e.g. {left[:5]}"
 
 
 def test_every_marker_is_generated_and_names_what_is_shipped():
@@ -107,7 +167,7 @@ def test_shield_your_own_env_example_is_safe():
 
 
 def test_results_page_is_reproduce_s_report():
-    from policies.experiments.reproduce import REPORT_NAME  # noqa: F401  (the name it writes)
+    from policies.jobs.experiments.reproduce import REPORT_NAME  # noqa: F401  (the name it writes)
 
     page = DOCS / "results" / "default" / "index.md"
     text = page.read_text()

@@ -341,3 +341,30 @@ def test_a_human_blind_observation_leaves_the_shield_seeing():
     assert np.any(seen != 0) and np.all(blind == 0)
     assert blind_decisions == seen_decisions
     assert any(d[0] for d in seen_decisions)  # the shield acted in this stretch
+
+
+def test_step_after_close_is_a_clear_error():
+    env = gym.make(safeshield_env.DRAW_LETTER_V1_ID, human_motion=None)
+    env.reset(seed=0)
+    env.close()
+    with pytest.raises(SafeShieldError, match="closed"):
+        env.unwrapped.step(np.zeros(3))
+    with pytest.raises(SafeShieldError, match="closed"):
+        env.unwrapped.reset(seed=0)
+
+
+def test_what_a_reset_seed_varies():
+    # as documented (docs: Environment, "Reset seeds"): the default scene has nothing to vary,
+    # a scenario draws its people from np_random
+    def first_obs(seed, **kw):
+        env = gym.make(safeshield_env.DRAW_LETTER_V1_ID, **kw)
+        obs, _ = env.reset(seed=seed)
+        for _ in range(30):
+            obs, *_ = env.step(np.zeros(3, np.float32))
+        env.close()
+        return obs
+
+    assert np.array_equal(first_obs(0), first_obs(12345))
+    a, b = first_obs(0, scenario="reaching"), first_obs(1, scenario="reaching")
+    assert not np.array_equal(a, b)
+    assert np.array_equal(a, first_obs(0, scenario="reaching"))

@@ -77,7 +77,7 @@ def test_policies_has_no_import_cycle():
     graph = _import_graph()
     sub = {m: {d for d in ds if d.startswith("policies")} for m, ds in graph.items()}
     sub = {m: ds for m, ds in sub.items() if m.startswith("policies")}
-    # a package's __init__ importing nothing of its own is what keeps `policies.rl.x` acyclic
+    # a package's __init__ importing nothing of its own is what keeps `policies.jobs.rl.x` acyclic
     assert _cycle(sub) is None, " -> ".join(_cycle(sub) or [])
 
 
@@ -88,15 +88,51 @@ def test_safeshield_env_never_imports_policies():
     assert not wrong
 
 
+#: The jobs: what runs agents (CLI, train/evaluate/sweep, reproduce/demo, benchmark suites, Ray).
+JOBS = "policies.jobs"
+#: Modules outside the jobs that may import them: entry points that only start the CLI.
+JOB_ENTRY_POINTS = ("policies.__main__",)
+
+
+def _in_jobs(module: str) -> bool:
+    return module == JOBS or module.startswith(JOBS + ".")
+
+
+def _jobs_imports(graph: dict[str, set[str]]) -> dict[str, list[str]]:
+    """Module outside :data:`JOBS` (and not an entry point) -> the job modules it imports."""
+    wrong = {
+        m: sorted(d for d in ds if _in_jobs(d))
+        for m, ds in graph.items()
+        if not _in_jobs(m) and m not in JOB_ENTRY_POINTS
+    }
+    return {m: ds for m, ds in wrong.items() if ds}
+
+
+def test_the_jobs_scan_finds_an_agent_importing_a_job():
+    graph = {
+        "policies.mpc": {"policies.jobs.rl.config"},
+        "policies.jobs.cli": {"policies.mpc", "policies.jobs.rl"},
+        "policies.jobsite": {"policies.mpc"},
+        "policies.__main__": {"policies.jobs.cli"},
+    }
+    assert _jobs_imports(graph) == {"policies.mpc": ["policies.jobs.rl.config"]}
+
+
+def test_agents_never_import_the_jobs():
+    """Agents (and safeshield_env) never import ``policies.jobs``, lazy imports included: the
+    jobs run agents, never the reverse."""
+    assert _jobs_imports(_import_graph()) == {}
+
+
 def test_the_cycle_finder_finds_a_cycle():
     assert _cycle({"a": {"b"}, "b": {"c"}, "c": {"a"}}) == ["a", "b", "c", "a"]
     assert _cycle({"a": {"b"}, "b": set()}) is None
 
 
 def test_cli_choices_match_the_library():
-    from policies import cli
-    from policies.rl.evaluate import POLICIES
-    from policies.rl.hyperparams import ALGOS
+    from policies.jobs import cli
+    from policies.jobs.rl.evaluate import POLICIES
+    from policies.jobs.rl.hyperparams import ALGOS
     from safeshield_env.task.letters import LETTERS
 
     assert cli.EVAL_POLICIES == POLICIES
@@ -104,13 +140,24 @@ def test_cli_choices_match_the_library():
     assert set(ALGOS) == set(cli.ALGO_NAMES)
 
 
-@pytest.mark.parametrize("module", ["policies.rl", "policies.experiments", "policies"])
+@pytest.mark.parametrize(
+    "module",
+    [
+        "policies",
+        "policies.learners",
+        "policies.jobs",
+        "policies.jobs.rl",
+        "policies.jobs.experiments",
+        "policies.jobs.benchmark",
+        "policies.__main__",
+    ],
+)
 def test_package_inits_import_nothing_heavy(module):
     # `safeshield --help` builds every subcommand's parser: it must not pull torch
     import subprocess
     import sys
 
-    code = f"import sys, {module}, policies.cli; print('torch' in sys.modules)"
+    code = f"import sys, {module}, policies.jobs.cli; print('torch' in sys.modules)"
     out = subprocess.run(
         [sys.executable, "-c", code], capture_output=True, text=True, cwd=REPO, timeout=120
     )
@@ -235,7 +282,7 @@ def test_no_import_of_another_package_s_private_names_or_kernel_internals():
 
 
 def test_cli_robots_match_the_robot_specs():
-    from policies import cli
+    from policies.jobs import cli
     from safeshield_env.robot.config import ROBOT_SPECS
 
     assert set(cli.ROBOTS) == set(ROBOT_SPECS)

@@ -1,4 +1,4 @@
-"""``pip install safeshield`` without extras: every env id, the shield and HSMM-MPC work with
+"""``pip install safeshield-hrc`` without extras: every env id, the shield and HSMM-MPC work with
 torch, stable-baselines3 and tensorboard absent (blocked in a fresh interpreter), and the RL
 commands say which extra they need."""
 
@@ -71,7 +71,7 @@ print("ok")
 CLI = (
     BLOCK
     + """
-from policies.cli import main
+from policies.jobs.cli import main
 code = main(sys.argv[1:])
 print("exit", code)
 """
@@ -96,4 +96,4 @@ def test_rl_commands_name_the_extra_without_torch(tmp_path):
         out = _run(CLI, *argv, tmp_path=tmp_path)
         assert out.stdout.strip().endswith("exit 2"), (argv, out.stdout, out.stderr[-2000:])
         (line,) = out.stderr.strip().splitlines()[-1:]
-        assert "safeshield[rl]" in line and "torch" in line, line
+        assert "safeshield-hrc[rl]" in line and "torch" in line, line

@@ -37,7 +37,7 @@ for env_id in (safeshield_env.ENV_ID, safeshield_env.SHIELDED_ENV_ID):
     obs, reward, terminated, truncated, info = env.step(np.zeros(3, np.float32))
     assert obs.shape == env.observation_space.shape
     env.close()
-from policies.rl.checkpoints import PRETRAINED_DIR, load_trained
+from policies.jobs.rl.checkpoints import PRETRAINED_DIR, load_trained
 
 assert "site-packages" in PRETRAINED_DIR.parts, PRETRAINED_DIR
 for model in sorted(PRETRAINED_DIR.glob("*.zip")):  # each with its statistics and run config
@@ -77,7 +77,7 @@ def test_the_wheel_works_outside_the_checkout(tmp_path):
         capture_output=True, text=True, timeout=600,
     )  # fmt: skip
     assert build.returncode == 0, build.stderr[-3000:]
-    (wheel,) = wheels.glob("safeshield-*.whl")
+    (wheel,) = wheels.glob("safeshield_hrc-*.whl")
     names = set(zipfile.ZipFile(wheel).namelist())
     shipped = {
         f"policies/pretrained/{p.name}"

@@ -8,9 +8,9 @@ import numpy as np
 import pytest
 
 import safeshield_env  # noqa: F401  (registers the env ids)
-from policies.cli import main
 from policies.hsmm import HSMM
 from policies.hsmm_mpc import HSMMMPCPolicy
+from policies.jobs.cli import main
 from policies.models import (
     N_STATES_RANGE,
     PATH_PER_STATE,

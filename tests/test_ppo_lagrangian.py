@@ -1,5 +1,5 @@
-"""PPO-Lagrangian (policies/rl/ppo_lagrangian.py): the dual update, the cost advantages, and the
-constraint acting on a toy env where the reward pays for what the cost forbids."""
+"""PPO-Lagrangian (policies/learners/ppo_lagrangian.py): the dual update, the cost advantages, and
+the constraint acting on a toy env where the reward pays for what the cost forbids."""
 
 from __future__ import annotations
 
@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 from stable_baselines3 import PPO
 
-from policies.rl.ppo_lagrangian import PPOLagrangian, dual_ascent, gae
+from policies.learners.ppo_lagrangian import PPOLagrangian, dual_ascent, gae
 
 EPISODE = 20
 

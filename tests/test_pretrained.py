@@ -5,8 +5,8 @@ from __future__ import annotations
 
 import pytest
 
-from policies.rl.checkpoints import PRETRAINED_DIR, load_trained
-from policies.rl.evaluate import evaluate
+from policies.jobs.rl.checkpoints import PRETRAINED_DIR, load_trained
+from policies.jobs.rl.evaluate import evaluate
 
 #: minutes, not seconds: left out of `make test-fast` (pytest -m 'not slow')
 pytestmark = pytest.mark.slow
@@ -45,7 +45,7 @@ def test_v1_agent_plays_the_test_pool_under_the_shield(name):
     assert ev.summary["shield"] is True and ev.summary["contacts_while_moving"] == 0
 
 
-# one of the README's 10 evaluation episodes each (reset seeds 0-9): PPO and SAC 10 successes each
+# one evaluation episode each (of reset seeds 0-9, on which PPO and SAC had 10 successes each)
 @pytest.mark.parametrize("name, seed", [("ppo_M", 1), ("sac_M", 0)])
 def test_shipped_agent_draws_m_under_the_shield(name, seed):
     ev = evaluate(model=f"pretrained:{name}", episodes=1, seed=seed)

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import re
 import shlex
+import warnings
 from pathlib import Path
 
 import pytest
@@ -42,12 +43,24 @@ def test_readme_has_examples_and_stays_short():
 @pytest.mark.parametrize("i", range(len(BLOCKS)))
 def test_readme_example_runs(i, tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)  # examples that write files write them here
-    exec(compile(BLOCKS[i], f"README.md[python block {i}]", "exec"), {"__name__": "__readme__"})
+    with warnings.catch_warnings(record=True) as seen:
+        warnings.simplefilter("always")
+        exec(compile(BLOCKS[i], f"README.md[python block {i}]", "exec"), {"__name__": "__readme__"})
+    stale = [str(w.message) for w in seen if "out of date" in str(w.message)]
+    assert not stale, stale  # Gymnasium's "The environment ... is out of date" warning
+
+
+def test_readme_examples_use_v1_ids_and_the_import_surface():
+    from tests.test_docs import deep_imports
+
+    for i, code in enumerate(BLOCKS):
+        assert not re.search(r"-v0\b", code), f"README python block {i} uses a v0 id"
+        assert not deep_imports(code), f"README python block {i}: {deep_imports(code)}"
 
 
 @pytest.mark.parametrize(("page", "line"), COMMANDS, ids=[c for _, c in COMMANDS])
 def test_documented_command_lines_parse(page, line):
-    from policies.cli import build_parser
+    from policies.jobs.cli import build_parser
 
     argv = shlex.split(line)[1:]
     try:

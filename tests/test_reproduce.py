@@ -6,7 +6,7 @@ import csv
 
 import pytest
 
-from policies.experiments.reproduce import (
+from policies.jobs.experiments.reproduce import (
     ExperimentConfig,
     load_experiment,
     reproduce,

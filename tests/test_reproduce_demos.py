@@ -7,8 +7,8 @@ import json
 
 import pytest
 
-from policies.cli import main
-from policies.experiments.reproduce import ExperimentConfig, reproduce
+from policies.jobs.cli import main
+from policies.jobs.experiments.reproduce import ExperimentConfig, reproduce
 from tests.conftest import write_letters_file
 
 #: minutes, not seconds: left out of `make test-fast` (pytest -m 'not slow')
@@ -74,7 +74,7 @@ def test_letters_flag_without_demos_keeps_the_generated_letters(letters, monkeyp
         seen["letters"], seen["env"] = cfg.letters, cfg.env
         raise SystemExit(0)
 
-    monkeypatch.setattr("policies.experiments.reproduce.reproduce", fake)
+    monkeypatch.setattr("policies.jobs.experiments.reproduce.reproduce", fake)
     with pytest.raises(SystemExit):
         main(["reproduce", "--letters", letters])
     assert seen["letters"] == tuple(letters.split(",")) and "demos" not in seen["env"]

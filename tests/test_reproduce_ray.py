@@ -10,7 +10,7 @@ import sys
 
 import pytest
 
-from policies.experiments import reproduce as rep
+from policies.jobs.experiments import reproduce as rep
 from safeshield_env.errors import SafeShieldError
 
 #: minutes, not seconds: left out of `make test-fast` (pytest -m 'not slow')
@@ -123,7 +123,7 @@ def test_no_cluster_at_the_address_is_a_clear_error(tmp_path, monkeypatch):
 
 
 def test_tasks_start_with_one_cell_of_each_letter():
-    from policies.experiments.parallel import _letters_interleaved
+    from policies.jobs.parallel import _letters_interleaved
 
     jobs = [(letter, c, s, None) for s in (0, 1) for letter in "SM" for c in ("C0", "C1")]
     order = [jobs[i][:3] for i in _letters_interleaved(jobs)]

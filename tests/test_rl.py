@@ -26,11 +26,12 @@ from stable_baselines3 import PPO, SAC
 from stable_baselines3.common.buffers import ReplayBuffer
 from stable_baselines3.common.callbacks import BaseCallback
 
-from policies.cli import main as cli_main
-from policies.rl import buffers, checkpoints, envs
-from policies.rl import config as rl_config
-from policies.rl import train as rl_train
-from policies.rl.evaluate import SUMMARY_KEYS, evaluate
+from policies.jobs.cli import main as cli_main
+from policies.jobs.rl import checkpoints
+from policies.jobs.rl import config as rl_config
+from policies.jobs.rl import train as rl_train
+from policies.jobs.rl.evaluate import SUMMARY_KEYS, evaluate
+from policies.learners import buffers, envs
 from safeshield_env import ENV_ID, SHIELDED_ENV_ID
 from safeshield_env.errors import ConfigError, SafeShieldError
 
@@ -174,6 +175,15 @@ def test_evaluate_model_cli_json_last_line(ppo_run, capsys):
     assert len(rows) == 2  # one table row per episode
 
 
+def test_evaluate_takes_a_run_folder(ppo_run, capsys):
+    # --model RUN_DIR: the run's final_model.zip, as train wrote it
+    argv = ["evaluate", "--model", str(ppo_run.run_dir), "--episodes", "1", "--json"]
+    assert cli_main(argv) == 0
+    summary = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
+    assert summary["episodes"] == 1 and summary["shield"] is True  # the run's config was read
+    assert checkpoints.run_model(ppo_run.run_dir) == ppo_run.model_path
+
+
 def test_stochastic_evaluate_is_reproducible_from_its_seed(ppo_run):
     model = ppo_run.run_dir / "final_model.zip"
 
@@ -215,7 +225,7 @@ def test_evaluate_named_policy_and_out_file(tmp_path, capsys):
 def test_hsmm_mpc_policy_is_imported_lazily(monkeypatch):
     import types
 
-    from policies.rl import evaluate as ev
+    from policies.jobs.rl import evaluate as ev
     from policies.scripted import zero_policy
 
     monkeypatch.setitem(sys.modules, "policies.hsmm_mpc", None)  # import fails
@@ -383,7 +393,7 @@ def test_td3_tiny_run_with_zoo_action_noise(tmp_path):
 
 def test_default_learns_from_proposed_action(tmp_path):
     cfg = rl_config.load_train_config("sac", write_config(tmp_path / "s.yaml", "sac", {}))
-    venv = envs.make_vec_env(cfg)
+    venv = rl_train.make_vec_env(cfg)
     try:
         assert rl_train.build_model(cfg, venv).replay_buffer_class is ReplayBuffer
     finally:
@@ -447,7 +457,7 @@ def test_bad_train_config_names_file_and_field(tmp_path, hyper, extra, match):
 
 @pytest.mark.parametrize("best_by", ["return", "success"])
 def test_best_model_rule_and_resumed_history(tmp_path, best_by):
-    from policies.rl.callbacks import PeriodicEval
+    from policies.jobs.rl.callbacks import PeriodicEval
 
     path = write_config(tmp_path / "c.yaml", "sac", {}, train={"eval_episodes": 10})
     cfg = rl_config.load_train_config("sac", path)

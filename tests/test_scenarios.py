@@ -9,8 +9,8 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from policies.experiments.reproduce import load_experiment, run_cell
-from policies.experiments.workspace import run_pd
+from policies.jobs.experiments.reproduce import load_experiment, run_cell
+from policies.jobs.experiments.workspace import run_pd
 from policies.replanning import true_future
 from policies.scripted import TrackingController
 from safeshield_env.config import config_names

@@ -7,10 +7,10 @@ import csv
 
 import pytest
 
-from policies.cli import main as cli_main
-from policies.rl import sweep as rl_sweep
-from policies.rl import train as rl_train
-from policies.rl.sweep import SweepCell, sweep, sweep_cells
+from policies.jobs.cli import main as cli_main
+from policies.jobs.rl import sweep as rl_sweep
+from policies.jobs.rl import train as rl_train
+from policies.jobs.rl.sweep import SweepCell, sweep, sweep_cells
 from safeshield_env.errors import SafeShieldError
 from tests.test_rl import InterruptAt, write_config
 

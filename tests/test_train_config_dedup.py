@@ -14,7 +14,7 @@ from pathlib import Path
 
 import pytest
 
-from policies.rl.config import read_train_yaml
+from policies.jobs.rl.config import read_train_yaml
 from safeshield_env.config import load_yaml
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -74,7 +74,7 @@ def test_variants_name_a_base(name: str) -> None:
 
 @pytest.mark.parametrize("name", [n for n in CONFIGS if n not in COMPLETE])
 def test_zoo_conf_writes_the_resolved_config(name: str, tmp_path: Path) -> None:
-    from policies.rl.zoo_conf import write_zoo_conf
+    from policies.jobs.rl.zoo_conf import write_zoo_conf
 
     out = write_zoo_conf(name.removesuffix(".yaml"), tmp_path / "zoo.yaml")
     written = load_yaml(out)
@@ -83,7 +83,7 @@ def test_zoo_conf_writes_the_resolved_config(name: str, tmp_path: Path) -> None:
 
 
 def test_zoo_conf_names_a_missing_config(tmp_path: Path) -> None:
-    from policies.rl.zoo_conf import main
+    from policies.jobs.rl.zoo_conf import main
     from safeshield_env.errors import ConfigError
 
     with pytest.raises(ConfigError, match="no_such_config"):

@@ -6,7 +6,7 @@ import imageio.v2 as imageio
 import numpy as np
 import pytest
 
-from policies.experiments.video import episode_video
+from policies.jobs.experiments.video import episode_video
 from policies.scripted import TrackingController
 from safeshield_env.envs.make import make_env
 from safeshield_env.errors import SafeShieldError

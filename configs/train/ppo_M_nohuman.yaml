@@ -1,4 +1,5 @@
-# PPO on SafeShield/DrawLetter-v0, letter M, no human, no shield (issue 12 item 1):
+# PPO on SafeShield/DrawLetter-v0, letter M, no human, no shield (the
+# reference run without them of ppo_M_shield.yaml):
 #   safeshield train --algo ppo --config ppo_M_nohuman --seed S
 # The hyperparameters of ppo.yaml; only the budget (n_timesteps), the env (no human), the shield
 # (off) and the evaluation cadence (every 10 PPO updates) differ.

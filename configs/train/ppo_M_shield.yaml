@@ -1,5 +1,5 @@
 # PPO on SafeShield/DrawLetterShielded-v0, letter M, the default scenario (the co-worker of
-# configs/env/default.yaml) under the default shield (issue 12 item 1):
+# configs/env/default.yaml) under the default shield:
 #   safeshield train --algo ppo --config ppo_M_shield --seed S
 # The hyperparameters of ppo.yaml; only the budget (n_timesteps), the evaluation (every 5 PPO
 # updates, 10 episodes, the best model by success), the human (placement jittered at every reset,
@@ -14,7 +14,7 @@
 # the same block, a YAML alias) and adds the env:, shield: and train: sections below.
 base: ppo
 SafeShield/DrawLetter-v0: &hyperparams
-  n_timesteps: 307200             # 150 PPO updates of 2048 steps. The runs of the README (seeds
+  n_timesteps: 307200             # 150 PPO updates of 2048 steps. The measured runs (seeds
                                   # 0-2) were resumed: seed 0 at 102,400, all at 184,320 and
                                   # 245,760; up to 245,760 they evaluated every 20,480 steps on 5
                                   # episodes and kept the best return (train: below, before

@@ -1,6 +1,5 @@
 # SAC on SafeShield/DrawLetterShielded-v0, letter M, the default scenario (the co-worker of
-# configs/env/default.yaml, placement jittered at every reset) under the default shield
-# (issue 12 item 1):
+# configs/env/default.yaml, placement jittered at every reset) under the default shield:
 #   safeshield train --algo sac --config sac_M_shield --seed S
 # The hyperparameters of sac_M_nohuman.yaml, which is the same run without human and shield;
 # the replay buffer stores the executed action (shield: below).
@@ -14,7 +13,7 @@
 # --conf-file (see configs/train/ppo.yaml); the env:, shield:, train: sections are safeshield's.
 base: sac
 SafeShield/DrawLetter-v0: &hyperparams
-  n_timesteps: 250000             # seed 0 (README) was resumed at 50,000, 75,000, 100,000 and
+  n_timesteps: 250000             # the measured seed 0 was resumed at 50,000, 75,000, 100,000 and
                                   # 200,000; until 200,000 it evaluated on 5 episodes and kept
                                   # the best return (train: below, before best_by existed)
   buffer_size: 100000             # the whole run: nothing is forgotten
@@ -30,8 +29,8 @@ env:
     time_offset: 2.0              # s later in the clip at most
 shield:
   # true: store the action the shield executed in the replay buffer. Learning from the proposed
-  # action, SAC stalled here (seed 0: 200 interventions an episode, success 0 at 20,000 steps,
-  # README): a replaced step teaches the critic an outcome its action did not cause.
+  # action, SAC stalled here (seed 0: 200 interventions an episode, success 0 at 20,000 steps):
+  # a replaced step teaches the critic an outcome its action did not cause.
   store_executed_action: true
 train:
   eval_freq: 5000

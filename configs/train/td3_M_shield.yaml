@@ -1,5 +1,5 @@
 # TD3 on SafeShield/DrawLetterShielded-v0, letter M, the default scenario (the co-worker, jittered
-# at every reset) under the default shield (issue 12 item 1):
+# at every reset) under the default shield:
 #   safeshield train --algo td3 --config td3_M_shield --seed S
 # td3_M_nohuman.yaml's hyperparameters; the env, shield and evaluation of sac_M_shield.yaml
 # (jittered human, the executed action in the replay buffer, 5 evaluation episodes).
@@ -22,7 +22,7 @@ env:
 shield:
   # false: learn from the proposed action (the shield is part of the dynamics);
   # true: store the action the shield executed in the replay buffer (as sac_M_shield.yaml: learning
-  # from the proposed action stalled SAC here, README).
+  # from the proposed action stalled SAC here, see its shield: section).
   store_executed_action: true
 train:
   eval_freq: 5000

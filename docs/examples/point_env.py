@@ -1,8 +1,8 @@
 """A second, tiny env that the shield can wrap: a point robot (a ball flying as a double
 integrator, no arm) crossing the path of a human arm that reaches into its workspace.
 
-It implements :class:`safeshield_env.contracts.ShieldableEnv` and nothing of PyBullet; the
-shield verifies it with the paper's EE-ball model (``robot_model: ee``), which needs no
+It implements ``safeshield_env.ShieldableEnv`` and nothing of PyBullet; the
+shield verifies it with the paper's EE-ball model (``robot_reach: ee``), which needs no
 kinematics (``robot_model = None``). Run it: ``python docs/examples/point_env.py``.
 """
 
@@ -11,10 +11,17 @@ from __future__ import annotations
 import gymnasium as gym
 import numpy as np
 
-from safeshield_env.geometry import point_segment_distance
-from safeshield_env.human.sensor import Measurement, SensorConfig
-from safeshield_env.robot.config import RobotConfig
-from safeshield_env.shield import ShieldConfig, ShieldWrapper
+from safeshield_env import (
+    ActionMap,
+    ExactInput,
+    Layout,
+    Measurement,
+    RobotConfig,
+    SensorConfig,
+    ShieldConfig,
+    ShieldWrapper,
+)
+from safeshield_env.geometry import point_segment_distance  # a helper, not in the import surface
 
 ARM = ("shoulder", "elbow", "wrist")  # the keypoints the presets' arm model reads
 BALL_RADIUS = 0.05
@@ -24,8 +31,10 @@ class PointEnv(gym.Env):
     """A ball of radius 5 cm flies from ``start`` towards ``goal``; a person's straight arm
     (0.3 m upper arm and forearm, along x at height 1 m) reaches across the straight line
     between them and back. Observation: ball position and velocity, then ``shield_active``
-    (last slot, set by the shield through :meth:`set_shield_status`). Action: acceleration in
-    [-1, 1]^3, times ``a_max``."""
+    (0 from the env; a shield writes its status there, found through :attr:`layout`).
+    Action: acceleration in [-1, 1]^3, times ``a_max``, saturated as the shield predicts
+    (:class:`ActionMap`); an :class:`ExactInput` (what the shield passes down) executes its
+    own input."""
 
     metadata = {"render_modes": []}
 
@@ -38,13 +47,16 @@ class PointEnv(gym.Env):
         self.human_present = True
         self.start, self.goal = np.asarray(start, float), np.asarray(goal, float)
         self.reach, self.reach_hz = reach, reach_hz
+        #: The box the commanded ball is kept in (the shield saturates its inputs to it too).
+        self.workspace = (np.full(3, -2.0), np.full(3, 2.0))
+        self.actions = ActionMap(self.dt, self.robot_config.a_max, 10.0, self.workspace)
+        #: The observation's slots (the shield writes ``shield_active``).
+        self.layout = Layout((("pos", 3), ("vel", 3), ("shield_active", 1)))
         self.observation_space = gym.spaces.Box(-np.inf, np.inf, (7,), np.float32)
         self.action_space = gym.spaces.Box(-1.0, 1.0, (3,), np.float32)
-        self._commanded: np.ndarray | None = None
         self.time = 0.0
         self.measurement: Measurement | None = None
         self.x, self.v = self.start.copy(), np.zeros(3)
-        self.shield_active = False
 
     # -- the human ---------------------------------------------------------------------------
     def arm(self, t: float) -> np.ndarray:
@@ -65,32 +77,24 @@ class PointEnv(gym.Env):
     def joint_positions(self) -> np.ndarray:
         return np.zeros(0)  # no joints
 
-    def input_from_action(self, action) -> np.ndarray:
-        return np.clip(np.asarray(action, float), -1.0, 1.0) * self.robot_config.a_max
-
-    def command_input(self, u: np.ndarray) -> None:
-        self._commanded = np.asarray(u, float)
-
     def ee_ball(self) -> tuple[np.ndarray, float]:
         return np.zeros(3), BALL_RADIUS
 
-    def set_shield_status(self, active: bool, failsafe_steps: int) -> None:
-        self.shield_active = bool(active)  # shown in the next observation's last slot
-
     # -- Gymnasium ---------------------------------------------------------------------------
     def _obs(self) -> np.ndarray:
-        return np.concatenate([self.x, self.v, [float(self.shield_active)]]).astype(np.float32)
+        return np.concatenate([self.x, self.v, [0.0]]).astype(np.float32)
 
     def reset(self, *, seed=None, options=None):
         super().reset(seed=seed)
         self.time, self.x, self.v = 0.0, self.start.copy(), np.zeros(3)
-        self.shield_active = False
         self._measure()
         return self._obs(), {}
 
     def step(self, action):
-        u = self.input_from_action(action) if self._commanded is None else self._commanded
-        self._commanded = None  # command_input holds for exactly one step
+        if isinstance(action, ExactInput) and action.input is not None:
+            u = action.input  # the shield's verified input, bit for bit
+        else:
+            u = self.actions.input(self.x, self.v, action)
         dt = self.dt
         self.x = self.x + self.v * dt + 0.5 * u * dt * dt  # the double integrator, exactly
         self.v = self.v + u * dt
@@ -110,8 +114,8 @@ def go_to_goal(obs: np.ndarray, goal: np.ndarray, gain: float = 4.0) -> np.ndarr
 
 def make_shielded_point_env() -> ShieldWrapper:
     """The point env inside the shield: the default preset's human models and bounds on the
-    tracked arm only (``model: arm``), the robot verified as the EE ball (``robot_model: ee``)."""
-    config = ShieldConfig.load("default", model="arm", robot_model="ee")
+    tracked arm only (``model: arm``), the robot verified as the EE ball (``robot_reach: ee``)."""
+    config = ShieldConfig.load("default", model="arm", robot_reach="ee")
     return ShieldWrapper(PointEnv(), config=config)
 
 

@@ -1,13 +1,13 @@
 """The ``safeshield`` command line: one subcommand per job, each a thin front of a library call.
 
 =============  ==========================================================================
-``demo``       :func:`policies.experiments.demo.run_demo`
-``reproduce``  :func:`policies.experiments.reproduce.reproduce` (the paper's experiment)
+``demo``       :func:`policies.jobs.experiments.demo.run_demo`
+``reproduce``  :func:`policies.jobs.experiments.reproduce.reproduce` (the paper's experiment)
 ``fit-hsmm``   :func:`policies.models.get_model` (fit and cache a letter's HSMM)
-``train``      :func:`policies.rl.train.train`
-``sweep``      :func:`policies.rl.sweep.sweep` (train + evaluate over a grid; Ray optional)
-``benchmark``  :func:`policies.benchmark.run.run_suite` (a declared suite; Ray optional)
-``evaluate``   :func:`policies.rl.evaluate.evaluate`
+``train``      :func:`policies.jobs.rl.train.train`
+``sweep``      :func:`policies.jobs.rl.sweep.sweep` (train + evaluate over a grid; Ray optional)
+``benchmark``  :func:`policies.jobs.benchmark.run.run_suite` (a declared suite; Ray optional)
+``evaluate``   :func:`policies.jobs.rl.evaluate.evaluate`
 ``motion-stats`` :func:`safeshield_env.human.stats.motion_stats_report` against shield presets
 ``list``       what is shipped: agents, shield presets, experiment and train configs, env ids
 =============  ==========================================================================
@@ -34,7 +34,7 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
-from policies.rl import ALGO_NAMES, require_rl
+from policies.jobs.rl import ALGO_NAMES, require_rl
 from safeshield_env import __version__, jsonio
 from safeshield_env.errors import SafeShieldError
 
@@ -186,7 +186,7 @@ def _ray_flags(p) -> None:
         const="local",
         dest="ray_address",
         help="run the cells as tasks on a local Ray with this machine's CPUs (pip install "
-        "'safeshield[ray]')",
+        "'safeshield-hrc[ray]')",
     )
     ray.add_argument(
         "--ray-address",
@@ -220,7 +220,7 @@ VIDEO_WARNING = (
 
 
 def _demo(args: argparse.Namespace) -> int:
-    from policies.experiments.demo import VIDEO_NAME, run_demo
+    from policies.jobs.experiments.demo import VIDEO_NAME, run_demo
 
     if args.video:
         print(VIDEO_WARNING, file=sys.stderr)
@@ -269,7 +269,7 @@ def _add_reproduce(sub) -> None:
 
 
 def _reproduce(args: argparse.Namespace) -> int:
-    from policies.experiments.reproduce import check_experiment, load_experiment, reproduce
+    from policies.jobs.experiments.reproduce import check_experiment, load_experiment, reproduce
     from safeshield_env.task.letters import file_letters
 
     over: dict[str, Any] = {"human_motion": args.human, "shield": args.shield}
@@ -360,7 +360,7 @@ def _add_train(sub) -> None:
         "train",
         help="train an SB3 agent (PPO, SAC, TD3) with or without the shield (needs the rl extra)",
         description="Train an SB3 agent on SafeShield/DrawLetter-v0 (pip install "
-        "'safeshield[rl]'). Ctrl-C or SIGTERM saves a checkpoint; --resume --out RUN continues "
+        "'safeshield-hrc[rl]'). Ctrl-C or SIGTERM saves a checkpoint; --resume --out RUN continues "
         "it to the same total step count.",
     )
     t.add_argument("--algo", required=True, choices=ALGO_NAMES, help="the SB3 algorithm")
@@ -387,7 +387,7 @@ def _add_train(sub) -> None:
 
 def _train(args: argparse.Namespace) -> int:
     require_rl("safeshield train")
-    from policies.rl.train import train
+    from policies.jobs.rl.train import train
 
     res = train(
         args.algo,
@@ -422,7 +422,8 @@ def _add_evaluate(sub) -> None:
     which.add_argument(
         "--model",
         help="SB3 model .zip (VecNormalize statistics loaded from beside it; needs the rl "
-        "extra), or a shipped agent pretrained:NAME (safeshield list)",
+        "extra), a safeshield train run folder (its final_model.zip, else best_model.zip), or "
+        "a shipped agent pretrained:NAME (safeshield list)",
     )
     which.add_argument("--policy", choices=EVAL_POLICIES, help="a named policy")
     _shield_flags(e, "not given: as the model was trained; on for --policy")
@@ -436,7 +437,7 @@ def _add_evaluate(sub) -> None:
 
 
 def _evaluate(args: argparse.Namespace) -> int:
-    from policies.rl.evaluate import evaluate, format_table
+    from policies.jobs.rl.evaluate import evaluate, format_table
     from safeshield_env.atomic import atomic_open
 
     ev = evaluate(
@@ -514,7 +515,7 @@ def _add_sweep(sub) -> None:
         sub,
         "sweep",
         help="training runs over algorithms x configs x shield x seeds, each evaluated",
-        description="Train and evaluate every combination (policies.rl.sweep; needs the rl "
+        description="Train and evaluate every combination (policies.jobs.rl.sweep; needs the rl "
         "extra); each finished cell is saved, --resume skips them and continues interrupted "
         "ones from their checkpoints; --ray / --ray-address run the cells as Ray tasks. "
         "--shield and --no-shield together run both settings.",
@@ -538,7 +539,7 @@ def _add_sweep(sub) -> None:
 
 def _sweep(args: argparse.Namespace) -> int:
     require_rl("safeshield sweep")
-    from policies.rl.sweep import sweep, sweep_cells
+    from policies.jobs.rl.sweep import sweep, sweep_cells
 
     shields = ([False] if args.no_shield or args.shield is None else []) + (
         [True] if args.shield is not None else []
@@ -614,10 +615,10 @@ def _add_benchmark(sub) -> None:
         sub,
         "benchmark",
         help="train and evaluate a declared suite (configs/benchmark) into tables and plots",
-        description="Train and evaluate a benchmark suite (policies.benchmark): every baseline "
-        "x task x shield setting x seed, evaluated on the suite's pools; writes benchmark.csv, "
-        "benchmark.json, benchmark.md and plots/ in --out. Finished cells are kept: running "
-        "again skips them and continues an interrupted learner from its checkpoint.",
+        description="Train and evaluate a benchmark suite (policies.jobs.benchmark): every "
+        "baseline x task x shield setting x seed, evaluated on the suite's pools; writes "
+        "benchmark.csv, benchmark.json, benchmark.md and plots/ in --out. Finished cells are "
+        "kept: running again skips them and continues an interrupted learner from its checkpoint.",
     )
     p.add_argument("--suite", required=True, help="name under configs/benchmark or a YAML path")
     p.add_argument("--out", default=None, help="output folder; not given: benchmark/<suite>")
@@ -641,9 +642,9 @@ def _add_benchmark(sub) -> None:
 
 
 def _benchmark(args: argparse.Namespace) -> int:
-    from policies.benchmark.report import write_report
-    from policies.benchmark.run import run_suite
-    from policies.benchmark.suite import load_suite
+    from policies.jobs.benchmark.report import write_report
+    from policies.jobs.benchmark.run import run_suite
+    from policies.jobs.benchmark.suite import load_suite
 
     suite = load_suite(args.suite)
     seeds = parse_seeds(args.seeds) if args.seeds is not None else None
@@ -657,7 +658,7 @@ def _benchmark(args: argparse.Namespace) -> int:
     print((out / "benchmark.md").read_text())
     print(f"wrote {out}/benchmark.csv, benchmark.json, benchmark.md, plots/")
     if args.ship is not None:
-        from policies.benchmark.ship import ship
+        from policies.jobs.benchmark.ship import ship
 
         for f in ship(suite, out, *([args.ship] if args.ship else [])):
             print(f"shipped {f}")

@@ -1,4 +1,4 @@
-"""Cells of ``safeshield reproduce`` and ``safeshield sweep`` as Ray tasks (``--ray``,
+"""Cells of ``safeshield reproduce``, ``sweep`` and ``benchmark`` as Ray tasks (``--ray``,
 ``--ray-address``).
 
 Ray is an optional extra (``pip install .[ray]``) and imported only here, only when a Ray run
@@ -74,7 +74,7 @@ def run_cells_ray(
     on_result : callable
         Called with the job's index in ``jobs`` and the cell's dict, in finishing order.
     cell_fn : callable
-        The cell function (:func:`policies.experiments.reproduce.run_cell`); it must be
+        The cell function (:func:`policies.jobs.experiments.reproduce.run_cell`); it must be
         importable (or picklable) on every node.
     address : str
         ``"local"``: start a local Ray with this machine's CPUs; otherwise ``ray.init(address=)``

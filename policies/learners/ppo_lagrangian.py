@@ -16,7 +16,7 @@ Why it is written here: OmniSafe (0.5.0, the latest) needs safety-gymnasium, whi
 The cost is read from the step's ``info`` (``cost_key``; ``cost_intervention``: 1.0 on a step the
 shield substituted; ``cost``: a contact while moving). The class is SB3's :class:`PPO` otherwise
 (the same rollout collection, buffers, saving and ``predict``), so ``safeshield train --algo
-ppolag`` and :mod:`policies.rl.hyperparams` treat it as one more algorithm.
+ppolag`` and :mod:`policies.jobs.rl.hyperparams` treat it as one more algorithm.
 """
 
 from __future__ import annotations
@@ -224,7 +224,7 @@ class PPOLagrangian(PPO):
                 self.cost_optimizer.step()
 
 
-# policies.rl.hyperparams checks config keys against the signature: show PPO's arguments too.
+# policies.jobs.rl.hyperparams checks config keys against the signature: show PPO's arguments too.
 _own = [
     p
     for n, p in inspect.signature(PPOLagrangian.__init__).parameters.items()

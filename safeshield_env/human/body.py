@@ -1,13 +1,13 @@
 """The simulated person's physical dimensions (no PyBullet): which keypoints each body part
 joins, its radius, and the hand's length beyond the wrist.
 
-The contact monitor's body (:class:`~safeshield_env.sim.human_body.HumanBody`) poses every part
+The contact monitor's body (``safeshield_env.sim.human_body.HumanBody``) poses every part
 from the keypoints of the same instant: the part is the capsule between its two current
-keypoints (the forearm extended by :attr:`PartSpec.extend` beyond the wrist), radius
-:attr:`PartSpec.radius`. The shield models a part as the capsule between its joints' reachable
+keypoints (the forearm extended by ``PartSpec.extend`` beyond the wrist), radius
+``PartSpec.radius``. The shield models a part as the capsule between its joints' reachable
 sets inflated by the part's inflation, so the simulated part lies inside the shield's model
 exactly when ``radius + extend <= inflation`` (the extension is measured from the wrist, which
-is inside the wrist's reachable set): :func:`reach` is the figure to compare.
+is inside the wrist's reachable set): ``reach`` is the figure to compare.
 """
 
 from __future__ import annotations
@@ -25,7 +25,7 @@ class PartSpec:
     Attributes
     ----------
     name : str
-        The part, named as the shield's :data:`~safeshield_env.shield.config.BODY_PARTS`.
+        The part, named as the shield's ``safeshield_env.shield.config.BODY_PARTS``.
     a, b : str
         The keypoints it joins (the same keypoint twice: a sphere, the head).
     radius : float
@@ -62,7 +62,7 @@ PARTS: tuple[PartSpec, ...] = (
 def simulated_parts(names: tuple[str, ...] | list[str]) -> tuple[PartSpec, ...]:
     """The parts the env simulates for a motion with keypoints ``names`` (both keypoints
     present), for every person of a scene: person 0 unprefixed, then ``p1/...``
-    (:func:`~safeshield_env.human.motion.person_prefixes`), a part's names carrying its
+    (``safeshield_env.human.motion.person_prefixes``), a part's names carrying its
     person's prefix as the shield's parts do."""
     return tuple(
         dataclasses.replace(s, name=p + s.name, a=p + s.a, b=p + s.b)

@@ -1,9 +1,9 @@
 """Human motion: sample times and named 3-D keypoints, canonical frame, placement in the world.
 
-Loaders (:mod:`safeshield_env.human.loaders`) return motions in the *human frame*: metres, z up,
+Loaders (``safeshield_env.human.loaders``) return motions in the *human frame*: metres, z up,
 ground at z = 0, pelvis at the horizontal origin at the first frame, facing +x. They name the
 keypoints ``left_/right_{shoulder,elbow,wrist}`` plus ``head``, ``neck``, ``pelvis`` where present.
-:func:`place` puts such a motion into the world (offset, yaw, time offset, speed, loop) and renames
+``place`` puts such a motion into the world (offset, yaw, time offset, speed, loop) and renames
 the tracked arm to ``shoulder, elbow, wrist`` and the other arm to ``other_*``.
 """
 
@@ -42,7 +42,7 @@ _JOINT_CLASS = {
 
 
 #: Separator of a person's namespace in a scene's keypoint names: person 0 keeps the canonical
-#: names (``wrist``), person ``i > 0`` is ``p{i}/wrist`` (:mod:`safeshield_env.human.scene`).
+#: names (``wrist``), person ``i > 0`` is ``p{i}/wrist`` (``safeshield_env.human.scene``).
 PERSON_SEP = "/"
 
 
@@ -75,7 +75,7 @@ def keypoint_class(name: str) -> str | None:
     return _JOINT_CLASS.get(name)
 
 
-#: Class of every placed keypoint name (:func:`keypoint_class`).
+#: Class of every placed keypoint name (``keypoint_class``).
 KEYPOINT_CLASS: dict[str, str] = {n: str(keypoint_class(n)) for n in KEYPOINTS}
 #: Seconds a looping motion takes to blend from its last frame back to its first.
 LOOP_BLEND = 0.5
@@ -94,7 +94,8 @@ class HumanMotion(MotionSource):
     source : str
         Where the motion came from (file or spec), for messages.
     loop : bool
-        Whether :meth:`positions` wraps time around the clip's duration.
+        Whether [`positions`][safeshield_env.human.motion.HumanMotion.positions] wraps time around
+        the clip's duration.
     """
 
     t: np.ndarray
@@ -125,7 +126,7 @@ class HumanMotion(MotionSource):
 
     @property
     def names(self) -> tuple[str, ...]:
-        """Keypoint names, canonical ones first in :data:`KEYPOINTS` order."""
+        """Keypoint names, canonical ones first in ``KEYPOINTS`` order."""
         keys = tuple(self.keypoints)
         if getattr(self, "_names_for", None) != keys:
             canon = tuple(n for n in KEYPOINTS if n in self.keypoints)
@@ -187,8 +188,8 @@ class HumanMotion(MotionSource):
 
     def _evaluate(self, times: np.ndarray) -> np.ndarray:
         """The spline at env ``times`` (1-D), clamped to the clip or looped: bit for bit what
-        ``CubicSpline.__call__`` gives at :meth:`_clip_time` (the periodic spline's own wrap
-        included), compiled (:func:`_spline_values`): scipy's and numpy's per-call overheads,
+        ``CubicSpline.__call__`` gives at ``_clip_time`` (the periodic spline's own wrap
+        included), compiled (``_spline_values``): scipy's and numpy's per-call overheads,
         ~10 us, were paid several times per control step (the body's poses, every sensor
         sample)."""
         self._spline()
@@ -199,7 +200,8 @@ class HumanMotion(MotionSource):
     def derivatives_many(self, times: np.ndarray, nu: int) -> np.ndarray:
         """Time derivative ``nu`` (1: velocity, 2: acceleration) of the played-back trajectory.
 
-        The derivative of :meth:`positions_many`'s spline, shape
+        The derivative of
+        [`positions_many`][safeshield_env.human.motion.HumanMotion.positions_many]'s spline, shape
         ``(len(times), len(self.names), 3)``; times wrap as there when looping, and outside a
         non-looping clip (where playback holds the end frame) it is zero.
         """
@@ -224,7 +226,7 @@ def _spline_values(x, c, times, t0, t1, period, loop):
     """Piecewise polynomial ``c`` (``(k, m, D)``, highest power first) on breakpoints ``x``
     at env ``times``: ``(len(times), D)``. Each time is first clamped to ``[t0, t1]``, or
     looped (``t0 + (t - t0) % period``, then ``CubicSpline``'s periodic wrap onto ``x``), as
-    :meth:`HumanMotion._clip_time` and scipy do. The operations and their order are scipy's
+    ``HumanMotion._clip_time`` and scipy do. The operations and their order are scipy's
     ``PPoly`` evaluation (``_ppoly.evaluate``): the interval ``x[i] <= t < x[i + 1]`` (the
     last one at ``t = x[-1]``), then ``sum c[k - 1 - j] * s**j`` accumulated from the
     constant term up, ``s**j`` by repeated multiplication."""
@@ -294,9 +296,10 @@ class HumanPlacement:
 
 @dataclass(frozen=True)
 class PlacementJitter:
-    """Random variation of a :class:`HumanPlacement`: a uniform shift of the human's position in
-    x and y and a uniform later start in the clip. The one definition of the concept: the env
-    jitters at every reset (``human_jitter``), the experiments once per seed.
+    """Random variation of a [`HumanPlacement`][safeshield_env.human.motion.HumanPlacement]: a
+    uniform shift of the human's position in x and y and a uniform later start in the clip. The one
+    definition of the concept: the env jitters at every reset (``human_jitter``), the experiments
+    once per seed.
 
     Attributes
     ----------

@@ -1,12 +1,13 @@
 """A recorded body whose tracked arm reaches into the robot's workspace at random times.
 
 The co-worker of the ``reaching`` scenario picks parts from a table shared with the robot: a
-recorded body (:class:`~safeshield_env.human.motion.HumanMotion`, placed) plays as recorded,
+recorded body ([`HumanMotion`][safeshield_env.human.motion.HumanMotion], placed) plays as recorded,
 and at random times its tracked wrist leaves the recorded motion for a target in the robot's
 workspace on a minimum-jerk path, holds there, and comes back on another one. The shoulder
 stays on the recorded body; the elbow follows from two-bone inverse kinematics with the
 recording's own bone lengths (constant), bent towards the recorded elbow. Every reach is
-drawn in :meth:`ReachingMotion.on_env_reset` from the env's ``np_random``.
+drawn in [`ReachingMotion.on_env_reset`][safeshield_env.human.reaching.ReachingMotion.on_env_reset]
+from the env's ``np_random``.
 
 The reach speeds come from the shared co-worker recordings (``ReachConfig.speed``); the
 motion stays inside its bounds by construction: after drawing an episode's reaches, any reach
@@ -294,7 +295,7 @@ class ReachingMotion(MotionSource):
         return p
 
     def positions(self, time: float, names: tuple[str, ...] | None = None) -> np.ndarray:
-        """Positions ``(len(names), 3)`` (default: all, in :attr:`names` order) at ``time``."""
+        """Positions ``(len(names), 3)`` (default: all, in ``names`` order) at ``time``."""
         p = self.positions_many(np.array([float(time)]))[0]
         if names is None or names == self.names:
             return p

@@ -4,11 +4,12 @@ A scenario (``configs/scenarios/<name>.yaml``, selected with the env's ``scenari
 people of the scene. Each person has named pools of bodies (a motion spec and its placement),
 e.g. ``train`` and ``test``, so that a benchmark can evaluate beside people a policy never
 trained beside; optionally a placement jitter; and optionally reaches
-(:class:`~safeshield_env.human.reaching.ReachConfig`): the recorded body then reaches into the
-robot's workspace at random times. At every env reset :meth:`Scenario.draw` picks each
-person's body from the chosen pool, jitters its placement, and returns one
-:class:`~safeshield_env.contracts.MotionSource` (a :class:`~safeshield_env.human.scene.Scene`
-for several people), all from the env's ``np_random``.
+([`ReachConfig`][safeshield_env.human.reaching.ReachConfig]): the recorded body then reaches into
+the robot's workspace at random times. At every env reset
+[`Scenario.draw`][safeshield_env.human.scenario.Scenario.draw] picks each person's body from the
+chosen pool, jitters its placement, and returns one
+[`MotionSource`][safeshield_env.contracts.MotionSource] (a
+[`Scene`][safeshield_env.human.scene.Scene] for several people), all from the env's ``np_random``.
 """
 
 from __future__ import annotations
@@ -32,8 +33,8 @@ from safeshield_env.human.scene import Scene
 
 @dataclass(frozen=True)
 class Body:
-    """One recorded body of a pool: a motion spec (:func:`~safeshield_env.human.load_motion`)
-    and where it is played back."""
+    """One recorded body of a pool: a motion spec
+    ([`load_motion`][safeshield_env.human.load_motion]) and where it is played back."""
 
     motion: str
     placement: HumanPlacement = field(default_factory=HumanPlacement)

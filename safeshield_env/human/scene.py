@@ -1,11 +1,11 @@
-"""Several people as one :class:`~safeshield_env.contracts.MotionSource`.
+"""Several people as one [`MotionSource`][safeshield_env.contracts.MotionSource].
 
-A :class:`Scene` concatenates its people's keypoints; person 0 keeps the canonical names
-(``shoulder``, ``elbow``, ``wrist``, ...), so the observation (which reads person 0's tracked
-arm) and every agent trained on one person are unchanged, and person ``i > 0`` is namespaced
-``p{i}/wrist`` (:func:`~safeshield_env.human.motion.person_prefix`). The sensor measures every
+A [`Scene`][safeshield_env.human.scene.Scene] concatenates its people's keypoints; person 0 keeps
+the canonical names (``shoulder``, ``elbow``, ``wrist``, ...), so the observation (which reads
+person 0's tracked arm) and every agent trained on one person are unchanged, and person ``i > 0`` is
+namespaced ``p{i}/wrist`` (``safeshield_env.human.motion.person_prefix``). The sensor measures every
 keypoint of the scene; the shield and the simulated body build their parts per person from the
-prefixes (:func:`~safeshield_env.human.motion.person_prefixes`). Keeping several people behind
+prefixes (``safeshield_env.human.motion.person_prefixes``). Keeping several people behind
 the one contract leaves the env, the sensor and the shield without any "one human" case.
 """
 
@@ -47,7 +47,7 @@ class Scene(MotionSource):
         return np.concatenate([p.positions_many(times) for p in self.people], axis=1)
 
     def positions(self, time: float, names: tuple[str, ...] | None = None) -> np.ndarray:
-        """Positions ``(len(names), 3)`` (default: all, in :attr:`names` order) at ``time``."""
+        """Positions ``(len(names), 3)`` (default: all, in ``names`` order) at ``time``."""
         p = self.positions_many(np.array([float(time)]))[0]
         if names is None or names == self.names:
             return p

@@ -1,9 +1,11 @@
 """Motion-capture sensor model: rate, bounded position noise, finite-difference velocity,
-latency and dropout. The shield and the policies see only :class:`Measurement` objects.
+latency and dropout. The shield and the policies see only
+[`Measurement`][safeshield_env.human.sensor.Measurement] objects.
 
 Noise is drawn uniformly inside a ball of radius ``pos_noise`` so that the shield's bound
 ``dy >= pos_noise`` holds with certainty. Velocity is the backward difference of the two latest
-noisy samples, so its error is bounded by :func:`velocity_error_bound`; the shield derives
+noisy samples, so its error is bounded by
+[`velocity_error_bound`][safeshield_env.human.sensor.velocity_error_bound]; the shield derives
 ``dv`` from it.
 """
 

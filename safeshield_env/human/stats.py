@@ -2,13 +2,13 @@
 
 The shield's guarantee holds only while the human stays inside its model's bounds (maximum
 speed and/or acceleration per keypoint class), so every motion should be measured against
-them. :func:`motion_stats` measures the trajectory the env plays back: the cubic spline of
-:class:`~safeshield_env.human.motion.HumanMotion`, with a placement's ``speed`` already in its
-times and, when it loops, the blend from the last frame back to the first. :func:`check_bounds`
+them. ``motion_stats`` measures the trajectory the env plays back: the cubic spline of
+[`HumanMotion`][safeshield_env.human.motion.HumanMotion], with a placement's ``speed`` already in
+its times and, when it loops, the blend from the last frame back to the first. ``check_bounds``
 compares the result with bounds given as plain mappings (class or keypoint name ->
 ``{"v_max": ..., "a_max": ...}``), so any preset can be checked without this module knowing the
-shield's config classes. :func:`format_stats` makes a markdown or plain-text table, and
-:func:`motion_stats_report` does all of it for a motion spec (the core of
+shield's config classes. ``format_stats`` makes a markdown or plain-text table, and
+``motion_stats_report`` does all of it for a motion spec (the core of
 ``safeshield motion-stats``).
 
 Sampling: the spline's acceleration is piecewise linear between samples, so its maximum is at a
@@ -91,7 +91,7 @@ class BoneStats:
     Attributes
     ----------
     part : str
-        The part (:data:`~safeshield_env.human.body.PARTS`).
+        The part (``safeshield_env.human.body.PARTS``).
     min, max, mean : float
         Its length's extremes and mean, m.
     """
@@ -109,7 +109,7 @@ class BoneStats:
 
 @dataclass(frozen=True)
 class MotionStats:
-    """:func:`motion_stats` of a motion.
+    """``motion_stats`` of a motion.
 
     Attributes
     ----------
@@ -248,7 +248,7 @@ class Exceedance:
 
 @dataclass(frozen=True)
 class BoundCheck:
-    """:func:`check_bounds` of one motion against one set of bounds.
+    """``check_bounds`` of one motion against one set of bounds.
 
     Attributes
     ----------
@@ -301,9 +301,9 @@ def check_bounds(stats: MotionStats, bounds: Bounds, name: str = "bounds") -> Bo
     Parameters
     ----------
     stats : MotionStats
-        From :func:`motion_stats`.
+        From ``motion_stats``.
     bounds : mapping
-        Class (:func:`keypoint_class`) or keypoint name -> ``{"v_max": m/s, "a_max": m/s^2}``; a
+        Class (``keypoint_class``) or keypoint name -> ``{"v_max": m/s, "a_max": m/s^2}``; a
         keypoint's own entry wins over its class's; keys missing or None are unbounded.
     name : str
         Name of the bounds, for tables.
@@ -405,14 +405,14 @@ def motion_stats_report(
     fmt: Literal["markdown", "text"] = "text",
     **load_kwargs: object,
 ) -> str:
-    """The table of :func:`format_stats` for a motion spec, placed and checked.
+    """The table of ``format_stats`` for a motion spec, placed and checked.
 
     Parameters
     ----------
     spec : str, Path or HumanMotion
-        Anything :func:`~safeshield_env.human.loaders.load_motion` takes, or a motion.
+        Anything [`load_motion`][safeshield_env.human.loaders.load_motion] takes, or a motion.
     placement : HumanPlacement, optional
-        Applied with :func:`~safeshield_env.human.motion.place` (speed, loop, ...).
+        Applied with ``safeshield_env.human.motion.place`` (speed, loop, ...).
     bounds : mapping of str to Bounds, optional
         Named bound sets (e.g. ``{"paper": ..., "sara": ...}``), one verdict column each.
     fmt : {"markdown", "text"}

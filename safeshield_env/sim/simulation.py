@@ -11,6 +11,7 @@ call) on every attribute access, which costs more than the physics step.
 from __future__ import annotations
 
 import contextlib
+import ctypes
 import functools
 import os
 import sys
@@ -19,7 +20,6 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-import pybullet
 
 from safeshield_env.assets import DATA_DIR
 from safeshield_env.errors import SafeShieldError
@@ -63,21 +63,47 @@ def check_display() -> None:
 
 
 @contextlib.contextmanager
-def quiet_stdout() -> Iterator[None]:
-    """Silence PyBullet's C-level messages (written straight to file descriptor 1)."""
+def quiet_stdout(fds: tuple[int, ...] = (1,)) -> Iterator[None]:
+    """Silence PyBullet's C-level messages, written straight to file descriptors ``fds``
+    (default: 1, standard output)."""
+    saved: list[tuple[int, int]] = []
     try:
         sys.stdout.flush()
-        saved = os.dup(1)
+        sys.stderr.flush()
+        saved = [(fd, os.dup(fd)) for fd in fds]
     except (OSError, ValueError):  # no real stdout (e.g. embedded): nothing to silence
+        for _, copy in saved:
+            os.close(copy)
         yield
         return
     try:
         with open(os.devnull, "w") as null:
-            os.dup2(null.fileno(), 1)
+            for fd, _ in saved:
+                os.dup2(null.fileno(), fd)
         yield
     finally:
-        os.dup2(saved, 1)
-        os.close(saved)
+        _flush_c_stdout()  # C's buffered output goes to /dev/null, not to the restored fd
+        for fd, copy in saved:
+            os.dup2(copy, fd)
+            os.close(copy)
+
+
+def _flush_c_stdout() -> None:
+    try:
+        ctypes.CDLL(None).fflush(None)
+    except (OSError, AttributeError):  # no C library to ask: nothing buffered we can reach
+        pass
+
+
+def _import_pybullet():
+    """``import pybullet`` without its build banner ("pybullet build time: ..."), which it
+    prints to file descriptor 1 on import: every command would start with it."""
+    with quiet_stdout((1, 2)):
+        import pybullet
+    return pybullet
+
+
+pybullet = _import_pybullet()
 
 
 class Simulation:

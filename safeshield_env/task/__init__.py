@@ -1,6 +1,7 @@
-"""The tasks (the env is robot + human + task; :class:`Task` is the contract): :class:`DrawLetter`
-(letter demonstrations, generated S, M, C or any letter from a file, and the tracking
-reference) and :class:`Reach` (goal-conditioned)."""
+"""The tasks (the env is robot + human + task; [`Task`][safeshield_env.task.Task] is the contract):
+[`DrawLetter`][safeshield_env.task.DrawLetter] (letter demonstrations, generated S, M, C or any
+letter from a file, and the tracking reference) and [`Reach`][safeshield_env.task.Reach]
+(goal-conditioned)."""
 
 from safeshield_env.task.base import Task, TaskStep
 from safeshield_env.task.draw_letter import DrawLetter

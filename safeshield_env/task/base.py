@@ -1,8 +1,9 @@
 """The task contract (panda-gym's split): the env is robot + human(s) + task, and the task owns
 the reference, the reward and the success test.
 
-A task sees the robot only through :class:`TaskStep`, the state after each control step; it
-draws its randomness (targets) from the env's ``np_random`` at :meth:`Task.reset`.
+A task sees the robot only through [`TaskStep`][safeshield_env.task.base.TaskStep], the state after
+each control step; it draws its randomness (targets) from the env's ``np_random`` at
+[`Task.reset`][safeshield_env.task.base.Task.reset].
 """
 
 from __future__ import annotations
@@ -49,8 +50,8 @@ class Task(Protocol):
     name : str
         The task's name (``"draw_letter"``, ``"reach"``).
     goal_conditioned : bool
-        Whether the task has a goal that :meth:`goal` returns and :meth:`compute_reward`
-        rewards (the ``Dict`` observation and HER need it).
+        Whether the task has a goal that [`goal`][safeshield_env.task.base.Task.goal] returns and
+        ``compute_reward`` rewards (the ``Dict`` observation and HER need it).
     """
 
     name: str
@@ -69,7 +70,8 @@ class Task(Protocol):
         ...
 
     def is_success(self, step: TaskStep) -> bool:
-        """Whether the task is done after ``step`` (called after :meth:`update`)."""
+        """Whether the task is done after ``step`` (called after
+        [`update`][safeshield_env.task.base.Task.update])."""
         ...
 
     def reward(self, step: TaskStep, success: bool) -> float:
@@ -81,5 +83,6 @@ class Task(Protocol):
         ...
 
     def info(self) -> dict[str, Any]:
-        """Task figures for ``info`` after the last :meth:`update` (e.g. tracking errors)."""
+        """Task figures for ``info`` after the last [`update`][safeshield_env.task.base.Task.update]
+        (e.g. tracking errors)."""
         ...

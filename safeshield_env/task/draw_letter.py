@@ -122,7 +122,8 @@ class DrawLetter:
 
     def drawing_error(self) -> float:
         """Mean distance (m) from the reference's samples to the nearest drawn point so far
-        (:func:`drawing_error` of the path, kept incrementally)."""
+        ([`drawing_error`][safeshield_env.task.draw_letter.DrawLetter.drawing_error] of the path,
+        kept incrementally)."""
         return float(self._nearest.mean())
 
     def _over(self, step: TaskStep) -> bool:
@@ -141,7 +142,8 @@ class DrawLetter:
         return self.drawing_error() < self.drawing_tolerance
 
     def reward(self, step: TaskStep, success: bool) -> float:
-        """The reward above (needs :meth:`update` first)."""
+        """The reward above (needs [`update`][safeshield_env.task.draw_letter.DrawLetter.update]
+        first)."""
         w = self.weights
         ref, _ = self.reference_at(step.time)
         a = step.action

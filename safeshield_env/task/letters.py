@@ -3,11 +3,11 @@ letter from a file.
 
 Every demonstration is an array ``(T_n, 6)`` of the end-effector state ``xi = [x, xdot]`` (world
 frame, m and m/s) sampled at the control period ``dt`` (1/60 s by default), the format the HSMM
-(:mod:`policies.hsmm`) learns from and the environment tracks.
+(``policies.hsmm``) learns from and the environment tracks.
 
 Two sources give the same format:
 
-* :func:`generate_demos`: a seeded generator. Each letter is a stroke of control points (unit
+* ``generate_demos``: a seeded generator. Each letter is a stroke of control points (unit
   height) turned into a uniform cubic B-spline, so the path is C2; the first and last control
   points are tripled, so every full demonstration starts and ends at rest (zero velocity and
   acceleration), with the pen held still for ``hold`` seconds before and after. Demonstrations
@@ -16,15 +16,15 @@ Two sources give the same format:
   full and partial demonstrations, S: (1, 6), M: (1, 6), C: (3, 3); a partial one is a
   contiguous slice of a full drawing that starts part-way or ends early (as pbdlib's partial
   demonstrations), so it does not start, or does not end, at rest.
-* :func:`load_demo_file`: demonstrations of any letter from an ``.npz`` file given by its
+* ``load_demo_file``: demonstrations of any letter from an ``.npz`` file given by its
   path, either 2-D handwriting in pbdlib's format (e.g. the shared
   ``data/letters/pbdlib_2Dletters_SMC.npz``), lifted into the same plane, scaled to the same
   height and resampled to ``dt``, or 3-D ``[x, xdot]`` arrays in the world frame, resampled
   to ``dt``.
 
-:func:`make_demos` picks one of the two (the env's ``demos`` option).
+``make_demos`` picks one of the two (the env's ``demos`` option).
 
-:func:`reference` gives the time-aligned mean of the full demonstrations, the environment's
+``reference`` gives the time-aligned mean of the full demonstrations, the environment's
 tracking reference.
 
 Plane convention: letter coordinates ``(u, v)`` (u to the letter's right, v up) map to the world as
@@ -181,7 +181,7 @@ class Demos(list):
     """A list of demonstrations ``(T_n, 6)`` that also says which ones are full.
 
     It is a plain ``list`` of arrays for every consumer (``HSMM.fit(demos)``); the extra
-    attributes let :func:`reference` pick the full demonstrations.
+    attributes let ``reference`` pick the full demonstrations.
 
     Attributes
     ----------
@@ -225,7 +225,7 @@ class Demos(list):
 
 
 def check_letter(letter: object) -> str:
-    """Return ``letter`` upper-cased if it is one of :data:`LETTERS`, else raise DemoDataError."""
+    """Return ``letter`` upper-cased if it is one of ``LETTERS``, else raise DemoDataError."""
     if isinstance(letter, str) and letter.upper() in LETTERS:
         return letter.upper()
     raise DemoDataError(f"unknown letter {letter!r}: expected one of {', '.join(LETTERS)}")
@@ -375,7 +375,7 @@ def generate_demos(
     seed : int or numpy.random.Generator
         Source of all randomness.
     n_full, n_partial : int, optional
-        Counts; default to the paper's (:data:`PAPER_COUNTS`).
+        Counts; default to the paper's (``PAPER_COUNTS``).
 
     Returns
     -------
@@ -473,7 +473,7 @@ def load_demo_file(
         given, are interpolated with the positions (cubic Hermite); otherwise they are the
         derivative of the position spline.
     ``dt``, a single number (optional)
-        The file's sample period in seconds; default :data:`FILE_DT` (0.01 s, pbdlib's).
+        The file's sample period in seconds; default ``FILE_DT`` (0.01 s, pbdlib's).
     ``L_full`` of shape ``(N,)`` (optional)
         Which demonstrations are full drawings (start and end at rest) and make the env's
         reference; default all.
@@ -588,11 +588,11 @@ def make_demos(
     Parameters
     ----------
     letter : str
-        Without ``source`` one of :data:`LETTERS`; with it, any letter the file has.
+        Without ``source`` one of ``LETTERS``; with it, any letter the file has.
     config : LetterTaskConfig, optional
         Plane, size, speed, ``dt``.
     source : str or Path, optional
-        ``None``: :func:`generate_demos` (seeded); a path: :func:`load_demo_file`.
+        ``None``: ``generate_demos`` (seeded); a path: ``load_demo_file``.
     seed : int or numpy.random.Generator
         Seed of the generator (unused for files).
     """
@@ -628,9 +628,9 @@ def reference(demos: Sequence[np.ndarray], dt: float | None = None) -> tuple[np.
     Parameters
     ----------
     demos : Demos or sequence of arrays (T_n, 6)
-        With :class:`Demos`, only the full ones are used; a plain sequence is taken as all full.
+        With ``Demos``, only the full ones are used; a plain sequence is taken as all full.
     dt : float, optional
-        Sample period; default ``demos.dt`` or :data:`DT`.
+        Sample period; default ``demos.dt`` or ``DT``.
 
     Returns
     -------

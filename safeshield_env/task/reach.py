@@ -22,7 +22,7 @@ _MAX_DRAWS = 1000
 
 @dataclass(frozen=True)
 class ReachConfig:
-    """Parameters of :class:`Reach`.
+    """Parameters of [`Reach`][safeshield_env.task.reach.Reach].
 
     Attributes
     ----------
@@ -57,10 +57,10 @@ class Reach:
     reset from the env's ``np_random``, uniformly in the arm's workspace box shrunk by
     ``margin``, at least ``min_distance`` from the start (the box's centre).
 
-    Reward per step (a function of the goals only, so :meth:`compute_reward` recomputes it for
-    HER): ``-dt [w_pos (|x - g| / pos_scale)^2 + w_vel |v - g_v|^2]``, plus ``success_bonus``
-    on success (the episode ends there). Success: ``|x - g| < tolerance`` and
-    ``|v - g_v| < speed_tolerance``.
+    Reward per step (a function of the goals only, so
+    [`compute_reward`][safeshield_env.task.reach.Reach.compute_reward] recomputes it for HER): ``-dt
+    [w_pos (|x - g| / pos_scale)^2 + w_vel |v - g_v|^2]``, plus ``success_bonus`` on success (the
+    episode ends there). Success: ``|x - g| < tolerance`` and ``|v - g_v| < speed_tolerance``.
 
     Parameters
     ----------

@@ -1,14 +1,16 @@
 """Attack a shield: adversarial humans (within stated bounds) to run against any shield.
 
-:class:`ChasingHuman` is a reactive :class:`~safeshield_env.contracts.MotionSource` that
-attacks the robot with accelerations at (or below) per-class bounds; pass it to the env as
-``DrawLetterEnv(motion=ChasingHuman(...))`` and count ``info["contacts_while_moving"]``.
-:func:`still_human` and :func:`walking_human` (:mod:`~safeshield_env.testing.link_humans`) place a
-human who stands still, or walks in slowly, with a hand in the path of one robot link, far from
-the end effector: the case a shield that models only part of the robot misses.
-:class:`BoneLengthHuman` and :func:`bone_length_attack` (:mod:`~safeshield_env.testing.bones`)
-change bone lengths over time within the bounds: the attack on a contact monitor whose body
-does not follow the keypoints.
+[`ChasingHuman`][safeshield_env.testing.ChasingHuman] is a reactive
+[`MotionSource`][safeshield_env.contracts.MotionSource] that attacks the robot with accelerations at
+(or below) per-class bounds; pass it to the env as ``DrawLetterEnv(motion=ChasingHuman(...))`` and
+count ``info["contacts_while_moving"]``. [`still_human`][safeshield_env.testing.still_human] and
+[`walking_human`][safeshield_env.testing.walking_human] (``safeshield_env.testing.link_humans``)
+place a human who stands still, or walks in slowly, with a hand in the path of one robot link, far
+from the end effector: the case a shield that models only part of the robot misses.
+[`BoneLengthHuman`][safeshield_env.testing.BoneLengthHuman] and
+[`bone_length_attack`][safeshield_env.testing.bone_length_attack] (``safeshield_env.testing.bones``)
+change bone lengths over time within the bounds: the attack on a contact monitor whose body does not
+follow the keypoints.
 """
 
 from safeshield_env.shield.config import ShieldConfig
@@ -48,9 +50,10 @@ __all__ = [
 
 
 def model_bounds(config: ShieldConfig) -> dict[str, dict[str, float]]:
-    """The keyword arguments that keep a :class:`ChasingHuman` inside a shield preset's human
-    model: ``ChasingHuman(**model_bounds(ShieldConfig.load("default")), ...)`` (its reachable
-    accelerations and, if it has them, its speed bounds)."""
+    """The keyword arguments that keep a [`ChasingHuman`][safeshield_env.testing.ChasingHuman]
+    inside a shield preset's human model:
+    ``ChasingHuman(**model_bounds(ShieldConfig.load("default")), ...)`` (its reachable accelerations
+    and, if it has them, its speed bounds)."""
     out = {"bounds": config.reachable.by_class()}
     if config.max_speed is not None:
         out["speed_bounds"] = config.max_speed.by_class()

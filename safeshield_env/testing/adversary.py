@@ -1,20 +1,20 @@
 """Reactive adversarial humans that stay within a human model's bounds (paper Sec. III-A).
 
-:class:`ChasingHuman` is a world-frame :class:`~safeshield_env.contracts.MotionSource` for
-``DrawLetterEnv(motion=...)``: it reads the robot's EE at every control step and attacks it,
-while every keypoint's acceleration magnitude stays at or below the bound of its class (hand,
-elbow, shoulder, trunk, head), given per class (e.g. a shield preset's reachable accelerations,
-``ShieldConfig.load("default").reachable.by_class()``). It is what the end-to-end
-Monte-Carlo test of the shield (``tests/test_shield_montecarlo.py``,
+[`ChasingHuman`][safeshield_env.testing.adversary.ChasingHuman] is a world-frame
+[`MotionSource`][safeshield_env.contracts.MotionSource] for ``DrawLetterEnv(motion=...)``: it reads
+the robot's EE at every control step and attacks it, while every keypoint's acceleration magnitude
+stays at or below the bound of its class (hand, elbow, shoulder, trunk, head), given per class (e.g.
+a shield preset's reachable accelerations, ``ShieldConfig.load("default").reachable.by_class()``).
+It is what the end-to-end Monte-Carlo test of the shield (``tests/test_shield_montecarlo.py``,
 ``benchmarks/shield_montecarlo.py``) runs against.
 
 Exactness. The motion is integrated with an acceleration that is constant over fixed
 sub-intervals of length ``h`` (the physics substep, 1/240 s by default), so every keypoint moves
 on an exact piecewise quadratic with ``|a| <= a_max`` everywhere: the sensor's finite-difference
-velocity error is then within :func:`~safeshield_env.human.sensor.velocity_error_bound` and the
-true keypoint stays in its reachable ball, which is what the shield assumes. Before ``t = 0``
-(the sensor pre-samples there) every keypoint moves at its initial velocity, without
-acceleration.
+velocity error is then within
+[`velocity_error_bound`][safeshield_env.human.sensor.velocity_error_bound] and the true keypoint
+stays in its reachable ball, which is what the shield assumes. Before ``t = 0`` (the sensor
+pre-samples there) every keypoint moves at its initial velocity, without acceleration.
 
 Causality. The acceleration of the sub-interval starting at ``t_i`` is decided from the latest
 robot observation taken at an env time ``<= t_i - reaction_delay``; observations are taken only
@@ -29,12 +29,12 @@ its own bound: the elbow tracks a two-bone inverse kinematics of the shoulder an
 the wrist, whose bound is the larger, follows the elbow at the forearm's length first and uses
 what its bound leaves for its own goal. So the arm keeps a plausible shape (the lengths vary a
 little under saturation, which the human model allows: it has no kinematic constraints). The
-env's :class:`~safeshield_env.sim.human_body.HumanBody` is posed from the keypoints of each
+env's ``safeshield_env.sim.human_body.HumanBody`` is posed from the keypoints of each
 instant, so a varying forearm stays inside the model whatever its length;
-:attr:`ChasingHuman.keypoints` is a nominal pose (forearm :data:`FOREARM_SLACK` shorter than the
+``ChasingHuman.keypoints`` is a nominal pose (forearm ``FOREARM_SLACK`` shorter than the
 controlled one, from when the body's capsules were sized from it).
 
-Strategies (:data:`STRATEGIES`, one per episode, drawn from the env's ``np_random`` or fixed):
+Strategies (``STRATEGIES``, one per episode, drawn from the env's ``np_random`` or fixed):
 
 ``chase``
     Bang-bang at the bound, straight at the EE's current position, braking at the bound to a
@@ -55,13 +55,13 @@ Strategies (:data:`STRATEGIES`, one per episode, drawn from the env's ``np_rando
     The whole body translates rigidly at the bound, chest first, into the EE: the torso, the head
     and the other arm can touch the robot. Only the whole-body shield model protects these parts.
 
-``elbow`` (not among :data:`STRATEGIES`)
+``elbow`` (not among ``STRATEGIES``)
     ``chase`` aimed at the centre of a robot link's bounding box (``target_link``, the Panda's
     elbow by default) instead of the EE: the shield models only the ball around the hand, so
     this probes the links it does not cover.
 
-The first five attack with the tracked arm only (:data:`ARM_STRATEGIES`): the body keeps a
-stand-off from the EE, and the trunk, the head and the other arm keep :data:`KEEP_OUT` off the
+The first five attack with the tracked arm only (``ARM_STRATEGIES``): the body keeps a
+stand-off from the EE, and the trunk, the head and the other arm keep ``KEEP_OUT`` off the
 robot links' bounding boxes (observed like the EE), so the arm-only model ("paper") is the
 relevant one for them.
 """
@@ -195,7 +195,7 @@ def steer(
     """Bang-bang acceleration (``|a| <= a_max``) that brings a point to a moving target.
 
     The desired velocity is the target's plus ``min(v_cap, sqrt(2 b a_max d))`` towards it
-    (``d`` the distance, ``b`` = :data:`BRAKE_FRACTION`): accelerate at the bound, cruise at the
+    (``d`` the distance, ``b`` = ``BRAKE_FRACTION``): accelerate at the bound, cruise at the
     cap, brake at the bound to arrive. The acceleration is ``a_max`` along the velocity error,
     or exactly the error over ``h`` when that is smaller (no chatter at the goal).
     """
@@ -211,11 +211,11 @@ def steer(
 
 
 def standing_pose(shoulder: np.ndarray, facing: np.ndarray, hanging: bool = True) -> np.ndarray:
-    """Keypoints (9, 3), in :data:`~safeshield_env.human.motion.KEYPOINTS` order, of an upright
+    """Keypoints (9, 3), in ``safeshield_env.human.motion.KEYPOINTS`` order, of an upright
     body whose tracked (right) shoulder is at ``shoulder``, facing the horizontal part of
     ``facing``: neck 0.2 m to its left and 0.05 m up, pelvis 0.5 m below the neck, head 0.2 m
     above it, the other arm hanging. ``hanging``: the tracked arm hangs too (upper arm
-    :data:`UPPER_ARM`, forearm :data:`FOREARM`); otherwise its elbow and wrist are left at 0
+    ``UPPER_ARM``, forearm ``FOREARM``); otherwise its elbow and wrist are left at 0
     for the caller to set."""
     f = _unit(np.array([facing[0], facing[1], 0.0]), np.array([1.0, 0.0, 0.0]))
     left = np.cross(_Z, f)
@@ -260,7 +260,7 @@ class ChasingHuman(MotionSource):
     ----------
     bounds : mapping of str to float, optional
         Acceleration bound (m/s^2) per keypoint class (``hand``, ``elbow``, ``shoulder``,
-        ``trunk``, ``head``); classes not given take the elbow's. Default :data:`TABLE_I`.
+        ``trunk``, ``head``); classes not given take the elbow's. Default ``TABLE_I``.
     speed_bounds : mapping of str to float, optional
         Speed bound (m/s) per keypoint class, the same way (default: none). Every keypoint's
         speed then stays within its bound at all times: a sub-interval's acceleration is scaled
@@ -269,7 +269,7 @@ class ChasingHuman(MotionSource):
         at most the smallest bound.
     strategies : str or sequence of str
         One strategy for every episode, or several to draw one from per episode (uniformly, from
-        the env's ``np_random``). Default: all of :data:`STRATEGIES`.
+        the env's ``np_random``). Default: all of ``STRATEGIES``.
     bound_scale : float
         Fraction in (0, 1] of each bound the adversary uses (1: at the bound).
     speed_cap : (float, float)
@@ -287,7 +287,7 @@ class ChasingHuman(MotionSource):
     Attributes
     ----------
     names : tuple of str
-        :data:`~safeshield_env.human.motion.KEYPOINTS`, the row order of the positions.
+        ``safeshield_env.human.motion.KEYPOINTS``, the row order of the positions.
     keypoints : dict of str to ndarray, shape (2, 3)
         A nominal pose, used by the env only for the capsule lengths.
     a_max : ndarray, shape (9,)
@@ -382,7 +382,8 @@ class ChasingHuman(MotionSource):
         obstacles: Sequence[tuple[np.ndarray, np.ndarray]] = (),
         robot_boxes: Callable[[], list[tuple[np.ndarray, np.ndarray]]] | None = None,
     ) -> None:
-        """Start a new episode (the env-independent form of :meth:`on_env_reset`).
+        """Start a new episode (the env-independent form of
+        [`on_env_reset`][safeshield_env.testing.adversary.ChasingHuman.on_env_reset]).
 
         Parameters
         ----------
@@ -397,7 +398,7 @@ class ChasingHuman(MotionSource):
         robot_boxes : callable, optional
             ``() -> [(lo, hi), ...]``: the robot links' boxes now. Read with every robot
             observation; in the attacks with the arm only, the trunk, the head and the other arm
-            keep :data:`KEEP_OUT` off them (braking at the bound), so that only the tracked arm
+            keep ``KEEP_OUT`` off them (braking at the bound), so that only the tracked arm
             can touch the robot.
         """
         if not h > 0:
@@ -604,7 +605,7 @@ class ChasingHuman(MotionSource):
         return a
 
     def _keep_out(self, x: np.ndarray, v: np.ndarray, a_root: np.ndarray) -> np.ndarray:
-        """``a_root``, unless the trunk, head or other arm would come within :data:`KEEP_OUT` of
+        """``a_root``, unless the trunk, head or other arm would come within ``KEEP_OUT`` of
         the robot's boxes (braking at the bound included): then away from them at the bound."""
         if not self._boxes:
             return a_root

@@ -1,21 +1,23 @@
 """Humans whose bones change length: the attack on a contact monitor whose body does not
-follow the keypoints (issue 22).
+follow the keypoints (a body sized once, from a clip's mean bone lengths, as the env's contact
+monitor once did).
 
 A shield models each body part as the segment between its two *current* keypoints, inflated.
 If the simulated body were sized once (say, from a clip's mean bone length), a bone shorter
 than that size would poke out past its keypoints, outside the model, and a human inside every
 speed and acceleration bound would be hit. Marker data, pose estimators and any
-:class:`~safeshield_env.contracts.MotionSource` have bones that vary; these humans make them vary
-on purpose:
+[`MotionSource`][safeshield_env.contracts.MotionSource] have bones that vary; these humans make them
+vary on purpose:
 
-- :func:`bone_length_attack`: the issue's reproduction. A person standing perfectly still
-  (0 m/s, 0 m/s^2 on every keypoint for ``hold`` s, longer than an episode) whose wrist is
-  ``short`` m from the elbow, the hand where :func:`~safeshield_env.testing.still_human` put it;
-  after ``hold`` the wrist slides out to ``long`` m, so that the clip's mean forearm is long.
-- :class:`BoneLengthHuman`: any world-frame motion with every bone's length modulated over
-  time, ``s(t) = +-A (1 - cos(w t))`` along the bone, amplitudes and frequencies drawn per
-  episode from the env's ``np_random`` and kept within a shield preset's speed and acceleration
-  bounds (:func:`~safeshield_env.testing.model_bounds`).
+- [`bone_length_attack`][safeshield_env.testing.bones.bone_length_attack]: that case, reproduced.
+  A person standing perfectly still (0 m/s, 0 m/s^2 on every keypoint for ``hold`` s, longer than an
+  episode) whose wrist is ``short`` m from the elbow, the hand where
+  [`still_human`][safeshield_env.testing.still_human] put it; after ``hold`` the wrist slides out to
+  ``long`` m, so that the clip's mean forearm is long.
+- [`BoneLengthHuman`][safeshield_env.testing.bones.BoneLengthHuman]: any world-frame motion with
+  every bone's length modulated over time, ``s(t) = +-A (1 - cos(w t))`` along the bone, amplitudes
+  and frequencies drawn per episode from the env's ``np_random`` and kept within a shield preset's
+  speed and acceleration bounds ([`model_bounds`][safeshield_env.testing.model_bounds]).
 
 Run either through ``DrawLetterEnv(motion=...)`` and count ``info["contacts_while_moving"]``.
 """
@@ -35,7 +37,7 @@ from safeshield_env.testing.link_humans import LinkAttack
 
 __all__ = ["BONE_CHAINS", "BoneLengthHuman", "bone_length_attack", "overhang"]
 
-#: Bones whose length :class:`BoneLengthHuman` modulates, proximal first: moving a bone's
+#: Bones whose length ``BoneLengthHuman`` modulates, proximal first: moving a bone's
 #: distal keypoint moves every keypoint after it in its chain with it.
 BONE_CHAINS: tuple[tuple[str, ...], ...] = (
     ("shoulder", "elbow", "wrist"),
@@ -61,20 +63,21 @@ def bone_length_attack(
     rate: float = 60.0,
     aim: str = "mean_body",
 ) -> HumanMotion:
-    """The issue's still person with a short forearm that grows long after the episode.
+    """The still person of that case, with a short forearm that grows long after the episode.
 
     Parameters
     ----------
     attack : LinkAttack
-        A still human (:func:`~safeshield_env.testing.still_human`): its pose at ``t = 0``,
+        A still human ([`still_human`][safeshield_env.testing.still_human]): its pose at ``t = 0``,
         with the elbow moved along the forearm to ``short`` m from the wrist, and the whole
         person moved back along the forearm so that the hand of a body sized from the samples'
-        *mean* forearm length and centred on the current keypoints (the contact monitor before
-        issue 22) is where the attack put the hand. The keypoints' own hand is then that
-        body's overhang further back: a shield that models the keypoints lets the robot move,
-        and only a body posed from the current keypoints stays clear of it (``aim:
-        "mean_body"``, the issue's reproduction). ``aim: "keypoints"`` leaves the keypoints'
-        hand where the attack put it (a hand in the link's path: the shield must refuse).
+        *mean* forearm length and centred on the current keypoints (what the contact monitor
+        did before it posed the body from the current keypoints) is where the attack put the
+        hand. The keypoints' own hand is then that body's overhang further back: a shield that
+        models the keypoints lets the robot move, and only a body posed from the current
+        keypoints stays clear of it (``aim: "mean_body"``, the attack on a body sized once).
+        ``aim: "keypoints"`` leaves the keypoints' hand where the attack put it (a hand in the
+        link's path: the shield must refuse).
     short, long : float
         Elbow-wrist distance (m) until ``hold``, and after the slide.
     hold : float
@@ -128,14 +131,14 @@ def overhang(forearm: np.ndarray, now: float) -> float:
 class BoneLengthHuman:
     """A world-frame motion whose bones grow and shrink over time within a preset's bounds.
 
-    Every bone of :data:`BONE_CHAINS` the base motion has gets, per episode, a length change
+    Every bone of ``BONE_CHAINS`` the base motion has gets, per episode, a length change
     ``s(t) = sign A (1 - cos(w t))`` (``t >= 0``; 0 before) along the bone's direction at
     ``t = 0``,
     applied to its distal keypoint and carried by the keypoints after it. Its speed ``A w`` and
     acceleration ``A w^2`` are at most ``share`` of the bounds of every keypoint it moves, so
     each keypoint moves relative to the base at most at the bounds (the chain's shares add up
-    to at most 1); a still base (:func:`~safeshield_env.testing.still_human`) keeps the whole
-    human within them. The bone stays at least ``min_fraction`` of its base length.
+    to at most 1); a still base ([`still_human`][safeshield_env.testing.still_human]) keeps the
+    whole human within them. The bone stays at least ``min_fraction`` of its base length.
 
     Parameters
     ----------
@@ -233,7 +236,7 @@ class BoneLengthHuman:
         return self.base.positions_many(times) + self.offsets(times)
 
     def positions(self, time: float, names: tuple[str, ...] | None = None) -> np.ndarray:
-        """Positions ``(len(names), 3)`` at env ``time`` (default: all, in :attr:`names`)."""
+        """Positions ``(len(names), 3)`` at env ``time`` (default: all, in ``names``)."""
         p = self.positions_many(np.array([float(time)]))[0]
         if names is None:
             return p

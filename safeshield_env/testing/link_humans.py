@@ -1,32 +1,32 @@
 """Humans that stand still, or walk in slowly, with a hand in the path of one robot link.
 
 Slow and still humans are the dangerous ones for a shield whose robot model covers only part of
-the arm (issue 10): a hand held a few millimetres behind the robot's elbow is never near the
-end effector, moves not at all, and is hit when the elbow swings back. These humans attack that
-case on purpose; run them against any shield through ``DrawLetterEnv(motion=...)`` and count
-``info["contacts_while_moving"]``:
+the arm (the end effector, say): a hand held a few millimetres behind the robot's elbow is never
+near the end effector, moves not at all, and is hit when the elbow swings back. These humans
+attack that case on purpose; run them against any shield through ``DrawLetterEnv(motion=...)``
+and count ``info["contacts_while_moving"]``:
 
 >>> path = joint_path(DrawLetterEnv(letter="M", human_motion=None), TrackingController(10.0))
 >>> attack = still_human(RobotModel.load("panda"), path, "panda_link3", "behind", "low")
 >>> env = DrawLetterEnv(letter="M", motion=attack.motion)  # doctest: +SKIP
 
 Construction. ``path`` is the robot's joints at every control step of one run without a human
-(:func:`joint_path`; the env's kinematic control moves the joints on straight lines between
-them). The link's *path* is the set of its collision-mesh vertices (convex-hull vertices of the
-meshes PyBullet collides with, plus PyBullet's 1 mm margin) at those steps. The hand is the
-physical one (:class:`~safeshield_env.sim.human_body.HumanBody`): the forearm capsule from the
-elbow to 0.15 m beyond the wrist, radius 0.04 m, on a straight arm (upper arm
-:data:`~safeshield_env.testing.adversary.UPPER_ARM`, forearm
-:data:`~safeshield_env.testing.adversary.FOREARM`) reaching from the shoulder along ``u``:
-horizontal from the human's side towards the robot (:data:`APPROACHES`), tilted down just enough
-to put the shoulder at a height in :data:`SHOULDER_HEIGHT` (a kneeling person reaches down to
+([`joint_path`][safeshield_env.testing.link_humans.joint_path]; the env's kinematic control moves
+the joints on straight lines between them). The link's *path* is the set of its collision-mesh
+vertices (convex-hull vertices of the meshes PyBullet collides with, plus PyBullet's 1 mm margin) at
+those steps. The hand is the physical one (``safeshield_env.sim.human_body.HumanBody``): the forearm
+capsule from the elbow to 0.15 m beyond the wrist, radius 0.04 m, on a straight arm (upper arm
+``safeshield_env.testing.adversary.UPPER_ARM``, forearm
+``safeshield_env.testing.adversary.FOREARM``) reaching from the shoulder along ``u``:
+horizontal from the human's side towards the robot (``APPROACHES``), tilted down just enough
+to put the shoulder at a height in ``SHOULDER_HEIGHT`` (a kneeling person reaches down to
 low links). The hand's tip is placed so that it reaches ``depth`` into the link's path (the
 deepest penetration of the hand capsule into a vertex over all steps: with ``depth > 0`` the
 contact monitor sees a contact at that step, because PyBullet's shape contains the vertex).
 
 Candidates are the vertices of the link's path (one per 5 mm cell of hand-tip positions);
 ``level`` ``"low"`` tries the lowest ones first, ``"high"`` the highest (or, with ``rng``, random
-ones from the lower or upper half), at most :data:`MAX_CANDIDATES` in full. A candidate is kept
+ones from the lower or upper half), at most ``MAX_CANDIDATES`` in full. A candidate is kept
 when
 
 - at ``t = 0`` the hand capsule is at least ``clearance`` from every link's collision shape
@@ -38,14 +38,15 @@ when
   that contact is on a step where the robot moves;
 - the hand's tip stays more than ``ee_distance`` from the end effector on every step it meets
   the link (the hand is nowhere near the EE: an EE-only model never sees it);
-- the rest of the body (upper arms, other forearm, torso, head; :func:`standing_pose`, facing
+- the rest of the body (upper arms, other forearm, torso, head; ``standing_pose``, facing
   the robot) stays ``body_clearance`` from every link capsule on every step.
 
-:func:`walking_human` uses the same pose at the end of a slow walk: a rigid translation along
-the approach from ``distance`` further back, a smooth raised-cosine start, cruise at ``speed``,
-a smooth stop (or slow-down to ``creep``), so that the hand is inside the path before the link
-comes; its contact is on a step after it has arrived. Both return a :class:`LinkAttack` whose
-``motion`` is a world-frame :class:`~safeshield_env.human.motion.HumanMotion`.
+[`walking_human`][safeshield_env.testing.link_humans.walking_human] uses the same pose at the end of
+a slow walk: a rigid translation along the approach from ``distance`` further back, a smooth
+raised-cosine start, cruise at ``speed``, a smooth stop (or slow-down to ``creep``), so that the
+hand is inside the path before the link comes; its contact is on a step after it has arrived. Both
+return a [`LinkAttack`][safeshield_env.testing.link_humans.LinkAttack] whose ``motion`` is a
+world-frame [`HumanMotion`][safeshield_env.human.motion.HumanMotion].
 """
 
 from __future__ import annotations
@@ -105,7 +106,7 @@ class LinkAttack:
     link : str
         The attacked link capsule (``RobotModel.capsules[j].name``).
     approach, level : str
-        As asked (:data:`APPROACHES`, :data:`LEVELS`).
+        As asked (``APPROACHES``, ``LEVELS``).
     contact_step : int
         First step of the path on which the hand meets the link's vertices.
     depth : float
@@ -134,7 +135,7 @@ class LinkAttack:
 
 def joint_path(env: gym.Env, policy: Callable[[np.ndarray], Any], seed: int = 0) -> np.ndarray:
     """The robot's joints (K + 1, n) over one episode of ``policy`` in ``env``: at the reset,
-    then after every step (one :func:`~safeshield_env.rollout.run_episodes` episode).
+    then after every step (one [`run_episodes`][safeshield_env.rollout.run_episodes] episode).
 
     Run it without a human (``human_motion=None``) and with the letter and robot the attacked
     env will use; the env's controller is deterministic, so the robot takes the same path when
@@ -164,11 +165,12 @@ def still_human(
     model : RobotModel
         The robot (``RobotModel.load("panda")``).
     path : ndarray, shape (K + 1, n)
-        Joints at every control step (:func:`joint_path`).
+        Joints at every control step
+        ([`joint_path`][safeshield_env.testing.link_humans.joint_path]).
     link : str
         Name of one of ``model.capsules`` (e.g. ``"panda_link3"``, ``"lbr_iiwa_link_2"``).
     approach : {"behind", "left", "right"}
-        Side the human stands on (:data:`APPROACHES`).
+        Side the human stands on (``APPROACHES``).
     level : {"low", "high"}
         Try the lowest or the highest contact points first.
     **options
@@ -207,7 +209,7 @@ def walking_human(
     ``creep``, having covered ``distance``; then go on at ``creep``. The defaults (0.2 m/s,
     1.05 m/s^2 at most) are well inside the default shield's bounds (2 m/s, 163 m/s^2).
     The link meets the hand only after the walk's arrival. ``approach``, ``level`` and
-    ``**options``: as in :func:`still_human`.
+    ``**options``: as in [`still_human`][safeshield_env.testing.link_humans.still_human].
     """
     walk = _Walk(speed, distance, ramp, creep)
     return _place(model, path, link, approach, level, walk, **options)
@@ -424,7 +426,7 @@ def _no_placement(link: str, approach: str, level: str, report: dict[str, int]) 
 
 def _arm_direction(tip_z: np.ndarray, n_h: np.ndarray) -> np.ndarray:
     """Unit arm directions (N, 3): along ``n_h``, tilted down so that the shoulder, ``REACH``
-    behind the tip, is at the tip's height clamped to :data:`SHOULDER_HEIGHT`."""
+    behind the tip, is at the tip's height clamped to ``SHOULDER_HEIGHT``."""
     lo, hi = SHOULDER_HEIGHT
     sin_e = np.clip((tip_z - np.clip(tip_z, lo, hi)) / REACH, -0.95, 0.95)
     return np.cos(np.arcsin(sin_e))[:, None] * n_h + sin_e[:, None] * _Z

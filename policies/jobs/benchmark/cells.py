@@ -15,7 +15,7 @@ from typing import Any
 import numpy as np
 import yaml
 
-from policies.benchmark.suite import Baseline, Cell, Suite
+from policies.jobs.benchmark.suite import Baseline, Cell, Suite
 from safeshield_env import ENV_ID, SHIELDED_ENV_ID
 from safeshield_env.atomic import atomic_open
 from safeshield_env.envs.make import make_env
@@ -101,7 +101,7 @@ def train_config_file(suite: Suite, b: Baseline, out: Path) -> Path:
     """The learner's train config for this suite, ``<out>/train_configs/<baseline>.yaml``: its
     ``config`` as ``base:`` with the suite's shield preset, no periodic evaluation (the final
     model is what is reported), the suite's checkpoint interval and the baseline's overrides."""
-    from policies.rl.config import read_train_yaml
+    from policies.jobs.rl.config import read_train_yaml
     from safeshield_env.config import config_path
 
     base = config_path("train", str(b.options["config"])).resolve()
@@ -129,8 +129,8 @@ def train_config_file(suite: Suite, b: Baseline, out: Path) -> Path:
 
 
 def _train(suite: Suite, cell: Cell, out: Path) -> tuple[Any, dict[str, Any]]:
-    from policies.rl.checkpoints import load_trained
-    from policies.rl.sweep import train_or_continue
+    from policies.jobs.rl.checkpoints import load_trained
+    from policies.jobs.rl.sweep import train_or_continue
 
     b = suite.baselines[cell.baseline]
     people = {"scenario": suite.train_scenario, "scenario_pool": suite.train_pool}

@@ -20,10 +20,10 @@ from typing import Any
 
 import numpy as np
 
-from policies.benchmark.cells import METRICS, json_safe
-from policies.benchmark.stats import iqm, performance_profile, stratified_bootstrap_ci
-from policies.benchmark.suite import Suite
-from policies.benchmark.verdict import REFERENCES, goal_check
+from policies.jobs.benchmark.cells import METRICS, json_safe
+from policies.jobs.benchmark.stats import iqm, performance_profile, stratified_bootstrap_ci
+from policies.jobs.benchmark.suite import Suite
+from policies.jobs.benchmark.verdict import REFERENCES, goal_check
 from safeshield_env.atomic import atomic_open
 
 #: Bootstrap replicates of every interval.
@@ -195,7 +195,7 @@ def markdown(suite: Suite, rows: list[dict], cells: list[dict], st: dict[str, An
 
 
 def _goal_lines(suite: Suite, rows: list[dict]) -> list[str]:
-    """The goal check of :mod:`policies.benchmark.verdict` on the first evaluation setting."""
+    """The goal check of :mod:`policies.jobs.benchmark.verdict` on the first evaluation setting."""
     scenario, pool = suite.eval_settings[0]
     setting = f"{scenario}/{pool}"
     learners = [n for n, b in suite.baselines.items() if b.learns]
@@ -208,7 +208,7 @@ def _goal_lines(suite: Suite, rows: list[dict]) -> list[str]:
         "",
         f"A learner under the shield beats {refs} under the shield when its success IQM is at "
         "least theirs and its 95% interval of interventions/ep lies entirely below theirs "
-        "(computed from the rows above by `policies.benchmark.verdict`).",
+        "(computed from the rows above by `policies.jobs.benchmark.verdict`).",
         "",
         "| task | learner | goal | " + " | ".join(f"vs {r}" for r in REFERENCES) + " |",
         "|" + "---|" * (3 + len(REFERENCES)),

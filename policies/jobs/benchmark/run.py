@@ -1,7 +1,7 @@
 """The whole suite: every cell not yet done (its ``<out>/cells/<cell>.json`` missing) is run,
 sequentially with a progress bar or as Ray tasks (``ray_address``), each written as it finishes,
-then the report (:func:`~policies.benchmark.report.write_report`). An interrupted learner
-continues from its latest checkpoint (:func:`policies.rl.sweep.train_or_continue`)."""
+then the report (:func:`~policies.jobs.benchmark.report.write_report`). An interrupted learner
+continues from its latest checkpoint (:func:`policies.jobs.rl.sweep.train_or_continue`)."""
 
 from __future__ import annotations
 
@@ -11,9 +11,9 @@ from typing import Any
 
 from tqdm.auto import tqdm
 
-from policies.benchmark.cells import run_cell
-from policies.benchmark.report import write_report
-from policies.benchmark.suite import Suite
+from policies.jobs.benchmark.cells import run_cell
+from policies.jobs.benchmark.report import write_report
+from policies.jobs.benchmark.suite import Suite
 from safeshield_env.atomic import atomic_open
 
 
@@ -48,7 +48,7 @@ def run_suite(
                 bar.set_postfix_str(c.name)
                 done(k, run_cell(suite, c, str(out)))
         else:
-            from policies.experiments.parallel import run_tasks_ray
+            from policies.jobs.parallel import run_tasks_ray
 
             run_tasks_ray(
                 run_cell,

@@ -1,7 +1,8 @@
-"""Ship the benchmark's chosen agent per task (:func:`~policies.benchmark.verdict.choose_shipped`)
-as ``pretrained:<baseline>_<task>_v1``: its final model, VecNormalize statistics and run config
-copied into the package's shipped agents, the config headed by where the agent comes from and
-its benchmark figures, and ``<name>_benchmark.json`` beside it (that run's summaries)."""
+"""Ship the benchmark's chosen agent per task
+(:func:`~policies.jobs.benchmark.verdict.choose_shipped`) as ``pretrained:<baseline>_<task>_v1``:
+its final model, VecNormalize statistics and run config copied into the package's shipped
+agents, the config headed by where the agent comes from and its benchmark figures, and
+``<name>_benchmark.json`` beside it (that run's summaries)."""
 
 from __future__ import annotations
 
@@ -9,8 +10,8 @@ import json
 import shutil
 from pathlib import Path
 
-from policies.benchmark.suite import Suite
-from policies.benchmark.verdict import choose_shipped
+from policies.jobs.benchmark.suite import Suite
+from policies.jobs.benchmark.verdict import choose_shipped
 from policies.pretrained import PRETRAINED_DIR
 from safeshield_env.atomic import atomic_open
 from safeshield_env.errors import SafeShieldError

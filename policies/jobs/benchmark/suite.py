@@ -37,7 +37,7 @@ from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
-from policies.rl import ALGO_NAMES
+from policies.jobs.rl import ALGO_NAMES
 from safeshield_env.config import config_path, load_yaml
 from safeshield_env.errors import ConfigError
 

@@ -10,11 +10,11 @@ from typing import Any
 
 import numpy as np
 
-from policies.experiments import plots
-from policies.experiments.video import caption, episode_video, shield_counter
+from policies.jobs.experiments import plots
+from policies.jobs.experiments.video import caption, episode_video, shield_counter
 from policies.scripted import TrackingController
 from safeshield_env.envs.layout import OBS
-from safeshield_env.envs.make import make_env
+from safeshield_env.envs.make import make_env, shield_options
 from safeshield_env.jsonio import write_json
 from safeshield_env.rollout import Step, run_episodes
 
@@ -22,6 +22,17 @@ from safeshield_env.rollout import Step, run_episodes
 VIDEO_NAME = "episode.mp4"
 #: Every this many steps the human arm is drawn into ``paths.png`` (every third of them).
 ARM_EVERY = 20
+
+
+def shield_preset(shield: Any) -> str | None:
+    """The shield preset ``shield`` (as :func:`~safeshield_env.envs.make.make_env` takes it)
+    asks for: its name or YAML path, ``"default"`` for the wrapper's default, ``"custom"`` for a
+    config object or mapping of overrides, None for no shield."""
+    options = shield_options(shield)
+    if options is None:
+        return None
+    config = options.get("config", "default")
+    return str(config) if isinstance(config, str | Path) else "custom"
 
 
 def run_demo(
@@ -32,13 +43,14 @@ def run_demo(
     **env_kwargs: Any,
 ) -> dict:
     """Run the demo episode and write ``frame.png``, ``paths.png``, ``summary.json`` to ``out``
-    (with ``video`` also ``episode.mp4``: :mod:`policies.experiments.video`); ``shield`` as
+    (with ``video`` also ``episode.mp4``: :mod:`policies.jobs.experiments.video`); ``shield`` as
     :func:`~safeshield_env.envs.make.make_env` takes it (a preset name, True, or None/False:
     none).
 
     The frame is rendered when half the reference time has passed (at the end if the episode
     ends earlier). Returns the summary dict (steps, return, success, contacts while moving,
-    tracking errors).
+    tracking errors, the shield preset, interventions and stops: None, 0 and 0 without a
+    shield).
     """
     out = Path(out)
     env = make_env(shield, render_mode="rgb_array", **env_kwargs)
@@ -94,6 +106,9 @@ def run_demo(
         "contacts_while_moving": stats.contacts_while_moving,
         "tracking_error_mean_m": float(np.mean(errs)),
         "tracking_error_max_m": float(np.max(errs)),
+        "shield": shield_preset(shield),
+        "interventions": stats.interventions,
+        "stops": stats.stops,
     }
     write_json(out / "summary.json", summary, indent=2)
     return summary

@@ -25,9 +25,9 @@ from typing import Any
 
 import numpy as np
 
-from policies.experiments.plots import reproduction_figures
-from policies.experiments.video import episode_video
 from policies.hsmm_mpc import HSMMMPCPolicy
+from policies.jobs.experiments.plots import reproduction_figures
+from policies.jobs.experiments.video import episode_video
 from policies.models import load_policy_config
 from policies.replanning import true_future
 from safeshield_env import jsonio
@@ -245,7 +245,7 @@ def run_cell(
 ) -> dict:
     """Run one reproduction; returns metrics and trajectories (JSON-serialisable lists).
     With ``video`` (a path) it also writes the reproduction's MP4 there
-    (:mod:`policies.experiments.video`)."""
+    (:mod:`policies.jobs.experiments.video`)."""
     kwargs: dict[str, Any] = {**cfg.env, "letter": letter, "terminate_on_collision": False}
     # the experiment ends reproductions itself; the env's own truncation comes later
     kwargs["max_episode_steps"] = int(math.ceil((cfg.time_limit + 1.0) * 60.0))
@@ -494,7 +494,7 @@ def reproduce(
 ) -> dict[str, Any]:
     """Run every cell (skipping finished ones with ``resume``), then write the tables and
     figures; with ``video`` each cell run also writes ``<out>/videos/<L>_<C>_s<seed>.mp4``.
-    With ``ray_address`` the cells run as Ray tasks (:mod:`policies.experiments.parallel`):
+    With ``ray_address`` the cells run as Ray tasks (:mod:`policies.jobs.parallel`):
     ``"local"`` starts a local Ray, anything else (``"auto"``, ``"HOST:PORT"``) connects to a
     running cluster; each cell is saved as it arrives, the tables are the same. ``seeds``: the
     placement indices to run (0: as configured, others jittered; default ``range(cfg.seeds)``).
@@ -538,7 +538,7 @@ def reproduce(
 
     try:
         if ray_address is not None:
-            from policies.experiments.parallel import run_cells_ray
+            from policies.jobs.parallel import run_cells_ray
 
             run_cells_ray(cfg, jobs, save, cell_fn=run_cell, address=ray_address)
         else:

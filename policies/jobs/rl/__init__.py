@@ -1,17 +1,21 @@
-"""RL baselines: stable-baselines3 PPO, SAC and TD3 on ``SafeShield/DrawLetter-v0``, with and
-without the shield (``safeshield train`` / ``safeshield evaluate``).
+"""The RL jobs: stable-baselines3 PPO, SAC, TD3 and PPO-Lagrangian on ``SafeShield/DrawLetter-v0``,
+with and without the shield (``safeshield train`` / ``evaluate`` / ``sweep``). What the learners
+are built from (PPO-Lagrangian, the executed-action replay buffer, the training env wrappers)
+is in :mod:`policies.learners`.
 
 Modules (import them directly; this package imports nothing heavy, so the CLI starts fast):
 
-- :mod:`~policies.rl.hyperparams`: rl_zoo3-format hyperparameters -> SB3 keyword arguments;
-- :mod:`~policies.rl.config`: :class:`~policies.rl.config.TrainConfig`, read from
+- :mod:`~policies.jobs.rl.hyperparams`: rl_zoo3-format hyperparameters -> SB3 keyword arguments;
+- :mod:`~policies.jobs.rl.config`: :class:`~policies.jobs.rl.config.TrainConfig`, read from
   ``configs/train/<algo>.yaml``;
-- :mod:`~policies.rl.envs`: the training envs and VecEnv;
-- :mod:`~policies.rl.buffers`: the replay buffer that stores the shield's executed action;
-- :mod:`~policies.rl.callbacks`: training figures, periodic evaluation, checkpointing;
-- :mod:`~policies.rl.checkpoints`: model files, checkpoints, loading a trained model;
-- :mod:`~policies.rl.train`: :func:`~policies.rl.train.train`;
-- :mod:`~policies.rl.evaluate`: :func:`~policies.rl.evaluate.evaluate`.
+- :mod:`~policies.jobs.rl.callbacks`: training figures, periodic evaluation, checkpointing;
+- :mod:`~policies.jobs.rl.checkpoints`: model files, checkpoints, loading a trained model;
+- :mod:`~policies.jobs.rl.train`: :func:`~policies.jobs.rl.train.train` (and the training
+  VecEnv, :func:`~policies.jobs.rl.train.make_vec_env`);
+- :mod:`~policies.jobs.rl.evaluate`: :func:`~policies.jobs.rl.evaluate.evaluate`;
+- :mod:`~policies.jobs.rl.sweep`: ``safeshield sweep`` (seeds x configs, Ray optional);
+- :mod:`~policies.jobs.rl.curves`: learning curves of run folders;
+- :mod:`~policies.jobs.rl.zoo_conf`: the configs as rl_zoo3 ``--conf-file``.
 
 How the shield meets learning
 -----------------------------
@@ -29,8 +33,8 @@ steps, teaching the agent to propose what the shield accepts.
 
 For the off-policy algorithms (SAC, TD3) ``shield.store_executed_action: true`` stores the action
 the shield actually executed in the replay buffer instead
-(:class:`~policies.rl.buffers.ExecutedActionReplayBuffer`, rescaled to [-1, 1] as SB3 stores its
-own actions). The critic then learns the value of the action that really produced each
+(:class:`~policies.learners.buffers.ExecutedActionReplayBuffer`, rescaled to [-1, 1] as SB3
+stores its own actions). The critic then learns the value of the action that really produced each
 transition; the actor is still trained through the critic on its own proposals. Steps without an
 intervention are stored unchanged. PPO refuses the option: its update needs the log-probability
 of the action it sampled.
@@ -61,11 +65,12 @@ Without ``--conf-file`` the zoo stops with "Hyperparameters not found" (it has n
 ids). ``store_executed_action`` and the shield figures in TensorBoard are ``safeshield train``'s
 only. ``safeshield evaluate --model`` also loads a zoo model, with the zoo's ``vecnormalize.pkl``
 and the env kwargs of its ``args.yml``. rl_zoo3 itself is not a dependency: see
-:mod:`~policies.rl.hyperparams` for why the few conversions it would do are done here.
+:mod:`~policies.jobs.rl.hyperparams` for why the few conversions it would do are done here.
 """
 
 #: Algorithms of ``--algo`` (the SB3 class of each is ``stable_baselines3.<NAME>``).
-#: ``ppolag`` is :class:`~policies.rl.ppo_lagrangian.PPOLagrangian` (PPO constrained on a cost).
+#: ``ppolag`` is :class:`~policies.learners.ppo_lagrangian.PPOLagrangian` (PPO constrained on a
+#: cost).
 ALGO_NAMES: tuple[str, ...] = ("ppo", "sac", "td3", "ppolag")
 
 
@@ -75,7 +80,7 @@ RL_EXTRA = "rl"
 
 def require_rl(what: str) -> None:
     """Raise a :class:`~safeshield_env.errors.SafeShieldError` saying how to install the ``rl``
-    extra when torch or stable-baselines3 cannot be imported (``pip install safeshield`` alone
+    extra when torch or stable-baselines3 cannot be imported (``pip install safeshield-hrc`` alone
     runs the env, the shield and HSMM-MPC, not the RL jobs).
 
     Parameters
@@ -96,6 +101,6 @@ def require_rl(what: str) -> None:
     if missing:
         raise SafeShieldError(
             f"{what} needs {' and '.join(missing)}, which are in the '{RL_EXTRA}' extra: "
-            f"pip install 'safeshield[{RL_EXTRA}]' (CPU torch first: pip install torch==2.13.0 "
+            f"pip install 'safeshield-hrc[{RL_EXTRA}]' (CPU torch first: pip install torch==2.13.0 "
             "--index-url https://download.pytorch.org/whl/cpu)"
         )

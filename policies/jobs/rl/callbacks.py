@@ -15,13 +15,14 @@ import numpy as np
 from stable_baselines3.common.base_class import BaseAlgorithm
 from stable_baselines3.common.callbacks import BaseCallback
 
-from policies.rl.checkpoints import (
+from policies.jobs.rl.checkpoints import (
+    BEST_MODEL,
     NormalizedPolicy,
     companion,
     list_checkpoints,
     save_model_with_stats,
 )
-from policies.rl.config import TrainConfig
+from policies.jobs.rl.config import TrainConfig
 from safeshield_env import jsonio
 from safeshield_env.atomic import atomic_open
 from safeshield_env.envs.make import make_env
@@ -176,7 +177,7 @@ class PeriodicEval(BaseCallback):
             jsonio.dump(self.history, f, indent=1)
         if self._score(s) > self.best:
             self.best = self._score(s)
-            save_model_with_stats(self.model, self.run_dir / "best_model.zip")
+            save_model_with_stats(self.model, self.run_dir / BEST_MODEL)
         return s
 
     def _score(self, summary: Mapping[str, Any]) -> tuple[float, float]:

@@ -4,6 +4,7 @@ rl_zoo3 log folder) with its normalisation and training settings."""
 
 from __future__ import annotations
 
+import base64
 import json
 import re
 import zipfile
@@ -17,12 +18,14 @@ import yaml
 from stable_baselines3.common.base_class import BaseAlgorithm
 from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
 
+from policies.jobs.rl.config import TrainConfig, parse_train_config
+from policies.jobs.rl.hyperparams import ALGOS
+from policies.learners.buffers import ExecutedActionReplayBuffer
+
 # re-exported: they were defined here before policies.pretrained (which needs no torch)
 from policies.pretrained import PRETRAINED_DIR as PRETRAINED_DIR
 from policies.pretrained import PRETRAINED_PREFIX as PRETRAINED_PREFIX
 from policies.pretrained import model_path
-from policies.rl.config import TrainConfig, parse_train_config
-from policies.rl.hyperparams import ALGOS
 from safeshield_env import ENV_ID, SHIELDED_ENV_ID
 from safeshield_env.atomic import atomic_path
 from safeshield_env.config import load_yaml
@@ -39,6 +42,12 @@ def companion(model_path: str | Path, kind: str) -> Path:
 
 _CKPT = re.compile(r"ckpt_(\d+)\.zip")
 
+#: The models a ``safeshield train`` run folder holds: the model at the end of training and
+#: the best periodic evaluation's (``--model RUN_DIR`` takes the first that is there).
+FINAL_MODEL = "final_model.zip"
+BEST_MODEL = "best_model.zip"
+RUN_MODELS: tuple[str, ...] = (FINAL_MODEL, BEST_MODEL)
+
 
 @dataclass(frozen=True)
 class Checkpoint:
@@ -53,6 +62,28 @@ def list_checkpoints(ckpt_dir: str | Path) -> list[Checkpoint]:
     d = Path(ckpt_dir)
     found = [(m, p) for p in d.glob("ckpt_*.zip") if (m := _CKPT.fullmatch(p.name))]
     return sorted((Checkpoint(p, int(m.group(1))) for m, p in found), key=lambda c: c.steps)
+
+
+def run_model(run_dir: str | Path) -> Path:
+    """The model of a ``safeshield train`` run folder: its :data:`FINAL_MODEL`, else its
+    :data:`BEST_MODEL`.
+
+    Raises :class:`SafeShieldError` naming the folder and the files looked for when neither is
+    there (with the latest checkpoint, if any, to pass instead or to resume from).
+    """
+    d = Path(run_dir)
+    for name in RUN_MODELS:
+        if (d / name).is_file():
+            return d / name
+    looked = " or ".join(str(d / name) for name in RUN_MODELS)
+    msg = f"--model: the folder {d} holds no trained model (looked for {looked})"
+    ckpts = list_checkpoints(d / "checkpoints")
+    if ckpts:
+        msg += (
+            f"; its latest checkpoint is {ckpts[-1].model} (give it as --model, or finish the "
+            f"run with safeshield train --resume --out {d})"
+        )
+    raise SafeShieldError(msg)
 
 
 def save_model_with_stats(model: BaseAlgorithm, path: Path, replay_buffer: bool = False) -> None:
@@ -184,15 +215,40 @@ def detect_algo(model_path: str | Path) -> str:
     )
 
 
+#: Where :class:`~policies.learners.buffers.ExecutedActionReplayBuffer` lived before the agents
+#: and the jobs were apart: SB3 pickles a model's replay buffer class by module path, so a model
+#: saved then (``pretrained:sac_M``, older runs and checkpoints) names this module.
+_OLD_BUFFERS_MODULE = b"policies.rl.buffers"
+
+
+def load_model(algo: str, path: str | Path, **kwargs: Any) -> BaseAlgorithm:
+    """``ALGOS[algo].load(path, **kwargs)``, also for a model saved when its replay buffer class
+    lived under its old module path (given to SB3 as the class it is now)."""
+    custom: dict[str, Any] = {}
+    try:
+        with zipfile.ZipFile(path) as z:
+            data = json.loads(z.read("data"))
+        pickled = (data.get("replay_buffer_class") or {}).get(":serialized:", "")
+        if _OLD_BUFFERS_MODULE in base64.b64decode(pickled):
+            custom["replay_buffer_class"] = ExecutedActionReplayBuffer
+    except (OSError, KeyError, ValueError, AttributeError, zipfile.BadZipFile):
+        pass  # SB3's load reports what is wrong with the file
+    return ALGOS[algo].load(str(path), custom_objects=custom or None, **kwargs)
+
+
 def load_trained(path: str | Path) -> TrainedModel:
     """Load a model for evaluation with its VecNormalize statistics and training settings
     (from ``<stem>_config.yaml`` beside it, the safeshield run's ``config.yaml`` or rl_zoo3's
-    ``args.yml``); ``path`` may name a shipped agent (:func:`model_path`).
+    ``args.yml``); ``path`` may name a shipped agent (:func:`model_path`) or a ``safeshield
+    train`` run folder (its model: :func:`run_model`).
 
-    Raises :class:`SafeShieldError` if the file is missing or not an SB3 model, or if its run
-    was normalised and the statistics are missing (the policy would see wrong inputs).
+    Raises :class:`SafeShieldError` if the file is missing or not an SB3 model, if a folder
+    holds no trained model, or if its run was normalised and the statistics are missing (the
+    policy would see wrong inputs).
     """
     p = model_path(path)
+    if p.is_dir():
+        p = run_model(p)
     if not p.is_file():
         raise SafeShieldError(f"--model: no such file {p}")
     cfg = _run_config_for(p)
@@ -211,7 +267,7 @@ def load_trained(path: str | Path) -> TrainedModel:
         shield = zoo.get("env") == SHIELDED_ENV_ID
     else:
         algo = detect_algo(p)
-    model = ALGOS[algo].load(str(p), device="cpu")
+    model = load_model(algo, p, device="cpu")
     vn_path = find_vecnormalize(p)
     if vn_path is None and cfg is not None and cfg.normalize_kwargs is not None:
         raise SafeShieldError(

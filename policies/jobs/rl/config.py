@@ -18,7 +18,7 @@ from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
-from policies.rl.hyperparams import ALGOS, OFF_POLICY, algo_kwargs, as_int, normalize_kwargs
+from policies.jobs.rl.hyperparams import ALGOS, OFF_POLICY, algo_kwargs, as_int, normalize_kwargs
 from safeshield_env import ENV_ID, SHIELDED_ENV_ID
 from safeshield_env.config import config_path, from_mapping, load_yaml, merge, require
 from safeshield_env.errors import ConfigError
@@ -286,7 +286,7 @@ def _check_env_kwargs(env: Mapping[str, Any], source: str) -> None:
         if env_id != "SafeShield/DrawLetter-v0":
             kw.setdefault("version", 1)
         if "Reach" in env_id:
-            kw.setdefault("task_kind", "reach")
+            kw.setdefault("task", "reach")
     if "render_mode" in kw:
         raise ConfigError(f"{source}: env.render_mode: training envs do not render")
     from safeshield_env.envs.config import make_config  # imports the task; only when needed

@@ -1,7 +1,7 @@
 """Learning curves of ``safeshield train`` runs: training episode returns (Monitor's CSV) and the
 in-training evaluations (``evaluations.json``) against env steps, one line per run::
 
-    python -m policies.rl.curves --out docs/learning_curves_M.png LABEL=RUN_DIR ...
+    python -m policies.jobs.rl.curves --out docs/learning_curves_M.png LABEL=RUN_DIR ...
 """
 
 from __future__ import annotations
@@ -77,7 +77,7 @@ def learning_curves(runs: Mapping[str, str | Path], path: str | Path, title: str
     -------
     Path
     """
-    from policies.experiments.plots import plt, save  # matplotlib only when plotting
+    from policies.jobs.experiments.plots import plt, save  # matplotlib only when plotting
 
     fig, axes = plt.subplots(1, 3, figsize=(15, 4.2))
     for i, (label, run) in enumerate(runs.items()):
@@ -110,7 +110,7 @@ def learning_curves(runs: Mapping[str, str | Path], path: str | Path, title: str
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Command line: ``--out PNG [--title T] LABEL=RUN_DIR ...``."""
-    ap = argparse.ArgumentParser(prog="python -m policies.rl.curves", description=__doc__)
+    ap = argparse.ArgumentParser(prog="python -m policies.jobs.rl.curves", description=__doc__)
     ap.add_argument("--out", required=True, help="PNG to write")
     ap.add_argument("--title", default="", help="figure title")
     ap.add_argument("runs", nargs="+", help="LABEL=RUN_DIR of safeshield train runs")

@@ -127,12 +127,12 @@ def evaluate(
     trained_shield = True
     agent = None
     if model is not None:
-        from policies.rl import require_rl
+        from policies.jobs.rl import require_rl
 
         require_rl("evaluate --model")
         from stable_baselines3.common.utils import set_random_seed
 
-        from policies.rl.checkpoints import load_trained  # torch/SB3 only for a model
+        from policies.jobs.rl.checkpoints import load_trained  # torch/SB3 only for a model
 
         trained = load_trained(model)
         agent = trained.policy

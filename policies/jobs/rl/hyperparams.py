@@ -37,8 +37,8 @@ from stable_baselines3.common.noise import (
 )
 from stable_baselines3.common.utils import LinearSchedule
 
-from policies.rl import ALGO_NAMES
-from policies.rl.ppo_lagrangian import PPOLagrangian
+from policies.jobs.rl import ALGO_NAMES
+from policies.learners.ppo_lagrangian import PPOLagrangian
 from safeshield_env.config import require
 from safeshield_env.errors import ConfigError
 

@@ -1,8 +1,8 @@
 """``safeshield sweep``: training runs over algorithms x configs x shield settings x seeds.
 
-Each cell trains one agent (:func:`policies.rl.train.train`) into
+Each cell trains one agent (:func:`policies.jobs.rl.train.train`) into
 ``<out>/runs/<algo>_<config>_<shield|noshield>_s<seed>/`` and then evaluates its final model
-(:func:`policies.rl.evaluate.evaluate`, deterministic, ``eval_episodes`` episodes from seed
+(:func:`policies.jobs.rl.evaluate.evaluate`, deterministic, ``eval_episodes`` episodes from seed
 1000, in the setting it was trained in). The cell's figures are written atomically to
 ``<out>/cells/<name>.json`` and the sweep's table to ``<out>/sweep.csv`` / ``sweep.md``.
 
@@ -10,7 +10,7 @@ Faults lose nothing that was finished: ``resume=True`` skips cells that have the
 cell that was interrupted mid-training (its run folder has a checkpoint but no JSON) continues
 from its latest checkpoint to the same step count; an interrupted cell without a checkpoint
 starts again. With ``ray_address`` the cells run as Ray tasks
-(:func:`policies.experiments.parallel.run_tasks_ray`; a dead worker's cell is retried by Ray),
+(:func:`policies.jobs.parallel.run_tasks_ray`; a dead worker's cell is retried by Ray),
 with the same files.
 """
 
@@ -24,8 +24,8 @@ from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
 
-from policies.rl import ALGO_NAMES
-from policies.rl.checkpoints import list_checkpoints
+from policies.jobs.rl import ALGO_NAMES
+from policies.jobs.rl.checkpoints import list_checkpoints
 from safeshield_env import jsonio
 from safeshield_env.atomic import atomic_open
 from safeshield_env.errors import SafeShieldError
@@ -103,9 +103,9 @@ def train_or_continue(
     a checkpoint (interrupted before the first) starts again. ``settings``: :func:`train`'s
     keyword arguments (``shield``, ``timesteps``, ``seed``, ``env_overrides``, ...).
 
-    Returns the :class:`~policies.rl.train.TrainResult` and whether it resumed.
+    Returns the :class:`~policies.jobs.rl.train.TrainResult` and whether it resumed.
     """
-    from policies.rl.train import train
+    from policies.jobs.rl.train import train
 
     resume = bool(list_checkpoints(run_dir / "checkpoints")) and (run_dir / "config.yaml").is_file()
     if run_dir.exists() and not resume:
@@ -121,7 +121,7 @@ def run_sweep_cell(
     cell: SweepCell, out: str, timesteps: int | None, eval_episodes: int
 ) -> dict[str, Any]:
     """Train (or continue) one cell's agent, evaluate it; its row of the sweep table."""
-    from policies.rl.evaluate import evaluate
+    from policies.jobs.rl.evaluate import evaluate
 
     run_dir = Path(out) / "runs" / cell.name
     res, resume = train_or_continue(
@@ -182,7 +182,7 @@ def sweep(
         for k, i in enumerate(todo):
             done(i, run_sweep_cell(*args[k][0]))
     else:
-        from policies.experiments.parallel import run_tasks_ray
+        from policies.jobs.parallel import run_tasks_ray
 
         run_tasks_ray(
             run_sweep_cell,

@@ -1,5 +1,5 @@
 """``safeshield train``'s engine: :func:`train` an SB3 agent with or without the shield, resuming
-from a checkpoint on request (see :mod:`policies.rl` for how the shield meets learning and what
+from a checkpoint on request (see :mod:`policies.jobs.rl` for how the shield meets learning and what
 a run folder holds)."""
 
 from __future__ import annotations
@@ -10,8 +10,8 @@ import signal
 import sys
 import threading
 import time
-from collections.abc import Mapping, Sequence
-from dataclasses import dataclass
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -26,23 +26,62 @@ from stable_baselines3.common.logger import (
     Logger,
     TensorBoardOutputFormat,
 )
-from stable_baselines3.common.vec_env import VecEnv
+from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecEnv, VecNormalize
 
-from policies.rl.buffers import ExecutedActionReplayBuffer
-from policies.rl.callbacks import Checkpointer, PeriodicEval, ShieldStatsCallback, TrainingStats
-from policies.rl.checkpoints import (
+from policies.jobs.rl.callbacks import (
+    Checkpointer,
+    PeriodicEval,
+    ShieldStatsCallback,
+    TrainingStats,
+)
+from policies.jobs.rl.checkpoints import (
+    FINAL_MODEL,
     Checkpoint,
     companion,
     list_checkpoints,
+    load_model,
     save_model_with_stats,
 )
-from policies.rl.config import TrainConfig, load_train_config, parse_train_config
-from policies.rl.envs import make_vec_env
-from policies.rl.hyperparams import ALGOS, OFF_POLICY
+from policies.jobs.rl.config import TrainConfig, load_train_config, parse_train_config
+from policies.jobs.rl.hyperparams import ALGOS, OFF_POLICY
+from policies.learners.buffers import ExecutedActionReplayBuffer
+from policies.learners.envs import training_env_fn
 from safeshield_env import jsonio
 from safeshield_env.atomic import atomic_open
 from safeshield_env.config import load_yaml
 from safeshield_env.errors import ConfigError, SafeShieldError
+
+
+def make_vec_env(
+    cfg: TrainConfig,
+    monitor_dir: str | Path | None = None,
+    vecnormalize_path: str | Path | None = None,
+    append_monitor: bool = False,
+) -> VecEnv:
+    """The training VecEnv of ``cfg``: SubprocVecEnv (DummyVecEnv for one env or
+    ``train.vec_env: dummy``) of :func:`~policies.learners.envs.training_env_fn` envs, and
+    VecNormalize if configured, with its statistics loaded from ``vecnormalize_path`` when given
+    (resume)."""
+    n = cfg.n_envs
+    shield = cfg.shield.shield_arg()
+    fns = [training_env_fn(cfg.env, shield, i, monitor_dir, append_monitor) for i in range(n)]
+    kind = cfg.train.vec_env
+    if kind == "subproc" or (kind == "auto" and n > 1):
+        venv: VecEnv = SubprocVecEnv(fns)
+    else:
+        venv = DummyVecEnv(fns)
+    norm = cfg.normalize_kwargs
+    if norm is None:
+        if vecnormalize_path is not None:
+            raise SafeShieldError(
+                f"{vecnormalize_path}: VecNormalize stats given for a run without normalize"
+            )
+        return venv
+    if vecnormalize_path is not None:
+        venv = VecNormalize.load(str(vecnormalize_path), venv)
+        venv.training = True
+        return venv
+    return VecNormalize(venv, **norm)
 
 
 def build_model(cfg: TrainConfig, venv: VecEnv, verbose: int = 0) -> BaseAlgorithm:
@@ -164,6 +203,199 @@ def _resume_config(run_dir: Path, algo: str, given: Mapping[str, Any]) -> TrainC
     return cfg
 
 
+@dataclass
+class _Run:
+    """A run about to train: its folder, effective config, the checkpoint it resumes from (None
+    for a new run), and what it had done before (training figures, periodic evaluations)."""
+
+    run_dir: Path
+    cfg: TrainConfig
+    ckpt: Checkpoint | None
+    stats: TrainingStats = field(default_factory=TrainingStats)
+    history: list[dict[str, Any]] = field(default_factory=list)
+
+    @property
+    def off_policy(self) -> bool:
+        return self.cfg.algo in OFF_POLICY
+
+
+def _resumed_run(algo: str, out: str | Path | None, given: Mapping[str, Any]) -> _Run:
+    """The run of ``out`` to continue from its latest checkpoint (``--resume``)."""
+    if out is None:
+        raise SafeShieldError("--resume needs --out RUN_DIR (the run to continue)")
+    run_dir = Path(out)
+    cfg = _resume_config(run_dir, algo, given)
+    ckpts = list_checkpoints(run_dir / "checkpoints")
+    if not ckpts:
+        raise SafeShieldError(f"--resume: no checkpoint in {run_dir / 'checkpoints'}")
+    return _Run(run_dir, cfg, ckpts[-1])
+
+
+def _new_run(
+    algo: str, config: str | Path | None, out: str | Path | None, given: Mapping[str, Any]
+) -> _Run:
+    """A new run of ``config`` with the overrides ``given``, in a folder that holds none yet."""
+    cfg = load_train_config(algo, config, **given)
+    run_dir = (
+        Path(out) if out is not None else default_run_dir(algo, cfg.shield.enabled, cfg.train.seed)
+    )
+    if (run_dir / "config.yaml").exists():
+        raise SafeShieldError(
+            f"--out: {run_dir} already holds a run; continue it with "
+            "--resume or choose another --out"
+        )
+    return _Run(run_dir, cfg, None)
+
+
+def _write_config(run: _Run) -> None:
+    """``config.yaml``: the effective config (``--resume`` reads it)."""
+    run.run_dir.mkdir(parents=True, exist_ok=True)
+    with atomic_open(run.run_dir / "config.yaml") as f:
+        f.write(f"# effective config of this run (safeshield train, from {run.cfg.source})\n")
+        yaml.safe_dump(run.cfg.to_dict(), f, sort_keys=False)
+
+
+def _restore_progress(run: _Run) -> None:
+    """On resume: check the checkpoint's companion files, and load its training figures and
+    the periodic evaluations up to it into ``run``."""
+    ckpt = run.ckpt
+    if ckpt is None:
+        return
+    for need, kind in (
+        (run.cfg.normalize_kwargs is not None, "vecnormalize.pkl"),
+        (run.off_policy, "replay_buffer.pkl"),
+    ):
+        if need and not companion(ckpt.model, kind).is_file():
+            raise SafeShieldError(f"--resume: {companion(ckpt.model, kind)} is missing")
+    run.stats = TrainingStats.from_json(json.loads(companion(ckpt.model, "stats.json").read_text()))
+    evaluations = run.run_dir / "evaluations.json"
+    if evaluations.is_file():
+        run.history = [
+            h for h in json.loads(evaluations.read_text()) if h["timesteps"] <= ckpt.steps
+        ]
+
+
+def _build_envs(run: _Run) -> VecEnv:
+    """The training VecEnv, with the checkpoint's VecNormalize statistics on resume."""
+    ckpt, cfg = run.ckpt, run.cfg
+    return make_vec_env(
+        cfg,
+        run.run_dir / "monitor",
+        companion(ckpt.model, "vecnormalize.pkl")
+        if ckpt and cfg.normalize_kwargs is not None
+        else None,
+        append_monitor=ckpt is not None,
+    )
+
+
+def _build_or_resume_model(run: _Run, venv: VecEnv, verbose: int) -> BaseAlgorithm:
+    """A new model, or the checkpoint's (with its replay buffer) reseeded for the next segment;
+    its logger writes this segment's CSV and TensorBoard events."""
+    cfg, ckpt = run.cfg, run.ckpt
+    if ckpt is None:
+        model = build_model(cfg, venv, verbose)
+    else:
+        model = load_model(cfg.algo, ckpt.model, env=venv, device="cpu", print_system_info=False)
+        model.verbose = verbose
+        if run.off_policy:
+            model.load_replay_buffer(companion(ckpt.model, "replay_buffer.pkl"))
+        # A fresh, reproducible stream for the continued segment.
+        model.set_random_seed(cfg.train.seed + model.num_timesteps)
+    model.set_logger(_logger(run.run_dir, model.num_timesteps, verbose))
+    return model
+
+
+@dataclass
+class _Callbacks:
+    """The callbacks of one training segment."""
+
+    saver: Checkpointer
+    stop: _StopOnTerminate
+    evaluator: PeriodicEval | None
+    all: list[BaseCallback]
+
+
+def _callbacks(
+    run: _Run, wall_time: Callable[[], float], extra: Sequence[BaseCallback]
+) -> _Callbacks:
+    """Shield figures, checkpoints, SIGTERM, periodic evaluation (if configured), ``extra``."""
+    cfg = run.cfg
+    saver = Checkpointer(
+        run.run_dir / "checkpoints",
+        cfg.train.checkpoint_freq,
+        cfg.train.keep_checkpoints,
+        run.stats,
+        run.off_policy,
+        wall_time,
+    )
+    stop = _StopOnTerminate()
+    cbs: list[BaseCallback] = [ShieldStatsCallback(run.stats), saver, stop]
+    evaluator = PeriodicEval(cfg, run.run_dir, run.history) if cfg.train.eval_freq else None
+    if evaluator is not None:
+        cbs.append(evaluator)
+    cbs.extend(extra)
+    return _Callbacks(saver, stop, evaluator, cbs)
+
+
+def _learn(run: _Run, model: BaseAlgorithm, cbs: _Callbacks, progress_bar: bool) -> None:
+    """Train up to the config's total step count; on Ctrl-C or SIGTERM save a checkpoint and
+    raise KeyboardInterrupt."""
+    remaining = run.cfg.n_timesteps - model.num_timesteps
+    try:
+        if remaining > 0:
+            with cbs.stop.installed():
+                model.learn(
+                    remaining,
+                    callback=CallbackList(cbs.all),
+                    log_interval=run.cfg.train.log_interval,
+                    reset_num_timesteps=False,
+                    progress_bar=progress_bar,
+                )
+        if cbs.stop.signalled:
+            raise KeyboardInterrupt("SIGTERM")
+    except KeyboardInterrupt:
+        path = cbs.saver.save(model)
+        print(
+            f"safeshield train: interrupted at {model.num_timesteps} steps; saved {path}; "
+            f"continue with --resume --out {run.run_dir}",
+            file=sys.stderr,
+        )
+        raise
+
+
+def _save_final(run: _Run, model: BaseAlgorithm, saver: Checkpointer) -> TrainResult:
+    """The last checkpoint, ``final_model.zip`` and ``train_summary.json``."""
+    cfg, stats, history = run.cfg, run.stats, run.history
+    saver.save(model)
+    final = run.run_dir / FINAL_MODEL
+    save_model_with_stats(model, final)
+    summary = {
+        "algo": cfg.algo,
+        "shield": cfg.shield.enabled,
+        "seed": cfg.train.seed,
+        "n_envs": cfg.n_envs,
+        "timesteps": int(model.num_timesteps),
+        "training": stats.summary(),
+        "last_eval": history[-1] if history else None,
+    }
+    summary["steps_per_s"] = model.num_timesteps / max(stats.wall_time_s, 1e-9)
+    with atomic_open(run.run_dir / "train_summary.json") as f:
+        jsonio.dump(summary, f, indent=2)
+    last = history[-1] if history else None
+    return TrainResult(run.run_dir, final, int(model.num_timesteps), stats.summary(), last)
+
+
+def _close(evaluator: PeriodicEval | None, model: BaseAlgorithm | None, venv: VecEnv) -> None:
+    """Close the evaluator's envs, the model's logger and the VecEnv."""
+    if evaluator is not None:
+        evaluator.close()
+    if model is not None and getattr(model, "_logger", None) is not None:
+        model.logger.close()
+    # After Ctrl-C the subprocess workers may be gone already: closing must not mask it.
+    with contextlib.suppress(EOFError, BrokenPipeError, ConnectionError, OSError):
+        venv.close()
+
+
 def train(
     algo: str,
     config: str | Path | None = None,
@@ -220,148 +452,19 @@ def train(
         "n_envs": n_envs,
         "env_overrides": env_overrides,
     }
-    if resume:
-        if out is None:
-            raise SafeShieldError("--resume needs --out RUN_DIR (the run to continue)")
-        run_dir = Path(out)
-        cfg = _resume_config(run_dir, algo, given)
-        ckpts = list_checkpoints(run_dir / "checkpoints")
-        if not ckpts:
-            raise SafeShieldError(f"--resume: no checkpoint in {run_dir / 'checkpoints'}")
-        ckpt: Checkpoint | None = ckpts[-1]
-    else:
-        cfg = load_train_config(
-            algo,
-            config,
-            shield=shield,
-            timesteps=timesteps,
-            seed=seed,
-            n_envs=n_envs,
-            env_overrides=env_overrides,
-        )
-        run_dir = (
-            Path(out)
-            if out is not None
-            else default_run_dir(algo, cfg.shield.enabled, cfg.train.seed)
-        )
-        if (run_dir / "config.yaml").exists():
-            raise SafeShieldError(
-                f"--out: {run_dir} already holds a run; continue it with "
-                "--resume or choose another --out"
-            )
-        ckpt = None
-    run_dir.mkdir(parents=True, exist_ok=True)
-    with atomic_open(run_dir / "config.yaml") as f:
-        f.write(f"# effective config of this run (safeshield train, from {cfg.source})\n")
-        yaml.safe_dump(cfg.to_dict(), f, sort_keys=False)
-
-    torch.set_num_threads(cfg.train.num_threads)
-    off = cfg.algo in OFF_POLICY
-    if ckpt is not None:
-        for need, kind in (
-            (cfg.normalize_kwargs is not None, "vecnormalize.pkl"),
-            (off, "replay_buffer.pkl"),
-        ):
-            if need and not companion(ckpt.model, kind).is_file():
-                raise SafeShieldError(f"--resume: {companion(ckpt.model, kind)} is missing")
-        stats = TrainingStats.from_json(json.loads(companion(ckpt.model, "stats.json").read_text()))
-    else:
-        stats = TrainingStats()
-    history: list[dict[str, Any]] = []
-    if ckpt is not None and (run_dir / "evaluations.json").is_file():
-        history = [
-            h
-            for h in json.loads((run_dir / "evaluations.json").read_text())
-            if h["timesteps"] <= ckpt.steps
-        ]
-
-    venv = make_vec_env(
-        cfg,
-        run_dir / "monitor",
-        companion(ckpt.model, "vecnormalize.pkl")
-        if ckpt and cfg.normalize_kwargs is not None
-        else None,
-        append_monitor=ckpt is not None,
-    )
+    run = _resumed_run(algo, out, given) if resume else _new_run(algo, config, out, given)
+    _write_config(run)
+    torch.set_num_threads(run.cfg.train.num_threads)
+    _restore_progress(run)
+    venv = _build_envs(run)
     evaluator: PeriodicEval | None = None
     model: BaseAlgorithm | None = None
-    t0, wall0 = time.perf_counter(), stats.wall_time_s
+    t0, wall0 = time.perf_counter(), run.stats.wall_time_s
     try:
-        if ckpt is None:
-            model = build_model(cfg, venv, verbose)
-        else:
-            model = ALGOS[cfg.algo].load(
-                str(ckpt.model), env=venv, device="cpu", print_system_info=False
-            )
-            model.verbose = verbose
-            if off:
-                model.load_replay_buffer(companion(ckpt.model, "replay_buffer.pkl"))
-            # A fresh, reproducible stream for the continued segment.
-            model.set_random_seed(cfg.train.seed + model.num_timesteps)
-        start = model.num_timesteps
-        model.set_logger(_logger(run_dir, start, verbose))
-        saver = Checkpointer(
-            run_dir / "checkpoints",
-            cfg.train.checkpoint_freq,
-            cfg.train.keep_checkpoints,
-            stats,
-            off,
-            lambda: wall0 + time.perf_counter() - t0,
-        )
-        stop = _StopOnTerminate()
-        cbs: list[BaseCallback] = [ShieldStatsCallback(stats), saver, stop]
-        if cfg.train.eval_freq:
-            evaluator = PeriodicEval(cfg, run_dir, history)
-            cbs.append(evaluator)
-        cbs.extend(callbacks)
-        remaining = cfg.n_timesteps - start
-        try:
-            if remaining > 0:
-                with stop.installed():
-                    model.learn(
-                        remaining,
-                        callback=CallbackList(cbs),
-                        log_interval=cfg.train.log_interval,
-                        reset_num_timesteps=False,
-                        progress_bar=progress_bar,
-                    )
-            if stop.signalled:
-                raise KeyboardInterrupt("SIGTERM")
-        except KeyboardInterrupt:
-            path = saver.save(model)
-            print(
-                f"safeshield train: interrupted at {model.num_timesteps} steps; saved {path}; "
-                f"continue with --resume --out {run_dir}",
-                file=sys.stderr,
-            )
-            raise
-        saver.save(model)
-        final = run_dir / "final_model.zip"
-        save_model_with_stats(model, final)
-        summary = {
-            "algo": cfg.algo,
-            "shield": cfg.shield.enabled,
-            "seed": cfg.train.seed,
-            "n_envs": cfg.n_envs,
-            "timesteps": int(model.num_timesteps),
-            "training": stats.summary(),
-            "last_eval": history[-1] if history else None,
-        }
-        summary["steps_per_s"] = model.num_timesteps / max(stats.wall_time_s, 1e-9)
-        with atomic_open(run_dir / "train_summary.json") as f:
-            jsonio.dump(summary, f, indent=2)
-        return TrainResult(
-            run_dir,
-            final,
-            int(model.num_timesteps),
-            stats.summary(),
-            history[-1] if history else None,
-        )
+        model = _build_or_resume_model(run, venv, verbose)
+        cbs = _callbacks(run, lambda: wall0 + time.perf_counter() - t0, callbacks)
+        evaluator = cbs.evaluator
+        _learn(run, model, cbs, progress_bar)
+        return _save_final(run, model, cbs.saver)
     finally:
-        if evaluator is not None:
-            evaluator.close()
-        if model is not None and getattr(model, "_logger", None) is not None:
-            model.logger.close()
-        # After Ctrl-C the subprocess workers may be gone already: closing must not mask it.
-        with contextlib.suppress(EOFError, BrokenPipeError, ConnectionError, OSError):
-            venv.close()
+        _close(evaluator, model, venv)

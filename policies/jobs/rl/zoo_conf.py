@@ -3,7 +3,7 @@
 The variants under ``configs/train`` state only what differs from their base (``base: td3``);
 rl_zoo3 does not know ``base:``, so a variant is handed to it resolved::
 
-    python -m policies.rl.zoo_conf td3_M_shield runs/td3_M_shield_zoo.yaml
+    python -m policies.jobs.rl.zoo_conf td3_M_shield runs/td3_M_shield_zoo.yaml
     python -m rl_zoo3.train --algo td3 --env SafeShield/DrawLetterShielded-v0 \\
         --gym-packages safeshield_env --conf-file runs/td3_M_shield_zoo.yaml
 
@@ -17,7 +17,7 @@ from pathlib import Path
 
 import yaml
 
-from policies.rl.config import read_train_yaml
+from policies.jobs.rl.config import read_train_yaml
 from safeshield_env.atomic import atomic_open
 from safeshield_env.config import config_path
 
@@ -46,10 +46,10 @@ def write_zoo_conf(config: str | Path, out: str | Path) -> Path:
 
 
 def main(argv: list[str] | None = None) -> int:
-    """``python -m policies.rl.zoo_conf CONFIG OUT``."""
+    """``python -m policies.jobs.rl.zoo_conf CONFIG OUT``."""
     args = sys.argv[1:] if argv is None else argv
     if len(args) != 2:
-        print("usage: python -m policies.rl.zoo_conf CONFIG OUT.yaml", file=sys.stderr)
+        print("usage: python -m policies.jobs.rl.zoo_conf CONFIG OUT.yaml", file=sys.stderr)
         return 2
     print(write_zoo_conf(args[0], args[1]))
     return 0

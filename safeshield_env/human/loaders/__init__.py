@@ -1,11 +1,12 @@
-"""Human-motion loaders: :func:`load_motion` turns a spec into a :class:`HumanMotion`.
+"""Human-motion loaders: [`load_motion`][safeshield_env.human.loaders.load_motion] turns a spec into
+a [`HumanMotion`][safeshield_env.human.loaders.HumanMotion].
 
 Specs
 -----
 ``"deepmimic:<clip>"``
-    A DeepMimic humanoid clip from the pybullet wheel (:data:`DEEPMIMIC_CLIPS`).
+    A DeepMimic humanoid clip from the pybullet wheel (``DEEPMIMIC_CLIPS``).
 ``"embedded:<name>"``
-    A recording shipped inside the package (:data:`EMBEDDED_MOTIONS`; licence beside it in
+    A recording shipped inside the package (``EMBEDDED_MOTIONS``; licence beside it in
     ``safeshield_env/human/data/``), loaded like the file it is.
 ``*.csv``
     A Vicon Nexus global-segment CSV export.
@@ -15,12 +16,13 @@ Specs
     Array ``t`` plus one ``(T, 3)`` array per keypoint, taken as world coordinates unchanged.
 
 Every source but ``.npz`` is returned in the human frame
-(:func:`~safeshield_env.human.motion.canonicalize`) with keypoints ``left_/right_{shoulder,
+(``safeshield_env.human.motion.canonicalize``) with keypoints ``left_/right_{shoulder,
 elbow,wrist}`` plus ``pelvis``, ``neck``, ``head``. Recorded motions (Vicon ``.csv``, ``.bvh``)
-are cleaned of marker glitches and low-passed (:mod:`~safeshield_env.human.loaders.cleaning`,
+are cleaned of marker glitches and low-passed (``safeshield_env.human.loaders.cleaning``,
 on by default, ``cleaning=None`` switches it off); DeepMimic clips (already smooth, and looping)
 and ``.npz`` motions (scripted, taken as given) are never changed. Any defect raises
-:class:`~safeshield_env.errors.MotionFileError` naming the file or spec and the field or line.
+[`MotionFileError`][safeshield_env.errors.MotionFileError] naming the file or spec and the field or
+line.
 """
 
 from __future__ import annotations
@@ -68,9 +70,9 @@ DEEPMIMIC_PREFIX = "deepmimic:"
 EMBEDDED_PREFIX = "embedded:"
 #: Recordings shipped in the package: name -> file in ``safeshield_env/human/data``.
 EMBEDDED_MOTIONS: dict[str, str] = {"cmu_62_07": "cmu_62_07.bvh"}
-#: File suffixes :func:`load_motion` understands.
+#: File suffixes ``load_motion`` understands.
 SUFFIXES: tuple[str, ...] = (".csv", ".bvh", ".npz")
-#: How :func:`load_motion` cleans recorded (Vicon, BVH) motions unless told otherwise.
+#: How ``load_motion`` cleans recorded (Vicon, BVH) motions unless told otherwise.
 DEFAULT_CLEANING = HumanFilterConfig()
 
 _Raw = tuple[np.ndarray, dict[str, np.ndarray], float | None]
@@ -165,7 +167,7 @@ def load_motion(
         ``"deepmimic:<clip>"``, ``"embedded:<name>"`` or a path ending in ``.csv`` (Vicon),
         ``.bvh`` or ``.npz``.
     cleaning : HumanFilterConfig or None
-        Glitch rejection and low-pass of Vicon and BVH motions (:data:`DEFAULT_CLEANING`);
+        Glitch rejection and low-pass of Vicon and BVH motions (``DEFAULT_CLEANING``);
         ``None``: as recorded (lost Vicon samples are still filled). Ignored for DeepMimic
         clips and ``.npz`` files.
 
@@ -186,7 +188,8 @@ def load_motion(
 def load_motion_with_report(
     spec: str | Path, cleaning: HumanFilterConfig | None = DEFAULT_CLEANING
 ) -> tuple[HumanMotion, CleaningReport | None]:
-    """:func:`load_motion` and what the cleaning changed (``None`` if nothing was cleaned)."""
+    """[`load_motion`][safeshield_env.human.loaders.load_motion] and what the cleaning changed
+    (``None`` if nothing was cleaned)."""
     if isinstance(spec, str) and spec.strip().lower().startswith(DEEPMIMIC_PREFIX):
         return _load_deepmimic(spec.strip()), None
     path = _embedded(spec) if isinstance(spec, str) else Path(spec)

@@ -90,7 +90,8 @@ def resolve_keypoints(names: Iterable[str]) -> dict[str, str]:
 
 
 def require_arms(found: Mapping[str, str], available: Iterable[str], where: str) -> None:
-    """Raise :class:`MotionFileError` naming the arm keypoints the source lacks."""
+    """Raise [`MotionFileError`][safeshield_env.human.loaders.MotionFileError] naming the arm
+    keypoints the source lacks."""
     missing = [k for k in ARM_KEYPOINTS if k not in found]
     if missing:
         wanted = {k: candidate_names(k)[:4] for k in missing}

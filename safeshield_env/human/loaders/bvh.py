@@ -5,7 +5,7 @@ Each joint's rotation is the intrinsic product of its rotation channels in the o
 Position channels add to the joint's ``OFFSET`` (Blender's convention). A joint's world
 transform is its parent's composed with (``OFFSET`` + positions, local rotation).
 
-BVH has no unit field: the unit is the candidate of :data:`UNIT_CANDIDATES` that makes the rest
+BVH has no unit field: the unit is the candidate of ``UNIT_CANDIDATES`` that makes the rest
 pose's upper arm closest to 0.29 m. The shared CMU files (cgspeed's conversion, subject 62) are
 in centimetres (factor 0.01: upper arm 0.28 m, forearm 0.24 m, about 1.6 m tall), not the
 0.056444 m/unit of CMU's original ASF/AMC. The up axis is the rest pose's dominant pelvis->head
@@ -13,7 +13,7 @@ direction (y for CMU), turned to +z by a proper rotation. The floor is the lowes
 site over the clip (toe end sites, a few cm above the true floor).
 
 cgspeed's conversions start with a T-pose frame and then blend into the motion within a few
-frames (arms swinging 80 deg in 40 ms, an artefact); :func:`drop_rest_pose_lead_in` removes it.
+frames (arms swinging 80 deg in 40 ms, an artefact); ``drop_rest_pose_lead_in`` removes it.
 """
 
 from __future__ import annotations
@@ -169,7 +169,8 @@ def _parse_joint(tk: _Tokens, name: str, parent: int | None, ln: int, bvh: Bvh, 
 
 
 def parse_bvh(text: str, where: str) -> Bvh:
-    """Parse BVH text; :class:`MotionFileError` naming the file and line on any defect."""
+    """Parse BVH text; [`MotionFileError`][safeshield_env.human.loaders.MotionFileError] naming the
+    file and line on any defect."""
     lines = text.lstrip("\ufeff").splitlines()
     motion_at = next(
         (i for i, line in enumerate(lines) if line.strip().upper().startswith("MOTION")), None

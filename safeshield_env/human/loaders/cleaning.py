@@ -8,7 +8,7 @@ pelvis jump by 4-11 cm for 1-15 frames, which the playback spline turns into acc
 angles, whose frame-to-frame jitter the chain carries out to the wrist (median second
 difference 10-18 m/s^2 at 120 Hz in the shared CMU files).
 
-:func:`clean_keypoints` (which :func:`~safeshield_env.human.loaders.load_motion` applies to
+``clean_keypoints`` (which [`load_motion`][safeshield_env.human.loaders.load_motion] applies to
 Vicon and BVH files before it fills their lost samples) runs, per keypoint:
 
 1. **Glitch rejection** (``outliers``). A *jump* is found by a Hampel test on the frame-to-frame
@@ -29,23 +29,23 @@ Vicon and BVH files before it fills their lost samples) runs, per keypoint:
    the frames around the pelvis's 9-frame gap still gave it 26 m/s^2 after the low-pass, 2.7
    with the 50 ms margin).
 2. **Filling** of the rejected and the lost samples together
-   (:func:`~safeshield_env.human.loaders._common.fill_gaps`: monotone cubic, relative to the
+   (``safeshield_env.human.loaders._common.fill_gaps``: monotone cubic, relative to the
    nearest ancestor keypoint, so a wrist keeps moving with its elbow).
 3. **Low-pass** (``cutoff_hz``), on a uniform time grid: a Butterworth filter of ``order`` run
-   forwards and backwards (:func:`scipy.signal.sosfiltfilt`): zero phase, so the filtered
+   forwards and backwards (``scipy.signal.sosfiltfilt``): zero phase, so the filtered
    motion does not lag the recording. Two passes attenuate twice, so the design frequency is
    raised until the *pair* of passes is -3 dB at ``cutoff_hz`` (Winter, *Biomechanics and
    Motor Control of Human Movement*, 4th ed., 2009, Sec. 3.4.4:
    ``C = (2^(1/2) - 1)^(1/(2 order))``, here applied to the pre-warped digital frequency, so
    the figure is exact). 8 Hz keeps human limb motion (Winter: 6 Hz for walking; 6-12 Hz is
    the usual range for upper limbs) and removes the frame-to-frame jitter; Winter's residual
-   analysis (:func:`residual_cutoff`) gives 6.5-8 Hz for the shared Vicon limbs
+   analysis (``residual_cutoff``) gives 6.5-8 Hz for the shared Vicon limbs
    (``/work/notes/motion_stats.md`` has the figures, and the peaks at other cutoffs).
 
 What this does not do: it does not correct slow marker drift or a segment that is mislabelled
 for longer than ``max_glitch_s``, and the low-pass lowers true peaks of very abrupt motion
 (impacts) along with the noise. The shield's guarantee concerns the motion as played back,
-which is the cleaned one; :mod:`safeshield_env.human.stats` measures that.
+which is the cleaned one; ``safeshield_env.human.stats`` measures that.
 """
 
 from __future__ import annotations
@@ -135,7 +135,7 @@ class HumanFilterConfig:
 
 @dataclass(frozen=True)
 class CleaningReport:
-    """What :func:`clean_keypoints` changed.
+    """What ``clean_keypoints`` changed.
 
     Attributes
     ----------
@@ -363,7 +363,7 @@ def clean_keypoints(
         are not uniform and a low-pass is asked for.
     keypoints : dict of str to ndarray, shape (T, 3)
         Positions (m); NaN rows are lost samples, filled by
-        :func:`~safeshield_env.human.loaders._common.fill_gaps` together with the rejected ones.
+        ``safeshield_env.human.loaders._common.fill_gaps`` together with the rejected ones.
     config : HumanFilterConfig or None
         What to do; ``None``: only fill lost samples.
     where : str
@@ -407,7 +407,7 @@ def clean_keypoints(
 def clean_motion(
     motion: HumanMotion, config: HumanFilterConfig
 ) -> tuple[HumanMotion, CleaningReport]:
-    """:func:`clean_keypoints` of an already loaded (gap-free) motion, e.g. a ``.npz``.
+    """``clean_keypoints`` of an already loaded (gap-free) motion, e.g. a ``.npz``.
 
     ``load_motion`` cleans Vicon and BVH files itself, before their lost samples are filled
     (so a glitch that runs into a gap is found) and before the change to the human frame.

@@ -67,7 +67,8 @@ _Y_UP_TO_Z_UP = np.array([[1.0, 0.0, 0.0], [0.0, 0.0, -1.0], [0.0, 1.0, 0.0]])
 
 
 def clip_path(clip: str) -> Path:
-    """Path of a clip file; :class:`MotionFileError` listing the clips if unknown."""
+    """Path of a clip file; [`MotionFileError`][safeshield_env.human.loaders.MotionFileError]
+    listing the clips if unknown."""
     path = DATA_DIR / "data" / "motions" / f"humanoid3d_{clip}.txt"
     if clip not in CLIPS or not path.is_file():
         raise MotionFileError(
@@ -109,7 +110,7 @@ def _xyzw(frame: np.ndarray, i: int) -> list[float]:
 
 def forward_kinematics(frames: np.ndarray) -> dict[str, np.ndarray]:
     """Keypoints ``{name: (T, 3)}`` (metres, the clip's y-up world) of DeepMimic frames: the
-    humanoid URDF's own forward kinematics (:func:`~safeshield_env.sim.posed_link_positions`)."""
+    humanoid URDF's own forward kinematics (``safeshield_env.sim.posed_link_positions``)."""
     targets = [[_xyzw(fr, i) if k == 4 else [float(fr[i])] for _, i, k in _JOINTS] for fr in frames]
     return posed_link_positions(
         HUMANOID_URDF,
@@ -142,7 +143,7 @@ def load_deepmimic(clip: str) -> tuple[np.ndarray, dict[str, np.ndarray], bool]:
     Parameters
     ----------
     clip : str
-        One of :data:`CLIPS`.
+        One of ``CLIPS``.
 
     Returns
     -------

@@ -12,7 +12,7 @@ Layout (``/work/shared/data/mocap/vicon_csv``)::
 Only the translations (TX TY TZ, or X Y Z in marker trajectory exports) are used. The data
 is z up (head ~0.7 m above the hip segment), right handed, millimetres; the up axis is
 nevertheless taken from the median pelvis->neck/head direction. There are no feet, so the floor
-is put 0.95 m below the first-frame pelvis by :func:`~safeshield_env.human.motion.canonicalize`.
+is put 0.95 m below the first-frame pelvis by ``safeshield_env.human.motion.canonicalize``.
 Segment ``hand`` is the wrist, ``collar`` the neck and ``hip`` the pelvis (or the mean of
 ``left_hip``/``right_hip``).
 """
@@ -168,8 +168,8 @@ def parse_vicon_csv(text: str, where: str) -> tuple[np.ndarray, dict[str, np.nda
 def load_vicon_csv(path: Path, text: str) -> tuple[np.ndarray, dict[str, np.ndarray]]:
     """Times and keypoints (metres, z up) of a Vicon segment CSV; lost samples stay NaN.
 
-    :func:`~safeshield_env.human.loaders.load_motion` fills them
-    (:func:`~safeshield_env.human.loaders._common.fill_gaps`) after rejecting glitches.
+    [`load_motion`][safeshield_env.human.loaders.load_motion] fills them
+    (``safeshield_env.human.loaders._common.fill_gaps``) after rejecting glitches.
 
     Parameters
     ----------

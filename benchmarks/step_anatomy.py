@@ -1,0 +1,67 @@
+"""The anatomy of one shielded step: which project files, functions and hops between files one
+warm ``SafeShield/DrawLetterShielded-v1`` step runs through (``--scenario reaching`` by default,
+where the contact monitor queries), traced with ``sys.setprofile`` (numba kernels are one call:
+the profiler does not see inside them). Prints JSON: ``files``, ``functions``, ``hops`` (calls
+whose callee is in another file than the previous call's), and the files in first-call order.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import warnings
+from pathlib import Path
+
+import gymnasium as gym
+import numpy as np
+
+import safeshield_env
+
+ROOT = Path(safeshield_env.__file__).resolve().parents[1]
+
+
+def trace(scenario: str | None) -> dict:
+    kw = {} if scenario is None else {"scenario": scenario}
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        env = gym.make(safeshield_env.DRAW_LETTER_SHIELDED_V1_ID, **kw)
+        env.reset(seed=0)
+        action = np.array([0.3, 0.1, 0.0], np.float32)
+        for _ in range(30):
+            env.step(action)
+    files: list[str] = []
+    funcs: set[str] = set()
+    seq: list[str] = []
+
+    def prof(frame, event, arg):
+        if event != "call":
+            return
+        try:
+            rel = Path(frame.f_code.co_filename).resolve().relative_to(ROOT)
+        except ValueError:
+            return
+        if rel.parts[0] not in ("safeshield_env", "policies"):
+            return
+        funcs.add(f"{rel}:{frame.f_code.co_name}")
+        if str(rel) not in files:
+            files.append(str(rel))
+        seq.append(str(rel))
+
+    sys.setprofile(prof)
+    env.step(action)
+    sys.setprofile(None)
+    env.close()
+    hops = sum(a != b for a, b in zip(seq, seq[1:]))
+    return {"files": len(files), "functions": len(funcs), "hops": hops, "list": files}
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--scenario", default="reaching", help="'none' for the default person")
+    a = ap.parse_args()
+    print(json.dumps(trace(None if a.scenario == "none" else a.scenario), indent=1))
+
+
+if __name__ == "__main__":
+    main()
