@@ -1,22 +1,23 @@
 """The written contracts between the parts of the world (docs: "Shield your own env").
 
-:class:`MotionSource`
+[`MotionSource`][safeshield_env.contracts.MotionSource]
     What the env needs of a human: keypoints at a time, their names, and an explicit reset hook
-    that receives a read-only :class:`RobotView`. Recorded motions
-    (:class:`~safeshield_env.human.motion.HumanMotion`) and the adversaries of
-    :mod:`safeshield_env.testing` implement it explicitly (they subclass it).
-:class:`RobotView`
+    that receives a read-only [`RobotView`][safeshield_env.contracts.RobotView]. Recorded motions
+    ([`HumanMotion`][safeshield_env.human.motion.HumanMotion]) and the adversaries of
+    [`safeshield_env.testing`][] implement it explicitly (they subclass it).
+[`RobotView`][safeshield_env.contracts.RobotView]
     The robot as a human may see it: the clock, the measured EE, the links' boxes. Read-only.
-:class:`ShieldableEnv`
-    Everything :class:`~safeshield_env.shield.ShieldWrapper` reads of the env it wraps, and a
-    step that executes an :class:`~safeshield_env.robot.command.ExactInput` action exactly.
-    The wrapper checks the whole protocol at construction (:func:`missing_members`) and names
-    what is missing.
-:class:`PlanningEnv`
-    What a planner (the HSMM+MPC policy of :mod:`policies`) reads of a drawing env: one
-    :class:`PlanningContext`, so planners never reach into the env's config or simulation.
+[`ShieldableEnv`][safeshield_env.contracts.ShieldableEnv]
+    Everything [`ShieldWrapper`][safeshield_env.shield.ShieldWrapper] reads of the env it wraps, and
+    a step that executes an [`ExactInput`][safeshield_env.robot.command.ExactInput] action exactly.
+    The wrapper checks the whole protocol at construction
+    ([`missing_members`][safeshield_env.contracts.missing_members]) and names what is missing.
+[`PlanningEnv`][safeshield_env.contracts.PlanningEnv]
+    What a planner (the HSMM+MPC policy of ``policies``) reads of a drawing env: one
+    [`PlanningContext`][safeshield_env.contracts.PlanningContext], so planners never reach into the
+    env's config or simulation.
 
-These are :class:`typing.Protocol` classes: any object with the members qualifies; subclassing
+These are ``typing.Protocol`` classes: any object with the members qualifies; subclassing
 is how our own classes say that they implement one.
 """
 
@@ -36,7 +37,8 @@ if TYPE_CHECKING:
 
 
 class RobotView(Protocol):
-    """A read-only view of the robot, given to a :class:`MotionSource` at every env reset."""
+    """A read-only view of the robot, given to a
+    [`MotionSource`][safeshield_env.contracts.MotionSource] at every env reset."""
 
     @property
     def dt(self) -> float:
@@ -70,7 +72,8 @@ class MotionSource(Protocol):
     source : str
         Where the motion comes from (file, spec or class), for messages.
     names : tuple of str
-        Keypoint names, the row order of :meth:`positions_many`.
+        Keypoint names, the row order of
+        [`positions_many`][safeshield_env.contracts.MotionSource.positions_many].
     keypoints : mapping of str to ndarray, shape (T, 3)
         Sample poses of every keypoint (the env poses the body's collision capsules from the
         keypoints of each instant, not from these).
@@ -81,7 +84,7 @@ class MotionSource(Protocol):
     keypoints: Mapping[str, np.ndarray]
 
     def positions(self, time: float, names: tuple[str, ...] | None = None) -> np.ndarray:
-        """Positions ``(len(names), 3)`` (default: all, in :attr:`names` order) at env ``time``."""
+        """Positions ``(len(names), 3)`` (default: all, in ``names`` order) at env ``time``."""
         ...
 
     def positions_many(self, times: np.ndarray) -> np.ndarray:
@@ -101,10 +104,10 @@ class ShieldableEnv(Protocol):
     """What the shield reads of the (unwrapped) env, and the step it relies on.
 
     The shield passes its decision down as the action: an
-    :class:`~safeshield_env.robot.command.ExactInput`, whose ``input`` (m/s^2) the env's step
+    [`ExactInput`][safeshield_env.robot.command.ExactInput], whose ``input`` (m/s^2) the env's step
     must execute exactly. On the way up it writes its status into the observation's
     ``shield_active`` and ``failsafe_steps`` slots, found through the env's ``layout``
-    attribute (a :class:`~safeshield_env.envs.layout.Layout`), if it has one.
+    attribute (a [`Layout`][safeshield_env.envs.layout.Layout]), if it has one.
 
     Attributes
     ----------
@@ -128,7 +131,7 @@ class ShieldableEnv(Protocol):
         The sensor's noise radius, against which the shield's ``dy`` is checked.
     workspace : tuple of ndarray
         The box ``(low, high)`` the commanded EE is kept in (the actions' saturation,
-        :class:`~safeshield_env.robot.command.ActionMap`).
+        [`ActionMap`][safeshield_env.robot.command.ActionMap]).
     """
 
     dt: float
@@ -156,7 +159,8 @@ class ShieldableEnv(Protocol):
 
 @dataclass(frozen=True)
 class PlanningContext:
-    """What a planner needs of a drawing env, read once (:meth:`PlanningEnv.planning_context`).
+    """What a planner needs of a drawing env, read once
+    ([`PlanningEnv.planning_context`][safeshield_env.contracts.PlanningEnv.planning_context]).
 
     Attributes
     ----------

@@ -1,8 +1,8 @@
 """The environments: the core env composed of a robot, the people and a task
-(:class:`SafeShieldEnv`, :mod:`safeshield_env.envs.core`), the two tasks' envs
-(:class:`DrawLetterEnv`, :class:`ReachEnv`), their typed config
-(:mod:`safeshield_env.envs.config`), the one definition of the observation layout
-(:mod:`safeshield_env.envs.layout`) and the assembly of every id (:mod:`safeshield_env.envs.make`).
+(``SafeShieldEnv``, ``safeshield_env.envs.core``), the two tasks' envs
+([`DrawLetterEnv`][safeshield_env.envs.DrawLetterEnv], ``ReachEnv``), their typed config
+(``safeshield_env.envs.config``), the one definition of the observation layout
+([`safeshield_env.envs.layout`][]) and the assembly of every id ([`safeshield_env.envs.make`][]).
 
 Importing this package imports the env classes (and so PyBullet, through ``safeshield_env.sim``);
 ``import safeshield_env`` alone registers the Gymnasium ids without it.

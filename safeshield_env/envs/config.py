@@ -88,7 +88,7 @@ class EnvConfig:
     control_rate_hz : float
         Control rate (dt = 1 / rate; the paper's 60 Hz).
     human_motion : str or None
-        Motion spec for :func:`safeshield_env.human.load_motion`; ``None``: no human (C0).
+        Motion spec for [`safeshield_env.human.load_motion`][]; ``None``: no human (C0).
     human_placement : HumanPlacement or None
         Where the motion is played back; ``None`` takes the motion as world coordinates.
     human_jitter : PlacementJitter or None
@@ -99,7 +99,7 @@ class EnvConfig:
         a deterministic policy is the same. Needs a placed ``human_motion``.
     human_filter : HumanFilterConfig or None
         Cleaning of recorded (Vicon, BVH) motions: glitch rejection and zero-phase low-pass
-        (:mod:`safeshield_env.human.loaders.cleaning`). ``true``: the defaults;
+        (``safeshield_env.human.loaders.cleaning``). ``true``: the defaults;
         ``null``/``false``: as recorded. DeepMimic clips and ``.npz`` files are never changed.
     robot, sensor, reward
         Sub-configurations.
@@ -117,10 +117,10 @@ class EnvConfig:
         Distance (m) to the letter's end point within which, at rest, the letter counts as done.
     version : int
         Env API: 0 (the ``-v0`` ids, unchanged: 32-slot observation, only ``draw_letter``) or
-        1 (the ``-v1`` ids: the Markov observation of :data:`~safeshield_env.envs.layout.V1`,
+        1 (the ``-v1`` ids: the Markov observation of ``safeshield_env.envs.layout.V1``,
         the drawing test in ``DrawLetter``'s success, episodes of ``max_episode_time``).
     task : {"draw_letter", "reach"}
-        The task (:mod:`safeshield_env.task`); ``reach`` needs version 1.
+        The task (``safeshield_env.task``); ``reach`` needs version 1.
     reach : ReachConfig
         Parameters of the ``reach`` task.
     goal_observation : bool
@@ -142,11 +142,11 @@ class EnvConfig:
     demos : str or None
         Path of an ``.npz`` file of demonstrations to use instead of the generator (e.g. the
         shared ``data/letters/pbdlib_2Dletters_SMC.npz``); formats in
-        :func:`safeshield_env.task.letters.load_demo_file`.
+        ``safeshield_env.task.letters.load_demo_file``.
     scenario : str or None
         Who shares the workspace: a scenario under ``configs/scenarios`` (``beside``,
         ``reaching``, ``placed``, ``two_people``) or a YAML path
-        (:mod:`safeshield_env.human.scenario`). Every reset draws the people from
+        ([`safeshield_env.human.scenario`][]). Every reset draws the people from
         ``scenario_pool`` with ``np_random``; ``human_motion``, ``human_placement`` and
         ``human_jitter`` are then not used. ``None`` (default): the one human of
         ``human_motion``.
@@ -231,14 +231,14 @@ class EnvConfig:
         return 1.0 / self.control_rate_hz
 
     def make_demos(self) -> Demos:
-        """The task's demonstrations (generated, or from :attr:`demos`) at the control period:
+        """The task's demonstrations (generated, or from ``demos``) at the control period:
         what the env tracks and what the nominal policy is fitted on."""
         drawing = dataclasses.replace(self.drawing, dt=self.dt)
         return make_demos(self.letter, drawing, source=self.demos, seed=self.demo_seed)
 
 
 def make_config(config: str | None = None, **overrides: Any) -> EnvConfig:
-    """Build an :class:`EnvConfig` from a YAML file (name under ``configs/env`` or a path;
+    """Build an ``EnvConfig`` from a YAML file (name under ``configs/env`` or a path;
     default ``default``) and keyword overrides, which win over the file.
 
     ``robot="iiwa"`` is shorthand for ``robot={"name": "iiwa"}``. A ``human_motion`` ``.npz``

@@ -1,6 +1,6 @@
 """The core env, composed of parts (panda-gym's ``RobotTaskEnv``): a robot that executes its
-command (:class:`~safeshield_env.sim.robot.SimRobot`), the people
-(:class:`~safeshield_env.envs.people.People`), a task (:mod:`safeshield_env.task`), a contact
+command (``safeshield_env.sim.robot.SimRobot``), the people
+(``safeshield_env.envs.people.People``), a task (``safeshield_env.task``), a contact
 monitor and an observation builder. One step reads top to bottom: the robot executes the
 action while the monitor watches every substep, the people are measured, the task scores.
 """
@@ -37,8 +37,8 @@ RENDER_MODES = (None, "rgb_array", "human")
 class SafeShieldEnv(gym.Env):
     """A robot, the people beside it and a task, in one PyBullet scene.
 
-    Subclasses (:class:`~safeshield_env.envs.draw_letter.DrawLetterEnv`,
-    :class:`~safeshield_env.envs.reach.ReachEnv`) build the task; everything else is here.
+    Subclasses ([`DrawLetterEnv`][safeshield_env.envs.draw_letter.DrawLetterEnv],
+    ``safeshield_env.envs.reach.ReachEnv``) build the task; everything else is here.
 
     Parameters
     ----------
@@ -65,9 +65,9 @@ class SafeShieldEnv(gym.Env):
         #: Control steps after which the env truncates itself (``max_episode_time``; None:
         #: never, the registration's ``TimeLimit`` does).
         self.max_episode_steps: int | None = None if t is None else int(round(t / self.dt))
-        #: The camera of :meth:`render` (replace it for another view or size).
+        #: The camera of ``render`` (replace it for another view or size).
         self.camera = Camera()
-        #: The observation layout (:mod:`safeshield_env.envs.layout`) of this env's version.
+        #: The observation layout (``safeshield_env.envs.layout``) of this env's version.
         self.layout: Layout = LAYOUTS[cfg.version]
         self.action_space = gym.spaces.Box(-1.0, 1.0, (3,), np.float32)
         self.observation_space = self._observation_space()
@@ -78,7 +78,7 @@ class SafeShieldEnv(gym.Env):
         self.robot_model = RobotModel.load(cfg.robot.name, dt=self.dt)
         self.robot = SimRobot(self.sim, cfg.robot, self.robot_model, self.dt)
         self.people.build(self.sim, self.robot.arm.body)
-        #: The task (:mod:`safeshield_env.task`): reference, reward, success.
+        #: The task (``safeshield_env.task``): reference, reward, success.
         self.task: Task = make_task(self.robot)
         if render_mode is not None:
             self._add_scenery()
@@ -119,12 +119,12 @@ class SafeShieldEnv(gym.Env):
     # -- the parts, by the names users and tests read ---------------------------------------
     @property
     def arm(self):
-        """The arm in the scene (:class:`~safeshield_env.sim.arm.Arm`)."""
+        """The arm in the scene (``safeshield_env.sim.arm.Arm``)."""
         return self.robot.arm
 
     @property
     def integrator(self):
-        """The commanded EE motion (:class:`~safeshield_env.robot.DoubleIntegrator`)."""
+        """The commanded EE motion ([`DoubleIntegrator`][safeshield_env.robot.DoubleIntegrator])."""
         return self.robot.integrator
 
     @property
@@ -193,9 +193,10 @@ class SafeShieldEnv(gym.Env):
 
     def input_from_action(self, action: Any) -> np.ndarray:
         """The EE acceleration (m/s^2) that ``step(action)`` applies: scaled, clipped, speed-
-        and workspace-saturated (:func:`~safeshield_env.robot.saturate`); an
-        :class:`~safeshield_env.robot.command.ExactInput` applies its own input. Raises
-        :class:`SafeShieldError` naming the action if it is not 3 finite numbers."""
+        and workspace-saturated ([`saturate`][safeshield_env.robot.saturate]); an
+        [`ExactInput`][safeshield_env.robot.command.ExactInput] applies its own input. Raises
+        [`SafeShieldError`][safeshield_env.envs.core.SafeShieldError] naming the action if it is not
+        3 finite numbers."""
         return self.robot.input_from_action(action)
 
     def reference_at(self, time: float) -> tuple[np.ndarray, float]:
@@ -309,7 +310,7 @@ class SafeShieldEnv(gym.Env):
 
     def human_segments(self) -> np.ndarray | None:
         """The body parts' segments ``(P, 2, 3)`` (m) as posed now, in the order of
-        :func:`~safeshield_env.human.body.simulated_parts`; None without a human."""
+        [`simulated_parts`][safeshield_env.human.body.simulated_parts]; None without a human."""
         return None if self.human is None else self.human.segments.copy()
 
     def close(self):
@@ -323,7 +324,7 @@ class SafeShieldEnv(gym.Env):
 
 
 class _RobotView:
-    """The read-only :class:`~safeshield_env.contracts.RobotView` a human gets at reset."""
+    """The read-only [`RobotView`][safeshield_env.contracts.RobotView] a human gets at reset."""
 
     def __init__(self, env: SafeShieldEnv):
         self._env = env

@@ -1,5 +1,6 @@
 """``SafeShield/DrawLetter-v0`` / ``-v1``: a PyBullet arm draws a demonstrated letter beside a
-motion-captured human (the core env with the :class:`~safeshield_env.task.DrawLetter` task)."""
+motion-captured human (the core env with the [`DrawLetter`][safeshield_env.task.DrawLetter]
+task)."""
 
 from __future__ import annotations
 
@@ -26,23 +27,23 @@ class DrawLetterEnv(SafeShieldEnv):
     gravity, which lag the command). The human is played back kinematically as collision capsules;
     a sensor samples its keypoints and is all that policies and the shield see of it.
 
-    The env is robot + people + task (:class:`~safeshield_env.envs.core.SafeShieldEnv`): the
-    task (:class:`~safeshield_env.task.DrawLetter`) owns the reference, the reward and the
+    The env is robot + people + task (``safeshield_env.envs.core.SafeShieldEnv``): the
+    task ([`DrawLetter`][safeshield_env.task.DrawLetter]) owns the reference, the reward and the
     success test; ``version`` (0 or 1) picks the API. ``SafeShield/Reach-v1`` is
-    :class:`~safeshield_env.envs.reach.ReachEnv`, the same env with the ``reach`` task.
+    ``safeshield_env.envs.reach.ReachEnv``, the same env with the ``reach`` task.
 
     ============================  =======================================================
     Action space                  ``Box(-1, 1, (3,), float32)``: EE acceleration as a fraction of
                                   ``robot.a_max`` (10 m/s^2) per axis; the applied input is
                                   clipped, speed-limited to ``robot.v_max`` and kept in the
-                                  workspace box (:func:`~safeshield_env.robot.saturate`)
+                                  workspace box ([`saturate`][safeshield_env.robot.saturate])
     Observation space             v0: ``Box(-1e3, 1e3, (32,), float32)``; v1: ``(51,)``;
                                   ``goal_observation``: ``Dict`` (below)
     Episode limit                 v0: 600 steps (10 s) in the registration (``env.spec``);
                                   v1: ``max_episode_time`` (10 s), the env truncates itself
     ============================  =======================================================
 
-    Observation (:mod:`safeshield_env.envs.layout`, ``OBS[name]`` are slices, v0 and v1):
+    Observation ([`safeshield_env.envs.layout`][], ``OBS[name]`` are slices, v0 and v1):
 
     ============  =========================================================================
     slots         content
@@ -75,12 +76,12 @@ class DrawLetterEnv(SafeShieldEnv):
     ``50``        ``time_left``: ``max_episode_time`` minus env time (s)
     ============  =========================================================================
 
-    ``goal_observation=True`` (``reach`` only; :class:`GoalConditionedEnv`):
+    ``goal_observation=True`` (``reach`` only; ``GoalConditionedEnv``):
     ``Dict(observation=<the 51 slots>, achieved_goal=[x_cmd, v_cmd], desired_goal=[target, 0])``
     and a vectorised ``compute_reward(achieved_goal, desired_goal, info)`` for HER.
 
-    Tasks (details in :class:`~safeshield_env.task.DrawLetter`,
-    :class:`~safeshield_env.task.Reach`):
+    Tasks (details in [`DrawLetter`][safeshield_env.task.DrawLetter],
+    [`Reach`][safeshield_env.task.Reach]):
 
     - ``draw_letter``: reward ``-dt [w_pos (|x - x_ref| / pos_scale)^2 + w_vel |v - v_ref|^2 +
       w_input |a|^2]`` (``reward`` config: 1, 0.05 m, 0.5, 0.01), with ``a`` the applied
@@ -123,24 +124,25 @@ class DrawLetterEnv(SafeShieldEnv):
     ``tracking_bound_exceeded`` whether, on one of them, the former exceeded
                                 ``robot.tracking_bound``
                                 or the arm moved after ``robot.settle_time`` at rest: the
-                                shield's guarantee is void (warns :class:`~safeshield_env.
-                                robot.tracking.TrackingBoundExceeded` the first time)
-    ``shield``                  added by :class:`~safeshield_env.shield.ShieldWrapper`
+                                shield's guarantee is void (warns
+                                ``safeshield_env.robot.tracking.TrackingBoundExceeded`` the first
+                                time)
+    ``shield``                  added by [`ShieldWrapper`][safeshield_env.shield.ShieldWrapper]
     ==========================  ===========================================================
 
     Parameters
     ----------
     render_mode : {None, "rgb_array", "human"}
-        ``"rgb_array"``: headless images from :meth:`render`; ``"human"`` opens PyBullet's GUI and
+        ``"rgb_array"``: headless images from ``render``; ``"human"`` opens PyBullet's GUI and
         needs a display (a clear error where there is none).
     config : str, optional
         Env config name under ``configs/env`` or a YAML path (default ``default``).
     motion : MotionSource, optional
         A world-frame human used instead of ``human_motion`` (tests and
-        :mod:`safeshield_env.testing` script humans this way, e.g. adversaries that react to
+        [`safeshield_env.testing`][] script humans this way, e.g. adversaries that react to
         the robot).
     **overrides
-        Any :class:`~safeshield_env.envs.config.EnvConfig` field (nested ones as dicts), e.g.
+        Any ``safeshield_env.envs.config.EnvConfig`` field (nested ones as dicts), e.g.
         ``letter="S"``, ``human_motion="deepmimic:kick"``, ``robot="iiwa"``,
         ``sensor={"latency": 0.05}``, ``letter="A", demos="letters.npz"``.
 
@@ -148,7 +150,7 @@ class DrawLetterEnv(SafeShieldEnv):
     -----
     Scenarios (``scenario="reaching"``, ``scenario_pool="test"``): the people of every episode
     are drawn at reset from the scenario's pool with ``np_random``
-    (:mod:`safeshield_env.human.scenario`; ``configs/scenarios``: ``beside``, ``reaching``,
+    ([`safeshield_env.human.scenario`][]; ``configs/scenarios``: ``beside``, ``reaching``,
     ``placed``, ``two_people``). With several people, person 0 keeps the canonical keypoint
     names (the observation's slots ``6:24`` are theirs) and person ``i`` is ``p{i}/...`` in the
     measurement; the contact monitor and the shield cover every person.
@@ -156,7 +158,7 @@ class DrawLetterEnv(SafeShieldEnv):
     Human jitter (``human_jitter``, default off): ``human_jitter={"offset_xy": 0.05,
     "time_offset": 2.0}`` places the recorded human anew at every reset, ``human_placement``
     shifted uniformly by up to 5 cm in x and y and started up to 2 s later in the clip
-    (:class:`~safeshield_env.human.motion.PlacementJitter`, the experiments' per-seed jitter),
+    (``safeshield_env.human.motion.PlacementJitter``, the experiments' per-seed jitter),
     drawn from ``np_random``: the same reset seed gives the same placement. Without it a
     recorded human and the noise-free default sensor make every episode of a deterministic
     policy the same, so evaluations over several episodes would repeat one situation.

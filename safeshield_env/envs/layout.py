@@ -21,7 +21,7 @@ joint angles (where the controller and the shield's link prediction start), the 
 action (normalised: the applied input / ``a_max``), the fail-safe steps the shield still has
 in store (0 without a shield: then a refused proposal means holding still), the age (s) of the
 human measurement (0 without a human) and the time (s) left in the episode. ``v0``'s slots keep
-their indices in ``v1``, so :data:`OBS` and :data:`SHIELD_ACTIVE` read both.
+their indices in ``v1``, so ``OBS`` and ``SHIELD_ACTIVE`` read both.
 """
 
 from __future__ import annotations

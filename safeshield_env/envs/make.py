@@ -1,8 +1,10 @@
 """Building the env, with or without the shield: the one assembly.
 
 Every shielded id (``SafeShield/DrawLetterShielded-v0``, ``...-v1``,
-``SafeShield/ReachShielded-v1``) is registered with :func:`make_base` as its entry point and
-:func:`apply_shield` as an ``additional_wrappers`` entry, so ``gym.make`` builds::
+``SafeShield/ReachShielded-v1``) is registered with
+[`make_base`][safeshield_env.envs.make.make_base] as its entry point and
+[`apply_shield`][safeshield_env.envs.make.apply_shield] as an ``additional_wrappers`` entry, so
+``gym.make`` builds::
 
     ShieldWrapper(TimeLimit(OrderEnforcing(PassiveEnvChecker(DrawLetterEnv))))
 
@@ -10,7 +12,8 @@ Every shielded id (``SafeShield/DrawLetterShielded-v0``, ``...-v1``,
 
 (``TimeLimit`` only where the id or ``max_episode_steps`` asks for one). The shield is the
 outermost wrapper, so ``isinstance(env, ShieldWrapper)`` tells a shielded env and the shield
-sees every truncation. :func:`make_env` is ``gym.make`` of the matching id, nothing else.
+sees every truncation. [`make_env`][safeshield_env.envs.make.make_env] is ``gym.make`` of the
+matching id, nothing else.
 """
 
 from __future__ import annotations
@@ -32,7 +35,7 @@ from safeshield_env.envs.reach import GoalConditionedEnv, ReachEnv
 from safeshield_env.errors import ConfigError
 from safeshield_env.shield.wrapper import ShieldWrapper
 
-#: The keyword arguments :class:`ShieldWrapper` takes besides the env (a mapping's keys).
+#: The keyword arguments ``ShieldWrapper`` takes besides the env (a mapping's keys).
 SHIELD_OPTIONS: tuple[str, ...] = tuple(
     name
     for name in inspect.signature(ShieldWrapper.__init__).parameters
@@ -45,9 +48,9 @@ def shield_options(shield: bool | str | Path | Mapping[str, Any] | None) -> dict
 
     ``None`` or ``False``: no shield; ``True``: the wrapper's defaults; a string or path: a shield
     preset name (``configs/shield/<name>.yaml``) or YAML file, i.e. ``{"config": shield}``; a
-    mapping: its keyword arguments (:data:`SHIELD_OPTIONS`: ``config``, ``model``,
+    mapping: its keyword arguments (``SHIELD_OPTIONS``: ``config``, ``model``,
     ``ee_radius``, ``intervention_penalty``). An unknown key is a
-    :class:`~safeshield_env.errors.ConfigError` naming it and the known keys.
+    [`ConfigError`][safeshield_env.errors.ConfigError] naming it and the known keys.
     """
     if shield is None or shield is False:
         return None
@@ -76,8 +79,9 @@ def make_env(
     Parameters
     ----------
     shield : bool or mapping, optional
-        See :func:`shield_options`: None/False no shield, True the default shield, a mapping
-        the wrapper's keyword arguments (e.g. ``{"config": "paper"}``).
+        See [`shield_options`][safeshield_env.envs.make.shield_options]: None/False no shield, True
+        the default shield, a mapping the wrapper's keyword arguments (e.g. ``{"config":
+        "paper"}``).
     env_id : str
         An unshielded id (``SafeShield/DrawLetter-v0``, the default; ``SafeShield/DrawLetter-v1``,
         ``SafeShield/Reach-v1``) or a shielded one (then ``shield`` may be omitted).
@@ -88,7 +92,7 @@ def make_env(
     Returns
     -------
     gymnasium.Env
-        With a shield, :class:`ShieldWrapper` is the outermost wrapper (the assembly above).
+        With a shield, ``ShieldWrapper`` is the outermost wrapper (the assembly above).
     """
     options = shield_options(shield)
     shielded_ids = set(SHIELDED_IDS.values())
@@ -117,9 +121,9 @@ def make_task_env(
     motion: MotionSource | None = None,
     **overrides: Any,
 ) -> SafeShieldEnv:
-    """The env of the config's task: :class:`DrawLetterEnv`, :class:`ReachEnv`, or
-    :class:`GoalConditionedEnv` with ``goal_observation`` (the entry point of the v1 ids;
-    arguments as theirs)."""
+    """The env of the config's task: [`DrawLetterEnv`][safeshield_env.envs.DrawLetterEnv],
+    ``ReachEnv``, or ``GoalConditionedEnv`` with ``goal_observation`` (the entry point of the v1
+    ids; arguments as theirs)."""
     cfg = make_config(config, **dict(overrides))
     if cfg.task == "reach":
         cls = GoalConditionedEnv if cfg.goal_observation else ReachEnv
@@ -130,7 +134,8 @@ def make_task_env(
 
 def make_base(shield: Mapping[str, Any] | bool | None = None, **env_kwargs: Any) -> SafeShieldEnv:
     """The entry point of the shielded ids: ``make_task_env(**env_kwargs)``; ``shield`` (the
-    wrapper's options) stays in the spec's kwargs, where :func:`apply_shield` reads it."""
+    wrapper's options) stays in the spec's kwargs, where
+    [`apply_shield`][safeshield_env.envs.make.apply_shield] reads it."""
     if shield is False:
         raise ConfigError("shield: a shielded id needs a shield; use its unshielded twin without")
     shield_options(shield)  # a bad value fails before the simulation starts

@@ -1,4 +1,4 @@
-"""The flat observation, filled slot by slot from the layout (:mod:`safeshield_env.envs.layout`).
+"""The flat observation, filled slot by slot from the layout ([`safeshield_env.envs.layout`][]).
 
 The env writes 0 in the shield's slots (``shield_active``, v1's ``failsafe_steps``); a shield
 around it writes its own status there on the way up, so the spaces are the same with and

@@ -43,7 +43,7 @@ class People:
             self._raw_motion = load_motion(cfg.human_motion, cleaning=cfg.human_filter)
             self.motion = place(self._raw_motion, cfg.human_placement)
         self._check()
-        #: The collision bodies (:meth:`build`), the sensor and its latest measurement.
+        #: The collision bodies (``build``), the sensor and its latest measurement.
         self.body: HumanBody | None = None
         self.sensor: Sensor | None = None
         self.measurement: Measurement | None = None

@@ -1,6 +1,6 @@
 """``SafeShield/Reach-v1``: reach a random target in the shared workspace and rest there (the
-core env with the :class:`~safeshield_env.task.Reach` task), with the goal-conditioned
-``Dict`` observation HER needs as :class:`GoalConditionedEnv`."""
+core env with the [`Reach`][safeshield_env.task.Reach] task), with the goal-conditioned
+``Dict`` observation HER needs as ``GoalConditionedEnv``."""
 
 from __future__ import annotations
 
@@ -20,10 +20,10 @@ from safeshield_env.task.reach import GOAL_SIZE, Reach
 class ReachEnv(SafeShieldEnv):
     """Reach a random target (drawn per reset from ``np_random``) and rest there, beside the
     people: the v1 observation, action, ``info`` and termination of
-    :class:`~safeshield_env.envs.draw_letter.DrawLetterEnv`, the ``reach`` task
-    (:class:`~safeshield_env.task.Reach`: reward, success, ``reach`` config).
+    [`DrawLetterEnv`][safeshield_env.envs.draw_letter.DrawLetterEnv], the ``reach`` task
+    ([`Reach`][safeshield_env.task.Reach]: reward, success, ``reach`` config).
 
-    Parameters are :class:`~safeshield_env.envs.draw_letter.DrawLetterEnv`'s; ``task``
+    Parameters are [`DrawLetterEnv`][safeshield_env.envs.draw_letter.DrawLetterEnv]'s; ``task``
     is ``reach`` and ``version`` 1.
     """
 
@@ -49,7 +49,7 @@ class ReachEnv(SafeShieldEnv):
         return Reach(robot.arm.workspace, self.dt, self.cfg.reward, self.cfg.reach)
 
     def planning_context(self):
-        """Raises :class:`SafeShieldError`: the reach task has no demonstrations."""
+        """Raises ``SafeShieldError``: the reach task has no demonstrations."""
         raise SafeShieldError(
             "planning_context: task 'reach' has no demonstrations (a planner needs the drawing "
             "task)"
@@ -57,9 +57,9 @@ class ReachEnv(SafeShieldEnv):
 
 
 class GoalConditionedEnv(ReachEnv):
-    """:class:`ReachEnv` with the ``Dict`` observation (``goal_observation=True``):
+    """``ReachEnv`` with the ``Dict`` observation (``goal_observation=True``):
     ``observation`` (the flat v1 vector), ``achieved_goal`` (the commanded EE state
-    ``[x, v]``), ``desired_goal`` (``[target, 0]``), and :meth:`compute_reward`, which HER and
+    ``[x, v]``), ``desired_goal`` (``[target, 0]``), and ``compute_reward``, which HER and
     SB3's checker look for on the unwrapped env (so only this class has it: SB3 takes any env
     with it for a goal env)."""
 

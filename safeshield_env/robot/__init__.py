@@ -12,8 +12,8 @@ arrays, so other ``@njit`` code can call them::
     predict_plan(q0, x_cmds, params, caps, scratch, qs, a, b, radius)  # both, for a plan
 
 with ``jp, jr = model.chain_arrays[:2]``, ``params = model.controller.params``,
-``caps = model.capsule_arrays`` and scratch from :func:`controller_scratch`,
-:func:`swept_scratch`, :func:`plan_scratch`.
+``caps = model.capsule_arrays`` and scratch from ``controller_scratch``,
+``swept_scratch``, ``plan_scratch``.
 """
 
 from safeshield_env.robot.command import DoubleIntegrator, saturate

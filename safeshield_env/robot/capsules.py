@@ -1,9 +1,9 @@
 """Capsules that enclose the links' collision geometry, fitted to the URDF's meshes.
 
 PyBullet collides with the convex hull of each collision mesh, inflated by its collision margin
-(:data:`PYBULLET_MARGIN`, measured). A capsule is convex, so a capsule whose radius is at least the
+(``PYBULLET_MARGIN``, measured). A capsule is convex, so a capsule whose radius is at least the
 largest distance of any mesh vertex from its segment, plus the margin, encloses that shape. The
-fit (:func:`fit_capsule`) chooses the segment to make the capsule small (principal axes, then
+fit (``fit_capsule``) chooses the segment to make the capsule small (principal axes, then
 Nelder-Mead on the segment's end points minimising the volume) and then *sets* the radius to that
 largest distance, so the enclosure is exact whatever the optimiser found.
 
@@ -113,7 +113,7 @@ class LinkCapsule:
     links : tuple of str
         The URDF links it encloses.
     frame : int
-        Chain frame it moves with (0 = base; see :mod:`safeshield_env.robot.kinematics`).
+        Chain frame it moves with (0 = base; see ``safeshield_env.robot.kinematics``).
     a, b : ndarray, shape (3,)
         Segment end points in that frame.
     radius : float
@@ -180,7 +180,7 @@ def _volume(x: np.ndarray, points: np.ndarray, radii: np.ndarray) -> float:
 def _nelder_mead(  # noqa: C901 - one textbook algorithm, kept in one piece
     x0: np.ndarray, step: float, points: np.ndarray, radii: np.ndarray, xatol: float, maxiter: int
 ) -> np.ndarray:
-    """Minimise :func:`_volume` from ``x0`` (Nelder-Mead, adaptive coefficients of Gao and Han
+    """Minimise ``_volume`` from ``x0`` (Nelder-Mead, adaptive coefficients of Gao and Han
     2012, as scipy's ``adaptive=True``); stops when the simplex is within ``xatol``."""
     n = x0.shape[0]
     alpha, gamma = 1.0, 1.0 + 2.0 / n
@@ -354,7 +354,7 @@ class FitReport:
 
 
 def fit_report(cap: LinkCapsule, samples: int = 48) -> FitReport:
-    """Measure ``cap`` against the convex hull of its vertices (:class:`FitReport`)."""
+    """Measure ``cap`` against the convex hull of its vertices (``FitReport``)."""
     hull = ConvexHull(cap.points)
     surface = capsule_surface(cap.a, cap.b, cap.radius, samples)
     tri = cap.points[hull.simplices]

@@ -51,9 +51,9 @@ def saturate(
 
 @jit
 def _saturate(x, v, u, dt, a_max, v_max, lo, hi, has_box, out):  # noqa: C901
-    """:func:`saturate` into ``out``, compiled: it runs on every env step and shield check,
-    and in numpy it took 169 us a call here (``np.cross`` of two 3-vectors alone 65 us),
-    compiled 5.6 us."""
+    """[`saturate`][safeshield_env.robot.command.saturate] into ``out``, compiled: it runs on every
+    env step and shield check, and in numpy it took 169 us a call here (``np.cross`` of two
+    3-vectors alone 65 us), compiled 5.6 us."""
     for i in range(3):
         out[i] = min(max(u[i], -a_max), a_max)
     uu = out[0] * out[0] + out[1] * out[1] + out[2] * out[2]
@@ -101,8 +101,9 @@ REST_SPEED = 1e-9
 
 @jit
 def _at(x, v, u, tau):
-    """:meth:`DoubleIntegrator.at` compiled (it runs every env step and in every plan), in
-    numpy's operations and order: ``x + v tau + ((0.5 u) tau) tau`` and ``v + u tau``."""
+    """[`DoubleIntegrator.at`][safeshield_env.robot.command.DoubleIntegrator.at] compiled (it runs
+    every env step and in every plan), in numpy's operations and order: ``x + v tau + ((0.5 u) tau)
+    tau`` and ``v + u tau``."""
     x1, v1 = np.empty(3), np.empty(3)
     for i in range(3):
         x1[i] = x[i] + v[i] * tau + 0.5 * u[i] * tau * tau
@@ -140,8 +141,9 @@ class DoubleIntegrator:
 
 class ActionMap:
     """How an action becomes the EE input (m/s^2): scaled by ``a_max``, then saturated
-    (:func:`saturate`) from the commanded state. The env executes with it and a shield
-    verifies with it, so both compute the same input from the same state and action.
+    ([`saturate`][safeshield_env.robot.command.saturate]) from the commanded state. The env executes
+    with it and a shield verifies with it, so both compute the same input from the same state and
+    action.
 
     Parameters
     ----------
@@ -161,16 +163,16 @@ class ActionMap:
 
     def input(self, x: np.ndarray, v: np.ndarray, action: Any) -> np.ndarray:
         """The input that ``action`` applies from the commanded state ``(x, v)``. Raises
-        :class:`~safeshield_env.errors.SafeShieldError` naming the action if it is not three
-        finite numbers."""
+        [`SafeShieldError`][safeshield_env.errors.SafeShieldError] naming the action if it is not
+        three finite numbers."""
         a = check_action(action, finite=True)
         return saturate(x, v, a * self.a_max, self.dt, self.a_max, self.v_max, self.workspace)
 
 
 def check_action(action: Any, finite: bool) -> np.ndarray:
     """``action`` as a float array of shape (3,); raises
-    :class:`~safeshield_env.errors.SafeShieldError` naming it if it is not three numbers (or,
-    with ``finite``, not three finite numbers)."""
+    [`SafeShieldError`][safeshield_env.errors.SafeShieldError] naming it if it is not three numbers
+    (or, with ``finite``, not three finite numbers)."""
     try:
         a = np.asarray(action, dtype=float).reshape(-1)
     except (TypeError, ValueError):
@@ -186,7 +188,7 @@ class ExactInput(np.ndarray):
     """An action that carries the exact EE input a shield verified (m/s^2).
 
     Its array value is ``input / a_max``, the normalised action that the wrappers and checkers
-    between the shield and the env see; the env executes :attr:`input` itself, bit for bit as
+    between the shield and the env see; the env executes ``input`` itself, bit for bit as
     verified (``(u / a_max) * a_max`` is not always ``u`` in floating point). Any array derived
     from it (a slice, an arithmetic result) is a plain action again: its ``input`` is None.
     """

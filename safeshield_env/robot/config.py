@@ -1,4 +1,4 @@
-"""Robot parameters: which arm (:data:`~safeshield_env.robot.model.ROBOT_SPECS`), its limits and
+"""Robot parameters: which arm (``safeshield_env.robot.model.ROBOT_SPECS``), its limits and
 how the simulation drives it."""
 
 from __future__ import annotations
@@ -10,7 +10,7 @@ from safeshield_env.config import require
 from safeshield_env.robot.model import ROBOT_SPECS
 
 #: ``control: dynamic``'s tracking figures per robot at the default substeps (4: 240 Hz physics,
-#: computed torque with both discrete poles at :data:`~safeshield_env.sim.arm.TRACKING_POLE`):
+#: computed torque with both discrete poles at ``safeshield_env.sim.arm.TRACKING_POLE``):
 #: ``(tracking_bound m, settle_time s)``, each 1.5 times the largest seen in
 #: ``benchmarks/tracking_bound.py --episodes 100 --steps 600 --seed 1`` (60,600 control steps
 #: per robot of full-acceleration bang-bang actions and fail-safe stops from full speed, rounded
@@ -47,21 +47,21 @@ class RobotConfig:
         their velocities at every substep), so the arm is where the verified plan says and
         stops when the commanded EE stops. ``dynamic``: PyBullet's physics under gravity, the
         joints driven by computed-torque control along the same path
-        (:meth:`~safeshield_env.sim.arm.Arm.track`); the arm lags the path by up to
+        (``safeshield_env.sim.arm.Arm.track``); the arm lags the path by up to
         ``tracking_bound`` and may move for ``settle_time`` after it comes to rest, which the
-        shield includes in its verification (:mod:`~safeshield_env.robot.tracking`).
+        shield includes in its verification ([`tracking`][safeshield_env.robot.tracking]).
     joint_force : float
         Scale on the URDF's joint effort limits (the torques are clipped to them).
     tracking_bound : float or None
         Bound (m) on every link's distance from its place on the joint path at every physics
-        step (:func:`~safeshield_env.robot.tracking.link_displacement`); the shield inflates
-        every link capsule (and the EE ball) by it, and the env flags any step that exceeds
-        it. ``None`` (default): 0 for ``kinematic``, the measured :data:`DYNAMIC_TRACKING`
+        step ([`link_displacement`][safeshield_env.robot.tracking.link_displacement]); the shield
+        inflates every link capsule (and the EE ball) by it, and the env flags any step that exceeds
+        it. ``None`` (default): 0 for ``kinematic``, the measured ``DYNAMIC_TRACKING``
         value of the robot for ``dynamic``.
     settle_time : float or None
         How long (s) the arm may still move after its commanded path comes to rest (the shield
         appends this interval to every fail-safe stop; the env flags motion after it). ``None``:
-        0 for ``kinematic``, :data:`DYNAMIC_TRACKING`'s for ``dynamic``.
+        0 for ``kinematic``, ``DYNAMIC_TRACKING``'s for ``dynamic``.
     """
 
     name: str = "panda"
@@ -102,7 +102,7 @@ class RobotConfig:
 
     def tracking(self) -> tuple[float, float]:
         """``(tracking_bound m, settle_time s)`` in force: the configured values, or for
-        ``None`` the control mode's (0 for ``kinematic``, :data:`DYNAMIC_TRACKING`'s for
+        ``None`` the control mode's (0 for ``kinematic``, ``DYNAMIC_TRACKING``'s for
         ``dynamic``). Resolved here, not at construction, so that a copy with another
         ``control`` never keeps the other mode's bound."""
         measured = DYNAMIC_TRACKING[self.name] if self.control == "dynamic" else (0.0, 0.0)

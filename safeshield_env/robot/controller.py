@@ -25,9 +25,9 @@ How the env uses it (and so the shield predicts it):
 - a command at rest (``u = 0`` and ``v = 0``) does not call the controller: ``q`` is held exactly;
 - otherwise ``q_next = step(q, x_cmd)`` and the joints move on the straight line from ``q`` to
   ``q_next`` within the step (set at each physics substep);
-- :meth:`Controller.rollout` is the same step applied to a sequence of commands (the plan);
-- :meth:`Controller.solve` repeats the update (one iteration each, steps bounded by
-  :data:`SOLVE_STEP` instead of the speed limit) to convergence, for placing the arm at reset:
+- ``Controller.rollout`` is the same step applied to a sequence of commands (the plan);
+- ``Controller.solve`` repeats the update (one iteration each, steps bounded by
+  ``SOLVE_STEP`` instead of the speed limit) to convergence, for placing the arm at reset:
   a reset pose is a fixed point of the step.
 """
 
@@ -44,9 +44,9 @@ from safeshield_env.errors import SafeShieldError
 from safeshield_env.jit import jit
 from safeshield_env.robot.kinematics import ChainArrays, ee_jacobian, ee_pose, fk_frames
 
-#: Largest joint change (rad) per iteration of :meth:`Controller.solve`.
+#: Largest joint change (rad) per iteration of ``Controller.solve``.
 SOLVE_STEP = 0.2
-#: Layout of the controller's parameter vector :attr:`ControllerParams.prm`.
+#: Layout of the controller's parameter vector ``ControllerParams.prm``.
 PRM_ITERATIONS, PRM_DAMPING2, PRM_NULL_GAIN, PRM_NULL_EPS = range(4)
 
 
@@ -71,7 +71,7 @@ class ControllerConfig:
         Regularisation of the null-space projector (m^2); tiny.
     velocity_scale : float
         Joint speed limits are the URDF's velocity limits times this (the robots' own defaults
-        are in :data:`~safeshield_env.robot.model.ROBOT_SPECS`).
+        are in ``safeshield_env.robot.model.ROBOT_SPECS``).
     """
 
     dt: float = 1.0 / 60.0
@@ -95,14 +95,14 @@ class ControllerConfig:
 
 
 class ControllerParams(NamedTuple):
-    """Everything :func:`controller_step` reads besides the joints and the command.
+    """Everything ``controller_step`` reads besides the joints and the command.
 
     Attributes
     ----------
     r_target : ndarray, shape (3, 3)
         EE orientation held fixed.
     jp, jr, ja, ee : ndarray
-        The chain (:class:`~safeshield_env.robot.kinematics.ChainArrays`).
+        The chain (``safeshield_env.robot.kinematics.ChainArrays``).
     limits : ndarray, shape (3, n)
         Lower and upper position limits, and the largest joint change per step
         ``qdot_max dt`` (``inf`` for none).
@@ -110,7 +110,7 @@ class ControllerParams(NamedTuple):
         Posture target.
     prm : ndarray, shape (4,)
         Iterations, damping^2, null-space gain, null-space regularisation
-        (indices :data:`PRM_ITERATIONS` ...).
+        (indices ``PRM_ITERATIONS`` ...).
     """
 
     r_target: np.ndarray
@@ -157,7 +157,7 @@ def _chol_solve(
 
 @jit
 def controller_scratch(n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """Scratch arrays for :func:`controller_step` with ``n`` joints: frames ``(n + 1, 3, 4)``,
+    """Scratch arrays for ``controller_step`` with ``n`` joints: frames ``(n + 1, 3, 4)``,
     Jacobian ``(6, n)``, EE rotation ``(3, 3)``, flat. The caller allocates them once
     (allocating, or reshaping, inside kernels this small costs as much as the arithmetic)."""
     return np.empty((n + 1, 3, 4)), np.empty((6, n)), np.empty((3, 3)), np.empty(105 + n)
@@ -172,7 +172,7 @@ def controller_step(
     out: np.ndarray,
 ) -> None:
     """One control step (module docstring) from joints ``q`` toward the commanded EE position
-    ``x_cmd`` into ``out`` (n,). ``scratch``: :func:`controller_scratch`; on return its frames
+    ``x_cmd`` into ``out`` (n,). ``scratch``: ``controller_scratch``; on return its frames
     (``scratch[0]``) are those of the last iteration's start (``q`` itself for one iteration
     and ``q`` within its limits). The position limits hold for ``q`` within them."""
     r_target, jp, jr, ja, ee, limits, q_rest, prm = params
@@ -243,7 +243,7 @@ def controller_rollout(
     scratch: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray],
     out: np.ndarray,
 ) -> None:
-    """:func:`controller_step` applied to each row of ``x_cmds`` (K, 3) into ``out`` (K, n)."""
+    """``controller_step`` applied to each row of ``x_cmds`` (K, 3) into ``out`` (K, n)."""
     q = q0
     for k in range(x_cmds.shape[0]):
         controller_step(q, x_cmds[k], params, scratch, out[k])
@@ -258,7 +258,8 @@ def _frozen(a: np.ndarray) -> np.ndarray:
 
 
 class Controller:
-    """Python API of the controller for one chain (what :class:`RobotModel` builds).
+    """Python API of the controller for one chain (what
+    [`RobotModel`][safeshield_env.robot.RobotModel] builds).
 
     Parameters
     ----------
@@ -291,8 +292,8 @@ class Controller:
         step = np.asarray(velocity, dtype=float) * c.velocity_scale * c.dt
         #: (3, n): lower, upper, and the largest joint change per step ``qdot_max dt``.
         self.limits = _frozen(np.stack([lower, upper, step]))
-        #: (3, n): the same with :data:`SOLVE_STEP` instead of the speed limit (for
-        #: :meth:`solve`: bounded steps converge from far away, whatever the speed limit).
+        #: (3, n): the same with ``SOLVE_STEP`` instead of the speed limit (for
+        #: ``solve``: bounded steps converge from far away, whatever the speed limit).
         self.limits_solve = _frozen(np.stack([lower, upper, np.full(n, SOLVE_STEP)]))
         self.q_rest = _frozen(q_rest)
         self.r_target = _frozen(r_target)
@@ -302,11 +303,11 @@ class Controller:
         prm[PRM_NULL_GAIN] = c.null_gain
         prm[PRM_NULL_EPS] = c.null_eps
         self.prm = _frozen(prm)
-        #: What the kernels take (:class:`ControllerParams`).
+        #: What the kernels take (``ControllerParams``).
         self.params = ControllerParams(self.r_target, *self.chain, self.limits, self.q_rest,
                                        self.prm)  # fmt: skip
         prm[PRM_ITERATIONS] = 1
-        #: :meth:`solve`'s: one iteration per update, bounded steps instead of speed limits.
+        #: ``solve``'s: one iteration per update, bounded steps instead of speed limits.
         self.params_solve = self.params._replace(limits=self.limits_solve, prm=_frozen(prm))
 
     def step(self, q: np.ndarray, x_cmd: np.ndarray) -> np.ndarray:
@@ -334,7 +335,7 @@ class Controller:
     ) -> np.ndarray:
         """Joints placing the EE at ``x`` with orientation ``r_target``, iterated to convergence.
 
-        The update is the controller's with a step bound of :data:`SOLVE_STEP` instead of the
+        The update is the controller's with a step bound of ``SOLVE_STEP`` instead of the
         speed limit, from ``q_seed`` (default the rest posture), until the joints change by
         less than ``tol`` (rad) in a step.
 

@@ -1,8 +1,8 @@
 """Forward kinematics and the EE geometric Jacobian of a serial chain (numba kernels).
 
-The chain is packed into :class:`ChainArrays` (plain arrays), so other ``@njit`` kernels (the
-shield's) can call :func:`fk_frames`, :func:`ee_pose` and :func:`ee_jacobian` directly; the
-:class:`Kinematics` class is the thin Python API.
+The chain is packed into ``ChainArrays`` (plain arrays), so other ``@njit`` kernels (the
+shield's) can call ``fk_frames``, ``ee_pose`` and ``ee_jacobian`` directly; the
+``Kinematics`` class is the thin Python API.
 
 Frames: ``frames[0]`` is the base (the URDF root link, at the world origin), ``frames[i + 1]``
 the child frame of movable joint ``i``; each is a ``(3, 4)`` block ``[R | p]`` (rotation, origin).
@@ -144,7 +144,7 @@ def ee_jacobian(frames: np.ndarray, ja: np.ndarray, pos: np.ndarray, out: np.nda
 
 
 class Kinematics:
-    """Forward kinematics and the EE Jacobian of a :class:`~safeshield_env.robot.urdf.Chain`.
+    """Forward kinematics and the EE Jacobian of a ``safeshield_env.robot.urdf.Chain``.
 
     Parameters
     ----------

@@ -26,7 +26,7 @@ from safeshield_env.robot.urdf import Chain, parse_urdf, serial_chain
 
 @dataclass(frozen=True)
 class RobotSpec:
-    """What :meth:`RobotModel.load` builds an arm from.
+    """What [`RobotModel.load`][safeshield_env.robot.model.RobotModel.load] builds an arm from.
 
     Attributes
     ----------
@@ -43,7 +43,7 @@ class RobotSpec:
     controller : ControllerConfig
         The controller's default settings for this arm.
     workspace : ((x, y, z), (x, y, z))
-        Box (m) the commanded EE is kept in (:func:`~safeshield_env.robot.saturate`): the
+        Box (m) the commanded EE is kept in ([`saturate`][safeshield_env.robot.saturate]): the
         controller tracks every point inside it to within a millimetre.
     ball_offset, ball_radius : (x, y, z), float
         The paper's robot model (``robot_reach: ee``): a ball of this radius centred at the EE
@@ -122,8 +122,9 @@ ROBOT_SPECS: dict[str, RobotSpec] = {
 class RobotModel:
     """One arm in numpy: chain, kinematics, link capsules, controller, packed arrays.
 
-    Build it with :meth:`load`. The kernels take ``model.chain_arrays`` (``jp, jr, ja, ee``),
-    ``model.capsule_arrays`` and ``model.controller.params`` (see :mod:`safeshield_env.robot`).
+    Build it with [`load`][safeshield_env.robot.model.RobotModel.load]. The kernels take
+    ``model.chain_arrays`` (``jp, jr, ja, ee``), ``model.capsule_arrays`` and
+    ``model.controller.params`` (see ``safeshield_env.robot``).
 
     Attributes
     ----------
@@ -202,7 +203,7 @@ class RobotModel:
 
     def swept(self, q_a: np.ndarray, q_b: np.ndarray) -> Capsule:
         """Capsules (batch (m,)) enclosing each link over the straight joint path ``q_a -> q_b``
-        (:func:`~safeshield_env.robot.reach.swept.swept_capsules`)."""
+        (``safeshield_env.robot.reach.swept.swept_capsules``)."""
         m = len(self.capsules)
         out_a, out_b, out_r = np.empty((m, 3)), np.empty((m, 3)), np.empty(m)
         swept_capsules(
@@ -221,7 +222,7 @@ class RobotModel:
     def predict_plan(self, q0: np.ndarray, x_cmds: np.ndarray) -> tuple[np.ndarray, Capsule]:
         """Joints (K, n) after each commanded EE position ``x_cmds`` (K, 3) from ``q0`` and
         the link enclosures (batch (K, m)) of each interval
-        (:func:`~safeshield_env.robot.reach.predict.predict_plan`)."""
+        (``safeshield_env.robot.reach.predict.predict_plan``)."""
         x = np.ascontiguousarray(x_cmds, dtype=float).reshape(-1, 3)
         k, m = len(x), len(self.capsules)
         qs = np.empty((k, self.dof))

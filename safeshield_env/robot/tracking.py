@@ -2,17 +2,18 @@
 the online check that it holds.
 
 Under ``control: dynamic`` the simulated arm is driven by joint torques
-(:class:`~safeshield_env.sim.arm.Arm.track`) along the joint path the shield verified (the
+(``safeshield_env.sim.arm.Arm.track``) along the joint path the shield verified (the
 controller's, interpolated per physics step as ``control: kinematic`` sets it), so it is near
 the path, not on it. The guarantee then rests on two measured numbers of
-:class:`~safeshield_env.robot.config.RobotConfig`:
+[`RobotConfig`][safeshield_env.robot.config.RobotConfig]:
 
 ``tracking_bound`` (m)
     How far any link capsule's axis end is from its place on the path, at every physics step
-    (:func:`link_displacement`). A link moves rigidly, so every point of its capsule's axis
-    (an affine combination of the ends) is then within the bound of its place too, and every
-    link capsule inflated by it (:func:`inflated`) holds the real link. (The joint-space error
-    ``max_i |q_i - q_ref,i|`` is measured and reported beside it; bounding it instead would
+    ([`link_displacement`][safeshield_env.robot.tracking.link_displacement]). A link moves rigidly,
+    so every point of its capsule's axis (an affine combination of the ends) is then within the
+    bound of its place too, and every link capsule inflated by it
+    ([`inflated`][safeshield_env.robot.tracking.inflated]) holds the real link. (The joint-space
+    error ``max_i |q_i - q_ref,i|`` is measured and reported beside it; bounding it instead would
     cost ``sum_i rho_ji`` times more, 4 m/rad on the Panda: the wrist joints' errors barely
     move the links.)
 ``settle_time`` (s)
@@ -21,9 +22,10 @@ the path, not on it. The guarantee then rests on two measured numbers of
     monitor's threshold). The shield checks the rest pose's inflated capsules against the human
     over this settle interval too.
 
-:class:`TrackingMonitor` checks both at every physics step; when either fails, the guarantee is
-void: the env flags the step (``info["tracking_bound_exceeded"]``) and warns with
-:class:`TrackingBoundExceeded`.
+[`TrackingMonitor`][safeshield_env.robot.tracking.TrackingMonitor] checks both at every physics
+step; when either fails, the guarantee is void: the env flags the step
+(``info["tracking_bound_exceeded"]``) and warns with
+[`TrackingBoundExceeded`][safeshield_env.robot.tracking.TrackingBoundExceeded].
 """
 
 from __future__ import annotations
@@ -98,7 +100,7 @@ class TrackingMonitor:
     model : RobotModel
         The arm (its link capsules).
     bound : float
-        Tracking bound (m, :func:`link_displacement`).
+        Tracking bound (m, [`link_displacement`][safeshield_env.robot.tracking.link_displacement]).
     settle_time : float
         Settle interval (s) after the commanded path comes to rest.
     still_speed : float
@@ -111,17 +113,17 @@ class TrackingMonitor:
         self.bound = float(bound)
         self.settle_time = float(settle_time)
         self.still_speed = float(still_speed)
-        #: Largest link displacement (m) since :meth:`reset` and in the current control step.
+        #: Largest link displacement (m) since ``reset`` and in the current control step.
         self.max_error = 0.0
         self.step_error = 0.0
         #: Largest joint error ``max_i |q_i - q_ref,i|`` (rad) in the current control step.
         self.step_joint_error = 0.0
-        #: Physics steps on which a check failed since :meth:`reset`.
+        #: Physics steps on which a check failed since ``reset``.
         self.violations = 0
         #: Whether a check failed in the current control step.
         self.step_exceeded = False
         self._rest_for = np.inf
-        #: The arm's largest joint speed (rad/s) at the last :meth:`check`.
+        #: The arm's largest joint speed (rad/s) at the last ``check``.
         self.speed = 0.0
         self._jp, self._jr = model.chain_arrays.jp, model.chain_arrays.jr
 
@@ -133,14 +135,14 @@ class TrackingMonitor:
         self._rest_for = np.inf
 
     def begin_step(self) -> None:
-        """A new control step: :attr:`step_error` and :attr:`step_exceeded` restart."""
+        """A new control step: ``step_error`` and ``step_exceeded`` restart."""
         self.step_error = self.step_joint_error = 0.0
         self.step_exceeded = False
 
     def check(self, q_ref: np.ndarray, q: np.ndarray, qdot: np.ndarray, rest: bool, h: float):
         """One physics step of length ``h``: the arm at ``q``, ``qdot`` against the path point
         ``q_ref``; ``rest`` whether the commanded path is at rest over it. Returns whether
-        both checks hold; :attr:`speed` is then the arm's largest joint speed (rad/s)."""
+        both checks hold; ``speed`` is then the arm's largest joint speed (rad/s)."""
         caps = self.model.capsule_arrays
         joint_err, err, self.speed = _errors(
             q, q_ref, qdot, self._jp, self._jr, caps.frame, caps.a, caps.b, self._scratch
@@ -160,8 +162,9 @@ class TrackingMonitor:
 
 @jit
 def _errors(q, q_ref, qdot, jp, jr, frame, cap_a, cap_b, scratch):
-    """:meth:`TrackingMonitor.check`'s three figures in one compiled call: the joint error
-    ``max |q - q_ref|``, the link displacement and the largest joint speed ``max |qdot|``."""
+    """[`TrackingMonitor.check`][safeshield_env.robot.tracking.TrackingMonitor.check]'s three
+    figures in one compiled call: the joint error ``max |q - q_ref|``, the link displacement and the
+    largest joint speed ``max |qdot|``."""
     joint_err = 0.0
     speed = 0.0
     for i in range(q.shape[0]):  # as numpy's max: a NaN stays

@@ -3,7 +3,7 @@
 Only what the robot model needs is read: joint type, origin (``xyz``/``rpy``), axis, position and
 velocity limits; each link's ``<collision>`` geometry (mesh file + scale, box, cylinder, sphere)
 with its origin. Mesh paths (``package://meshes/...`` or relative) are resolved against the
-URDF's folder. Malformed input raises :class:`UrdfError` naming the file and the element.
+URDF's folder. Malformed input raises ``UrdfError`` naming the file and the element.
 """
 
 from __future__ import annotations
@@ -73,7 +73,7 @@ class Joint:
     Attributes
     ----------
     name, kind, parent, child : str
-        Joint name, type (one of :data:`JOINT_TYPES`), parent and child link names.
+        Joint name, type (one of ``JOINT_TYPES``), parent and child link names.
     origin : ndarray, shape (4, 4)
         Child frame in the parent frame at joint value 0.
     axis : ndarray, shape (3,)

@@ -1,8 +1,8 @@
 """The safety shield: formal verification of short-term plans (paper Sec. II, III-B).
 
-:class:`Shield` is the shield loop as a plain object (no Gymnasium, no simulator): it owns the
-fail-safe and decides what to execute; :class:`Verifier` verifies one plan;
-:class:`ShieldWrapper` adapts the shield to Gymnasium.
+``Shield`` is the shield loop as a plain object (no Gymnasium, no simulator): it owns the
+fail-safe and decides what to execute; [`Verifier`][safeshield_env.shield.Verifier] verifies one
+plan; [`ShieldWrapper`][safeshield_env.shield.ShieldWrapper] adapts the shield to Gymnasium.
 """
 
 from safeshield_env.shield.config import ShieldConfig

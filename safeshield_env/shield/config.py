@@ -1,7 +1,8 @@
 """Shield parameters: the human model's bounds and body parts, validated from YAML presets.
 
-Presets live in ``configs/shield/`` (:meth:`ShieldConfig.load`); every value names its source
-there. The guarantee holds only while the human stays inside the preset's bounds.
+Presets live in ``configs/shield/``
+([`ShieldConfig.load`][safeshield_env.shield.config.ShieldConfig.load]); every value names its
+source there. The guarantee holds only while the human stays inside the preset's bounds.
 """
 
 from __future__ import annotations
@@ -110,19 +111,20 @@ MODEL_PARTS: dict[str, tuple[BodyPart, ...]] = {"arm": ARM_PARTS, "body": BODY_P
 
 @dataclass(frozen=True)
 class ShieldConfig:
-    """Shield parameters, usually a preset from ``configs/shield/`` (:meth:`load`).
+    """Shield parameters, usually a preset from ``configs/shield/``
+    ([`load`][safeshield_env.shield.config.ShieldConfig.load]).
 
     Attributes
     ----------
     model : {"arm", "body"}
-        Protected human parts: the tracked arm (:data:`ARM_PARTS`) or the whole body
-        (:data:`BODY_PARTS`).
+        Protected human parts: the tracked arm (``ARM_PARTS``) or the whole body
+        (``BODY_PARTS``).
     robot_reach : {"links", "ee"}
         Robot occupancy: ``links`` (every link's capsule along the joint path the controller will
         take; protects every part of the robot) or ``ee`` (the paper's ball around the end
         effector, Prop. 1; does not protect against contact by the upper links).
     human_models : tuple of str, or mapping of part name to tuple of str
-        Human occupancy models (:data:`HUMAN_MODELS`) for every part, or per part (a mapping
+        Human occupancy models (``HUMAN_MODELS``) for every part, or per part (a mapping
         naming every part of ``model``). Each is a sound set under its own bounds, so a part is
         avoided when the robot misses at least one of its models' sets; the guarantee then needs
         the human within *all* the bounds the models use.
@@ -130,9 +132,10 @@ class ShieldConfig:
         Position error bound of every keypoint, m (>= the sensor's noise radius).
     dv : float or "auto"
         Velocity error bound, m/s (``acceleration`` and ``combined`` models). ``"auto"``: per
-        keypoint class and measurement, :func:`~safeshield_env.human.sensor.velocity_error_bound`
-        ``(dy, a, diff_dt)`` with that class's acceleration ``a`` (maximum for the reachable,
-        expected for the expected occupancy).
+        keypoint class and measurement,
+        [`velocity_error_bound`][safeshield_env.human.sensor.velocity_error_bound] ``(dy, a,
+        diff_dt)`` with that class's acceleration ``a`` (maximum for the reachable, expected for the
+        expected occupancy).
     reachable, expected : ClassBounds
         Maximum (paper Table I: hand 189, elbow 163) and expected (hand 10, elbow 5) m/s^2.
     max_speed : ClassBounds or None
@@ -145,8 +148,8 @@ class ShieldConfig:
         Refuse (instead of warning about) a recorded human that exceeds the bounds.
     people : tuple of str
         Keypoint-name prefixes of the people in the scene (``""``: person 0, ``"p1/"``: the
-        next, :func:`~safeshield_env.human.motion.person_prefix`); every person's parts are
-        protected. :class:`~safeshield_env.shield.ShieldWrapper` sets it from the env's
+        next, ``safeshield_env.human.motion.person_prefix``); every person's parts are
+        protected. [`ShieldWrapper`][safeshield_env.shield.ShieldWrapper] sets it from the env's
         keypoint names, so a preset never names it.
     """
 
@@ -211,7 +214,7 @@ class ShieldConfig:
 
     @property
     def parts(self) -> tuple[BodyPart, ...]:
-        """Body parts of the chosen model, for every person of :attr:`people` (person by
+        """Body parts of the chosen model, for every person of ``people`` (person by
         person; a person's part and keypoint names carry its prefix)."""
         return tuple(
             BodyPart(p + part.name, (p + part.joints[0], p + part.joints[1]), part.inflation)
@@ -220,7 +223,8 @@ class ShieldConfig:
         )
 
     def part_models(self) -> tuple[tuple[str, ...], ...]:
-        """The human models of every part, in :attr:`parts` order (a mapping names the parts
+        """The human models of every part, in
+        [`parts`][safeshield_env.shield.config.ShieldConfig.parts] order (a mapping names the parts
         without the person prefix: every person uses the same models)."""
         hm = self.human_models
         if isinstance(hm, Mapping):
@@ -228,7 +232,7 @@ class ShieldConfig:
         return tuple(tuple(hm) for _ in self.parts)
 
     def used_models(self) -> tuple[str, ...]:
-        """The models any part uses, in :data:`HUMAN_MODELS` order."""
+        """The models any part uses, in ``HUMAN_MODELS`` order."""
         used = {m for ms in self.part_models() for m in ms}
         return tuple(m for m in HUMAN_MODELS if m in used)
 

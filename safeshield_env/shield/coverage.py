@@ -1,12 +1,14 @@
 """What the shield leaves unprotected: robot links or body parts it does not model, and parts
 it models thinner than the simulated body.
 
-The contact monitor's body (:mod:`safeshield_env.human.body`) is posed from the current
+The contact monitor's body ([`safeshield_env.human.body`][]) is posed from the current
 keypoints, so a part lies inside the shield's model of it exactly when the part's inflation is
-at least the simulated part's ``radius + extend`` (:attr:`~safeshield_env.human.body.PartSpec.
-reach`). :func:`coverage_gaps` lists every way a config falls short for a motion's keypoints;
-:func:`check_coverage` warns once per shield (:class:`UnprotectedWarning`), or refuses under
-``strict``.
+at least the simulated part's ``radius + extend`` (
+[`reach`][safeshield_env.human.body.PartSpec.reach]).
+[`coverage_gaps`][safeshield_env.shield.coverage.coverage_gaps] lists every way a config falls short
+for a motion's keypoints; [`check_coverage`][safeshield_env.shield.coverage.check_coverage] warns
+once per shield ([`UnprotectedWarning`][safeshield_env.shield.coverage.UnprotectedWarning]), or
+refuses under ``strict``.
 """
 
 from __future__ import annotations
@@ -84,7 +86,7 @@ def part_margins(config: ShieldConfig, names: tuple[str, ...]) -> dict[str, floa
 
 def describe_coverage(config: ShieldConfig, names: tuple[str, ...], label: str) -> str:
     """One paragraph for ``safeshield motion-stats``: the margin of every modelled part, and
-    every gap of :func:`coverage_gaps`."""
+    every gap of [`coverage_gaps`][safeshield_env.shield.coverage.coverage_gaps]."""
     margins = ", ".join(f"{k} {v:+.3g}" for k, v in part_margins(config, names).items())
     lines = [
         f"{label}: margin of the model over the simulated body (inflation - radius - hand), m: "
@@ -95,9 +97,10 @@ def describe_coverage(config: ShieldConfig, names: tuple[str, ...], label: str) 
 
 
 def check_coverage(config: ShieldConfig, motion: MotionSource | None) -> list[str]:
-    """Warn (:class:`UnprotectedWarning`, one warning naming every gap) or, with
-    ``config.strict``, raise :class:`~safeshield_env.errors.ConfigError` when
-    :func:`coverage_gaps` finds any."""
+    """Warn ([`UnprotectedWarning`][safeshield_env.shield.coverage.UnprotectedWarning], one warning
+    naming every gap) or, with ``config.strict``, raise
+    [`ConfigError`][safeshield_env.errors.ConfigError] when
+    [`coverage_gaps`][safeshield_env.shield.coverage.coverage_gaps] finds any."""
     gaps = coverage_gaps(config, None if motion is None else tuple(motion.names))
     if gaps:
         msg = "the shield does not protect everything: " + "; ".join(gaps)

@@ -1,10 +1,11 @@
 """Is the human inside the shield's model? The guarantee holds only while every keypoint the
 shield protects stays within the bounds its human models assume (docs: Concepts, "The assumptions").
 
-A recorded motion is measured as the env plays it back (:mod:`safeshield_env.human.stats`) and
-compared with :meth:`ShieldConfig.bounds`; a reactive human (an adversary) cannot be measured
-ahead and is not checked here (the adversaries of :mod:`safeshield_env.testing` and the reaching
-co-worker of :mod:`safeshield_env.human.reaching` keep their bounds by construction).
+A recorded motion is measured as the env plays it back (``safeshield_env.human.stats``) and
+compared with [`ShieldConfig.bounds`][safeshield_env.shield.ShieldConfig.bounds]; a reactive human
+(an adversary) cannot be measured ahead and is not checked here (the adversaries of
+[`safeshield_env.testing`][] and the reaching co-worker of ``safeshield_env.human.reaching`` keep
+their bounds by construction).
 """
 
 from __future__ import annotations
@@ -28,7 +29,7 @@ class HumanOutsideModelWarning(UserWarning):
 
 def exceedances(config: ShieldConfig, motion: MotionSource | None) -> list[Exceedance]:
     """The bounds the (recorded) ``motion`` exceeds on the keypoints ``config`` protects; for a
-    :class:`~safeshield_env.human.scene.Scene`, every recorded person's (named with its
+    [`Scene`][safeshield_env.human.scene.Scene], every recorded person's (named with its
     prefix)."""
     if isinstance(motion, Scene):
         found = []
@@ -60,11 +61,12 @@ def describe(found: list[Exceedance], source: str) -> str:
 
 
 def check_human(config: ShieldConfig, motion: MotionSource | None) -> list[Exceedance]:
-    """Warn (:class:`HumanOutsideModelWarning`) or, with ``config.strict``, raise
-    :class:`~safeshield_env.errors.ConfigError` when ``motion`` exceeds ``config``'s bounds;
-    and the same (:class:`~safeshield_env.shield.coverage.UnprotectedWarning`) when ``config``
-    leaves robot links or simulated body parts unmodelled, or inflates a part less than the
-    simulated body's radius (+ hand) (:func:`~safeshield_env.shield.coverage.check_coverage`).
+    """Warn (``HumanOutsideModelWarning``) or, with ``config.strict``, raise
+    [`ConfigError`][safeshield_env.errors.ConfigError] when ``motion`` exceeds ``config``'s bounds;
+    and the same ([`UnprotectedWarning`][safeshield_env.shield.coverage.UnprotectedWarning]) when
+    ``config`` leaves robot links or simulated body parts unmodelled, or inflates a part less than
+    the simulated body's radius (+ hand)
+    ([`check_coverage`][safeshield_env.shield.coverage.check_coverage]).
 
     Bone lengths are not checked: the simulated body is posed from the current keypoints, so
     a bone that changes length stays inside the model (``safeshield motion-stats`` reports

@@ -4,20 +4,23 @@ Three models, each a sound set under its own bounds (docs: Concepts, "The sets")
 measured at ``y0`` (error ``<= dy``) with velocity ``v0`` (error ``<= dv``):
 
 ``acceleration`` (the paper, Sec. III-A)
-    ``|a| <= a_max``: the ball ``B(y0 + v0 t, dy + dv t + a_max t^2 / 2)`` (:func:`reachable_ball`).
+    ``|a| <= a_max``: the ball ``B(y0 + v0 t, dy + dv t + a_max t^2 / 2)``
+    ([`reachable_ball`][safeshield_env.shield.occupancy.reachable_ball]).
 ``velocity`` (SaRA)
     ``|v| <= v_max``: the ball ``B(y0, dy + v_max t)``; needs no velocity estimate.
 ``combined`` (SaRA)
     both: starting at most at ``s0 = min(|v0| + dv, v_max)``, the keypoint accelerates at most
     at ``a_max`` until ``v_max``: ``B(y0, dy + D(t))`` with ``D`` the distance covered
-    (:func:`combined_distance`).
+    ([`combined_distance`][safeshield_env.shield.occupancy.combined_distance]).
 
-Over an interval ``[ta, tb]`` each model's sets are enclosed by one sphere (:func:`interval_ball`
-for the acceleration model, the ball at ``tb`` for the two centred ones; proofs there). A body
-part between two joints lies in the capsule over its joints' interval spheres, inflated by the
-part's radius (:class:`HumanOccupancy`). Reachable occupancy uses the maximum bounds, expected
-occupancy (for planning, acceleration model only) the expected accelerations. Times are always
-counted from the measurement's stamp, so a stale measurement gives larger sets.
+Over an interval ``[ta, tb]`` each model's sets are enclosed by one sphere
+([`interval_ball`][safeshield_env.shield.occupancy.interval_ball] for the acceleration model, the
+ball at ``tb`` for the two centred ones; proofs there). A body part between two joints lies in the
+capsule over its joints' interval spheres, inflated by the part's radius
+([`HumanOccupancy`][safeshield_env.shield.occupancy.HumanOccupancy]). Reachable occupancy uses the
+maximum bounds, expected occupancy (for planning, acceleration model only) the expected
+accelerations. Times are always counted from the measurement's stamp, so a stale measurement gives
+larger sets.
 """
 
 from __future__ import annotations
@@ -89,7 +92,8 @@ def interval_ball(
 
 
 def velocity_ball(y0: np.ndarray, dy: float, v_max: np.ndarray, t: np.ndarray) -> Sphere:
-    """Velocity model: the ball ``B(y0, dy + v_max t)`` (broadcasts like :func:`reachable_ball`).
+    """Velocity model: the ball ``B(y0, dy + v_max t)`` (broadcasts like
+    [`reachable_ball`][safeshield_env.shield.occupancy.reachable_ball]).
 
     Sound because the keypoint was within ``dy`` of ``y0`` at the stamp and has covered at most
     ``v_max t`` since. The radius grows with ``t`` and the centre is fixed, so the ball at ``tb``
@@ -119,7 +123,7 @@ def combined_distance(s0: np.ndarray, a_max: np.ndarray, v_max: np.ndarray, t: n
 
 
 class HumanOccupancy:
-    """Occupancy of the configured body parts from one :class:`Measurement`.
+    """Occupancy of the configured body parts from one ``Measurement``.
 
     Parameters
     ----------
@@ -132,7 +136,8 @@ class HumanOccupancy:
     Attributes
     ----------
     parts : tuple of BodyPart
-        The model's parts; the last axis of :meth:`capsules` follows this order.
+        The model's parts; the last axis of
+        [`capsules`][safeshield_env.shield.occupancy.HumanOccupancy.capsules] follows this order.
     joints : tuple of str
         Keypoints the model needs, in first-use order.
     accel : ndarray, shape (J,)
@@ -144,7 +149,7 @@ class HumanOccupancy:
     part_inflation : ndarray, shape (P,)
         Inflation radius per part.
     part_models : ndarray of bool, shape (P, M)
-        Which of :data:`~safeshield_env.shield.config.HUMAN_MODELS` each part uses.
+        Which of ``safeshield_env.shield.config.HUMAN_MODELS`` each part uses.
     """
 
     def __init__(self, config: ShieldConfig, kind: Literal["reachable", "expected"] = "reachable"):
@@ -175,7 +180,7 @@ class HumanOccupancy:
         self._rows: dict[tuple[str, ...], np.ndarray] = {}
 
     def rows(self, names: tuple[str, ...]) -> np.ndarray:
-        """Rows of :attr:`joints` in a measurement with keypoints ``names`` (cached).
+        """Rows of ``joints`` in a measurement with keypoints ``names`` (cached).
 
         Raises
         ------
@@ -205,7 +210,7 @@ class HumanOccupancy:
         return np.array([velocity_error_bound(self.config.dy, a, diff_dt) for a in self.accel])
 
     def joint_state(self, measurement: Measurement) -> tuple[np.ndarray, np.ndarray, bool]:
-        """Measured positions and velocities (J, 3) of :attr:`joints`; whether all are finite."""
+        """Measured positions and velocities (J, 3) of ``joints``; whether all are finite."""
         rows = self.rows(measurement.names)
         pos = np.asarray(measurement.pos, dtype=float)[rows]
         vel = np.asarray(measurement.vel, dtype=float)[rows]
@@ -253,8 +258,8 @@ class HumanOccupancy:
         self, measurement: Measurement, ta: np.ndarray, tb: np.ndarray, model: str = "acceleration"
     ) -> Sphere:
         """One sphere per joint enclosing its sets over ``[ta, tb]`` (...) under ``model``:
-        :func:`interval_ball` for the acceleration model, the ball at ``tb`` for the centred
-        ones; batch (..., J)."""
+        [`interval_ball`][safeshield_env.shield.occupancy.interval_ball] for the acceleration model,
+        the ball at ``tb`` for the centred ones; batch (..., J)."""
         ta, tb = self._times(ta, tb)
         model = self._model(model)
         if model != "acceleration":
@@ -295,7 +300,8 @@ class HumanOccupancy:
     def model_capsules(
         self, measurement: Measurement, ta: np.ndarray, tb: np.ndarray
     ) -> dict[str, Capsule]:
-        """:meth:`capsules` of every model some part uses; a part avoids the robot when the
-        robot misses the capsule of at least one of *its* models (:attr:`part_models`)."""
+        """[`capsules`][safeshield_env.shield.occupancy.HumanOccupancy.capsules] of every model some
+        part uses; a part avoids the robot when the robot misses the capsule of at least one of
+        *its* models (``part_models``)."""
         used = [m for i, m in enumerate(HUMAN_MODELS) if self.part_models[:, i].any()]
         return {m: self.capsules(measurement, ta, tb, m) for m in used}

@@ -1,18 +1,18 @@
 """The shield's human occupancy sets for planners: the public, planner-facing API.
 
 A planner that wants to stay clear of what the shield would reject (C2's via-points around the
-expected occupancy, C3's detours around the reachable one, :mod:`policies.replanning`) needs
+expected occupancy, C3's detours around the reachable one, [`policies.replanning`][]) needs
 the human's sets over future time intervals, computed by the *same compiled code* the verifier
 runs, and a fast distance check against them. This module gives both without exposing the
-verifier kernel's packed array layout (:mod:`safeshield_env.shield.verifier_kernels` is the shield's
+verifier kernel's packed array layout (``safeshield_env.shield.verifier_kernels`` is the shield's
 internal; only this package imports it):
 
-- :class:`OccupancySets`: per interval ``[ta[h], tb[h]]`` after a measurement, one capsule per
-  body part (the part's two joints' sets, joined and inflated as
-  :meth:`HumanOccupancy.capsules <safeshield_env.shield.occupancy.HumanOccupancy.capsules>`
+- [`OccupancySets`][safeshield_env.shield.sets.OccupancySets]: per interval ``[ta[h], tb[h]]`` after
+  a measurement, one capsule per body part (the part's two joints' sets, joined and inflated as
+  [HumanOccupancy.capsules][safeshield_env.shield.occupancy.HumanOccupancy.capsules]
   builds them); of the part's usable models the one of smallest radius, optionally moved along
   the measured velocity. A batch over intervals in one compiled call.
-- :func:`segment_distance`: the verifier's segment-segment distance, a compiled scalar function
+- ``segment_distance``: the verifier's segment-segment distance, a compiled scalar function
   planners call inside their own numba kernels (or from Python).
 
 Both are planning aids: whatever a planner proposes is still verified by the shield.
@@ -37,7 +37,7 @@ from safeshield_env.shield.verifier_kernels import (
     seg_dist,
 )
 
-#: The occupancy models by bit, as :class:`OccupancySets` takes them in ``models``.
+#: The occupancy models by bit, as ``OccupancySets`` takes them in ``models``.
 MODEL_BITS: dict[str, int] = {"acceleration": 1, "velocity": 2, "combined": 4}
 
 #: Distance between the segments ``[A, B]`` and ``[C, D]`` given as 12 scalars
@@ -88,7 +88,7 @@ class OccupancySets:
         The model (reachable for the shield's sets, expected for planning around the likely
         motion); its parts, joints, models and bounds.
     models : sequence of str, optional
-        The occupancy models the sets may use (keys of :data:`MODEL_BITS`); default all the
+        The occupancy models the sets may use (keys of ``MODEL_BITS``); default all the
         occupancy's parts have. Per part the smallest usable one is taken (the shield accepts
         a robot capsule that misses any one of them).
 
@@ -134,7 +134,7 @@ class OccupancySets:
             The measured keypoint positions and velocities.
         rows : int array (J,)
             Row of ``pos`` of each of the occupancy's joints
-            (:meth:`HumanOccupancy.rows <safeshield_env.shield.occupancy.HumanOccupancy.rows>`).
+            ([HumanOccupancy.rows][safeshield_env.shield.occupancy.HumanOccupancy.rows]).
         ta, tb : arrays (H,)
             Interval ends.
         diff_dt : float

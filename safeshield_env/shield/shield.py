@@ -2,14 +2,14 @@
 answers, for a proposal, "verified, execute it" or "here is the input to execute instead".
 
 Each step, the proposal is verified together with the fail-safe stop that would follow it
-(:class:`~safeshield_env.shield.verifier.Verifier`). Verified: the proposal is executed and
+([`Verifier`][safeshield_env.shield.verifier.Verifier]). Verified: the proposal is executed and
 the plan's stop becomes the current fail-safe. Not verified (a collision with the reachable
 occupancy, a NaN/inf or out-of-range proposal, an unknown human): the next input of the
 fail-safe verified earlier is executed; once it is used up the robot is at rest and holds
 still. So no input is executed without prior verification (paper Sec. II, Alg. 1).
 
-No simulator is needed: :class:`Shield` takes the robot's plan state and the people's latest
-measurement and returns a :class:`Decision`. :class:`~safeshield_env.shield.ShieldWrapper`
+No simulator is needed: ``Shield`` takes the robot's plan state and the people's latest
+measurement and returns a ``Decision``. [`ShieldWrapper`][safeshield_env.shield.ShieldWrapper]
 adapts it to Gymnasium; a planner or a real robot's loop can use it directly.
 """
 
@@ -61,7 +61,7 @@ class PlanState:
 
 @dataclass(frozen=True)
 class Check:
-    """A proposal's verdict at one state (:meth:`Shield.check`); nothing is executed.
+    """A proposal's verdict at one state (``Shield.check``); nothing is executed.
 
     ``input`` is the proposal's EE input (m/s^2; None for an invalid proposal), ``stop`` the
     fail-safe stop after it, ``time_ns`` the verification's wall time.
@@ -76,19 +76,19 @@ class Check:
 
 @dataclass(frozen=True)
 class Decision:
-    """What to execute this step (:meth:`Shield.step`).
+    """What to execute this step (``Shield.step``).
 
     Attributes
     ----------
     action : ExactInput
         The action to pass to the env: its value is ``input / a_max``, and an env that honours
-        :class:`~safeshield_env.robot.command.ExactInput` executes ``input`` bit for bit.
+        [`ExactInput`][safeshield_env.robot.command.ExactInput] executes ``input`` bit for bit.
     input : ndarray, shape (3,)
         The EE input (m/s^2): the proposal's when verified, else the fail-safe's next (zero
         once it is used up: at rest, hold still).
     verified, reason
         The proposal's verdict (``reason`` one of
-        :data:`~safeshield_env.shield.verifier.REASONS`).
+        ``safeshield_env.shield.verifier.REASONS``).
     failsafe_left : int
         Fail-safe inputs left after this step.
     check : Check
@@ -164,13 +164,13 @@ class Shield:
         model: str | None = None,
         ee_radius: float | None = None,
     ) -> Shield:
-        """The shield of an env (:class:`~safeshield_env.contracts.ShieldableEnv`, read once):
-        every person of its scene protected, the EE ball at least the robot's own, the
+        """The shield of an env ([`ShieldableEnv`][safeshield_env.contracts.ShieldableEnv], read
+        once): every person of its scene protected, the EE ball at least the robot's own, the
         recorded people checked against the model, ``dy`` against the sensor's noise.
 
         ``config``: a preset name under ``configs/shield``, a YAML path, a
-        :class:`ShieldConfig`, or a dict of overrides of ``default``; ``model`` and
-        ``ee_radius`` override it."""
+        [`ShieldConfig`][safeshield_env.shield.ShieldConfig], or a dict of overrides of ``default``;
+        ``model`` and ``ee_radius`` override it."""
         overrides: dict[str, Any] = {}
         if model is not None:
             overrides["model"] = model
@@ -211,8 +211,8 @@ class Shield:
     def check(self, state: PlanState, measurement: Measurement | None, action: Any) -> Check:
         """Whether ``action`` would be executed as it is at ``state`` (nothing changes).
 
-        Raises :class:`~safeshield_env.errors.SafeShieldError` for an action that is not three
-        numbers (as the env does); NaN, inf or out of ``[-1, 1]`` is a verdict
+        Raises [`SafeShieldError`][safeshield_env.errors.SafeShieldError] for an action that is not
+        three numbers (as the env does); NaN, inf or out of ``[-1, 1]`` is a verdict
         (``invalid_input``): the fail-safe runs."""
         a = check_action(action, finite=False)
         if not (np.abs(a) <= 1.0 + ACTION_TOL).all():  # NaN/inf compare False
@@ -237,7 +237,7 @@ class Shield:
     ) -> Decision:
         """The input to execute for the proposal ``action`` at ``state``: the proposal when
         verified (its stop becomes the fail-safe), else the fail-safe's next input.
-        ``check``: this state's :meth:`check` of ``action``, when already made."""
+        ``check``: this state's ``check`` of ``action``, when already made."""
         c = self.check(state, measurement, action) if check is None else check
         if c.verified:
             self._failsafe, self._next = c.stop, 0

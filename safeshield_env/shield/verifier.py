@@ -2,7 +2,7 @@
 
 The short-term plan from the commanded EE state ``(x, v)`` (and, for the whole robot, the joints
 ``q``) at env time ``now`` is the proposed constant acceleration ``u`` for one control step, then
-the fail-safe stop (:func:`~safeshield_env.robot.reach.stop.fail_safe_stop`) from the resulting
+the fail-safe stop (``safeshield_env.robot.reach.stop.fail_safe_stop``) from the resulting
 state.
 Step ``k`` of the plan (``k = 0`` the proposal) is one interval; counted from the measurement's
 stamp it is ``[now - stamp + k dt, now - stamp + (k + 1) dt]``. The plan is verified iff, for
@@ -14,12 +14,13 @@ that never moves (``v = 0``, ``u = 0``) is verified without looking at the human
 
 Robot capsules (``ShieldConfig.robot_reach``): ``links`` (the default) predicts the joints with
 the env's own controller and encloses every link over each step's joint path
-(:mod:`safeshield_env.robot.reach.swept`); ``ee`` is the paper's Prop. 1 capsule of a ball around
+(``safeshield_env.robot.reach.swept``); ``ee`` is the paper's Prop. 1 capsule of a ball around
 the end effector, which does not protect against contact by the upper links.
 
-:meth:`Verifier.verify` runs one compiled kernel (:mod:`safeshield_env.shield.verifier_kernels`;
-plain Python where numba is missing) that mirrors the numpy reference :meth:`Verifier.explain`; the
-tests check that both agree.
+[`Verifier.verify`][safeshield_env.shield.verifier.Verifier.verify] runs one compiled kernel
+(``safeshield_env.shield.verifier_kernels``; plain Python where numba is missing) that mirrors the
+numpy reference [`Verifier.explain`][safeshield_env.shield.verifier.Verifier.explain]; the tests
+check that both agree.
 """
 
 from __future__ import annotations
@@ -67,7 +68,8 @@ _EMPTY.flags.writeable = False
 
 @dataclass(slots=True, eq=False)
 class Verdict:
-    """Result of :meth:`Verifier.verify`. ``bool(verdict)`` is ``verdict.verified``.
+    """Result of [`Verifier.verify`][safeshield_env.shield.verifier.Verifier.verify].
+    ``bool(verdict)`` is ``verdict.verified``.
 
     Attributes
     ----------
@@ -84,7 +86,7 @@ class Verdict:
         for plans not verified, a lower bound for verified ``links`` plans (the kernel stops
         looking at a part once one model avoids it).
     reason : str
-        One of :data:`REASONS`: ``verified``, ``collision`` (capsules not disjoint),
+        One of ``REASONS``: ``verified``, ``collision`` (capsules not disjoint),
         ``invalid_input`` (non-finite or too large state/proposal, or a measurement from the
         future), ``human_unknown`` (no measurement, NaN keypoints, malformed arrays),
         ``no_stop`` (stop longer than ``max_stop_steps``).
@@ -101,12 +103,13 @@ class Verdict:
 
 @dataclass(frozen=True, eq=False)
 class PlanCheck:
-    """Everything :meth:`Verifier.explain` computed for one plan (numpy reference, diagnostics).
+    """Everything [`Verifier.explain`][safeshield_env.shield.verifier.Verifier.explain] computed for
+    one plan (numpy reference, diagnostics).
 
     Attributes
     ----------
     verified : bool
-        Same decision as :meth:`Verifier.verify`.
+        Same decision as [`Verifier.verify`][safeshield_env.shield.verifier.Verifier.verify].
     inputs : ndarray, shape (K, 3)
         The proposal followed by the stop inputs.
     positions, velocities : ndarray, shape (K + 1, 3)
@@ -176,7 +179,7 @@ class Verifier:
         Plans whose stop would take longer are not verified (``reason="no_stop"``).
     tracking_bound : float
         Bound (m) on every link's distance from its place on the predicted joint path
-        (:meth:`RobotConfig.tracking() <safeshield_env.robot.config.RobotConfig.tracking>`;
+        ([RobotConfig.tracking()][safeshield_env.robot.config.RobotConfig.tracking];
         0 for kinematic control): every link capsule and the EE ball are inflated by it.
     settle_time : float
         How long (s) the arm may still move, within the bound, after the plan's stop has
@@ -185,10 +188,11 @@ class Verifier:
 
     Notes
     -----
-    One :meth:`verify` per env step. The wrapper executes ``u`` when verified and keeps
-    ``verdict.stop_inputs`` as the current fail-safe (row ``i`` is the input of the ``i``-th step
-    after ``u``); otherwise it executes the next row of the fail-safe kept earlier. The verifier
-    keeps no state between calls besides caches, so calls are independent.
+    One [`verify`][safeshield_env.shield.verifier.Verifier.verify] per env step. The wrapper
+    executes ``u`` when verified and keeps ``verdict.stop_inputs`` as the current fail-safe (row
+    ``i`` is the input of the ``i``-th step after ``u``); otherwise it executes the next row of the
+    fail-safe kept earlier. The verifier keeps no state between calls besides caches, so calls are
+    independent.
 
     Why a verified plan is safe, given the models' assumptions (every measured keypoint within
     ``dy`` of the truth, its velocity within ``dv``, its acceleration and speed within the bounds
@@ -196,10 +200,10 @@ class Verifier:
 
     1. at ``t`` s after the stamp each true keypoint lies in each model's set;
     2. over a step's interval it lies in each model's interval sphere (convexity and growth in
-       time, see :mod:`~safeshield_env.shield.occupancy`);
+       time, see [`occupancy`][safeshield_env.shield.occupancy]);
     3. the segment between two true joints lies in the convex hull of their spheres, inside the
        part capsule of every model; inflated, the part's surface stays inside it;
-    4. every robot link stays inside its step's enclosure (:mod:`safeshield_env.robot.reach.swept`;
+    4. every robot link stays inside its step's enclosure (``safeshield_env.robot.reach.swept``;
        the EE ball inside its Prop.-1 capsule for ``robot_reach: ee``), grown by
        ``tracking_bound`` when the real arm is only within that of the predicted path
        (``control: dynamic``, the bound checked online by the env);
@@ -371,7 +375,7 @@ class Verifier:
         """Reachable body-part capsules over ``[ta, tb]`` s after ``measurement.stamp``.
 
         ``ta``, ``tb`` broadcast to a batch shape ``S``; the result has batch ``S + (P,)`` with the
-        parts in :attr:`parts` order. ``model``: one of the used human models (default: the
+        parts in ``parts`` order. ``model``: one of the used human models (default: the
         first the config lists). Unknown (NaN) keypoints give radius ``inf`` everywhere.
         """
         return self.reachable.capsules(measurement, ta, tb, model or self.config.used_models()[0])
@@ -379,16 +383,18 @@ class Verifier:
     def expected_occupancy(self, measurement: Measurement, ta: Any, tb: Any) -> Capsule:
         """Expected body-part capsules (expected accelerations) for planning around the human.
 
-        Same conventions as :meth:`reachable_occupancy`: times counted from the measurement's
-        stamp (for env times ``t0 <= t1`` pass ``ta = t0 - stamp``, ``tb = t1 - stamp``), batch
-        ``S + (P,)``. ``dv: auto`` uses the expected accelerations in the velocity-error bound.
+        Same conventions as
+        [`reachable_occupancy`][safeshield_env.shield.verifier.Verifier.reachable_occupancy]: times
+        counted from the measurement's stamp (for env times ``t0 <= t1`` pass ``ta = t0 - stamp``,
+        ``tb = t1 - stamp``), batch ``S + (P,)``. ``dv: auto`` uses the expected accelerations in
+        the velocity-error bound.
         """
         return self.expected.capsules(measurement, ta, tb)
 
     # ---------------------------------------------------------------- reference / diagnostics
 
     def plan_inputs(self, x: Any, v: Any, u: Any) -> np.ndarray:
-        """The plan's inputs (K, 3): ``u`` then :func:`fail_safe_stop` from the state after it."""
+        """The plan's inputs (K, 3): ``u`` then ``fail_safe_stop`` from the state after it."""
         va = _vec3(v)
         ua = _vec3(u)
         v1 = va + ua * self.dt
@@ -400,7 +406,8 @@ class Verifier:
     ) -> PlanCheck:
         """The whole verification in plain numpy (slow): plan, capsules and gaps per step and part.
 
-        Meant for debugging, plotting and testing :meth:`verify`, which reaches the same decision.
+        Meant for debugging, plotting and testing
+        [`verify`][safeshield_env.shield.verifier.Verifier.verify], which reaches the same decision.
         Raises ValueError on invalid inputs instead of returning a verdict.
         """
         xa, va, ua = _vec3(x), _vec3(v), _vec3(u)

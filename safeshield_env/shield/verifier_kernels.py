@@ -1,10 +1,11 @@
 """The verifier's compiled core: one call per env step checks one short-term plan.
 
-:func:`verify_kernel` mirrors the numpy reference :meth:`Verifier.explain
-<safeshield_env.shield.verifier.Verifier.explain>`, built from
-:mod:`safeshield_env.robot.reach.stop`,
-:mod:`safeshield_env.shield.occupancy` and :meth:`RobotModel.predict_plan
-<safeshield_env.robot.model.RobotModel.predict_plan>`; the tests check that both agree.
+``verify_kernel`` mirrors the numpy reference
+[Verifier.explain][safeshield_env.shield.verifier.Verifier.explain], built from
+``safeshield_env.robot.reach.stop``,
+[`safeshield_env.shield.occupancy`][] and
+[RobotModel.predict_plan][safeshield_env.robot.model.RobotModel.predict_plan]; the tests check that
+both agree.
 
 Steps of a call:
 
@@ -14,13 +15,13 @@ Steps of a call:
    commanded positions the env will hand its controller are reproduced bit for bit;
 2. the robot's occupancy per step: the Prop. 1 capsule of the EE ball (``robot_reach: ee``), or
    (``links``) the joints the shared controller reaches after each step (the env's own
-   controller code, as :func:`~safeshield_env.robot.reach.predict.predict_plan` does) and every
+   controller code, as ``safeshield_env.robot.reach.predict.predict_plan`` does) and every
    link's enclosure over each step's straight joint path;
 3. the human's occupancy per step and model, and the check: a robot capsule avoids a part in a
    step when it misses the part's capsule of at least one of the part's models.
 
 All arguments are plain arrays (numba's dispatcher costs about 0.2 us per argument, a
-NamedTuple more): the robot's arrays are packed once by :func:`pack_robot` and unpacked here as
+NamedTuple more): the robot's arrays are packed once by ``pack_robot`` and unpacked here as
 views.
 """
 
@@ -139,7 +140,7 @@ def task_plan(x, v, u, prm):  # noqa: C901
     """Status, inputs (K, 3) and commanded states ``xs``, ``vs`` (K + 1, 3) of the plan.
 
     The stop: ``m = ceil(|v1| / (a_brake dt))`` steps (relative slack 1e-12, as
-    :func:`~safeshield_env.robot.reach.stop.stop_steps`) at ``a_brake`` along ``-v1 / |v1|``, the
+    ``safeshield_env.robot.reach.stop.stop_steps``) at ``a_brake`` along ``-v1 / |v1|``, the
     last one ``|v_last| / dt`` (at most ``a_brake``) so that the plan ends at rest.
     """
     dt = prm[P_DT]
@@ -240,7 +241,7 @@ def pack_robot(model: RobotModel) -> tuple[np.ndarray, np.ndarray]:
 
 
 def robot_work(model: RobotModel) -> np.ndarray:
-    """Scratch for :func:`verify_kernel` (controller and swept-volume frames), allocated once."""
+    """Scratch for ``verify_kernel`` (controller and swept-volume frames), allocated once."""
     n = model.dof
     return np.zeros(3 * (n + 1) * 12 + 6 * n + 9 + 105 + n + 2 * n)
 
@@ -303,7 +304,7 @@ def pack_human(occ: HumanOccupancy) -> tuple[np.ndarray, np.ndarray, np.ndarray]
 
 
 def human_params(occ: HumanOccupancy) -> np.ndarray:
-    """The parameter vector of the human kernels (:func:`human_state`, :func:`interval_sets`)
+    """The parameter vector of the human kernels (``human_state``, ``interval_sets``)
     for ``occ``: its ``dy`` and ``dv`` (-1: auto) set, the robot's entries zero."""
     prm = np.zeros(P_SETTLE + 1)
     prm[P_DY] = occ.config.dy
@@ -370,8 +371,9 @@ def human_state(pos, vel, rows, hf, hi, hw, prm, diff_dt):  # noqa: C901
 
 @jit
 def interval_sets(hf, hi, hw, dy, ta, tb, avail):
-    """Every joint's sphere over ``[ta, tb]`` per usable model (:mod:`~.occupancy`), and every
-    part's box per model (the bounding box of its capsule), into the scratch."""
+    """Every joint's sphere over ``[ta, tb]`` per usable model
+    ([`occupancy`][safeshield_env.shield.occupancy]), and every part's box per model (the bounding
+    box of its capsule), into the scratch."""
     nj, np_ = hi[0], hi[1]
     c0, r0, b0 = 8 * nj, 17 * nj, 20 * nj
     for j in range(nj):
@@ -439,7 +441,7 @@ def _box_gap(hw, box, lo, hi_) -> float:
 @jit
 def _interval_gap(ra, rb, rr, use, rbox, hf, hi, hw, prm, avail):  # noqa: C901
     """Smallest over the parts and the robot capsules ``(ra, rb, rr)`` (L) with ``use`` set of
-    the largest gap over the part's models, after :func:`interval_sets` (NaN: a gap that is
+    the largest gap over the part's models, after ``interval_sets`` (NaN: a gap that is
     not a number). A capsule avoids a part when it misses one model's set of it (each holds the
     part), and different capsules may use different models. ``rbox``: each capsule's box
     (L, 2, 3). With ``prm[P_EXACT]`` every gap is computed; without, a capsule is left once one
@@ -515,7 +517,7 @@ def _capsule_boxes(ra, rb, rr, rbox):
 @jit
 def human_check(ra, rb, rr, pos, vel, rows, hf, hi, hw, prm, age, diff_dt, n_plan):
     """Status and clearance of given robot capsules ``(ra, rb, rr)`` (K, L) against the human:
-    per step ``k`` (``[age + k dt, age + (k + 1) dt]`` after the stamp), :func:`_interval_gap`;
+    per step ``k`` (``[age + k dt, age + (k + 1) dt]`` after the stamp), ``_interval_gap``;
     rows from ``n_plan`` on are the settle interval (``prm[P_SETTLE]`` long).
     The clearance is exact with ``prm[P_EXACT]``; without, it is exact when the plan is not
     verified (every model of a part it hits is computed) and a lower bound (> 0) when it is."""
@@ -546,8 +548,8 @@ def links_check(q0, xs, pos, vel, rows, hf, hi, hw, rf, ri, work, prm, age, diff
     """Status and clearance of the whole robot along the plan ``xs`` (K + 1, 3) from joints
     ``q0``: per step, the controller's next joints (the env's own step), then every link whose
     box, grown by how far its points can travel in the step
-    (:func:`~safeshield_env.robot.reach.swept.travel_bound`), meets a part's box gets its tight
-    enclosure (:func:`~safeshield_env.robot.reach.swept.swept_link`) and the exact check; the
+    (``safeshield_env.robot.reach.swept.travel_bound``), meets a part's box gets its tight
+    enclosure (``safeshield_env.robot.reach.swept.swept_link``) and the exact check; the
     others are apart from every part by a positive margin, which is all the check needs of them."""
     status, avail = human_state(pos, vel, rows, hf, hi, hw, prm, diff_dt)
     if status != OK:

@@ -1,8 +1,8 @@
-"""``ShieldWrapper``: the :class:`~safeshield_env.shield.shield.Shield` as a Gymnasium wrapper.
+"""``ShieldWrapper``: the ``safeshield_env.shield.shield.Shield`` as a Gymnasium wrapper.
 
 It changes what goes down and what comes up, nothing else: the policy's action goes to the
 shield, the shield's decision goes down as the action (an
-:class:`~safeshield_env.robot.command.ExactInput`, executed bit for bit as verified), and the
+[`ExactInput`][safeshield_env.robot.command.ExactInput], executed bit for bit as verified), and the
 shield's status comes up in the observation's ``shield_active`` / ``failsafe_steps`` slots
 and in ``info["shield"]``.
 """
@@ -27,14 +27,14 @@ class ShieldWrapper(gym.Wrapper, gym.utils.RecordConstructorArgs):
     ----------
     env : gymnasium.Env
         The env (``gym.make("SafeShield/DrawLetter-v0", ...)``), possibly wrapped; its
-        ``unwrapped`` env must implement :class:`~safeshield_env.contracts.ShieldableEnv`
+        ``unwrapped`` env must implement [`ShieldableEnv`][safeshield_env.contracts.ShieldableEnv]
         (checked here: a missing member is named).
     config : str, Path, ShieldConfig or dict
         Shield parameters: a name under ``configs/shield`` or a YAML path (default
         ``"default"``: the paper's Table I model protecting the whole body: both arms, torso
         and head, everything the contact monitor sees; ``"paper"`` protects the tracked arm
-        only, as the paper does), a :class:`ShieldConfig`, or a dict of overrides of
-        ``default``.
+        only, as the paper does), a [`ShieldConfig`][safeshield_env.shield.ShieldConfig], or a dict
+        of overrides of ``default``.
     model : {"body", "arm", None}
         Overrides the config's protected parts when given.
     ee_radius : float, optional
@@ -55,11 +55,11 @@ class ShieldWrapper(gym.Wrapper, gym.utils.RecordConstructorArgs):
     ``info["shield"]`` per step: ``verified``, ``intervened``, ``interventions`` (steps replaced
     so far this episode), ``stops`` (times the shield brought the moving robot to rest),
     ``reason`` (the verdict's), ``proposed_action`` (a copy of the action passed to
-    :meth:`step`) and ``executed_action``, and ``tracking_error`` (m, the largest distance of
+    ``step``) and ``executed_action``, and ``tracking_error`` (m, the largest distance of
     a link from its place on the verified joint path in the step, 0 under kinematic control)
     with ``tracking_bound_exceeded`` (the guarantee is void: the env also warns
-    :class:`~safeshield_env.robot.tracking.TrackingBoundExceeded`). The last step of an
-    episode (terminated or truncated, the env's own time limit and a ``TimeLimit`` inside the
+    [`TrackingBoundExceeded`][safeshield_env.robot.tracking.TrackingBoundExceeded]). The last step
+    of an episode (terminated or truncated, the env's own time limit and a ``TimeLimit`` inside the
     shield alike) adds ``episode`` with the totals. ``info["cost_intervention"]`` is 1.0 on a
     substituted step. The env's observation carries ``shield_active`` and, in v1,
     ``failsafe_steps`` (the fail-safe inputs left after this step), written by this wrapper
@@ -68,7 +68,7 @@ class ShieldWrapper(gym.Wrapper, gym.utils.RecordConstructorArgs):
     Under ``robot.control: dynamic`` the verification inflates every link capsule (and the EE
     ball) by what ``robot.tracking_bound`` lets the link move, and checks the rest pose after
     every fail-safe stop over ``robot.settle_time`` more. Verification wall times go to
-    :attr:`verify_times_ns`, never into ``info`` (that would break determinism checks).
+    ``verify_times_ns``, never into ``info`` (that would break determinism checks).
     """
 
     def __init__(
@@ -136,10 +136,10 @@ class ShieldWrapper(gym.Wrapper, gym.utils.RecordConstructorArgs):
         return obs, info
 
     def would_verify(self, action: Any) -> bool:
-        """Whether :meth:`step` would execute ``action`` as it is (the shield's check at the
+        """Whether ``step`` would execute ``action`` as it is (the shield's check at the
         current state and measurement), without stepping, counting or timing anything: for
-        planners that ask the shield before they propose (:mod:`policies.replanning`). The
-        verdict of the last call is kept until the state changes, so a :meth:`step` with the
+        planners that ask the shield before they propose ([`policies.replanning`][]). The
+        verdict of the last call is kept until the state changes, so a ``step`` with the
         same action (bit for bit) does not verify it again."""
         return self._check(action).verified
 
@@ -233,8 +233,8 @@ class ShieldWrapper(gym.Wrapper, gym.utils.RecordConstructorArgs):
 
 
 def shield_of(env: Any) -> ShieldWrapper | None:
-    """The :class:`ShieldWrapper` in ``env``'s wrapper chain (``gym.make`` puts Gymnasium's own
-    wrappers around it), or None if the env is not shielded."""
+    """The [`ShieldWrapper`][safeshield_env.shield.wrapper.ShieldWrapper] in ``env``'s wrapper chain
+    (``gym.make`` puts Gymnasium's own wrappers around it), or None if the env is not shielded."""
     e = env
     while e is not None:
         if isinstance(e, ShieldWrapper):

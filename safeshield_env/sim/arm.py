@@ -1,20 +1,20 @@
 """The robot arm in the simulation: a fixed-base URDF whose joints follow the shared controller.
 
-:class:`Arm` places the arm and moves its joints along the joint path of the robot model's
-task-space controller (:class:`~safeshield_env.robot.controller.Controller`, the same code the
+``Arm`` places the arm and moves its joints along the joint path of the robot model's
+task-space controller (``safeshield_env.robot.controller.Controller``, the same code the
 shield predicts the arm with; PyBullet's own inverse kinematics is not used), either exactly
 (``control: kinematic``, the default: the joints are set on the path, no dynamics) or through
 PyBullet's physics (``control: dynamic``): joint torques at every physics step from computed
 torque control, ``tau = ID(q, qdot, qdd_ref + Kp (q_ref - q) + Kd (qdot_ref - qdot)) + b qdot``
-with ``ID`` PyBullet's inverse dynamics of the same URDF (:meth:`Simulation.inverse_dynamics`)
+with ``ID`` PyBullet's inverse dynamics of the same URDF (``Simulation.inverse_dynamics``)
 and ``b`` the URDF's joint damping, clipped to the URDF's effort limits. The arm then lags its
-path by a bounded tracking error (:mod:`safeshield_env.robot.tracking`), which the shield
+path by a bounded tracking error ([`safeshield_env.robot.tracking`][]), which the shield
 inflates every link by.
 
 Under ``control: dynamic`` the arm's physics runs in a PyBullet client of its own
-(:attr:`Arm.physics`) that holds the arm alone, and the scene's arm (what contact queries,
+(``Arm.physics``) that holds the arm alone, and the scene's arm (what contact queries,
 observations and frames see) is set to the simulated joint state wherever it is looked at
-(:meth:`Arm.show`). Nothing else in the scene takes part in the physics (the human's pieces
+(``Arm.show``). Nothing else in the scene takes part in the physics (the human's pieces
 are moved by resets and never collide with the arm), so the arm's motion is the same as in a
 shared client, while the physics step does not pay for the scene's ~50 other bodies (41-47 ->
 ~21 us per step, ``benchmarks/env_speed.py``).
@@ -33,12 +33,12 @@ from safeshield_env.sim.simulation import Simulation
 #: integrates semi-implicitly (``qdot' = qdot + h qdd``, ``q' = q + h qdot'``), so the error
 #: under ``qdd = -Kp e - Kd edot`` has the characteristic polynomial
 #: ``z^2 - (2 - h^2 Kp - h Kd) z + (1 - h Kd)``; both roots at ``TRACKING_POLE`` give
-#: ``Kp = (1 - p)^2 / h^2``, ``Kd = (1 - p^2) / h`` (:func:`tracking_gains`). The continuous
+#: ``Kp = (1 - p)^2 / h^2``, ``Kd = (1 - p^2) / h`` (``tracking_gains``). The continuous
 #: design used before (w = 120 rad/s, critically damped: ``h^2 Kp = 0.25``, ``h Kd = 1`` at
 #: 240 Hz) put one root at 0.75: the arm settled after a stop in 0.07-0.1 s, and that settle
 #: time, checked against the human's growing occupancy, made the shield refuse nearly every
 #: move of the Panda beside a person. At p = 0.3 it settles in 0.03-0.04 s, p = 0 (deadbeat)
-#: in ~0.01 s (measured with :mod:`benchmarks.tracking_bound`). By the polynomial, the roots
+#: in ~0.01 s (measured with ``benchmarks.tracking_bound``). By the polynomial, the roots
 #: stay inside the unit circle while the true acceleration per unit torque is up to 1.73 times
 #: the model's at p = 0.3 (w = 120: 1.78, deadbeat: 1.33), so p = 0.3 keeps the old law's
 #: tolerance of model error.
@@ -47,14 +47,14 @@ TRACKING_POLE = 0.3
 
 def tracking_gains(h: float, pole: float = TRACKING_POLE) -> tuple[float, float]:
     """``(Kp, Kd)`` placing both roots of the discrete error dynamics at ``pole`` for the
-    physics step ``h`` (s) (:data:`TRACKING_POLE`)."""
+    physics step ``h`` (s) (``TRACKING_POLE``)."""
     if not 0.0 <= pole < 1.0:
         raise ValueError(f"pole must be in [0, 1), got {pole}")
     return (1.0 - pole) ** 2 / h**2, (1.0 - pole**2) / h
 
 
 class Arm:
-    """A fixed-base arm in a :class:`Simulation`, driven by joint angles.
+    """A fixed-base arm in a ``Simulation``, driven by joint angles.
 
     Parameters
     ----------
@@ -81,7 +81,7 @@ class Arm:
         self.ball_radius: float = float(spec.ball_radius)
         self.ball_links: tuple[int, ...] = tuple(index[n] for n in spec.ball_links)
         lo, hi = spec.workspace
-        #: Box ``(low, high)`` the commanded EE is kept in (:func:`~safeshield_env.robot.saturate`).
+        #: Box ``(low, high)`` the commanded EE is kept in (``safeshield_env.robot.saturate``).
         self.workspace = (np.asarray(lo, dtype=float), np.asarray(hi, dtype=float))
         self.joints = [by_joint[j.name] for j in model.chain.joints]
         self.home = model.home.copy()
@@ -108,7 +108,7 @@ class Arm:
         self._hold_frozen(sim, self.body)
         sim.reset_joints(self.body, self.joints, self.q, None)
         #: The client the arm's physics runs in (``control: dynamic``; module docstring), with
-        #: the arm alone as :attr:`physics_body`; None under ``kinematic``.
+        #: the arm alone as ``physics_body``; None under ``kinematic``.
         self.physics: Simulation | None = None
         self.physics_body = -1
         if config.control == "dynamic":
@@ -121,8 +121,8 @@ class Arm:
             # every reset starts from bit-identical physics (solver warm starts included)
             self._physics_snapshot = self.physics.snapshot()
         #: Every movable joint's angles and velocities (lists, PyBullet's order) as
-        #: :meth:`joint_state` last read them; None once a physics step or a reset made them
-        #: stale (read anew then). :meth:`track` starts from them, :meth:`show` sets the
+        #: ``joint_state`` last read them; None once a physics step or a reset made them
+        #: stale (read anew then). ``track`` starts from them, ``show`` sets the
         #: scene's arm to them.
         self._state: tuple[list[float], list[float]] | None = None
         # the torque law's per-joint constants as plain lists: the law runs on Python floats
@@ -183,7 +183,7 @@ class Arm:
         )
 
     def step_physics(self) -> None:
-        """One physics step of the arm under the torques of the last :meth:`track`
+        """One physics step of the arm under the torques of the last ``track``
         (``control: dynamic``)."""
         self._state = None
         self.physics.step()
@@ -196,7 +196,7 @@ class Arm:
 
     def joint_state(self) -> tuple[np.ndarray, np.ndarray]:
         """Measured joint angles (rad) and velocities (rad/s) of the arm joints (call it after
-        each physics step of ``control: dynamic``: :meth:`track` and :meth:`show` reuse the
+        each physics step of ``control: dynamic``: ``track`` and ``show`` reuse the
         read until the next step)."""
         q_all, qd_all = self._current()
         n = self._n
@@ -206,7 +206,7 @@ class Arm:
         """Set the scene's arm to the simulated joint state (every movable joint, angles and
         velocities), where a contact query or a frame is about
         to look at it (``control: dynamic``); ``defer``: only when something next looks at the
-        arm in the scene (:meth:`Simulation.defer`)."""
+        arm in the scene (``Simulation.defer``)."""
         q_all, qd_all = self._current()
         if defer:
             self.sim.defer(self, (self.body,), lambda: self._set_scene(q_all, qd_all))
@@ -220,7 +220,7 @@ class Arm:
     def link_frames(self) -> np.ndarray:
         """World poses ``(n, 7)`` of every link's URDF frame (joint order) as the arm is now:
         the physics' state under ``control: dynamic`` (where the scene's copy may lag until
-        :meth:`show`), the scene's under ``kinematic``."""
+        ``show``), the scene's under ``kinematic``."""
         if self.physics is not None:
             return self.physics.link_frames(self.physics_body, self._all_links)
         return self.sim.link_frames(self.body, self._all_links)
@@ -244,5 +244,5 @@ class Arm:
         return self.sim.joint_velocities(self.body, self.joints)
 
     def link_boxes(self) -> list[tuple[np.ndarray, np.ndarray]]:
-        """Axis-aligned boxes of the base and every link, in :attr:`links` order."""
+        """Axis-aligned boxes of the base and every link, in ``links`` order."""
         return self.sim.link_boxes(self.body)

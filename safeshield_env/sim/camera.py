@@ -1,7 +1,7 @@
-"""A pinhole camera in numpy: the view and projection matrices :meth:`Simulation.render` hands
+"""A pinhole camera in numpy: the view and projection matrices ``Simulation.render`` hands
 to PyBullet, the rays through its pixels, and exact image coverage of capsules.
 
-The same :class:`Camera` gives PyBullet's image and the geometry that draws on it, so sets that
+The same ``Camera`` gives PyBullet's image and the geometry that draws on it, so sets that
 PyBullet cannot show (its CPU renderer ignores alpha, so a translucent body renders opaque) are
 painted onto the frame where the scene's own capsules would appear: a pixel is covered by a
 capsule exactly when its ray passes within the capsule's radius of the capsule's segment.

@@ -3,7 +3,7 @@ contact monitor (robot links against those capsules).
 
 Every part is posed from the keypoints of the same instant: at every physics substep the part
 is the capsule whose ends ARE its two current keypoints (the forearm's far end the hand's tip,
-:attr:`~safeshield_env.human.body.PartSpec.extend` beyond the wrist along the forearm), of the
+``safeshield_env.human.body.PartSpec.extend`` beyond the wrist along the forearm), of the
 part's radius. The shield models the same segment (between the same keypoints' reachable sets)
 inflated by at least that radius plus extension, so the simulated body lies inside the shield's
 model by construction, whatever the motion source does to bone lengths.
@@ -81,9 +81,9 @@ def rung_of(length: np.ndarray) -> np.ndarray:
 
 @jit
 def _pose_pieces(pos, ia, ib, ext, single, piece_len):
-    """:meth:`HumanBody.poses`'s geometry from the keypoints ``pos`` (N, K, 3): each part's
+    """``HumanBody.poses``'s geometry from the keypoints ``pos`` (N, K, 3): each part's
     segment (its far end extended along it), rung, pieces' start centre, slide and orientation.
-    Compiled (the same operations as :func:`rung_of` and :func:`quats_z_to`, in the same order):
+    Compiled (the same operations as ``rung_of`` and ``quats_z_to``, in the same order):
     numpy's per-call overhead on these (4, 10)-sized arrays was ~0.1 ms per control step."""
     n_t, n_p = pos.shape[0], ia.shape[0]
     segments = np.empty((n_t, n_p, 2, 3))
@@ -128,14 +128,14 @@ def _pose_pieces(pos, ia, ib, ext, single, piece_len):
     return segments, rungs, starts, slides, quats
 
 
-#: Slack (m) of :meth:`HumanBody.near` beyond the spheres and the part's radius, against
+#: Slack (m) of ``HumanBody.near`` beyond the spheres and the part's radius, against
 #: rounding: a part this much farther from every link's sphere is never queried.
 NEAR_MARGIN = 0.01
 
 
 @jit
 def _near_parts(frames, centres, radii, base, segments, reach):
-    """:meth:`HumanBody.near`: per part, whether any link's bounding sphere (``centres`` in the
+    """``HumanBody.near``: per part, whether any link's bounding sphere (``centres`` in the
     link frames ``frames`` (L, 7), ``radii``; the base's ``base`` in the world) comes within
     ``reach`` of the part's segment (``segments`` (P, 2, 3))."""
     n_l, n_p = frames.shape[0], segments.shape[0]
@@ -169,7 +169,7 @@ def _near_parts(frames, centres, radii, base, segments, reach):
 
 @dataclass(frozen=True)
 class BodyPoses:
-    """Where every part's pieces go at ``N`` instants (:meth:`HumanBody.poses`).
+    """Where every part's pieces go at ``N`` instants (``HumanBody.poses``).
 
     Attributes
     ----------
@@ -212,7 +212,7 @@ class HumanBody:
         The simulation.
     motion : MotionSource
         Placed motion (world frame, canonical keypoint names; several people's names
-        prefixed per person, :class:`~safeshield_env.human.scene.Scene`).
+        prefixed per person, [`Scene`][safeshield_env.human.scene.Scene]).
     robot_body : int
         Robot body id: dynamic collisions with it are disabled (the human is not pushed and does
         not push); contacts are *measured* with closest-point queries instead.
@@ -222,7 +222,7 @@ class HumanBody:
     parts : tuple of PartSpec
         The simulated parts (those whose keypoints the motion has).
     segments : ndarray, shape (P, 2, 3)
-        The parts' segments at the last :meth:`set_pose`.
+        The parts' segments at the last ``set_pose``.
     """
 
     def __init__(self, sim: Simulation, motion: MotionSource, robot_body: int):
@@ -235,7 +235,7 @@ class HumanBody:
         self._ext = np.array([s.extend for s in self.parts])
         self._piece = MIN_PIECE * np.exp2(np.arange(RUNGS))  # (R,)
         #: Per part, per rung + 1 (index 0: the end spheres), the body holding both pieces
-        #: (:meth:`Simulation.add_shape_pair`); a one-keypoint part (the head) has one sphere.
+        #: (``Simulation.add_shape_pair``); a one-keypoint part (the head) has one sphere.
         self._ladder: list[list[int]] = []
         for spec in self.parts:
             if spec.a == spec.b and spec.extend == 0.0:
@@ -257,7 +257,7 @@ class HumanBody:
                 sim.disable_collisions(body, other)
         self.robot_body = robot_body
         # Where the robot's links can be: spheres around PyBullet's own boxes of their collision
-        # shapes (margins included), so that :meth:`near` never rules out a contact that a
+        # shapes (margins included), so that ``near`` never rules out a contact that a
         # closest-point query would find (tests/test_human_body.py attacks it).
         self._link_centres, self._link_radii, self._base_sphere = sim.link_bounding_spheres(
             robot_body
@@ -277,9 +277,9 @@ class HumanBody:
         )
 
     def set_pose(self, poses: BodyPoses, i: int = 0, defer: bool = False) -> None:
-        """Move the pieces to row ``i`` of :meth:`poses`, parking the rungs that go out of use;
-        ``defer``: only when something next looks at them (:meth:`Simulation.defer`;
-        :attr:`segments` is the new pose at once)."""
+        """Move the pieces to row ``i`` of ``poses``, parking the rungs that go out of use;
+        ``defer``: only when something next looks at them (``Simulation.defer``;
+        ``segments`` is the new pose at once)."""
         if defer:
             self.segments = poses.segments[i]
             self.sim.defer(self, self._every, lambda: self._place(poses, i))
@@ -341,9 +341,9 @@ class HumanBody:
 
     def near(self, link_frames: np.ndarray, poses: BodyPoses, i: int = 0) -> np.ndarray:
         """The parts (bool ``(P,)``) that some robot link could touch with the links at
-        ``link_frames`` (``(L, 7)`` URDF frames, :meth:`Simulation.link_frames`) and the body at
-        row ``i`` of ``poses``: those within :data:`NEAR_MARGIN` plus their radius of a link's
-        bounding sphere (:meth:`Simulation.link_bounding_spheres`). No other part can be in
+        ``link_frames`` (``(L, 7)`` URDF frames, ``Simulation.link_frames``) and the body at
+        row ``i`` of ``poses``: those within ``NEAR_MARGIN`` plus their radius of a link's
+        bounding sphere (``Simulation.link_bounding_spheres``). No other part can be in
         contact, so the monitor poses and queries the body only where some part is near (the
         closest-point queries and the placements cost ~60 us a physics step)."""
         return _near_parts(
@@ -357,7 +357,7 @@ class HumanBody:
 
     def in_contact(self, parts: np.ndarray | None = None) -> bool:
         """Whether any robot link touches any human part now (PyBullet closest points); only
-        the ``parts`` (bool mask, :meth:`near`) when given."""
+        the ``parts`` (bool mask, ``near``) when given."""
         self.sim.flush(self)
         bodies = self._bodies
         if parts is not None:

@@ -71,8 +71,8 @@ class SimRobot:
         self.integrator.reset(start)
 
     def input_from_action(self, action: Any) -> np.ndarray:
-        """The EE input (m/s^2) that :meth:`execute` applies for ``action``: an
-        :class:`~safeshield_env.robot.command.ExactInput`'s own, else scaled and saturated."""
+        """The EE input (m/s^2) that ``execute`` applies for ``action``: an
+        [`ExactInput`][safeshield_env.robot.command.ExactInput]'s own, else scaled and saturated."""
         if isinstance(action, ExactInput) and action.input is not None:
             return action.input
         return self.actions.input(self.integrator.x, self.integrator.v, action)

@@ -1,6 +1,6 @@
-"""The one door to PyBullet: :class:`Simulation` owns a physics client and everything done with it.
+"""The one door to PyBullet: ``Simulation`` owns a physics client and everything done with it.
 
-No module outside :mod:`safeshield_env.sim` imports ``pybullet``; the env, the arm, the human's
+No module outside ``safeshield_env.sim`` imports ``pybullet``; the env, the arm, the human's
 capsules, the DeepMimic loader's forward kinematics and the tests go through this class. Its
 methods take and return numpy arrays and plain Python values, and the ones on the env's hot path
 (joint and base resets, contact queries) bind the PyBullet functions once, because
@@ -53,7 +53,7 @@ class ContactPoint:
 
 
 def check_display() -> None:
-    """Raise :class:`SafeShieldError` unless a GUI can open (``p.connect(p.GUI)`` without a
+    """Raise ``SafeShieldError`` unless a GUI can open (``p.connect(p.GUI)`` without a
     display kills the whole process instead of raising)."""
     if sys.platform.startswith("linux") and not os.environ.get("DISPLAY"):
         raise SafeShieldError(
@@ -136,7 +136,7 @@ class Simulation:
             raise SafeShieldError("could not connect to the PyBullet physics server")
         #: Physics step (s).
         self.time_step = float(time_step)
-        #: Deferred updates (:meth:`defer`): key -> (bodies they set, the update).
+        #: Deferred updates (``defer``): key -> (bodies they set, the update).
         self._pending: dict[object, tuple[frozenset[int], Callable[[], None]]] = {}
         cid = self._id
         # Hot-path functions with the client bound once (see the module notes).
@@ -188,8 +188,8 @@ class Simulation:
     def defer(self, key: object, bodies: Sequence[int], update: Callable[[], None]) -> None:
         """Set ``bodies`` by calling ``update`` only when something next touches one of
         them: any method of this class given one of those bodies, a method over the whole
-        world (:meth:`step`, :meth:`render`, :meth:`snapshot`, :meth:`restore`, the contact
-        queries), or :meth:`flush`. A later :meth:`defer` with the same ``key`` replaces the
+        world (``step``, ``render``, ``snapshot``, ``restore``, the contact
+        queries), or ``flush``. A later ``defer`` with the same ``key`` replaces the
         update (only the newest pose of a thing matters). The env poses the scene this way at
         the end of every control step, where usually nothing looks at it (the observation does
         not: it reads the physics and the sensor), ~40 us a step."""
@@ -226,7 +226,7 @@ class Simulation:
         keep_link_order: bool = False,
         quiet: bool = False,
     ) -> int:
-        """Load a URDF (a path, or relative to :data:`DATA_DIR`); returns the body id."""
+        """Load a URDF (a path, or relative to ``DATA_DIR``); returns the body id."""
         flags = pybullet.URDF_MAINTAIN_LINK_ORDER if keep_link_order else 0
         with quiet_stdout() if quiet else contextlib.nullcontext():
             try:
@@ -266,7 +266,7 @@ class Simulation:
         collide: bool = True,
     ) -> int:
         """A static (mass 0) ``"sphere"`` or ``"capsule"`` (axis along its local z), placed
-        out of the way; move it with :meth:`set_base_poses`."""
+        out of the way; move it with ``set_base_poses``."""
         col, vis = self._shape(kind, radius, length, rgba)
         cid = self._id
         body = pybullet.createMultiBody(
@@ -313,7 +313,7 @@ class Simulation:
     ) -> int:
         """Two equal static shapes (``"sphere"`` or ``"capsule"`` along the local z) in one body:
         the base, and a link that slides along the base's z axis (a prismatic joint, moved with
-        :meth:`place_pair`), so one closest-point query covers both; placed out of the way."""
+        ``place_pair``), so one closest-point query covers both; placed out of the way."""
         col, vis = zip(*(self._shape(kind, radius, length, rgba) for _ in "ab"))
         cid = self._id
         body = pybullet.createMultiBody(
@@ -356,7 +356,7 @@ class Simulation:
         self._reset_base(body, position, quat)
 
     def place_pair(self, body: int, position: list, quat: list, slide: float) -> None:
-        """Place an :meth:`add_shape_pair` body: its base at ``position`` with orientation
+        """Place an ``add_shape_pair`` body: its base at ``position`` with orientation
         ``quat`` (``x, y, z, w``), the second shape ``slide`` m further along the base's z."""
         if self._pending:
             self._flush_body(body)
@@ -419,7 +419,7 @@ class Simulation:
         forces: Sequence[float] | None = None,
         gains: Sequence[float] | None = None,
     ) -> None:
-        """Joint position-control targets (the motors act during :meth:`step`)."""
+        """Joint position-control targets (the motors act during ``step``)."""
         if self._pending:
             self._flush_body(body)
         kwargs: dict = {"targetPositions": list(q)}
@@ -435,14 +435,14 @@ class Simulation:
 
     def disable_motors(self, body: int, joints: Sequence[int]) -> None:
         """Switch off PyBullet's default joint velocity motors (they brake every joint with
-        a large force until disabled), so that :meth:`torque_control` alone drives them."""
+        a large force until disabled), so that ``torque_control`` alone drives them."""
         if self._pending:
             self._flush_body(body)
         self._motor_array(body, list(joints), pybullet.VELOCITY_CONTROL, forces=[0.0] * len(joints))
 
     def torque_control(self, body: int, joints: Sequence[int], torques: Sequence[float]) -> None:
-        """Joint torques (N m) applied during the next :meth:`step` (motors disabled first,
-        :meth:`disable_motors`)."""
+        """Joint torques (N m) applied during the next ``step`` (motors disabled first,
+        ``disable_motors``)."""
         if self._pending:
             self._flush_body(body)
         self._motor_array(body, joints, pybullet.TORQUE_CONTROL, forces=torques)
@@ -463,7 +463,7 @@ class Simulation:
         return np.array(q, dtype=float), np.array(qdot, dtype=float)
 
     def joint_state_lists(self, body: int, joints: Sequence[int]) -> tuple[list, list]:
-        """:meth:`joint_states` as two lists of floats (no numpy)."""
+        """``joint_states`` as two lists of floats (no numpy)."""
         if self._pending:
             self._flush_body(body)
         q, qdot, *_ = zip(*self._joint_states(body, joints))
@@ -559,7 +559,7 @@ class Simulation:
         return pybullet.saveState(physicsClientId=self._id)
 
     def restore(self, state: int) -> None:
-        """Restore a :meth:`snapshot` bit-identically."""
+        """Restore a ``snapshot`` bit-identically."""
         if self._pending:
             self.flush()
         pybullet.restoreState(state, physicsClientId=self._id)

@@ -19,7 +19,7 @@ from safeshield_env.robot.reach.swept import CapsuleArrays, swept_from_frames, s
 
 @jit
 def plan_scratch(n: int) -> tuple:
-    """Scratch for :func:`predict_plan` with ``n`` joints (allocate once, reuse)."""
+    """Scratch for ``predict_plan`` with ``n`` joints (allocate once, reuse)."""
     return controller_scratch(n), swept_scratch(n)
 
 
@@ -47,12 +47,12 @@ def predict_plan(
     and for each interval ``k`` (from the joints before step ``k`` to those after it) the
     link enclosures ``[out_a[k], out_b[k]]`` (K, m, 3), radii ``out_r[k]`` (K, m).
 
-    Equal, bit for bit, to :func:`~safeshield_env.robot.controller.controller_rollout`
-    followed by :func:`~safeshield_env.robot.reach.swept.swept_capsules` per interval, with each
+    Equal, bit for bit, to ``safeshield_env.robot.controller.controller_rollout``
+    followed by ``safeshield_env.robot.reach.swept.swept_capsules`` per interval, with each
     state's frames computed once. With one controller iteration the step's own forward
     kinematics is that of its start state (left in ``scratch``), so only the last state needs
     another (for ``q0`` outside its limits, or more iterations, each state's is recomputed).
-    ``scratch``: :func:`plan_scratch`.
+    ``scratch``: ``plan_scratch``.
     """
     ctl_scratch, (fa, fb, flat) = scratch
     frames = ctl_scratch[0]

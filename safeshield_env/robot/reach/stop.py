@@ -1,8 +1,8 @@
 """The robot's side of a short-term plan: the fail-safe stop and the Prop. 1 capsules; numpy.
 
 A sphere of radius ``r`` under constant acceleration ``a`` for ``t`` seconds stays in the capsule
-of its centre's chord with radius ``r + |a| t^2 / 8`` (:func:`robot_capsule`, Prop. 1). The
-fail-safe stop brakes along the velocity until exactly at rest (:func:`fail_safe_stop`).
+of its centre's chord with radius ``r + |a| t^2 / 8`` (``robot_capsule``, Prop. 1). The
+fail-safe stop brakes along the velocity until exactly at rest (``fail_safe_stop``).
 """
 
 from __future__ import annotations
@@ -13,7 +13,7 @@ import numpy as np
 
 from safeshield_env.geometry import Capsule
 
-#: Default stop-length cap (control steps) of :func:`fail_safe_stop`.
+#: Default stop-length cap (control steps) of ``fail_safe_stop``.
 MAX_STOP_STEPS = 10_000
 
 
@@ -71,7 +71,7 @@ def _norm(v: np.ndarray) -> float:
 
 
 def stop_steps(speed: float, a_brake: float, dt: float) -> int:
-    """Number of control steps of :func:`fail_safe_stop` from ``speed > 0`` (huge if inf)."""
+    """Number of control steps of ``fail_safe_stop`` from ``speed > 0`` (huge if inf)."""
     q = speed / (a_brake * dt)
     return max(1, math.ceil(q * (1.0 - 1e-12))) if math.isfinite(q) else 2**62
 

@@ -4,7 +4,7 @@ line, ``q(s) = q_a + s (q_b - q_a)``, ``s`` in [0, 1] (one control step of the e
 Construction, for a link capsule (axis ``A``-``B`` fixed in chain frame ``f``, radius ``r``), with
 ``d_i = |q_b,i - q_a,i|``, ``rho_i`` a configuration-independent bound on the distance from
 joint ``i``'s axis to any axis point of the capsule and ``L_i`` one on its distance from joint
-``i``'s origin (:func:`motion_bounds`; both 0 for joints that do not move the capsule)::
+``i``'s origin (``motion_bounds``; both 0 for joints that do not move the capsule)::
 
     D  = sum_i d_i rho_i                                     (speed bound of any axis point)
     M  = sum_i d_i (2 S_i L_i + T_i),  S_i = sum_{k<i} d_k,  T_i = sum_{k>=i} d_k rho_k
@@ -59,7 +59,7 @@ class CapsuleArrays(NamedTuple):
     radius : ndarray, shape (m,)
         Radii (m).
     rho, lever : ndarray, shape (m, n)
-        Motion bounds (:func:`motion_bounds`), one row per capsule.
+        Motion bounds (``motion_bounds``), one row per capsule.
     """
 
     frame: np.ndarray
@@ -120,8 +120,8 @@ def _to_world(frames: np.ndarray, f: int, pts: np.ndarray, j: int) -> tuple[floa
 
 @jit
 def swept_scratch(n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Scratch arrays for :func:`swept_capsules` with ``n`` joints: the frames at both ends
-    ``(n + 1, 3, 4)`` twice, and the flat one :func:`swept_from_frames` needs (the caller
+    """Scratch arrays for ``swept_capsules`` with ``n`` joints: the frames at both ends
+    ``(n + 1, 3, 4)`` twice, and the flat one ``swept_from_frames`` needs (the caller
     allocates them once)."""
     return np.empty((n + 1, 3, 4)), np.empty((n + 1, 3, 4)), np.empty(2 * n)
 
@@ -141,8 +141,8 @@ def swept_capsules(
     """World capsules ``[out_a, out_b]`` (m, 3), radius ``out_r`` (m,) enclosing each link
     capsule over the straight joint path from ``q_a`` to ``q_b`` (module docstring).
 
-    ``jp, jr``: from :class:`~safeshield_env.robot.kinematics.ChainArrays`; ``scratch``:
-    :func:`swept_scratch`. ``q_a == q_b`` gives the link capsules at that configuration.
+    ``jp, jr``: from ``safeshield_env.robot.kinematics.ChainArrays``; ``scratch``:
+    ``swept_scratch``. ``q_a == q_b`` gives the link capsules at that configuration.
     """
     fa, fb, flat = scratch
     fk_frames(q_a, jp, jr, fa)
@@ -162,9 +162,9 @@ def swept_from_frames(
     out_b: np.ndarray,
     out_r: np.ndarray,
 ) -> None:
-    """:func:`swept_capsules` with the chain frames at both ends given (``fa = FK(q_a)``,
+    """``swept_capsules`` with the chain frames at both ends given (``fa = FK(q_a)``,
     ``fb = FK(q_b)``), so consecutive intervals of a plan share them; ``flat``: the last array
-    of :func:`swept_scratch`."""
+    of ``swept_scratch``."""
     n = q_a.shape[0]
     d = flat[:n]
     pre = flat[n : 2 * n]
@@ -199,7 +199,7 @@ def swept_link(
     fa: np.ndarray, fb: np.ndarray, caps: CapsuleArrays, j: int, d: np.ndarray, pre: np.ndarray
 ) -> tuple[float, float, float, float, float, float, float]:
     """The enclosure of capsule ``j`` (module docstring): its ends and radius, as scalars.
-    ``d``, ``pre``: :func:`joint_steps` of the interval."""
+    ``d``, ``pre``: ``joint_steps`` of the interval."""
     frame, cap_a, cap_b, cap_r, rho, lever = caps
     n = d.shape[0]
     f = frame[j]
