@@ -3,10 +3,12 @@
 from __future__ import annotations
 
 import dataclasses
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
 from safeshield_env.config import config_path, from_mapping, load_yaml, merge, require
+from safeshield_env.errors import ConfigError
 from safeshield_env.human.loaders.cleaning import HumanFilterConfig
 from safeshield_env.human.motion import HumanPlacement, PlacementJitter
 from safeshield_env.human.sensor import SensorConfig
@@ -77,145 +79,177 @@ class RewardConfig:
 
 
 @dataclass(frozen=True)
-class EnvConfig:
-    """Everything that defines one DrawLetter env.
+class HumanConfig:
+    """Who shares the workspace and how they are measured (the ``human`` section).
 
     Attributes
     ----------
-    letter : str
-        ``"S"``, ``"M"`` or ``"C"`` (generated demonstrations); with ``demos``, any letter the
-        file holds.
-    control_rate_hz : float
-        Control rate (dt = 1 / rate; the paper's 60 Hz).
-    human_motion : str or None
+    motion : str or None
         Motion spec for [`safeshield_env.human.load_motion`][]; ``None``: no human (C0).
-    human_placement : HumanPlacement or None
+        (Shorthand: ``human_motion``.)
+    placement : HumanPlacement or None
         Where the motion is played back; ``None`` takes the motion as world coordinates.
-    human_jitter : PlacementJitter or None
-        Re-place the human at every reset: ``human_placement`` shifted in x and y and started
-        later in the clip by a draw from the env's ``np_random`` (so a reset seed fixes it),
-        e.g. ``{"offset_xy": 0.05, "time_offset": 2.0}``. ``None`` (default): the placement
-        as configured at every reset, so with the noise-free default sensor every episode of
-        a deterministic policy is the same. Needs a placed ``human_motion``.
-    human_filter : HumanFilterConfig or None
+        (``human_placement``.)
+    jitter : PlacementJitter or None
+        Re-place the human at every reset: ``placement`` shifted in x and y and started later in
+        the clip by a draw from the env's ``np_random`` (so a reset seed fixes it), e.g.
+        ``{"offset_xy": 0.05, "time_offset": 2.0}``. ``None`` (default): the placement as
+        configured at every reset, so with the noise-free default sensor every episode of a
+        deterministic policy is the same. Needs a placed ``motion``. (``human_jitter``.)
+    filter : HumanFilterConfig or None
         Cleaning of recorded (Vicon, BVH) motions: glitch rejection and zero-phase low-pass
         (``safeshield_env.human.loaders.cleaning``). ``true``: the defaults;
         ``null``/``false``: as recorded. DeepMimic clips and ``.npz`` files are never changed.
-    robot, sensor, reward
-        Sub-configurations.
-    drawing : LetterTaskConfig
-        Where and how the letters are drawn (plane, size, speed, demonstration noise).
-    observe_human : bool
+        (``human_filter``.)
+    scenario : str or None
+        Who shares the workspace: a scenario under ``configs/scenarios`` (``beside``,
+        ``reaching``, ``placed``, ``two_people``) or a YAML path
+        (``safeshield_env.human.scenario``). Every reset draws the people from ``pool`` with
+        ``np_random``; ``motion``, ``placement`` and ``jitter`` are then not used. ``None``
+        (default): the one human of ``motion``. (``scenario``.)
+    pool : str
+        The scenario's pool to draw from: ``train`` (default), ``test`` (people a policy never
+        trained beside) or ``all``. (``scenario_pool``.)
+    sensor : SensorConfig
+        The sensor that measures them (rate, noise, latency, dropout). (``sensor``.)
+    observe : bool
         Whether the observation holds the human's measurement (slots ``6:24``; default true).
         False: those slots are zeros, as without a human, while the human is still there, is
         still measured and a shield still reads the measurement: a policy blind to the person,
-        whose only protection is the shield (an RL ablation).
-    terminate_on_collision : bool or None
-        End the episode on a contact while moving. None (default): true in v0, false in v1
-        (Safety-Gymnasium's convention: a cost, not an end).
+        whose only protection is the shield (an RL ablation). (``observe_human``.)
+    """
+
+    motion: str | None = "embedded:cmu_62_07"
+    placement: HumanPlacement | None = None
+    jitter: PlacementJitter | None = None
+    filter: HumanFilterConfig | bool | None = field(default_factory=HumanFilterConfig)
+    scenario: str | None = None
+    pool: str = "train"
+    sensor: SensorConfig = field(default_factory=SensorConfig)
+    observe: bool = True
+
+    def __post_init__(self) -> None:
+        if isinstance(self.filter, bool):  # true: the defaults, false: off
+            object.__setattr__(self, "filter", HumanFilterConfig() if self.filter else None)
+
+
+@dataclass(frozen=True)
+class TaskConfig:
+    """What the robot has to do (the ``task`` section).
+
+    Attributes
+    ----------
+    kind : {"draw_letter", "reach"}
+        The task (``safeshield_env.task``); ``reach`` needs version 1. (Shorthand: ``task``
+        given as a string.)
+    letter : str
+        ``"S"``, ``"M"`` or ``"C"`` (generated demonstrations); with ``demos``, any letter the
+        file holds. (``letter``.)
+    drawing : LetterTaskConfig
+        Where and how the letters are drawn (plane, size, speed, demonstration noise).
+    demos : str or None
+        Path of an ``.npz`` file of demonstrations to use instead of the generator (e.g. the
+        shared ``data/letters/pbdlib_2Dletters_SMC.npz``); formats in
+        [`safeshield_env.task.letters.load_demo_file`][]. (``demos``.)
+    demo_seed : int
+        Seed of the demonstration generator (the reference is their mean). (``demo_seed``.)
     success_tolerance : float
         Distance (m) to the letter's end point within which, at rest, the letter counts as done.
-    version : int
-        Env API: 0 (the ``-v0`` ids, unchanged: 32-slot observation, only ``draw_letter``) or
-        1 (the ``-v1`` ids: the Markov observation of ``safeshield_env.envs.layout.V1``,
-        the drawing test in ``DrawLetter``'s success, episodes of ``max_episode_time``).
-    task : {"draw_letter", "reach"}
-        The task (``safeshield_env.task``); ``reach`` needs version 1.
-    reach : ReachConfig
-        Parameters of the ``reach`` task.
-    goal_observation : bool
-        A ``Dict`` observation (``observation``, ``achieved_goal``, ``desired_goal``) for
-        goal-conditioned tasks (``reach``), as HER expects; default false (the flat ``Box``).
-    max_episode_time : float or None
-        Episode length (s): the env truncates itself when it is used up (so every wrapper,
-        the shield included, sees the truncation) and the v1 observation's ``time_left``
-        counts down to it. None: v0 never truncates (its registration's ``TimeLimit`` does),
-        v1 uses 10 s.
     drawing_tolerance : float
         v1 ``DrawLetter`` success also needs the drawing error (mean distance, m, from the
         reference's samples to the nearest point the EE visited) below this. Default 0.04 m:
         above every PD-tracker and HSMM-MPC episode measured on S, M and C with and without
         the default shield (at most 2.8 cm, S under the shield), below the policy that goes
         straight to the end point and waits (4.9 cm on S, 12.6 cm on M).
-    demo_seed : int
-        Seed of the demonstration generator (the reference is their mean).
-    demos : str or None
-        Path of an ``.npz`` file of demonstrations to use instead of the generator (e.g. the
-        shared ``data/letters/pbdlib_2Dletters_SMC.npz``); formats in
-        ``safeshield_env.task.letters.load_demo_file``.
-    scenario : str or None
-        Who shares the workspace: a scenario under ``configs/scenarios`` (``beside``,
-        ``reaching``, ``placed``, ``two_people``) or a YAML path
-        ([`safeshield_env.human.scenario`][]). Every reset draws the people from
-        ``scenario_pool`` with ``np_random``; ``human_motion``, ``human_placement`` and
-        ``human_jitter`` are then not used. ``None`` (default): the one human of
-        ``human_motion``.
-    scenario_pool : str
-        The scenario's pool to draw from: ``train`` (default), ``test`` (people a policy
-        never trained beside) or ``all``.
+    reach : ReachConfig
+        Parameters of the ``reach`` task.
     """
 
+    kind: str = "draw_letter"
     letter: str = "M"
-    control_rate_hz: float = 60.0
-    human_motion: str | None = "embedded:cmu_62_07"
-    human_placement: HumanPlacement | None = None
-    human_jitter: PlacementJitter | None = None
-    human_filter: HumanFilterConfig | bool | None = field(default_factory=HumanFilterConfig)
-    robot: RobotConfig = field(default_factory=RobotConfig)
-    sensor: SensorConfig = field(default_factory=SensorConfig)
     drawing: LetterTaskConfig = field(default_factory=LetterTaskConfig)
-    reward: RewardConfig = field(default_factory=RewardConfig)
-    observe_human: bool = True
-    terminate_on_collision: bool | None = None
-    success_tolerance: float = 0.03
-    demo_seed: int = 0
     demos: str | None = None
-    version: int = 0
-    task: str = "draw_letter"
-    reach: ReachConfig = field(default_factory=ReachConfig)
-    goal_observation: bool = False
-    max_episode_time: float | None = None
+    demo_seed: int = 0
+    success_tolerance: float = 0.03
     drawing_tolerance: float = DRAWING_TOLERANCE
-    scenario: str | None = None
-    scenario_pool: str = "train"
+    reach: ReachConfig = field(default_factory=ReachConfig)
 
     def __post_init__(self) -> None:
-        if isinstance(self.human_filter, bool):  # true: the defaults, false: off
-            on = HumanFilterConfig() if self.human_filter else None
-            object.__setattr__(self, "human_filter", on)
+        require(
+            self.kind in TASK_KINDS, "kind", f"must be one of {TASK_KINDS}, got {self.kind!r}"
+        )
+        for name in ("success_tolerance", "drawing_tolerance"):
+            value = getattr(self, name)
+            require(value > 0, name, f"must be > 0, got {value}")
+
+
+@dataclass(frozen=True)
+class EnvConfig:
+    """Everything that defines one env, in sections: ``robot``, ``human``, ``task``,
+    ``reward``, and the API's own fields.
+
+    Attributes
+    ----------
+    version : int
+        Env API: 0 (the ``-v0`` ids, unchanged: 32-slot observation, only ``draw_letter``) or
+        1 (the ``-v1`` ids: the Markov observation of ``safeshield_env.envs.layout.V1``,
+        the drawing test in ``DrawLetter``'s success, episodes of ``max_episode_time``).
+    control_rate_hz : float
+        Control rate (dt = 1 / rate; the paper's 60 Hz).
+    max_episode_time : float or None
+        Episode length (s): the env truncates itself when it is used up (so every wrapper,
+        the shield included, sees the truncation) and the v1 observation's ``time_left``
+        counts down to it. None: v0 never truncates (its registration's ``TimeLimit`` does),
+        v1 uses 10 s.
+    goal_observation : bool
+        A ``Dict`` observation (``observation``, ``achieved_goal``, ``desired_goal``) for
+        goal-conditioned tasks (``reach``), as HER expects; default false (the flat ``Box``).
+    terminate_on_collision : bool or None
+        End the episode on a contact while moving. None (default): true in v0, false in v1
+        (Safety-Gymnasium's convention: a cost, not an end).
+    robot : RobotConfig
+        The robot, its limits and control mode.
+    human : HumanConfig
+        The people and their sensor.
+    task : TaskConfig
+        The task.
+    reward : RewardConfig
+        The reward's weights.
+    """
+
+    version: int = 0
+    control_rate_hz: float = 60.0
+    max_episode_time: float | None = None
+    goal_observation: bool = False
+    terminate_on_collision: bool | None = None
+    robot: RobotConfig = field(default_factory=RobotConfig)
+    human: HumanConfig = field(default_factory=HumanConfig)
+    task: TaskConfig = field(default_factory=TaskConfig)
+    reward: RewardConfig = field(default_factory=RewardConfig)
+
+    def __post_init__(self) -> None:
         for ok, name, why in self._rules():
             require(ok, name, why)
         if self.terminate_on_collision is None:
             object.__setattr__(self, "terminate_on_collision", self.version == 0)
 
     def _rules(self) -> list[tuple[bool, str, str]]:
-        """(holds, field, message) of every check."""
-        t, rate = self.max_episode_time, self.control_rate_hz
+        """(holds, field, message) of every check across sections."""
+        t, rate, kind = self.max_episode_time, self.control_rate_hz, self.task.kind
         return [
             (rate > 0, "control_rate_hz", f"must be > 0, got {rate}"),
-            (
-                self.success_tolerance > 0,
-                "success_tolerance",
-                f"must be > 0, got {self.success_tolerance}",
-            ),
             (self.version in VERSIONS, "version", f"must be one of {VERSIONS}, got {self.version}"),
-            (self.task in TASK_KINDS, "task", f"must be one of {TASK_KINDS}, got {self.task!r}"),
             (
-                self.version == 1 or self.task == "draw_letter",
+                self.version == 1 or kind == "draw_letter",
                 "task",
-                f"{self.task!r} needs version 1 (the -v1 ids)",
+                f"{kind!r} needs version 1 (the -v1 ids)",
             ),
             (
-                not self.goal_observation or self.task == "reach",
+                not self.goal_observation or kind == "reach",
                 "goal_observation",
-                f"needs a goal-conditioned task (reach), not {self.task!r}",
+                f"needs a goal-conditioned task (reach), not {kind!r}",
             ),
             (t is None or t > 0, "max_episode_time", f"must be > 0, got {t}"),
-            (
-                self.drawing_tolerance > 0,
-                "drawing_tolerance",
-                f"must be > 0, got {self.drawing_tolerance}",
-            ),
         ]
 
     @property
@@ -231,25 +265,78 @@ class EnvConfig:
         return 1.0 / self.control_rate_hz
 
     def make_demos(self) -> Demos:
-        """The task's demonstrations (generated, or from ``demos``) at the control period:
+        """The task's demonstrations (generated, or from ``task.demos``) at the control period:
         what the env tracks and what the nominal policy is fitted on."""
-        drawing = dataclasses.replace(self.drawing, dt=self.dt)
-        return make_demos(self.letter, drawing, source=self.demos, seed=self.demo_seed)
+        t = self.task
+        drawing = dataclasses.replace(t.drawing, dt=self.dt)
+        return make_demos(t.letter, drawing, source=t.demos, seed=t.demo_seed)
+
+
+#: Flat shorthands for fields of the sections (``gym.make(id, letter="S", scenario="reaching")``):
+#: name -> (section, field). The YAML files and keyword overrides take either spelling.
+SHORTHANDS: dict[str, tuple[str, str]] = {
+    "letter": ("task", "letter"),
+    "drawing": ("task", "drawing"),
+    "demos": ("task", "demos"),
+    "demo_seed": ("task", "demo_seed"),
+    "success_tolerance": ("task", "success_tolerance"),
+    "drawing_tolerance": ("task", "drawing_tolerance"),
+    "reach": ("task", "reach"),
+    "human_motion": ("human", "motion"),
+    "human_placement": ("human", "placement"),
+    "human_jitter": ("human", "jitter"),
+    "human_filter": ("human", "filter"),
+    "scenario": ("human", "scenario"),
+    "scenario_pool": ("human", "pool"),
+    "sensor": ("human", "sensor"),
+    "observe_human": ("human", "observe"),
+}
+
+
+def nest(flat: Mapping[str, Any]) -> dict[str, Any]:
+    """``flat`` with every shorthand moved into its section (``task="reach"``, a string, is
+    ``task={"kind": "reach"}``; ``robot="iiwa"`` is ``robot={"name": "iiwa"}``)."""
+    out: dict[str, Any] = {}
+    moved: dict[str, dict[str, Any]] = {}
+    for key, value in flat.items():
+        if key in SHORTHANDS:
+            section, name = SHORTHANDS[key]
+            moved.setdefault(section, {})[name] = value
+        elif key == "task" and isinstance(value, str):
+            moved.setdefault("task", {})["kind"] = value
+        elif key == "robot" and isinstance(value, str):
+            out["robot"] = {"name": value}
+        else:
+            out[key] = value
+    for section, fields in moved.items():
+        given = out.get(section, {})
+        if not isinstance(given, Mapping):
+            raise ConfigError(f"env.{section}: expected a mapping, got {given!r}")
+        out[section] = {**given, **fields}
+    return out
 
 
 def make_config(config: str | None = None, **overrides: Any) -> EnvConfig:
-    """Build an ``EnvConfig`` from a YAML file (name under ``configs/env`` or a path;
-    default ``default``) and keyword overrides, which win over the file.
+    """Build an ``EnvConfig`` from a YAML file (name under ``configs/env`` or a path; default
+    ``default``) and keyword overrides, which win over the file. Both take the sections
+    (``human={"scenario": "reaching"}``) or their flat shorthands (``SHORTHANDS``:
+    ``scenario="reaching"``, ``letter="S"``).
 
     ``robot="iiwa"`` is shorthand for ``robot={"name": "iiwa"}``. A ``human_motion`` ``.npz``
     given without ``human_placement`` is taken as world coordinates. Errors name the field.
     """
-    data = load_yaml(config_path("env", config or "default"))
-    motion = overrides.get("human_motion")
-    if isinstance(motion, str) and motion.endswith(".npz") and "human_placement" not in overrides:
+    data = nest(load_yaml(config_path("env", config or "default")))
+    given = nest(overrides)
+    known = {f.name for f in dataclasses.fields(EnvConfig)}
+    for key in sorted(set(data) - known) + sorted(set(given) - known):
+        raise ConfigError(
+            f"unknown env key {key!r}; known: the sections and fields {sorted(known)} and the "
+            f"shorthands {sorted(SHORTHANDS)}"
+        )
+    human = given.get("human", {})
+    motion = human.get("motion") if isinstance(human, Mapping) else None
+    if isinstance(motion, str) and motion.endswith(".npz") and "placement" not in human:
         # An .npz without an explicit placement is world coordinates (docs: Scenarios): the file's
         # default placement belongs to the default clip, not to a scripted human.
-        overrides["human_placement"] = None
-    if isinstance(overrides.get("robot"), str):
-        overrides["robot"] = {"name": overrides["robot"]}
-    return from_mapping(EnvConfig, merge(data, overrides), "env")
+        given["human"] = {**human, "placement": None}
+    return from_mapping(EnvConfig, merge(data, given), "env")

@@ -86,7 +86,7 @@ class SafeShieldEnv(gym.Env):
         self.monitor = ContactMonitor(
             self.robot, self.people.body, cfg.robot.substeps, render_mode != "human"
         )
-        self.observer = ObservationBuilder(self.layout, cfg.observe_human)
+        self.observer = ObservationBuilder(self.layout, cfg.human.observe)
         self._robot_view = _RobotView(self)
         # Restoring a snapshot makes every reset start from bit-identical physics (solver warm
         # starts included), which resetting the joints alone does not.
@@ -101,7 +101,7 @@ class SafeShieldEnv(gym.Env):
 
     def _add_scenery(self) -> None:
         """Floor, pedestal, the task's path: seen in frames, never touched."""
-        placement = self.cfg.human_placement
+        placement = self.cfg.human.placement
         floor = placement.offset[2] if placement is not None else -PEDESTAL_HEIGHT
         add_scenery(self.sim, self.scenery_path(), floor_z=floor)
 
@@ -171,7 +171,7 @@ class SafeShieldEnv(gym.Env):
     @property
     def sensor_config(self) -> SensorConfig:
         """The human sensor's parameters (noise radius, rate, latency, dropout)."""
-        return self.cfg.sensor
+        return self.cfg.human.sensor
 
     @property
     def workspace(self) -> tuple[np.ndarray, np.ndarray]:

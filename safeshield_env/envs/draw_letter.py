@@ -172,9 +172,9 @@ class DrawLetterEnv(SafeShieldEnv):
         **overrides: Any,
     ):
         cfg = make_config(config, **overrides)
-        if cfg.task != "draw_letter" or cfg.goal_observation:
+        if cfg.task.kind != "draw_letter" or cfg.goal_observation:
             raise SafeShieldError(
-                f"task: DrawLetterEnv draws letters, got {cfg.task!r} (the reach task "
+                f"task: DrawLetterEnv draws letters, got {cfg.task.kind!r} (the reach task "
                 "is ReachEnv's; make_task_env and gym.make pick the class)"
             )
         super().__init__(cfg, self._make_task, render_mode=render_mode, motion=motion)
@@ -183,9 +183,9 @@ class DrawLetterEnv(SafeShieldEnv):
         self.ref, self.ref_duration = self.task.ref, self.task.ref_duration
 
     def _make_task(self, robot: SimRobot) -> DrawLetter:
-        c = self.cfg
-        drawing = c.drawing_tolerance if c.version == 1 else None
-        return DrawLetter(c.make_demos(), self.dt, c.reward, c.success_tolerance, drawing)
+        c, t = self.cfg, self.cfg.task
+        drawing = t.drawing_tolerance if c.version == 1 else None
+        return DrawLetter(c.make_demos(), self.dt, c.reward, t.success_tolerance, drawing)
 
     def scenery_path(self) -> np.ndarray:
         """The letter's reference path, drawn into rendered frames."""
@@ -201,9 +201,9 @@ class DrawLetterEnv(SafeShieldEnv):
             dt=self.dt,
             robot=self.cfg.robot,
             robot_model=self.robot_model,
-            sensor_rate_hz=float(self.cfg.sensor.rate_hz),
+            sensor_rate_hz=float(self.cfg.human.sensor.rate_hz),
             workspace=self.workspace,
             ee_ball_offset=offset,
             ee_ball_radius=float(radius),
-            plane_normal=np.asarray(self.cfg.drawing.axes()[2], float),
+            plane_normal=np.asarray(self.cfg.task.drawing.axes()[2], float),
         )

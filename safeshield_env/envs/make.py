@@ -125,7 +125,7 @@ def make_task_env(
     ``ReachEnv``, or ``GoalConditionedEnv`` with ``goal_observation`` (the entry point of the v1
     ids; arguments as theirs)."""
     cfg = make_config(config, **dict(overrides))
-    if cfg.task == "reach":
+    if cfg.task.kind == "reach":
         cls = GoalConditionedEnv if cfg.goal_observation else ReachEnv
     else:
         cls = DrawLetterEnv

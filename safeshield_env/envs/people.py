@@ -22,26 +22,27 @@ class People:
     Parameters
     ----------
     cfg : EnvConfig
-        Where they come from: ``scenario`` (drawn per reset from its pool), else
-        ``human_motion`` placed at ``human_placement`` (re-placed per reset with
-        ``human_jitter``).
+        Its ``human`` section says where they come from: ``scenario`` (drawn per reset from
+        its pool), else ``motion`` placed at ``placement`` (re-placed per reset with
+        ``jitter``).
     motion : MotionSource, optional
         A world-frame human used instead (tests and adversaries script humans this way).
     """
 
     def __init__(self, cfg: EnvConfig, motion: MotionSource | None = None):
-        self.cfg = cfg
+        self.cfg = cfg.human
+        cfg = self.cfg
         self.motion: MotionSource | None = motion
         #: The loaded motion before placement (re-placed at every reset with ``human_jitter``).
         self._raw_motion: HumanMotion | None = None
         #: The scenario the people of every episode are drawn from (``scenario=``).
         self.scenario: Scenario | None = None
         if motion is None and cfg.scenario is not None:
-            self.scenario = Scenario(cfg.scenario, cfg.scenario_pool, cleaning=cfg.human_filter)
+            self.scenario = Scenario(cfg.scenario, cfg.pool, cleaning=cfg.filter)
             self.motion = self.scenario.first()
-        elif motion is None and cfg.human_motion is not None:
-            self._raw_motion = load_motion(cfg.human_motion, cleaning=cfg.human_filter)
-            self.motion = place(self._raw_motion, cfg.human_placement)
+        elif motion is None and cfg.motion is not None:
+            self._raw_motion = load_motion(cfg.motion, cleaning=cfg.filter)
+            self.motion = place(self._raw_motion, cfg.placement)
         self._check()
         #: The collision bodies (``build``), the sensor and its latest measurement.
         self.body: HumanBody | None = None
@@ -50,8 +51,8 @@ class People:
 
     def _check(self) -> None:
         cfg = self.cfg
-        if cfg.human_jitter is not None and (
-            self._raw_motion is None or cfg.human_placement is None or self.scenario
+        if cfg.jitter is not None and (
+            self._raw_motion is None or cfg.placement is None or self.scenario
         ):
             raise SafeShieldError(
                 "human_jitter needs a human_motion with a human_placement (it shifts the "
@@ -84,8 +85,8 @@ class People:
             return
         if self.scenario is not None:
             self._set_motion(self.scenario.draw(np_random))
-        elif self.cfg.human_jitter is not None:
-            placement = self.cfg.human_jitter.apply(self.cfg.human_placement, np_random)
+        elif self.cfg.jitter is not None:
+            placement = self.cfg.jitter.apply(self.cfg.placement, np_random)
             self._set_motion(place(self._raw_motion, placement))
         self.motion.on_env_reset(robot, np_random)
         if self.sensor is None:

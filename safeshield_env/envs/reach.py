@@ -35,10 +35,10 @@ class ReachEnv(SafeShieldEnv):
         **overrides: Any,
     ):
         cfg = make_config(config, **{"version": 1, "task": "reach", **overrides})
-        if cfg.task != "reach" or cfg.goal_observation != self._goal_observation:
+        if cfg.task.kind != "reach" or cfg.goal_observation != self._goal_observation:
             raise SafeShieldError(
                 f"{type(self).__name__} is the reach task with goal_observation="
-                f"{self._goal_observation}; got task={cfg.task!r}, goal_observation="
+                f"{self._goal_observation}; got task={cfg.task.kind!r}, goal_observation="
                 f"{cfg.goal_observation} (make_task_env and gym.make pick the class)"
             )
         super().__init__(cfg, self._make_task, render_mode=render_mode, motion=motion)
@@ -46,7 +46,7 @@ class ReachEnv(SafeShieldEnv):
     _goal_observation = False
 
     def _make_task(self, robot: SimRobot) -> Reach:
-        return Reach(robot.arm.workspace, self.dt, self.cfg.reward, self.cfg.reach)
+        return Reach(robot.arm.workspace, self.dt, self.cfg.reward, self.cfg.task.reach)
 
     def planning_context(self):
         """Raises ``SafeShieldError``: the reach task has no demonstrations."""

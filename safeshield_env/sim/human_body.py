@@ -258,7 +258,7 @@ class HumanBody:
         self.robot_body = robot_body
         # Where the robot's links can be: spheres around PyBullet's own boxes of their collision
         # shapes (margins included), so that ``near`` never rules out a contact that a
-        # closest-point query would find (tests/test_human_body.py attacks it).
+        # closest-point query would find (tests/sim/test_human_body.py attacks it).
         self._link_centres, self._link_radii, self._base_sphere = sim.link_bounding_spheres(
             robot_body
         )

@@ -5,8 +5,8 @@
 the robot's EE at every control step and attacks it, while every keypoint's acceleration magnitude
 stays at or below the bound of its class (hand, elbow, shoulder, trunk, head), given per class (e.g.
 a shield preset's reachable accelerations, ``ShieldConfig.load("default").reachable.by_class()``).
-It is what the end-to-end Monte-Carlo test of the shield (``tests/test_shield_montecarlo.py``,
-``benchmarks/shield_montecarlo.py``) runs against.
+It is what the end-to-end Monte-Carlo test of the shield
+(``tests/shield/test_soundness_montecarlo.py``, ``benchmarks/shield_montecarlo.py``) runs against.
 
 Exactness. The motion is integrated with an acceleration that is constant over fixed
 sub-intervals of length ``h`` (the physics substep, 1/240 s by default), so every keypoint moves
