@@ -4,7 +4,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: demo test test-fast docs results-docs lint bench clean
+.PHONY: demo test test-fast docs results-docs check-results lint bench clean
 
 $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
@@ -38,12 +38,34 @@ test: $(STAMP)
 test-fast: $(STAMP)
 	$(BIN)/python -m pytest -m "not slow"
 
-# the docs' results page: make demo's report and figures, copied (never typed)
+# The docs' results pages, each reproduce's report.md (as index.md) with the result file it is
+# rendered from (summary.json) and its figures, copied, never typed: docs/results/default (make
+# demo's experiment, one placement) and docs/results/seeds (the same over placements 0-9, the
+# README's figures). Both from fresh runs of the current code: no --resume, which would keep
+# cells of an older version. `make check-results` runs them again and fails where a committed
+# page is not its summary.json or differs from the fresh run (Table II as the page prints it;
+# policies/jobs/experiments/results_check.py).
+RESULTS_PAGES := default seeds
+define reproduce_pages
+	rm -rf $(1)
+	$(BIN)/safeshield reproduce --out $(1)/default
+	$(BIN)/safeshield reproduce --seeds 0-9 --out $(1)/seeds
+endef
+
 results-docs: $(STAMP)
-	$(BIN)/safeshield reproduce --out results/default --resume
-	mkdir -p docs/results/default
-	cp results/default/report.md docs/results/default/index.md
-	cp results/default/*.png docs/results/default/
+	$(call reproduce_pages,results/pages)
+	for p in $(RESULTS_PAGES); do \
+	  mkdir -p docs/results/$$p && \
+	  cp results/pages/$$p/report.md docs/results/$$p/index.md && \
+	  cp results/pages/$$p/summary.json results/pages/$$p/*.png docs/results/$$p/ || exit 1; \
+	done
+
+check-results: $(STAMP)
+	$(call reproduce_pages,results/check)
+	status=0; for p in $(RESULTS_PAGES); do \
+	  $(BIN)/python -m policies.jobs.experiments.results_check \
+	    docs/results/$$p results/check/$$p || status=1; \
+	done; exit $$status
 
 # the documentation site into site/; --strict: a broken link or a missing API object fails it
 docs: $(STAMP)

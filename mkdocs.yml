@@ -50,6 +50,7 @@ nav:
   - Command line: cli.md
   - Results:
       - Paper experiment: results/default/index.md
+      - Paper experiment, 10 placements: results/seeds/index.md
       - Benchmark (smoke): results/benchmark_smoke.md
       - Benchmark (main): results/benchmark_main.md
   - API reference:

@@ -7,9 +7,9 @@ grid, the HSMM is fitted with the letter's policy config (``configs/policy/hsmm_
 - BIC = -2 log L + p ln N (log L the HMM data log-likelihood, p the free parameters: K Gaussians
   over [x, xdot], K - 1 priors, K (K - 1) transitions, 2 K duration parameters; N samples);
 - the closed-loop reproduction without a human: the HSMM + MPC on the double integrator from
-  the reference's first state until the final state is reached at rest (as tests/test_mpc.py),
-  mean / max distance of the path to the reference, coverage (largest distance of a reference
-  point to the path) and duration relative to the reference.
+  the reference's first state until the final state is reached at rest (as
+  tests/agents/test_mpc.py), mean / max distance of the path to the reference, coverage
+  (largest distance of a reference point to the path) and duration relative to the reference.
 
 It also prints the reference's geometry that candidate rules use: path length, total turning
 (integral of |curvature| ds, corners included) and the number of speed minima (strokes).

@@ -1,5 +1,5 @@
 """Monte-Carlo soundness of the shield against reactive adversarial humans within the model bounds
-(the full version of ``tests/test_shield_montecarlo.py``).
+(the full version of ``tests/shield/test_soundness_montecarlo.py``).
 
 Every episode runs through the one episode loop (:func:`safeshield_env.rollout.run_episodes`,
 a hook records the contacts) for ``--steps`` control steps (default 90: 1.5 s at 60 Hz; the

@@ -2,7 +2,10 @@
 warm ``SafeShield/DrawLetterShielded-v1`` step runs through (``--scenario reaching`` by default,
 where the contact monitor queries), traced with ``sys.setprofile`` (numba kernels are one call:
 the profiler does not see inside them). Prints JSON: ``files``, ``functions``, ``hops`` (calls
-whose callee is in another file than the previous call's), and the files in first-call order.
+whose callee is in another file than the previous call's), the files in first-call order, and
+``read_path``: the files a reader opens to read the step top to bottom, i.e. the shield
+wrapper's and the env's own files and those of every function that code calls directly (the
+parts: the shield, the robot, the contact monitor, the people, the observation, the task).
 """
 
 from __future__ import annotations
@@ -33,6 +36,8 @@ def trace(scenario: str | None) -> dict:
     files: list[str] = []
     funcs: set[str] = set()
     seq: list[str] = []
+    read_path: list[str] = []
+    steps = {"safeshield_env/shield/wrapper.py", "safeshield_env/envs/core.py"}
 
     def prof(frame, event, arg):
         if event != "call":
@@ -47,13 +52,30 @@ def trace(scenario: str | None) -> dict:
         if str(rel) not in files:
             files.append(str(rel))
         seq.append(str(rel))
+        caller = frame.f_back
+        if caller is not None:
+            try:
+                where = str(Path(caller.f_code.co_filename).resolve().relative_to(ROOT))
+            except ValueError:
+                where = ""
+            if where in steps:
+                for f in (where, str(rel)):
+                    if f not in read_path:
+                        read_path.append(f)
 
     sys.setprofile(prof)
     env.step(action)
     sys.setprofile(None)
     env.close()
     hops = sum(a != b for a, b in zip(seq, seq[1:]))
-    return {"files": len(files), "functions": len(funcs), "hops": hops, "list": files}
+    return {
+        "files": len(files),
+        "functions": len(funcs),
+        "hops": hops,
+        "read_path_files": len(read_path),
+        "read_path": read_path,
+        "list": files,
+    }
 
 
 def main() -> None:

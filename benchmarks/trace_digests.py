@@ -13,6 +13,7 @@ Use: ``python benchmarks/trace_digests.py > before.json`` on the old code, then
 digests and exits 1 naming every configuration whose trace changed. Digests are for one
 machine (floating-point results may differ between CPUs and library builds).
 """
+
 from __future__ import annotations
 
 import argparse
@@ -52,7 +53,12 @@ for ver in (0, 1):
             for shield in (False, True):
                 for scen in ("beside", "reaching"):
                     CONFIGS[f"v{ver}/{robot}/{control}/{'shield' if shield else 'none'}/{scen}"] = (
-                        ver, robot, control, shield, scen)
+                        ver,
+                        robot,
+                        control,
+                        shield,
+                        scen,
+                    )
 
 
 for shield in (False, True):
@@ -72,6 +78,7 @@ def make(ver, robot, control, shield, scen, task="letter"):
     import gymnasium as gym
 
     import safeshield_env  # noqa: F401
+
     base = "SafeShield/Reach" if task != "letter" else "SafeShield/DrawLetter"
     base += "Shielded" if shield else ""
     kw = {"robot": {"name": robot, "control": control}}
@@ -88,6 +95,7 @@ def make(ver, robot, control, shield, scen, task="letter"):
 
 def trace(name, steps):
     from policies.scripted import TrackingController
+
     env = make(*CONFIGS[name])
     pd0 = TrackingController(env.unwrapped.cfg.robot.a_max)
 

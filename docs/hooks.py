@@ -14,7 +14,7 @@ by tables generated from the code and the shipped configs, so the docs cannot dr
 ``agents``         the shipped agents
 =================  ========================================================================
 
-``tests/test_docs.py`` checks that every marker is known and that the tables name every id,
+``tests/project/test_docs.py`` checks that every marker is known and that the tables name every id,
 preset and config.
 """
 

@@ -1,4 +1,4 @@
-"""``python -m policies``: the ``safeshield`` command (:func:`policies.jobs.cli.main`)."""
+"""``python -m policies``: the ``safeshield`` command (``policies.jobs.cli.main``)."""
 
 import sys
 

@@ -1,18 +1,18 @@
 """Compiled geometry for C2's per-step via-point move (numba; plain Python without).
 
-The paper's replanning (:meth:`policies.hsmm_mpc.HSMMMPCPolicy._via_points`) checks predicted
+The paper's replanning (``policies.hsmm_mpc.HSMMMPCPolicy._via_points``) checks predicted
 end-effector positions at horizon steps against the human's expected capsules and moves the ones
 that are too close along the normal of the arm's plane. In numpy each of those is a dozen small
 array operations per point; these kernels do them in one call each:
 
-* :func:`point_capsule_distances`: signed distance of each point to its row of capsules, as
-  :meth:`safeshield_env.geometry.Capsule.distance_to_points`;
-* :class:`PaperViaPoints`: the whole per-step C2 check-and-move (expected occupancy at the
+* ``point_capsule_distances``: signed distance of each point to its row of capsules, as
+  ``safeshield_env.geometry.Capsule.distance_to_points``;
+* ``PaperViaPoints``: the whole per-step C2 check-and-move (expected occupancy at the
   via steps, distances, push-out) in one compiled call, with the shield kernel's own sets;
-* :func:`ray_exit` and :func:`push_out`: how far a point must move along a unit direction to
+* ``ray_exit`` and ``push_out``: how far a point must move along a unit direction to
   clear a union of capsules by ``reach`` (exact exits: each inflated capsule is convex, so a
   ray leaves it once; leaving one may land in another, so exits are taken until the point is
-  clear of all); :func:`push_out_of_arm` adds the choice of direction (the normal of the arm's
+  clear of all); ``push_out_of_arm`` adds the choice of direction (the normal of the arm's
   plane, on the side of the robot).
 
 Arrays are float64; batches are rows: ``points (M, 3)`` against capsules ``(M, C)``.
@@ -197,7 +197,8 @@ def push_out_of_arm(
 
     The capsules ``(a, b, radius) (P,)`` are the arm's parts: forearm first (``a[0]`` elbow,
     ``b[0]`` wrist), then the upper arm (``a[1]`` shoulder), as
-    :class:`~safeshield_env.shield.occupancy.HumanOccupancy` orders them for the arm model.
+    [`HumanOccupancy`][safeshield_env.shield.occupancy.HumanOccupancy] orders them for the arm
+    model.
     """
     p, x_now, a, b, radius = _floats(p, x_now, a, b, radius)
     out = np.empty(3)
@@ -210,8 +211,8 @@ def _paper_via_points(pts, x_now, ca, cb, cr, reach, point_eps2, out):
     """C2's move for the EE points ``pts[j]`` (M, 3), in one call.
 
     ``(ca, cb, cr)[j]`` (M, P) are the arm parts' expected-occupancy capsules over point
-    ``j``'s interval (:class:`~safeshield_env.shield.sets.OccupancySets`, the shield's own
-    compiled sets); a point closer than ``reach`` to a part is moved as :func:`push_out_of_arm`
+    ``j``'s interval ([`OccupancySets`][safeshield_env.shield.sets.OccupancySets], the shield's own
+    compiled sets); a point closer than ``reach`` to a part is moved as ``push_out_of_arm``
     moves it, into ``out[j]``. Returns a bool per point (moved).
     """
     m = pts.shape[0]
@@ -229,13 +230,13 @@ def _paper_via_points(pts, x_now, ca, cb, cr, reach, point_eps2, out):
 
 
 class PaperViaPoints:
-    """C2's via-point placement, compiled: :func:`_paper_via_points` for one human model.
+    """C2's via-point placement, compiled: ``_paper_via_points`` for one human model.
 
     Parameters
     ----------
     occupancy : HumanOccupancy
         The *expected* occupancy of the tracked arm (acceleration model; forearm first, as
-        :func:`push_out_of_arm` needs).
+        ``push_out_of_arm`` needs).
     """
 
     def __init__(self, occupancy: HumanOccupancy):
@@ -263,7 +264,7 @@ class PaperViaPoints:
         """Moved points (M, 3) and which were moved (M,) bool.
 
         ``points`` are EE-ball centres at the times ``[ta, tb]`` (M,) s after the measurement
-        ``pos, vel`` (3, 3) of the arm (:data:`~safeshield_env.human.motion.ARM` rows);
+        ``pos, vel`` (3, 3) of the arm (``safeshield_env.human.motion.ARM`` rows);
         ``x_now`` is the ball's centre now (the side to move towards).
         """
         pts, x_now, pos, vel, ta, tb = _floats(points, x_now, pos, vel, ta, tb)

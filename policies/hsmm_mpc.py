@@ -8,11 +8,11 @@ of the measured arm. Where the EE ball meets it, the point is moved along the no
 of forearm and upper arm, on the side the EE approaches from, until it lies just outside, and the
 MPC is solved again with those via-points (cost ``c_x I`` on position).
 
-:meth:`HSMMMPCPolicy.from_env` without ``replanning`` builds :data:`DEFAULT_REPLANNING`: C3,
-the planner that asks the shield, as ``safeshield reproduce`` runs it (same policy config,
-same fitted model). C2 (``"paper"``) is the paper's baseline: its via-points around the
-*expected* occupancy pull the plan off the letter (0.1-0.27 m in the reproduction's Table II)
-and, under the shield, into hundreds of interventions, so it rarely passes the env's success
+[`HSMMMPCPolicy.from_env`][policies.hsmm_mpc.HSMMMPCPolicy.from_env] without ``replanning`` builds
+``DEFAULT_REPLANNING``: C3, the planner that asks the shield, as ``safeshield reproduce`` runs it
+(same policy config, same fitted model). C2 (``"paper"``) is the paper's baseline: its via-points
+around the *expected* occupancy pull the plan off the letter (0.1-0.27 m in the reproduction's Table
+II) and, under the shield, into hundreds of interventions, so it rarely passes the env's success
 test; ask for it explicitly.
 """
 
@@ -38,10 +38,10 @@ from safeshield_env.shield.config import ShieldConfig
 from safeshield_env.shield.occupancy import HumanOccupancy
 from safeshield_env.shield.wrapper import ShieldWrapper, shield_of
 
-#: Parts of the timing breakdown (:attr:`HSMMMPCPolicy.timings`).
+#: Parts of the timing breakdown (``HSMMMPCPolicy.timings``).
 PARTS = ("update", "predict", "mpc", "viapoints")
 
-#: Replanning of :meth:`HSMMMPCPolicy.from_env` when none is asked for: ``"shield"``, ours (C3:
+#: Replanning of ``HSMMMPCPolicy.from_env`` when none is asked for: ``"shield"``, ours (C3:
 #: the mode ``safeshield reproduce`` runs for condition C3, ``REPLANNING["C3"]`` there; the
 #: tests check that they agree). It draws S, M and C to the env's success test with and
 #: without the default shield; ``"paper"`` (C2) does not.
@@ -74,9 +74,11 @@ class HSMMMPCPolicy:
         Offset of the robot ball's centre from the EE point (world frame), m.
     replanning : {"none", "paper", "shield"}
         C1, C2 or C3 (module notes); default ``"none"`` (C3 needs ``shield_aware``:
-        :meth:`from_env` builds it, and :data:`DEFAULT_REPLANNING` is its default).
+        [`from_env`][policies.hsmm_mpc.HSMMMPCPolicy.from_env] builds it, and ``DEFAULT_REPLANNING``
+        is its default).
     shield_aware : ShieldAwareReplanner, optional
-        C3's planner (required for ``replanning="shield"``; :meth:`from_env` builds it).
+        C3's planner (required for ``replanning="shield"``;
+        [`from_env`][policies.hsmm_mpc.HSMMMPCPolicy.from_env] builds it).
     margin : float
         Clearance (m) by which a moved via-point lies outside the expected occupancy (C2).
     """
@@ -137,14 +139,15 @@ class HSMMMPCPolicy:
         **kwargs: Any,
     ) -> HSMMMPCPolicy:
         """The policy for a DrawLetter env: the HSMM fitted on the env's own demonstrations
-        (from ``env.unwrapped.planning_context()``, :class:`~safeshield_env.contracts.PlanningEnv`:
-        generated or from a file; cached), the letter's policy config
-        (:func:`~policies.models.load_policy_config`: K from ``hsmm_<L>.yaml``, else chosen from
-        the demonstrations), its dt, acceleration limit, sensor rate and EE ball; for C2/C3 the
-        via-point weight derived from the plan (:func:`~policies.replanning.via_weight`), for C3
-        the shield's model (the env's own shield's when it has one, else the default preset).
+        (from ``env.unwrapped.planning_context()``,
+        [`PlanningEnv`][safeshield_env.contracts.PlanningEnv]: generated or from a file; cached),
+        the letter's policy config (``policies.models.load_policy_config``: K from
+        ``hsmm_<L>.yaml``, else chosen from the demonstrations), its dt, acceleration limit, sensor
+        rate and EE ball; for C2/C3 the via-point weight derived from the plan
+        ([`via_weight`][policies.replanning.via_weight]), for C3 the shield's model (the env's own
+        shield's when it has one, else the default preset).
 
-        ``replanning`` defaults to :data:`DEFAULT_REPLANNING` (C3, as the reproduction runs
+        ``replanning`` defaults to ``DEFAULT_REPLANNING`` (C3, as the reproduction runs
         it), so ``from_env(env)`` on the env's defaults draws the letter to its success test,
         shielded or not; ``"paper"`` (C2) and ``"none"`` (C1) are the experiment's baselines."""
         ctx = env.unwrapped.planning_context()
@@ -188,13 +191,14 @@ class HSMMMPCPolicy:
 
     # -- single-env interface -------------------------------------------------------------
     def reset(self) -> None:
-        """Start a new episode (single-env use of :meth:`__call__`)."""
+        """Start a new episode (single-env use of ``__call__``)."""
         self._models.pop(0, None)
         if self.shield_aware is not None:
             self.shield_aware.reset()
 
     def __call__(self, obs: np.ndarray) -> np.ndarray:
-        """Normalised action for one observation (state kept inside; see :meth:`reset`)."""
+        """Normalised action for one observation (state kept inside; see
+        [`reset`][policies.hsmm_mpc.HSMMMPCPolicy.reset])."""
         return self._act(self.model_for(0), np.asarray(obs, dtype=float))
 
     def model_for(self, i: int) -> HSMMFilter:

@@ -1,8 +1,8 @@
 """HSMM policy configs, the number of states K, and fitted models cached on disk.
 
-``configs/policy/hsmm_<L>.yaml`` hold the :class:`HSMMPolicyConfig` of the letters S, M, C;
+``configs/policy/hsmm_<L>.yaml`` hold the ``HSMMPolicyConfig`` of the letters S, M, C;
 every other letter (from a demonstration file) gets ``configs/policy/hsmm_default.yaml``, whose
-``n_states: auto`` chooses K from the demonstrations (:func:`default_n_states`). :func:`get_model`
+``n_states: auto`` chooses K from the demonstrations (``default_n_states``). ``get_model``
 fits the HSMM on first use on the demonstrations it is given (the env's own,
 ``env.unwrapped.demos``: generated or from a file) and caches it under
 ``$SAFESHIELD_CACHE_DIR`` (default ``~/.cache/safeshield/models``) or a given folder. The cache
@@ -42,17 +42,17 @@ class HSMMPolicyConfig:
         The letter's name (letters and digits: ``S``, ``A``, ``G2``...).
     n_states : int or "auto"
         Number of HSMM states K: set per letter (S, M, C empirically, as in the paper), or
-        ``"auto"``: :func:`default_n_states` of the demonstrations at fit time.
+        ``"auto"``: ``default_n_states`` of the demonstrations at fit time.
     n_restarts, max_iter, tol, reg, duration_reg, seed
-        :class:`policies.hsmm.HSMM` learning parameters (``seed``: k-means restarts).
+        [`policies.hsmm.HSMM`][] learning parameters (``seed``: k-means restarts).
     observe, gate
-        :class:`policies.hsmm.HSMM` online-update options (observation model, outlier gate).
+        [`policies.hsmm.HSMM`][] online-update options (observation model, outlier gate).
     horizon : int
         MPC horizon N_p (steps).
     R : float
         Input cost ``R * I``.
     c_x_fraction : float or None
-        When set, ``c_x`` is derived from the plan (:func:`policies.replanning.via_weight`) so
+        When set, ``c_x`` is derived from the plan ([`policies.replanning.via_weight`][]) so
         that a via-point moves the plan by this fraction of the way asked; None keeps ``c_x``.
     c_x, c_xdot : float
         Via-point position / velocity weights.
@@ -110,7 +110,7 @@ class HSMMPolicyConfig:
         )
 
     def hsmm_kwargs(self) -> dict[str, Any]:
-        """Keyword arguments of :class:`policies.hsmm.HSMM`."""
+        """Keyword arguments of [`policies.hsmm.HSMM`][]."""
         return {
             "n_restarts": self.n_restarts,
             "max_iter": self.max_iter,
@@ -131,7 +131,7 @@ def load_policy_config(name: str, **overrides: Any) -> HSMMPolicyConfig:
     """The policy config of a letter, or a named / path config.
 
     A letter's name ``L`` (letters and digits) loads ``configs/policy/hsmm_<L>.yaml`` (tried as
-    given, then upper-cased) when it is shipped, else :data:`DEFAULT_POLICY` for letter ``L``
+    given, then upper-cased) when it is shipped, else ``DEFAULT_POLICY`` for letter ``L``
     (K chosen from the demonstrations). Anything else is a config name under
     ``configs/policy`` or a YAML path. Keyword arguments override YAML values (validated the
     same way).
@@ -148,9 +148,9 @@ def load_policy_config(name: str, **overrides: Any) -> HSMMPolicyConfig:
     return from_mapping(HSMMPolicyConfig, data, "policy")
 
 
-#: Path length (m) of the tracking reference per HSMM state in :func:`default_n_states`.
+#: Path length (m) of the tracking reference per HSMM state in ``default_n_states``.
 PATH_PER_STATE = 0.08
-#: Range of K that :func:`default_n_states` keeps to.
+#: Range of K that ``default_n_states`` keeps to.
 N_STATES_RANGE = (4, 16)
 
 
@@ -183,7 +183,7 @@ def default_n_states(
 
 
 def n_states_for(config: HSMMPolicyConfig, demos: Demos) -> int:
-    """K of ``config``, or :func:`default_n_states` of ``demos`` when it is ``"auto"``."""
+    """K of ``config``, or ``default_n_states`` of ``demos`` when it is ``"auto"``."""
     return default_n_states(demos) if config.n_states == "auto" else int(config.n_states)
 
 
@@ -232,7 +232,7 @@ def get_model(
     config : HSMMPolicyConfig, optional
         Default ``load_policy_config(demos.letter)``; its letter must be the demonstrations'.
     cache_dir : path, optional
-        Default :func:`default_cache_dir`.
+        Default ``default_cache_dir``.
     refit : bool
         Fit again even if a cached model exists (and overwrite it).
     """

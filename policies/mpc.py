@@ -19,15 +19,16 @@ Backward recursion, in the value-function form ``V_r(xi) = xi^T P_r xi - 2 q_r^T
 It equals the paper's ``u_r = K_r (xi^_r - xi_r) + f_r`` with ``K_r = (B^T P B + R)^{-1} B^T P A``
 and ``f_r = -(B^T P B + R)^{-1} B^T (P (A xi^_r - xi^_{r+1}) + d_{r+1})``, ``d`` being the
 linear term of the value function in the error ``xi - xi^`` (the paper typesets ``xi^_r`` where
-the derivation gives ``xi^_{r+1}``); :meth:`TrackingMPC.gains` returns ``K_r`` and ``f_r``.
+the derivation gives ``xi^_{r+1}``); [`TrackingMPC.gains`][policies.mpc.TrackingMPC.gains] returns
+``K_r`` and ``f_r``.
 
 Speed: the recursion runs in coordinates ``z = [x - dt/2 xdot, xdot]`` where ``B = [0, dt I]``
 and ``A`` is unchanged, so each step needs one 3x3 SPD solve and a few products with A's
 identity blocks; per-state costs ``[Q_z | Q_z z^]`` are precomputed once. Backward and forward
-pass run in one compiled kernel (:func:`policies.mpc_kernels.riccati_kernel`; plain Python
+pass run in one compiled kernel (``policies.mpc_kernels.riccati_kernel``; plain Python
 without numba) with the 3x3 Cholesky factorisation, ``A^T P A`` and the symmetrisation of ``P``
 written out, into scratch kept per horizon length. The previous implementation (LAPACK ``posv``
-per step and a banded triangular forward solve) is kept as ``tests/mpc_reference.py``, the
+per step and a banded triangular forward solve) is kept as ``tests/agents/mpc_reference.py``, the
 reference the kernel is tested against. A block-diagonal-per-axis shortcut is not available:
 ``Sigma^{-1}`` couples the axes.
 
@@ -187,7 +188,7 @@ class TrackingMPC:
 
     @classmethod
     def from_hsmm(cls, hsmm: Any, **kwargs: Any) -> TrackingMPC:
-        """Build from a fitted :class:`policies.hsmm.HSMM` (its means and covariances)."""
+        """Build from a fitted [`policies.hsmm.HSMM`][] (its means and covariances)."""
         return cls(hsmm.means_, hsmm.covariances_, **kwargs)
 
     @property
@@ -223,7 +224,7 @@ class TrackingMPC:
         self, xi: Any, seq: Any, steps: Any, positions: Any, velocities: Any
     ) -> tuple[np.ndarray, ...]:
         """Inputs as the kernel's arrays; shapes and dtypes checked here, values by the kernel
-        (:func:`check_inputs`)."""
+        (``check_inputs``)."""
         x = np.asarray(xi, dtype=float)
         if x.shape != (6,):
             raise SafeShieldError(f"xi: expected 6 finite numbers [x, xdot], got {xi!r}")
@@ -245,7 +246,7 @@ class TrackingMPC:
         return x, s, st.astype(np.int64, copy=False), p, v
 
     def _raise(self, status: int, where: int, args: tuple[np.ndarray, ...]) -> None:
-        """The error of a kernel status (see :func:`check_inputs`)."""
+        """The error of a kernel status (see ``check_inputs``)."""
         x, s, steps = args[:3]
         n = len(s)
         step = steps[where] if status in (BAD_STEP, TWICE, BAD_POS, BAD_VEL) else None
@@ -262,7 +263,7 @@ class TrackingMPC:
         raise SafeShieldError(msg)
 
     def _checked(self, *args: Any) -> tuple[np.ndarray, ...]:
-        """:meth:`_arrays` with every value checked (the paths without the solve kernel)."""
+        """``_arrays`` with every value checked (the paths without the solve kernel)."""
         arr = self._arrays(*args)
         status, where = check_inputs(arr[0], arr[1], self.n_states, *arr[2:])
         if status != OK:
@@ -272,7 +273,8 @@ class TrackingMPC:
     def _via_arrays(
         self, via_points: ViaPoints | None
     ) -> tuple[np.ndarray | None, np.ndarray | None, np.ndarray | None]:
-        """``{h: (position, velocity or None)}`` as the arrays of :meth:`solve_arrays`."""
+        """``{h: (position, velocity or None)}`` as the arrays of
+        [`solve_arrays`][policies.mpc.TrackingMPC.solve_arrays]."""
         if not via_points:
             return None, None, None
         m = len(via_points)
@@ -401,7 +403,8 @@ class TrackingMPC:
         via_positions: np.ndarray | None = None,
         via_velocities: np.ndarray | None = None,
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """:meth:`solve` with the via-points as arrays: the policy's per-step call.
+        """[`solve`][policies.mpc.TrackingMPC.solve] with the via-points as arrays: the policy's
+        per-step call.
 
         Parameters
         ----------
@@ -420,7 +423,7 @@ class TrackingMPC:
         Returns
         -------
         u0, traj, inputs
-            As in :meth:`solve`.
+            As in [`solve`][policies.mpc.TrackingMPC.solve].
         """
         args = self._arrays(xi, seq, via_steps, via_positions, via_velocities)
         return self._solve(*args)
@@ -428,7 +431,7 @@ class TrackingMPC:
     def _solve(
         self, xi: np.ndarray, s: np.ndarray, steps: np.ndarray, pos: np.ndarray, vel: np.ndarray
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """The kernel call on the arrays of :meth:`_arrays`."""
+        """The kernel call on the arrays of ``_arrays``."""
         n = len(s)
         work = self._work.get(n)
         if work is None:

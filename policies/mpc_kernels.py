@@ -1,6 +1,7 @@
-"""Compiled kernels of the tracking MPC (:class:`policies.mpc.TrackingMPC`): the Riccati solve
+"""Compiled kernels of the tracking MPC ([`policies.mpc.TrackingMPC`][]): the Riccati solve
 and the feedback gains (numba; plain Python without numba). The numerical method is described in
-:mod:`policies.mpc`; the LAPACK reference they are tested against is ``tests/mpc_reference.py``.
+``policies.mpc``; the LAPACK reference they are tested against is
+``tests/agents/mpc_reference.py``.
 """
 
 from __future__ import annotations
@@ -18,14 +19,14 @@ from safeshield_env.jit import jit
 #   work (N, 28): row r = [J_r (3, 7) row-major | xi^_{r+1} (6) | via-point row or -1]
 # with J_r = (P22 + R/h^2)^-1 [P21 P22 q2] of step r.
 
-#: Input status codes of :func:`check_inputs` and :func:`riccati_kernel`.
+#: Input status codes of ``check_inputs`` and ``riccati_kernel``.
 OK, BAD_XI, BAD_SEQ, BAD_STEP, TWICE, BAD_POS, BAD_VEL, NOT_PD = range(8)
 _TGT, _SLOT = 21, 27  # column offsets in ``work``
 
 
 @jit
 def check_inputs(xi, seq, n_states, via_idx, via_pos, via_vel):
-    """``(status, index)`` of the first bad input (status :data:`OK` when all are valid):
+    """``(status, index)`` of the first bad input (status ``OK`` when all are valid):
     ``xi`` finite, ``seq`` in ``0..K-1``, via-point steps in ``1..N`` and distinct, positions
     finite, velocity rows all finite or all NaN (no velocity target); ``via_vel`` may have no
     rows (no velocities at all)."""
@@ -85,12 +86,12 @@ def _add_stage_cost(y, r, seq, model, work, via_pos, via_vel, prm):
 
 @jit
 def riccati_kernel(xi, seq, model, prm, via_idx, via_pos, via_vel, work, traj, inputs):  # noqa: C901
-    """Backward Riccati recursion and forward pass of :meth:`TrackingMPC.solve_arrays`.
+    """Backward Riccati recursion and forward pass of ``TrackingMPC.solve_arrays``.
 
     ``xi (6,)``, ``seq (N,)`` states, ``model``, ``prm`` and ``work`` as laid out above;
     via-points ``via_idx (M,)`` (steps), ``via_pos (M, 3)``, ``via_vel (M, 3)`` or ``(0, 3)``.
     Writes ``work`` and the outputs ``traj (N + 1, 6)``, ``inputs (N, 3)``. Returns ``(status,
-    index)``: :func:`check_inputs`'s, or ``(NOT_PD, r)`` when ``B^T P B + R`` is not positive
+    index)``: ``check_inputs``'s, or ``(NOT_PD, r)`` when ``B^T P B + R`` is not positive
     definite at step r (outputs invalid then).
     """
     status, where = check_inputs(xi, seq, model.shape[0], via_idx, via_pos, via_vel)

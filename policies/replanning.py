@@ -5,19 +5,19 @@ C2 (paper Sec. III-A end, Alg. 1 lines 10-11)
     At horizon steps 10 and 20 the predicted EE ball is checked against the human's *expected*
     occupancy; where it meets it, the point is moved along the normal of the arm's plane until it
     is just outside, and the MPC is solved again with those via-points. The via-point weight is
-    derived from the plan itself (:func:`via_weight`): ``c_x = f / (1 - f) S`` with ``S`` the
-    plan's measured stiffness at a via step, so that a via-point moves the plan by the fraction
-    ``f`` of the way asked (0.9 by default) whatever the units; the paper's ``c_x = 2e-3`` is inert
-    in SI units (README).
+    derived from the plan itself ([`via_weight`][policies.replanning.via_weight]): ``c_x = f / (1 -
+    f) S`` with ``S`` the plan's measured stiffness at a via step, so that a via-point moves the
+    plan by the fraction ``f`` of the way asked (0.9 by default) whatever the units; the paper's
+    ``c_x = 2e-3`` is inert in SI units (README).
 
-C3 (ours, :class:`ShieldAwareReplanner`)
+C3 (ours, [`ShieldAwareReplanner`][policies.replanning.ShieldAwareReplanner])
     The shield rejects a plan when the robot's capsules over its short plan (one step and a
     stop: about 30-70 ms) meet the human's *reachable* sets over the same time. C3 plans so that
     it is not rejected. Speed scaling: the proposal is offered to the env's own shield
-    (``check``, :meth:`~safeshield_env.shield.ShieldWrapper.would_verify`); if the shield would
-    not take it, its component along the letter plane's normal, then the proposal scaled by 1/2,
-    1/4, 1/8, and otherwise braking (at rest: waiting; only then the HSMM pauses), as in
-    speed-and-separation monitoring. Without a shield to ask, :meth:`_accepts` checks the robot's
+    (``check``, [`would_verify`][safeshield_env.shield.ShieldWrapper.would_verify]); if the shield
+    would not take it, its component along the letter plane's normal, then the proposal scaled by
+    1/2, 1/4, 1/8, and otherwise braking (at rest: waiting; only then the HSMM pauses), as in
+    speed-and-separation monitoring. Without a shield to ask, ``_accepts`` checks the robot's
     hand (the link capsules of the last two chain frames, which the fixed EE orientation carries
     along with the EE: a simplification for link 6, which also turns a little) against the
     shield's sets interval by interval instead. Detours, within ``detour_window`` of a wait: at
@@ -99,7 +99,7 @@ def via_weight(
 
 @dataclass(frozen=True)
 class ShieldAwareConfig:
-    """Parameters of :class:`ShieldAwareReplanner` (C3).
+    """Parameters of [`ShieldAwareReplanner`][policies.replanning.ShieldAwareReplanner] (C3).
 
     Attributes
     ----------
@@ -161,7 +161,7 @@ class ShieldAwareReplanner:
         Control period (s) and the fail-safe's braking deceleration (m/s^2).
     hand : Capsule
         The robot capsules that move with the EE, relative to the EE point (batch (L,)):
-        :func:`hand_capsules`.
+        [`hand_capsules`][policies.replanning.hand_capsules].
     workspace : (ndarray, ndarray)
         Box the commanded EE stays in.
     plane_normal : ndarray (3,)
@@ -170,10 +170,10 @@ class ShieldAwareReplanner:
         Steps, margins.
     check : callable, optional
         ``check(u) -> bool``: whether the shield would execute the EE input ``u`` (m/s^2) at
-        the current state, e.g. :meth:`~safeshield_env.shield.ShieldWrapper.would_verify` of
-        the env's own shield (:meth:`policies.hsmm_mpc.HSMMMPCPolicy.from_env` passes it).
+        the current state, e.g. [`would_verify`][safeshield_env.shield.ShieldWrapper.would_verify]
+        of the env's own shield ([`policies.hsmm_mpc.HSMMMPCPolicy.from_env`][] passes it).
         The speed scaling then asks the shield itself; without it, it checks the hand against
-        the region (:meth:`_accepts`), a more conservative stand-in.
+        the region (``_accepts``), a more conservative stand-in.
     """
 
     def __init__(
@@ -202,13 +202,13 @@ class ShieldAwareReplanner:
         self.lo, self.hi = (np.asarray(b, dtype=float) for b in workspace)
         n = np.asarray(plane_normal, dtype=float)
         self.normal = n / np.linalg.norm(n)
-        #: Whether the last :meth:`limit_speed` held the robot back (the HSMM then pauses).
+        #: Whether the last ``limit_speed`` held the robot back (the HSMM then pauses).
         self.holding = False
         #: Via-points of the last step: ``{h: (original, moved)}`` EE positions, for plotting.
         self.last_via_points: dict[int, tuple[np.ndarray, np.ndarray]] = {}
         #: Non-causal reference only: ``oracle(t_ahead)`` gives the measurements the sensor
         #: will take ``t_ahead`` (s, array) from now, from the recorded person's true future
-        #: (:func:`true_future`); the detours then plan around the region the shield will
+        #: (``true_future``); the detours then plan around the region the shield will
         #: reject at each step instead of the human extrapolated at its measured velocity.
         self.oracle: Callable[[np.ndarray], list[Measurement]] | None = None
         self._held = 0  # consecutive steps held back
@@ -251,7 +251,7 @@ class ShieldAwareReplanner:
         return self._sets.capsules(meas.pos, meas.vel, rows, t_from, t_plan, meas.diff_dt, shift)
 
     def _future_region(self, t_ahead: np.ndarray, t_plan: np.ndarray) -> Capsule | None:
-        """The region the shield will reject at each of ``t_ahead``, from :attr:`oracle`'s
+        """The region the shield will reject at each of ``t_ahead``, from ``oracle``'s
         measurements then (batch (H, P))."""
         caps = []
         for meas, tp in zip(self.oracle(t_ahead), t_plan):
@@ -309,7 +309,8 @@ class ShieldAwareReplanner:
     def warm_up(self, meas: Measurement, traj: np.ndarray) -> None:
         """Run the compiled detour search once as if just after a hold, keeping the planner's
         state: numba compiles a kernel at its first call (0.8 s here), which would otherwise
-        land in a timed step of Table III. ``traj`` as for :meth:`via_points`."""
+        land in a timed step of Table III. ``traj`` as for
+        [`via_points`][policies.replanning.ShieldAwareReplanner.via_points]."""
         since = self._since_hold
         self._since_hold = 0.0
         try:
@@ -327,7 +328,7 @@ class ShieldAwareReplanner:
         human's sets of every interval, as the shield checks it; else the first such of ``u``
         without its component in the letter's plane (the detour alone), ``u`` scaled by 1/2,
         1/4, 1/8; else braking along the velocity, or 0 at rest (the robot waits). Sets
-        :attr:`holding` when it brakes or waits (the HSMM then pauses; a slowed-down proposal
+        ``holding`` when it brakes or waits (the HSMM then pauses; a slowed-down proposal
         lets it go on: pausing it too was measured slower). Without ``check``, after
         ``max_hold`` s of holding ``u`` passes unchanged for ``yield_time`` s (the shield then
         decides alone)."""
@@ -399,7 +400,7 @@ def _hand_gap(ex, ey, ez, ha, hb, hr, ca, cb, cr):
 
 @jit
 def _hand_gaps(ee, ha, hb, hr, ca, cb, cr):
-    """Per EE point ``ee[n]``: :func:`_hand_gap` against the region row ``(ca[n], cb[n],
+    """Per EE point ``ee[n]``: ``_hand_gap`` against the region row ``(ca[n], cb[n],
     cr[n])`` (P,)."""
     out = np.empty(ee.shape[0])
     for n in range(ee.shape[0]):
@@ -409,10 +410,11 @@ def _hand_gaps(ee, ha, hb, hr, ca, cb, cr):
 
 @jit
 def _detours(ee, normal, lo, hi, lam, ha, hb, hr, ca, cb, cr, margin, out):  # noqa: C901
-    """:meth:`ShieldAwareReplanner.via_points`' search, per horizon point ``ee[j]`` whose hand
-    is within ``margin`` of its region row ``j``: the first ``ee[j] + lam d`` (``d`` the plane
-    normal pointing away from the region's centre) inside the box ``[lo, hi]`` whose hand is
-    ``margin`` clear, into ``out[j]``. Returns whether each point got one."""
+    """[`ShieldAwareReplanner.via_points`][policies.replanning.ShieldAwareReplanner.via_points]'
+    search, per horizon point ``ee[j]`` whose hand is within ``margin`` of its region row ``j``: the
+    first ``ee[j] + lam d`` (``d`` the plane normal pointing away from the region's centre) inside
+    the box ``[lo, hi]`` whose hand is ``margin`` clear, into ``out[j]``. Returns whether each point
+    got one."""
     m, np_ = ee.shape[0], cr.shape[1]
     found = np.zeros(m, dtype=np.bool_)
     for j in range(m):
@@ -473,7 +475,7 @@ __all__ = [
 
 
 def true_future(env, names: tuple[str, ...], period: float):
-    """An :attr:`ShieldAwareReplanner.oracle` from the true future of ``env``'s (unwrapped)
+    """An ``ShieldAwareReplanner.oracle`` from the true future of ``env``'s (unwrapped)
     recorded people: at ``t_ahead`` from ``env.time``, the keypoints ``names`` of
     ``env.motion`` as the sensor (noise-free, at rate ``1 / period``) will measure them, with
     their backward-difference velocities. Non-causal: for the reference that anchors C3's

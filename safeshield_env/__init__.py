@@ -21,10 +21,9 @@ What the docs use is importable from here (``from safeshield_env import make_env
 the names are loaded on first use, so ``import safeshield_env`` stays light (no PyBullet).
 """
 
-from importlib import import_module
-from typing import Any
-
 from gymnasium.envs.registration import WrapperSpec, register, registry
+
+from safeshield_env.lazy import lazy_exports
 
 #: The one version of the project (pyproject.toml reads it: `[tool.setuptools.dynamic]`).
 __version__ = "0.2.0"
@@ -122,17 +121,7 @@ _EXPORTS: dict[str, str] = {
 }
 
 
-def __getattr__(name: str) -> Any:
-    module = _EXPORTS.get(name)
-    if module is None:
-        raise AttributeError(f"module 'safeshield_env' has no attribute {name!r}")
-    value = getattr(import_module(module), name)
-    globals()[name] = value  # the next lookup skips this function
-    return value
-
-
-def __dir__() -> list[str]:
-    return sorted(set(globals()) | set(_EXPORTS))
+__getattr__, __dir__ = lazy_exports(__name__, _EXPORTS, globals())
 
 
 __all__ = [

@@ -1,5 +1,5 @@
 # HSMM-MPC policy of the letter S (policies.models.HSMMPolicyConfig). K set empirically as in the
-# paper, by the closed-loop reproduction without a human (tests/test_mpc.py).
+# paper, by the closed-loop reproduction without a human (tests/agents/test_mpc.py).
 letter: S
 n_states: 8
 n_restarts: 8        # k-means initialisations; the best log-likelihood is kept

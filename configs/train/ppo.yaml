@@ -1,11 +1,16 @@
-# PPO on SafeShield/DrawLetter-v0 (safeshield train --algo ppo).
+# PPO on SafeShield/DrawLetter-v1 (safeshield train --algo ppo).
 #
-# The hyperparameters are in rl-baselines3-zoo's format, keyed by env id, so this file is also
-# rl_zoo3's --conf-file (it reads only the block of its --env and ignores the other sections):
-#   python -m rl_zoo3.train --algo ppo --env SafeShield/DrawLetter-v0 \
-#       --gym-packages safeshield_env --conf-file configs/train/ppo.yaml
-# `safeshield train` uses the SafeShield/DrawLetterShielded-v0 block when the shield is on (here
-# the same block, a YAML alias) and adds the env:, shield: and train: sections below.
+# The hyperparameters are in rl-baselines3-zoo's format (rl_zoo3 reads only the block of its
+# --env and ignores the other sections); `safeshield train` uses the
+# SafeShield/DrawLetterShielded-v0 block when the shield is on (here the same block, a YAML
+# alias) and adds the env:, shield: and train: sections below.
+# The env is env.env_id's (SafeShield/DrawLetter-v1; SafeShield/DrawLetterShielded-v1 when the
+# shield is on). The hyperparameters stay under the SafeShield/DrawLetter-v0 key, the one block
+# safeshield reads whatever the env id; rl_zoo3 reads the block of its --env, so hand it the file
+# written by `python -m policies.jobs.rl.zoo_conf ppo OUT.yaml`, which copies the block under
+# env.env_id and its shielded twin:
+#   python -m rl_zoo3.train --algo ppo --env SafeShield/DrawLetter-v1 \
+#       --gym-packages safeshield_env --conf-file OUT.yaml
 SafeShield/DrawLetter-v0: &hyperparams
   n_timesteps: !!float 3e5
   policy: MlpPolicy
@@ -23,8 +28,10 @@ SafeShield/DrawLetter-v0: &hyperparams
   policy_kwargs: "dict(net_arch=dict(pi=[64, 64], vf=[64, 64]), log_std_init=-1.0)"
 SafeShield/DrawLetterShielded-v0: *hyperparams
 
-# gym.make kwargs of SafeShield/DrawLetter-v0 (defaults: configs/env/default.yaml)
+# gym.make kwargs (defaults: configs/env/default.yaml); env_id: the registered id to train on
+# (SafeShield/DrawLetter-v1, SafeShield/Reach-v1; safeshield train --env-id overrides it)
 env:
+  env_id: SafeShield/DrawLetter-v1
   letter: M
 
 # ShieldWrapper options (--shield / --no-shield override enabled)

@@ -1,14 +1,12 @@
-# PPO on SafeShield/DrawLetter-v0, letter M, no human, no shield (the
-# reference run without them of ppo_M_shield.yaml):
+# PPO on SafeShield/DrawLetter-v1, letter M, no human, no shield (the
+# reference run without them of ppo_M_shield.yaml, which stays on v0 to reproduce the shipped
+# pretrained:ppo_M; this one trains on ppo.yaml's env.env_id, v1):
 #   safeshield train --algo ppo --config ppo_M_nohuman --seed S
 # The hyperparameters of ppo.yaml; only the budget (n_timesteps), the env (no human), the shield
 # (off) and the evaluation cadence (every 10 PPO updates) differ.
 #
-# The hyperparameters are in rl-baselines3-zoo's format, keyed by env id, so this file is also
-# rl_zoo3's --conf-file (it reads only the block of its --env and ignores the other sections):
-#   python -m rl_zoo3.train --algo ppo --env SafeShield/DrawLetter-v0 \
-#       --gym-packages safeshield_env --conf-file configs/train/ppo.yaml
-# `safeshield train` uses the SafeShield/DrawLetterShielded-v0 block when the shield is on (here
+# The hyperparameters are in rl-baselines3-zoo's format under the v0 key (see ppo.yaml for
+# rl_zoo3 on v1: policies.jobs.rl.zoo_conf). `safeshield train` uses the SafeShield/DrawLetterShielded-v0 block when the shield is on (here
 # the same block, a YAML alias) and adds the env:, shield: and train: sections below.
 base: ppo
 SafeShield/DrawLetter-v0: &hyperparams

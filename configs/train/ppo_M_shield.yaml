@@ -21,6 +21,8 @@ SafeShield/DrawLetter-v0: &hyperparams
                                   # best_by existed)
 SafeShield/DrawLetterShielded-v0: *hyperparams
 env:
+  env_id: SafeShield/DrawLetter-v0  # v0, not its base's v1: the shipped pretrained:ppo_M
+                                    # was trained on it; kept, to reproduce that agent
   reward: {success_bonus: 1.0}    # ending at rest at the end point pays (same task)
   human_jitter:                   # a new placement at every reset (training and evaluation),
     offset_xy: 0.05               # m, as the experiments' seeds (configs/experiments/default.yaml)

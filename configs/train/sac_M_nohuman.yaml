@@ -1,5 +1,5 @@
-# SAC on SafeShield/DrawLetter-v0, letter M, no human, no shield (the
-# reference run without them of sac_M_shield.yaml):
+# SAC on SafeShield/DrawLetter-v1, letter M, no human, no shield (the
+# reference run without them of sac_M_shield.yaml, which stays on v0 for pretrained:sac_M):
 #   safeshield train --algo sac --config sac_M_nohuman --seed S
 # Differs from sac.yaml where the measurements on this 2-core machine asked for it: a smaller
 # net and batch (steps per second), few uniform-random warm-up steps (they fling the arm to the

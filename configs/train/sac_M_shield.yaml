@@ -23,6 +23,8 @@ SafeShield/DrawLetter-v0: &hyperparams
   policy_kwargs: "dict(net_arch=[128, 128])"
 SafeShield/DrawLetterShielded-v0: *hyperparams
 env:
+  env_id: SafeShield/DrawLetter-v0  # v0, not its base's v1: the shipped pretrained:sac_M (sac_M_shield_blind)
+                                    # was trained on it; kept, to reproduce that agent
   reward: {success_bonus: 1.0}
   human_jitter:                   # a new placement at every reset (training and evaluation),
     offset_xy: 0.05               # m, as the experiments' seeds (configs/experiments/default.yaml)

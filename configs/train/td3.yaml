@@ -1,7 +1,8 @@
-# TD3 on SafeShield/DrawLetter-v0 (safeshield train --algo td3).
+# TD3 on SafeShield/DrawLetter-v1 (safeshield train --algo td3; env.env_id below).
 #
 # Hyperparameters in rl-baselines3-zoo's format, keyed by env id: this file is also rl_zoo3's
-# --conf-file (see configs/train/ppo.yaml); the env:, shield:, train: sections are safeshield's.
+# --conf-file through policies.jobs.rl.zoo_conf (see configs/train/ppo.yaml); the env:, shield:,
+# train: sections are safeshield's.
 SafeShield/DrawLetter-v0: &hyperparams
   n_timesteps: !!float 1e5
   policy: MlpPolicy
@@ -24,6 +25,7 @@ SafeShield/DrawLetter-v0: &hyperparams
 SafeShield/DrawLetterShielded-v0: *hyperparams
 
 env:
+  env_id: SafeShield/DrawLetter-v1
   letter: M
 
 shield:

@@ -1,4 +1,4 @@
-# TD3 on SafeShield/DrawLetter-v0, letter M, no human, no shield (the
+# TD3 on SafeShield/DrawLetter-v1, letter M, no human, no shield (the
 # reference run without them of td3_M_shield.yaml):
 #   safeshield train --algo td3 --config td3_M_nohuman --seed S
 # td3.yaml's algorithm settings with sac_M_nohuman.yaml's changes for this machine and task: a

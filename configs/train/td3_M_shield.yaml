@@ -1,4 +1,4 @@
-# TD3 on SafeShield/DrawLetterShielded-v0, letter M, the default scenario (the co-worker, jittered
+# TD3 on SafeShield/DrawLetterShielded-v1, letter M, the default scenario (the co-worker, jittered
 # at every reset) under the default shield:
 #   safeshield train --algo td3 --config td3_M_shield --seed S
 # td3_M_nohuman.yaml's hyperparameters; the env, shield and evaluation of sac_M_shield.yaml

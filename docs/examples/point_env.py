@@ -31,9 +31,9 @@ class PointEnv(gym.Env):
     """A ball of radius 5 cm flies from ``start`` towards ``goal``; a person's straight arm
     (0.3 m upper arm and forearm, along x at height 1 m) reaches across the straight line
     between them and back. Observation: ball position and velocity, then ``shield_active``
-    (0 from the env; a shield writes its status there, found through :attr:`layout`).
+    (0 from the env; a shield writes its status there, found through ``layout``).
     Action: acceleration in [-1, 1]^3, times ``a_max``, saturated as the shield predicts
-    (:class:`ActionMap`); an :class:`ExactInput` (what the shield passes down) executes its
+    (``ActionMap``); an ``ExactInput`` (what the shield passes down) executes its
     own input."""
 
     metadata = {"render_modes": []}

@@ -1,12 +1,13 @@
 """Hidden semi-Markov model over the end-effector state ``xi = [x, xdot]`` (paper Sec. III-C/D).
 
-:class:`HSMM` (:mod:`~policies.hsmm.model`, the estimator) learns K full-covariance Gaussian
-states, state priors, transitions without self-transitions (except an absorbing final state) and
-Gaussian state durations from demonstrations; :class:`HSMMFilter` (:mod:`~policies.hsmm.filter`,
-made by :meth:`HSMM.filter`) runs the forward variable online: :meth:`HSMMFilter.update` with the
-measured state, :meth:`HSMMFilter.predict` of the state sequence ``s_r = argmax_i alpha_{i,r}``
-over a horizon with observation likelihood 1, which the tracking MPC (:mod:`policies.mpc`) turns
-into its cost.
+[`HSMM`][policies.hsmm.HSMM] (``policies.hsmm.model``, the estimator) learns K full-covariance
+Gaussian states, state priors, transitions without self-transitions (except an absorbing final
+state) and Gaussian state durations from demonstrations; [`HSMMFilter`][policies.hsmm.HSMMFilter]
+(``policies.hsmm.filter``, made by [`HSMM.filter`][policies.hsmm.HSMM.filter]) runs the forward
+variable online: [`HSMMFilter.update`][policies.hsmm.HSMMFilter.update] with the measured state,
+[`HSMMFilter.predict`][policies.hsmm.HSMMFilter.predict] of the state sequence ``s_r = argmax_i
+alpha_{i,r}`` over a horizon with observation likelihood 1, which the tracking MPC
+(``policies.mpc``) turns into its cost.
 
 Learning, and why durations come from a segmentation
 -----------------------------------------------------
@@ -33,7 +34,7 @@ Regularisation: covariances get an inverse-Wishart-like prior, ``Sigma_k = (S_k 
 (N_k + nu)`` with ``Psi = reg * diag(v) * N / K`` and ``nu = D + 2``, so a typical state gets
 about ``reg * v`` added per dimension, where ``v`` is the scale of the dimension's quantity: the
 mean data variance over the position axes for a position axis, over the velocity axes for a
-velocity axis (see :func:`~policies.hsmm.em.reg_scale` for why not each axis's own variance).
+velocity axis (see ``policies.hsmm.em.reg_scale`` for why not each axis's own variance).
 EM then maximises the penalised log-likelihood ``log p(X) + sum_k log p(Sigma_k)``, reported in
 ``history_`` and monotone; ``log_likelihood_`` is the data term. ``reg = 0`` gives plain maximum
 likelihood.
@@ -46,18 +47,19 @@ being in state i with r steps left in the segment (the current one included). On
 likelihood, normalised. It equals the paper's recursion; the buffer makes it O(K d_max) and its
 marginal ``sum_r alpha[i, r]`` is ``P(s_k = i | xi_1..k)``, the quantity the paper's text defines.
 The observation likelihood is the Gaussians' marginal on the position by default (``observe``;
-the paper uses the full state, see :class:`HSMM` for the closed-loop reason). Normalising every
-step and shifting log-likelihoods by their maximum avoids underflow; when the measured state is
-far from every Gaussian (Mahalanobis distance above ``gate``), when even the best likelihood
-underflows, or when the product with the prediction vanishes, the update keeps the predicted
-forward variable, so the sequence then advances with the durations alone. Durations are
+the paper uses the full state, see [`HSMM`][policies.hsmm.HSMM] for the closed-loop reason).
+Normalising every step and shifting log-likelihoods by their maximum avoids underflow; when the
+measured state is far from every Gaussian (Mahalanobis distance above ``gate``), when even the best
+likelihood underflows, or when the product with the prediction vanishes, the update keeps the
+predicted forward variable, so the sequence then advances with the durations alone. Durations are
 discretised Gaussians on ``1..d_max`` with ``d_max >= max_i(mu_i + d_max_sigmas * sigma_i)``.
-:meth:`HSMMFilter.predict` uses the same recursion without observations, precomputed as linear maps
-per horizon (exact up to skipping states with no mass; a few small matrix-vector products per call).
+[`HSMMFilter.predict`][policies.hsmm.HSMMFilter.predict] uses the same recursion without
+observations, precomputed as linear maps per horizon (exact up to skipping states with no mass; a
+few small matrix-vector products per call).
 
-Modules: :mod:`~policies.hsmm.em` (EM of the HMM, pure functions), :mod:`~policies.hsmm.model`
-(the estimator), :mod:`~policies.hsmm.filter` (the online forward variable),
-:mod:`~policies.hsmm.io` (saved models).
+Modules: ``policies.hsmm.em`` (EM of the HMM, pure functions), ``policies.hsmm.model``
+(the estimator), ``policies.hsmm.filter`` (the online forward variable),
+``policies.hsmm.io`` (saved models).
 """
 
 from policies.hsmm.filter import HSMMFilter

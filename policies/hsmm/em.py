@@ -1,8 +1,8 @@
-"""EM of the HMM under the HSMM (module docstring of :mod:`policies.hsmm`: why an HMM).
+"""EM of the HMM under the HSMM (module docstring of ``policies.hsmm``: why an HMM).
 
 Pure functions over a parameter dict ``{"means", "covs", "priors", "trans"}``: k-means
 initialisation, the scaled forward-backward E-step, the penalised M-step, Viterbi, and
-:func:`finalise`, which turns the kept restart into the HSMM's parameters.
+``finalise``, which turns the kept restart into the HSMM's parameters.
 """
 
 from __future__ import annotations

@@ -1,9 +1,10 @@
-"""The online forward variable of a fitted :class:`~policies.hsmm.HSMM` (paper Sec. III-D).
+"""The online forward variable of a fitted [`HSMM`][policies.hsmm.HSMM] (paper Sec. III-D).
 
-:class:`HSMMFilter` holds one reproduction's state (the duration buffer ``alpha`` and the pause
-while a shield stop runs); the model it is made from (:meth:`HSMM.filter`) stays read-only, so
-one model serves any number of filters (one per env) without copies. The recursion is the one of
-the module docstring of :mod:`policies.hsmm`.
+[`HSMMFilter`][policies.hsmm.filter.HSMMFilter] holds one reproduction's state (the duration buffer
+``alpha`` and the pause while a shield stop runs); the model it is made from
+([`HSMM.filter`][policies.hsmm.HSMM.filter]) stays read-only, so one model serves any number of
+filters (one per env) without copies. The recursion is the one of the module docstring of
+``policies.hsmm``.
 """
 
 from __future__ import annotations
@@ -36,11 +37,12 @@ class HSMMFilter:
     model : HSMM
         The model filtered with (not modified by the filter).
     paused : bool
-        When True, :meth:`update` leaves the forward variable unchanged (the shield is active,
-        paper Sec. III-D: pausing keeps the motion from skipping the part missed while stopped).
+        When True, [`update`][policies.hsmm.filter.HSMMFilter.update] leaves the forward variable
+        unchanged (the shield is active, paper Sec. III-D: pausing keeps the motion from skipping
+        the part missed while stopped).
     last_log_evidence : float
-        ``log p(xi_k | xi_1..k-1)`` of the last :meth:`update` (0 before the first, and while
-        paused).
+        ``log p(xi_k | xi_1..k-1)`` of the last [`update`][policies.hsmm.filter.HSMMFilter.update]
+        (0 before the first, and while paused).
     """
 
     def __init__(self, model: HSMM) -> None:
@@ -51,7 +53,8 @@ class HSMMFilter:
         self.last_log_evidence = 0.0
 
     def reset(self) -> None:
-        """Start a new reproduction: the next :meth:`update` starts from the priors; unpause."""
+        """Start a new reproduction: the next [`update`][policies.hsmm.filter.HSMMFilter.update]
+        starts from the priors; unpause."""
         self._alpha = None
         self.paused = False
         self.last_log_evidence = 0.0
@@ -69,7 +72,8 @@ class HSMMFilter:
         return None if self._alpha is None else self._alpha.copy()
 
     def set_alpha(self, alpha: np.ndarray | None) -> None:
-        """Restore a forward variable returned by :attr:`alpha` (None: before the first update).
+        """Restore a forward variable returned by [`alpha`][policies.hsmm.filter.HSMMFilter.alpha]
+        (None: before the first update).
 
         Lets a caller carry per-episode state outside the filter (SB3's recurrent ``state``).
         The buffer is validated and renormalised.
@@ -89,7 +93,7 @@ class HSMMFilter:
     def update(self, xi: np.ndarray) -> np.ndarray:
         """Advance the forward variable one step with the measured state ``xi``.
 
-        Does nothing while :attr:`paused`. Returns the state probabilities ``(K,)``.
+        Does nothing while ``paused``. Returns the state probabilities ``(K,)``.
         """
         if self.paused:
             return self.state_probabilities

@@ -1,11 +1,12 @@
 """Compiled online HSMM forward variable (numba; plain Python without): the per-step update with
-a measurement and the N_p-step prediction of :class:`policies.hsmm.HSMMFilter`.
+a measurement and the N_p-step prediction of [`policies.hsmm.HSMMFilter`][].
 
 Both are a few hundred multiply-adds on small arrays (K states x d_max durations); in numpy each
 is a dozen calls of a few microseconds of overhead, 0.13 ms per step each, a quarter of the
 0.5 ms policy-step budget (benchmarks/policy_speed.py). The maths is the numpy one, documented
-in :meth:`HSMMFilter.update` and :meth:`HSMMFilter.predict_probabilities`; tests compare them
-against the step-by-step recursion.
+in [`HSMMFilter.update`][policies.hsmm.HSMMFilter.update] and
+[`HSMMFilter.predict_probabilities`][policies.hsmm.HSMMFilter.predict_probabilities]; tests compare
+them against the step-by-step recursion.
 """
 
 from __future__ import annotations
@@ -95,7 +96,7 @@ def predict_probabilities(alpha, resp, n, cutoff, out):
 
     Mass with more than ``r`` steps left stays in its state at step ``r``; the mass of state
     ``l`` with ``j + 1`` steps left exits at step ``j`` and then spreads as ``resp[l, r - j]``
-    (K,) (:meth:`HSMM._predict_map`). States holding less than ``cutoff`` of the largest
+    (K,) (``HSMM._predict_map``). States holding less than ``cutoff`` of the largest
     state's mass are skipped.
     """
     k, dm = alpha.shape

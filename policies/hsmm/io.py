@@ -1,6 +1,6 @@
 """Saving and loading fitted HSMMs: ``.npz`` (arrays + JSON metadata) or ``.json``, no pickle.
 
-The format (:data:`MODEL_FORMAT`) names the parameters without the estimator's trailing
+The format (``MODEL_FORMAT``) names the parameters without the estimator's trailing
 underscore (``means``, ``covariances``, ...), as the files written before the estimator / filter
 split did: those load unchanged.
 """
@@ -65,7 +65,7 @@ def to_dict(model: HSMM) -> dict[str, Any]:
 
 
 def from_dict(cls: type[HSMM], data: dict[str, Any], where: str = "model") -> HSMM:
-    """Inverse of :func:`to_dict`; errors name ``where`` and the missing / bad entry."""
+    """Inverse of ``to_dict``; errors name ``where`` and the missing / bad entry."""
     missing = [a for a in (*ARRAYS, "final_state", "format") if a not in data]
     if missing:
         raise SafeShieldError(f"{where}: entry {missing[0]!r} missing")
@@ -91,7 +91,7 @@ def from_dict(cls: type[HSMM], data: dict[str, Any], where: str = "model") -> HS
 def save(model: HSMM, path: str | Path) -> Path:
     """Write ``model`` to ``.npz`` (arrays + a JSON metadata string) or ``.json``.
 
-    Written atomically (:func:`safeshield_env.atomic.atomic_open`); no pickle either way.
+    Written atomically (``safeshield_env.atomic.atomic_open``); no pickle either way.
     """
     path = Path(path)
     data = to_dict(model)
@@ -106,7 +106,7 @@ def save(model: HSMM, path: str | Path) -> Path:
 
 
 def load(cls: type[HSMM], path: str | Path) -> HSMM:
-    """Read a model written by :func:`save` (``.npz`` or ``.json``) as a ``cls``."""
+    """Read a model written by ``save`` (``.npz`` or ``.json``) as a ``cls``."""
     path = Path(path)
     if not path.is_file():
         raise SafeShieldError(f"model file {path} not found")

@@ -1,4 +1,4 @@
-"""The HSMM estimator: parameters, EM fit, scores, sampling (see :mod:`policies.hsmm`)."""
+"""The HSMM estimator: parameters, EM fit, scores, sampling (see ``policies.hsmm``)."""
 
 from __future__ import annotations
 
@@ -34,9 +34,11 @@ _LOG2PI = math.log(2.0 * math.pi)
 class HSMM:
     """Hidden semi-Markov model with Gaussian emissions and Gaussian durations.
 
-    The fitted attributes (trailing underscore) exist after :meth:`fit`, :meth:`from_params` or
-    :meth:`load`; the model is then read-only. The online forward variable lives in an
-    :class:`~policies.hsmm.HSMMFilter` made by :meth:`filter`, one per reproduction.
+    The fitted attributes (trailing underscore) exist after [`fit`][policies.hsmm.model.HSMM.fit],
+    [`from_params`][policies.hsmm.model.HSMM.from_params] or
+    [`load`][policies.hsmm.model.HSMM.load]; the model is then read-only. The online forward
+    variable lives in an [`HSMMFilter`][policies.hsmm.HSMMFilter] made by
+    [`filter`][policies.hsmm.model.HSMM.filter], one per reproduction.
 
     Parameters
     ----------
@@ -385,7 +387,8 @@ class HSMM:
         return estep(as_demos(demos), p)[0]
 
     def forward(self, demo: np.ndarray) -> tuple[np.ndarray, float]:
-        """Run a fresh forward variable (:meth:`filter`) along one demonstration.
+        """Run a fresh forward variable ([`filter`][policies.hsmm.model.HSMM.filter]) along one
+        demonstration.
 
         Returns
         -------
@@ -408,11 +411,13 @@ class HSMM:
         return probs, total
 
     def score(self, demos: Sequence[np.ndarray]) -> float:
-        """Total HSMM log-likelihood of demonstrations (sum of :meth:`forward`'s)."""
+        """Total HSMM log-likelihood of demonstrations (sum of
+        [`forward`][policies.hsmm.model.HSMM.forward]'s)."""
         return float(sum(self.forward(d)[1] for d in as_demos(demos)))
 
     def filter(self) -> HSMMFilter:
-        """A new online forward variable (:class:`~policies.hsmm.HSMMFilter`) of this model."""
+        """A new online forward variable ([`HSMMFilter`][policies.hsmm.HSMMFilter]) of this
+        model."""
         return HSMMFilter(self)
 
     # --- observation model, prediction maps (read by HSMMFilter) ------------------------------
@@ -439,7 +444,7 @@ class HSMM:
         ``tau`` steps after a unit of mass leaves state ``l`` (``tau = 0``: the step it enters
         its successor with a fresh duration). The prediction is linear in ``alpha``: the mass
         of ``l`` with ``j + 1`` steps left exits at step ``j``, so step ``r`` gets
-        ``sum_j G[l, r - j] alpha[l, j]``, a convolution (:func:`predict_probabilities`)."""
+        ``sum_j G[l, r - j] alpha[l, j]``, a convolution (``predict_probabilities``)."""
         g = self._predict_maps.get(n)
         if g is not None:
             return g
@@ -495,15 +500,17 @@ class HSMM:
 
     @classmethod
     def from_dict(cls, data: dict[str, Any], where: str = "model") -> HSMM:
-        """Inverse of :meth:`to_dict`; errors name ``where`` and the missing / bad entry."""
+        """Inverse of [`to_dict`][policies.hsmm.model.HSMM.to_dict]; errors name ``where`` and the
+        missing / bad entry."""
         return model_io.from_dict(cls, data, where)
 
     def save(self, path: str | Path) -> Path:
         """Write the model to ``.npz`` (arrays + a JSON metadata string) or ``.json``, atomically,
-        without pickle (:func:`~policies.hsmm.io.save`)."""
+        without pickle (``policies.hsmm.io.save``)."""
         return model_io.save(self, path)
 
     @classmethod
     def load(cls, path: str | Path) -> HSMM:
-        """Read a model written by :meth:`save` (``.npz`` or ``.json``)."""
+        """Read a model written by [`save`][policies.hsmm.model.HSMM.save] (``.npz`` or
+        ``.json``)."""
         return model_io.load(cls, path)

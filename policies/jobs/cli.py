@@ -1,14 +1,14 @@
 """The ``safeshield`` command line: one subcommand per job, each a thin front of a library call.
 
 =============  ==========================================================================
-``demo``       :func:`policies.jobs.experiments.demo.run_demo`
-``reproduce``  :func:`policies.jobs.experiments.reproduce.reproduce` (the paper's experiment)
-``fit-hsmm``   :func:`policies.models.get_model` (fit and cache a letter's HSMM)
-``train``      :func:`policies.jobs.rl.train.train`
-``sweep``      :func:`policies.jobs.rl.sweep.sweep` (train + evaluate over a grid; Ray optional)
-``benchmark``  :func:`policies.jobs.benchmark.run.run_suite` (a declared suite; Ray optional)
-``evaluate``   :func:`policies.jobs.rl.evaluate.evaluate`
-``motion-stats`` :func:`safeshield_env.human.stats.motion_stats_report` against shield presets
+``demo``       ``policies.jobs.experiments.demo.run_demo``
+``reproduce``  [`policies.jobs.experiments.reproduce.reproduce`][] (the paper's experiment)
+``fit-hsmm``   ``policies.models.get_model`` (fit and cache a letter's HSMM)
+``train``      ``policies.jobs.rl.train.train``
+``sweep``      ``policies.jobs.rl.sweep.sweep`` (train + evaluate over a grid; Ray optional)
+``benchmark``  ``policies.jobs.benchmark.run.run_suite`` (a declared suite; Ray optional)
+``evaluate``   [`policies.jobs.rl.evaluate.evaluate`][]
+``motion-stats`` ``safeshield_env.human.stats.motion_stats_report`` against shield presets
 ``list``       what is shipped: agents, shield presets, experiment and train configs, env ids
 =============  ==========================================================================
 
@@ -16,7 +16,8 @@ One meaning per flag name in every subcommand: ``--seed N`` is one seed, ``--see
 (``0,1,2`` or ``0-4``); ``--letter`` (alias ``--letters``) one letter, or a comma-separated list
 where the job runs several; ``--shield [PRESET]`` turns the shield on (with a preset name under
 ``configs/shield`` or a YAML path) and ``--no-shield`` off; ``--robot`` picks the arm; ``--human``
-the motion. Every flag's help shows its default.
+the motion; ``--scenario NAME`` / ``--pool {train,test,all}`` (train, evaluate) draw the people
+from a scenario's pool at every reset. Every flag's help shows its default.
 
 Each job's library is imported only when its subcommand runs, so building the parser (and
 ``safeshield --help``) imports neither torch nor the HSMM stack. Bad input ends with one line
@@ -43,6 +44,12 @@ LETTERS = ("S", "M", "C")
 EVAL_POLICIES = ("hsmm-mpc", "zero", "random")
 #: ``--robot`` choices (checked against the robot specs by the tests).
 ROBOTS = ("panda", "iiwa")
+#: ``train --env-id`` choices: the unshielded ids (``--shield`` trains on the shielded twin).
+TRAIN_ENV_IDS = (
+    "SafeShield/DrawLetter-v1",
+    "SafeShield/Reach-v1",
+    "SafeShield/DrawLetter-v0",
+)
 
 
 class HelpFormatter(argparse.ArgumentDefaultsHelpFormatter):
@@ -142,6 +149,37 @@ def _env_kwargs(args: argparse.Namespace) -> dict[str, Any]:
         kw["human_motion"] = None if args.human == "none" else args.human
     if args.robot:
         kw["robot"] = args.robot
+    return kw
+
+
+#: ``--pool`` choices: the scenario's pool of people (env ``scenario_pool``).
+POOLS = ("train", "test", "all")
+
+
+def _scenario_flags(p: argparse.ArgumentParser, not_given: str) -> None:
+    """``--scenario NAME`` and ``--pool {train,test,all}`` (env ``scenario=``,
+    ``scenario_pool=``)."""
+    p.add_argument(
+        "--scenario",
+        metavar="NAME",
+        help="who shares the workspace: a scenario under configs/scenarios (safeshield list) or "
+        f"a YAML path; every reset draws its people from --pool; not given: {not_given}",
+    )
+    p.add_argument(
+        "--pool",
+        choices=POOLS,
+        help="the scenario's pool to draw people from (test: people held out of training); "
+        f"not given: {not_given}",
+    )
+
+
+def _scenario_kwargs(args: argparse.Namespace) -> dict[str, Any]:
+    """The env keyword arguments of ``--scenario`` / ``--pool``."""
+    kw: dict[str, Any] = {}
+    if getattr(args, "scenario", None):
+        kw["scenario"] = args.scenario
+    if getattr(args, "pool", None):
+        kw["scenario_pool"] = args.pool
     return kw
 
 
@@ -359,9 +397,12 @@ def _add_train(sub) -> None:
         sub,
         "train",
         help="train an SB3 agent (PPO, SAC, TD3) with or without the shield (needs the rl extra)",
-        description="Train an SB3 agent on SafeShield/DrawLetter-v0 (pip install "
-        "'safeshield-hrc[rl]'). Ctrl-C or SIGTERM saves a checkpoint; --resume --out RUN continues "
-        "it to the same total step count.",
+        description="Train an SB3 agent (pip install 'safeshield-hrc[rl]') on the env of its "
+        "config's env.env_id: SafeShield/DrawLetter-v1 in the shipped ppo, sac, td3 and ppolag "
+        "configs (SafeShield/DrawLetterShielded-v1 with the shield), v0 only in the configs "
+        "that reproduce a shipped v0 agent (ppo_M_shield, sac_M_shield); --env-id picks "
+        "another. Ctrl-C or SIGTERM saves a checkpoint; --resume --out RUN continues it to the "
+        "same total step count.",
     )
     t.add_argument("--algo", required=True, choices=ALGO_NAMES, help="the SB3 algorithm")
     t.add_argument(
@@ -373,7 +414,13 @@ def _add_train(sub) -> None:
     t.add_argument("--timesteps", type=int, help="total env steps; not given: n_timesteps")
     t.add_argument("--seed", type=int, help="seed; not given: the config's train.seed")
     t.add_argument("--n-envs", type=int, help="parallel envs; not given: the config's n_envs")
+    t.add_argument(
+        "--env-id",
+        choices=TRAIN_ENV_IDS,
+        help="the env (its shielded twin with the shield); not given: the config's env.env_id",
+    )
     _env_options(t, "; not given: the config's env section")
+    _scenario_flags(t, "the config's env section")
     t.add_argument("--out", help="run folder; not given: runs/<algo>_<shield|noshield>_s<seed>")
     t.add_argument(
         "--resume", action="store_true", help="continue the run in --out from its latest checkpoint"
@@ -383,6 +430,15 @@ def _add_train(sub) -> None:
         "--verbose", type=int, default=1, choices=[0, 1, 2], help="SB3 verbosity (1: tables)"
     )
     t.set_defaults(func=_train)
+
+
+def _train_env_kwargs(args: argparse.Namespace) -> dict[str, Any]:
+    """The env overrides of ``safeshield train``: ``--env-id``, the env options, ``--scenario``
+    and ``--pool``."""
+    kw = {**_env_kwargs(args), **_scenario_kwargs(args)}
+    if args.env_id:
+        kw["env_id"] = args.env_id
+    return kw
 
 
 def _train(args: argparse.Namespace) -> int:
@@ -398,7 +454,7 @@ def _train(args: argparse.Namespace) -> int:
         n_envs=args.n_envs,
         out=args.out,
         resume=args.resume,
-        env_overrides=_env_kwargs(args) or None,
+        env_overrides=_train_env_kwargs(args) or None,
         progress_bar=not args.no_progress_bar,
         verbose=args.verbose,
     )
@@ -430,6 +486,7 @@ def _add_evaluate(sub) -> None:
     e.add_argument("--episodes", type=int, default=5, help="number of episodes")
     _seed_flag(e, "episode i resets with seed + i; also seeds the sampling of --stochastic")
     _env_options(e, "; not given: the model's run config, else the env's")
+    _scenario_flags(e, "the model's run config, else none")
     e.add_argument("--stochastic", action="store_true", help="sample actions of an SB3 model")
     e.add_argument("--json", action="store_true", help="print the summary as JSON on the last line")
     e.add_argument("--out", help="also write per-episode figures and summary to this JSON file")
@@ -446,7 +503,7 @@ def _evaluate(args: argparse.Namespace) -> int:
         shield=args.shield,
         episodes=args.episodes,
         seed=args.seed,
-        env_kwargs=_env_kwargs(args),
+        env_kwargs={**_env_kwargs(args), **_scenario_kwargs(args)},
         deterministic=not args.stochastic,
     )
     print(format_table(ev))
@@ -492,10 +549,10 @@ def _motion_stats(args: argparse.Namespace) -> int:
     from safeshield_env.shield.config import ShieldConfig
     from safeshield_env.shield.coverage import describe_coverage
 
-    env = make_config(args.env_config, human_motion=args.spec)
+    human = make_config(args.env_config, human_motion=args.spec).human  # the config's section
     presets = {name: ShieldConfig.load(name) for name in args.shield or ["default"]}
-    motion = load_motion(args.spec, cleaning=env.human_filter)
-    placement = None if args.raw else env.human_placement
+    motion = load_motion(args.spec, cleaning=human.filter)
+    placement = None if args.raw else human.placement
     print(
         motion_stats_report(
             motion,

@@ -74,7 +74,7 @@ def run_cells_ray(
     on_result : callable
         Called with the job's index in ``jobs`` and the cell's dict, in finishing order.
     cell_fn : callable
-        The cell function (:func:`policies.jobs.experiments.reproduce.run_cell`); it must be
+        The cell function ([`policies.jobs.experiments.reproduce.run_cell`][]); it must be
         importable (or picklable) on every node.
     address : str
         ``"local"``: start a local Ray with this machine's CPUs; otherwise ``ray.init(address=)``
@@ -114,7 +114,7 @@ def run_tasks_ray(
     """Run ``fn(*args, **kwargs)`` for every ``(args, kwargs)`` of ``calls`` as a Ray task (one
     CPU each, submitted in ``order``) and call ``on_result(index, result)`` in the driver as each
     finishes; the failed ones (by ``names``) are reported after all others were handed over.
-    ``address`` and ``max_retries`` as in :func:`run_cells_ray`."""
+    ``address`` and ``max_retries`` as in ``run_cells_ray``."""
     if not calls:
         return
     ray = _import_ray()

@@ -1,6 +1,6 @@
 """The learners' env wrappers: one training env per worker (the env, the shield if asked for, the
 per-episode figures for Monitor, Monitor itself). The VecEnv of a train config around them is
-:func:`policies.jobs.rl.train.make_vec_env`."""
+``policies.jobs.rl.train.make_vec_env``."""
 
 from __future__ import annotations
 
@@ -19,7 +19,7 @@ EPISODE_KEYS: tuple[str, ...] = ("is_success", "contacts_while_moving", "interve
 
 class EpisodeFigures(gym.Wrapper):
     """Copies the shield's counters into flat info keys (``interventions``, ``stops``; 0
-    without a shield) so that Monitor can write them with the other :data:`EPISODE_KEYS`."""
+    without a shield) so that Monitor can write them with the other ``EPISODE_KEYS``."""
 
     def step(self, action):
         obs, r, term, trunc, info = self.env.step(action)
@@ -38,9 +38,9 @@ def training_env_fn(
     monitor_dir: str | Path | None = None,
     append_monitor: bool = False,
 ) -> Callable[[], gym.Env]:
-    """A picklable factory of one training env: :func:`~safeshield_env.envs.make.make_env`
+    """A picklable factory of one training env: [`make_env`][safeshield_env.envs.make.make_env]
     (inside the shield if ``shield`` asks for it: make_env's ``shield`` argument, e.g. a train
-    config's ``ShieldSettings.shield_arg()``), :class:`EpisodeFigures`, and SB3's Monitor (CSV
+    config's ``ShieldSettings.shield_arg()``), ``EpisodeFigures``, and SB3's Monitor (CSV
     ``monitor_dir/<rank>.monitor.csv``).
 
     Seeding is left to the VecEnv (``venv.seed(s)`` resets env ``i`` with ``s + i``).

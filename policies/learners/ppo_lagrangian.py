@@ -11,12 +11,12 @@ Why it is written here: OmniSafe (0.5.0, the latest) needs safety-gymnasium, whi
   by VecNormalize, the cost is a raw count: without this the scale of ``lambda`` would depend on
   both);
 - ``lambda >= 0`` follows dual ascent on the mean cost of the episodes that ended in the rollout
-  (:func:`dual_ascent`): it grows while the cost is above ``cost_limit`` and shrinks to 0 below it.
+  (``dual_ascent``): it grows while the cost is above ``cost_limit`` and shrinks to 0 below it.
 
 The cost is read from the step's ``info`` (``cost_key``; ``cost_intervention``: 1.0 on a step the
-shield substituted; ``cost``: a contact while moving). The class is SB3's :class:`PPO` otherwise
+shield substituted; ``cost``: a contact while moving). The class is SB3's ``PPO`` otherwise
 (the same rollout collection, buffers, saving and ``predict``), so ``safeshield train --algo
-ppolag`` and :mod:`policies.jobs.rl.hyperparams` treat it as one more algorithm.
+ppolag`` and ``policies.jobs.rl.hyperparams`` treat it as one more algorithm.
 """
 
 from __future__ import annotations
@@ -106,7 +106,7 @@ class PPOLagrangian(PPO):
     Parameters
     ----------
     policy, env, **kwargs
-        As :class:`stable_baselines3.PPO`.
+        As ``stable_baselines3.PPO``.
     cost_limit : float
         Budget ``d`` of the episode cost (e.g. interventions per episode).
     lagrangian_lr : float

@@ -175,9 +175,7 @@ class TaskConfig:
     reach: ReachConfig = field(default_factory=ReachConfig)
 
     def __post_init__(self) -> None:
-        require(
-            self.kind in TASK_KINDS, "kind", f"must be one of {TASK_KINDS}, got {self.kind!r}"
-        )
+        require(self.kind in TASK_KINDS, "kind", f"must be one of {TASK_KINDS}, got {self.kind!r}")
         for name in ("success_tolerance", "drawing_tolerance"):
             value = getattr(self, name)
             require(value > 0, name, f"must be > 0, got {value}")
@@ -330,8 +328,8 @@ def make_config(config: str | None = None, **overrides: Any) -> EnvConfig:
     known = {f.name for f in dataclasses.fields(EnvConfig)}
     for key in sorted(set(data) - known) + sorted(set(given) - known):
         raise ConfigError(
-            f"unknown env key {key!r}; known: the sections and fields {sorted(known)} and the "
-            f"shorthands {sorted(SHORTHANDS)}"
+            f"unknown config key env.{key!r}; known keys: {sorted(known)}, and the shorthands "
+            f"{sorted(SHORTHANDS)}"
         )
     human = given.get("human", {})
     motion = human.get("motion") if isinstance(human, Mapping) else None

@@ -83,4 +83,3 @@ class ObservationBuilder:
         # Measurement itself and stops on NaN (an infinite one is clipped below, as
         # np.nan_to_num's largest float would be).
         human[np.isnan(human)] = 0.0
-

@@ -208,13 +208,20 @@ class Shield:
         """Fail-safe inputs left (0: at rest, or nothing verified to fall back on)."""
         return len(self._failsafe) - self._next
 
+    @staticmethod
+    def proposal(action: Any) -> np.ndarray:
+        """``action`` as a float array of shape (3,). Raises
+        [`SafeShieldError`][safeshield_env.errors.SafeShieldError] for an action that is not three
+        numbers, as the env does (NaN, inf or out of range is a verdict, not an error)."""
+        return check_action(action, finite=False)
+
     def check(self, state: PlanState, measurement: Measurement | None, action: Any) -> Check:
         """Whether ``action`` would be executed as it is at ``state`` (nothing changes).
 
         Raises [`SafeShieldError`][safeshield_env.errors.SafeShieldError] for an action that is not
         three numbers (as the env does); NaN, inf or out of ``[-1, 1]`` is a verdict
         (``invalid_input``): the fail-safe runs."""
-        a = check_action(action, finite=False)
+        a = self.proposal(action)
         if not (np.abs(a) <= 1.0 + ACTION_TOL).all():  # NaN/inf compare False
             return Check(False, "invalid_input", None, _NO_STOP)
         u = self.actions.input(state.x, state.v, a)

@@ -16,7 +16,6 @@ import numpy as np
 
 from safeshield_env.contracts import ShieldableEnv, missing_members
 from safeshield_env.errors import ConfigError, SafeShieldError
-from safeshield_env.robot.command import check_action
 from safeshield_env.shield.shield import Check, Decision, PlanState, Shield
 
 
@@ -150,7 +149,7 @@ class ShieldWrapper(gym.Wrapper, gym.utils.RecordConstructorArgs):
 
     def _check(self, action: Any) -> Check:
         # a wrong shape raises here, as in the env (NaN or out of range is a verdict)
-        key = (self._epoch, check_action(action, finite=False).tobytes())
+        key = (self._epoch, self.shield.proposal(action).tobytes())
         if self._memo is None or self._memo[0] != key:
             check = self.shield.check(self._state(), self.env.unwrapped.measurement, action)
             self._memo = (key, check)
@@ -241,4 +240,3 @@ def shield_of(env: Any) -> ShieldWrapper | None:
             return e
         e = getattr(e, "env", None)
     return None
-

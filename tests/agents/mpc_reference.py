@@ -5,7 +5,7 @@ constructor, cost terms and gains) with the implementation the kernel replaced: 
 one LAPACK ``posv`` on ``P22 + R/h^2`` and the update ``y -> A^T y blkdiag(A, 1)`` as one
 precomputed (42, 42) matrix with the symmetrisation of ``P`` folded in; the forward pass is one
 banded triangular solve (``dtbtrs``) of the block-bidiagonal system ``z_{r+1} - Acl_r z_r = b_r``.
-Tests compare the two on random problems (tests/test_mpc.py); it is no part of the package.
+Tests compare the two on random problems (tests/agents/test_mpc.py); it is no part of the package.
 """
 
 from __future__ import annotations

@@ -12,7 +12,7 @@ import safeshield_env
 from policies.hsmm_mpc import HSMMMPCPolicy
 from policies.models import load_policy_config
 from safeshield_env.envs.layout import OBS
-from tests.via_checks import assert_same_via_points, random_arm
+from tests.agents.via_checks import assert_same_via_points, random_arm
 
 
 @pytest.fixture(scope="module")

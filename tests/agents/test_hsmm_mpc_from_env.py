@@ -21,7 +21,11 @@ import pytest
 import safeshield_env
 from policies.hsmm_mpc import DEFAULT_REPLANNING, HSMMMPCPolicy
 from policies.models import load_policy_config
+from safeshield_env import (
+    DRAW_LETTER_V1_ID,
+)
 from safeshield_env.envs.make import make_env
+from safeshield_env.rollout import run_episodes
 
 LETTERS = ("S", "M", "C")
 
@@ -105,3 +109,41 @@ def test_from_env_on_the_env_defaults_draws_the_letter(letter, setting, cache):
     assert info["tracking_error"] < 0.03  # at the letter's end point (success_tolerance)
     if "drawing_error" in info:  # v1 tests the drawing too
         assert np.isfinite(info["drawing_error"]) and info["drawing_error"] < 0.04
+
+
+# -- v1: the reproduction's policy passes the drawing test ---------------------------------------
+
+
+# C1 runs a whole shielded episode (~35 s): `make test` only; C0 stays in `make test-fast`
+@pytest.mark.parametrize("condition", ["C0", pytest.param("C1", marks=pytest.mark.slow)])
+def test_hsmm_mpc_passes_the_v1_drawing_test(condition):
+    """The nominal policy, as ``safeshield reproduce`` builds it (seed 2: 123 interventions on C
+    under the shield), meets v1's success, drawing test included."""
+    from policies.hsmm_mpc import HSMMMPCPolicy
+    from policies.jobs.experiments.reproduce import REPLANNING, _placement, load_experiment
+    from policies.models import load_policy_config
+
+    cfg = load_experiment()
+    kw = {**cfg.env, "letter": "C"}
+    if condition == "C0":
+        kw["human_motion"] = None
+        kw.pop("human_placement", None)
+    else:
+        kw["human_motion"] = cfg.human_motion
+        kw["human_placement"] = _placement(cfg, 2)
+    shield = None if condition == "C0" else {"config": cfg.shield}
+    env = make_env(shield, env_id=DRAW_LETTER_V1_ID, **kw)
+    policy = HSMMMPCPolicy.from_env(
+        env,
+        replanning=REPLANNING[condition],
+        policy_config=load_policy_config("C", **cfg.policy),
+    )
+    infos = []
+    (stats,) = run_episodes(
+        env, policy, seed=cfg.seed + 2, on_step=lambda step: infos.append(step.info) and False
+    )
+    env.close()
+    info = infos[-1]
+    interventions = sum(int(i["cost_intervention"]) for i in infos)
+    assert stats.steps < 600 and info["is_success"] and info["drawing_error"] < 0.01
+    assert (interventions > 0) == (condition == "C1")

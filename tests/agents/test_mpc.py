@@ -241,7 +241,7 @@ def _rel(x: np.ndarray, ref: np.ndarray) -> float:
 @pytest.mark.parametrize("r", [1e-8, 1e-2])
 @pytest.mark.parametrize("n_via", [0, 3, 12])
 def test_kernel_equals_lapack_reference(r, n_via):
-    from tests.mpc_reference import LapackTrackingMPC
+    from tests.agents.mpc_reference import LapackTrackingMPC
 
     means, covs = _random_model(k=8, seed=5)
     kw = {"R": r, "c_x": 1e4, "c_xdot": 3.0}

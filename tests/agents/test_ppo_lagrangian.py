@@ -62,6 +62,7 @@ def _episode_cost(model) -> float:
     return float(np.mean(costs))
 
 
+@pytest.mark.slow  # trains PPO and PPO-Lagrangian (~20 s): left out of `make test-fast`
 def test_lambda_rises_and_the_cost_falls_below_plain_ppo():
     kw = dict(n_steps=200, batch_size=100, n_epochs=4, learning_rate=3e-3, seed=0, device="cpu")
     lag = PPOLagrangian("MlpPolicy", PushEnv(), cost_limit=2.0, lagrangian_lr=0.2, **kw)

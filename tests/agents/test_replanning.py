@@ -19,7 +19,7 @@ from safeshield_env.human.motion import ARM
 from safeshield_env.human.sensor import Measurement
 from safeshield_env.shield.config import ShieldConfig
 from safeshield_env.shield.occupancy import HumanOccupancy
-from tests.via_checks import assert_same_via_points, random_arm
+from tests.agents.via_checks import assert_same_via_points, random_arm
 
 #: minutes, not seconds: left out of `make test-fast` (pytest -m 'not slow')
 pytestmark = pytest.mark.slow

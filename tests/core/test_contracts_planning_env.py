@@ -22,7 +22,7 @@ def test_planning_context_is_the_envs_own_data_frozen_and_copied():
     assert ctx.demos is base.demos and ctx.demos.letter == "C"
     np.testing.assert_array_equal(ctx.reference, base.ref)
     assert ctx.dt == base.dt and ctx.robot is base.cfg.robot
-    assert ctx.sensor_rate_hz == base.cfg.sensor.rate_hz
+    assert ctx.sensor_rate_hz == base.cfg.human.sensor.rate_hz
     offset, radius = base.ee_ball()
     np.testing.assert_array_equal(ctx.ee_ball_offset, offset)
     assert ctx.ee_ball_radius == radius

@@ -16,8 +16,8 @@ import pytest
 
 import safeshield_env
 from safeshield_env.contracts import ShieldableEnv
+from tests.conftest import REPO
 
-REPO = Path(__file__).resolve().parents[1]
 PKG = REPO / "safeshield_env"
 #: Functions no longer than this many lines (def to last line, docstring included).
 MAX_LINES = 40

@@ -69,7 +69,7 @@ def test_make_env_with_and_without_shield():
     shielded = make_env({"config": "paper", "intervention_penalty": 0.5}, letter="S")
     try:
         assert isinstance(shielded, ShieldWrapper) and shielded.intervention_penalty == 0.5
-        assert shielded.unwrapped.cfg.letter == "S"
+        assert shielded.unwrapped.cfg.task.letter == "S"
         obs, _ = shielded.reset(seed=0)
         _, _, _, _, info = shielded.step(np.zeros(3, np.float32))
         assert "shield" in info

@@ -8,9 +8,14 @@ import pytest
 from gymnasium.utils.env_checker import check_env as gym_check_env
 
 import safeshield_env
+from safeshield_env import (
+    DRAW_LETTER_V1_ID,
+)
 from safeshield_env.envs.layout import OBS, OBS_SIZE, SHIELD_ACTIVE
+from safeshield_env.envs.make import make_env
 from safeshield_env.errors import ConfigError, SafeShieldError
 from tests.conftest import write_static_arm
+from tests.episodes import DT, episode, into_person, pd
 
 IDS = [i for i in gym.registry if i.startswith("SafeShield/")]
 
@@ -117,7 +122,7 @@ def test_ee_observation_is_measured_from_simulation():
 def test_observed_ee_velocity_is_the_mean_over_the_last_step():
     """The measured velocity is the chord of the last control step, (v_prev + v_cmd) / 2 of
     the commanded double integrator, not v_cmd (what the success test reads): they differ by
-    a_max dt |a| / 2, up to 8 cm/s at a full action (README, "Results on M")."""
+    a_max dt |a| / 2, up to 8 cm/s at a full action (a_max 10 m/s^2 at 60 Hz: 10 / 60 / 2)."""
     env = gym.make(safeshield_env.ENV_ID, human_motion=None)
     env.reset(seed=0)
     u = env.unwrapped
@@ -210,7 +215,7 @@ def test_human_render_without_display_is_a_clear_error(monkeypatch):
 def test_kwargs_override_yaml():
     env = gym.make(safeshield_env.ENV_ID, letter="S", robot="iiwa", sensor={"rate_hz": 30.0})
     cfg = env.unwrapped.cfg
-    assert (cfg.letter, cfg.robot.name, cfg.sensor.rate_hz) == ("S", "iiwa", 30.0)
+    assert (cfg.task.letter, cfg.robot.name, cfg.human.sensor.rate_hz) == ("S", "iiwa", 30.0)
     assert cfg.robot.a_max == 10.0  # the rest still comes from the YAML
     env.reset(seed=0)
     env.step(np.zeros(3, np.float32))
@@ -320,7 +325,6 @@ def test_a_human_blind_observation_leaves_the_shield_seeing():
     decisions are those of the observed run, step for step."""
     from policies.scripted import TrackingController
     from safeshield_env.envs.layout import OBS
-    from safeshield_env.envs.make import make_env
 
     def run(observe):
         env = make_env(True, observe_human=observe)
@@ -368,3 +372,50 @@ def test_what_a_reset_seed_varies():
     a, b = first_obs(0, scenario="reaching"), first_obs(1, scenario="reaching")
     assert not np.array_equal(a, b)
     assert np.array_equal(a, first_obs(0, scenario="reaching"))
+
+
+# -- v1: the episode time, per-second returns, contact costs -------------------------------------
+
+
+def test_v1_env_truncates_itself_at_its_episode_time():
+    env = gym.make(DRAW_LETTER_V1_ID, human_motion=None, max_episode_time=0.5)
+    _, infos, _, term, trunc = episode(env, lambda o: np.zeros(3, np.float32))
+    assert trunc and not term and len(infos) - 1 == 30
+    env.close()
+
+
+def test_v1_returns_do_not_change_with_the_control_rate():
+    """v0's idle return is -344 / -174 / -89 at 30 / 60 / 120 Hz (600 steps are 20 / 10 / 5 s);
+    v1's episodes last 10 s at any rate and every term is per second."""
+    returns = []
+    for rate in (30.0, 60.0, 120.0):
+        env = gym.make(DRAW_LETTER_V1_ID, human_motion=None, control_rate_hz=rate)
+        _, infos, rewards, _, trunc = episode(env, lambda o: np.zeros(3, np.float32))
+        env.close()
+        assert trunc and infos[-1]["time"] == pytest.approx(10.0)
+        returns.append(rewards.sum())
+    np.testing.assert_allclose(returns, returns[1], rtol=0.01)
+
+
+def test_contact_costs_but_does_not_end_a_v1_episode(tmp_path):
+    human, _ = into_person(tmp_path)
+    out = {}
+    for penalty in (0.0, 6.0):
+        env = gym.make(DRAW_LETTER_V1_ID, human_motion=human, reward={"collision_penalty": penalty})
+        _, infos, rewards, term, trunc = episode(env, pd)
+        env.close()
+        out[penalty] = (np.array([i["cost"] for i in infos[1:]]), rewards, infos)
+    cost, r0, infos = out[0.0]
+    first = int(np.argmax(cost))
+    assert cost.sum() >= 3 and len(cost) > first + 1  # contacts, and the episode went on past them
+    # it ended by success or the time limit, not on a contact (the PD tracker drives through)
+    assert infos[-1]["is_success"] or infos[-1]["time"] == pytest.approx(10.0)
+    assert infos[-1]["contacts_while_moving"] == cost.sum()
+    assert all(i["cost_intervention"] == 0.0 for i in infos)  # no shield: nothing substituted
+    np.testing.assert_array_equal(out[6.0][0], cost)
+    np.testing.assert_allclose(r0 - out[6.0][1], DT * 6.0 * cost, rtol=1e-9, atol=1e-12)
+    # v0 keeps its end on contact
+    env = gym.make(safeshield_env.ENV_ID, human_motion=human)
+    _, infos, _, term, _ = episode(env, pd)
+    env.close()
+    assert term and infos[-1]["cost"] == 1.0 and not infos[-1]["is_success"]

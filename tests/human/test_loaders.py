@@ -189,7 +189,7 @@ def test_bvh_shared_files(path):
 
 # --------------------------------------------------------------------------- tiny Vicon CSV
 # Parser tests that compare exact positions load with cleaning=None (the glitch rejection and
-# low-pass have their own tests, tests/test_cleaning.py).
+# low-pass have their own tests, tests/human/test_loaders_cleaning.py).
 
 VICON_SEGMENTS = {
     "collar": "neck",

@@ -190,15 +190,15 @@ def test_bad_filter_config_names_the_field(kwargs, field):
 
 
 def test_env_config_field():
-    assert make_config().human_filter == HumanFilterConfig(outliers=True, cutoff_hz=8.0)
-    assert make_config(human_filter=None).human_filter is None
-    assert make_config(human_filter=False).human_filter is None
-    assert make_config(human_filter=True).human_filter == HumanFilterConfig()
+    assert make_config().human.filter == HumanFilterConfig(outliers=True, cutoff_hz=8.0)
+    assert make_config(human_filter=None).human.filter is None
+    assert make_config(human_filter=False).human.filter is None
+    assert make_config(human_filter=True).human.filter == HumanFilterConfig()
     cfg = make_config(human_filter={"outliers": False, "cutoff_hz": None})
-    assert cfg.human_filter == HumanFilterConfig(outliers=False, cutoff_hz=None)
-    with pytest.raises(ConfigError, match=r"env\.human_filter\.cutoff_hz"):
+    assert cfg.human.filter == HumanFilterConfig(outliers=False, cutoff_hz=None)
+    with pytest.raises(ConfigError, match=r"env\.human\.filter\.cutoff_hz"):
         make_config(human_filter={"cutoff_hz": -2.0})
-    with pytest.raises(ConfigError, match=r"human_filter.*'cutof'"):
+    with pytest.raises(ConfigError, match=r"human\.filter.*'cutof'"):
         make_config(human_filter={"cutof": 8.0})
 
 

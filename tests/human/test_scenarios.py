@@ -37,7 +37,7 @@ from safeshield_env.shield.wrapper import shield_of
 
 SCENARIOS = ("beside", "reaching", "placed", "two_people")
 #: The env's default cleaning of recorded files (the embedded BVH has marker glitches).
-CLEANING = make_config().human_filter
+CLEANING = make_config().human.filter
 REACHING = ("reaching", "two_people")
 
 
@@ -140,6 +140,7 @@ def test_reaching_inside_default_shield_bounds(seed, name):
                 assert np.linalg.norm(w[1] - w[0]) >= 0.85 * reach - 1e-9
 
 
+@pytest.mark.slow  # three shielded episodes with two people (~14 s): `make test` only
 def test_same_seed_same_episode():
     def episode(seed):
         env = make_env(letter="M", scenario="two_people")
@@ -200,6 +201,7 @@ def _walking_in(env_ref: np.ndarray, dt: float) -> HumanMotion:
     return HumanMotion(t, kps, source="walks in")
 
 
+@pytest.mark.slow  # ~4-6 s per setting; two people are in `make test-fast` (the test above)
 @pytest.mark.parametrize("shielded", [False, True])
 def test_only_the_second_person_walks_into_the_robot(shielded):
     """Person 0 stands far away; person 1 walks onto the letter's path. Unshielded the PD
@@ -227,6 +229,7 @@ def test_only_the_second_person_walks_into_the_robot(shielded):
         env.close()
 
 
+@pytest.mark.slow  # episodes of the PD tracker against the co-worker (~3 s): `make test` only
 def test_pd_tracker_reaching_small():
     """The benchmark in small: unshielded the PD tracker touches the reaching co-worker,
     shielded it never does."""
@@ -270,6 +273,7 @@ def test_true_future_is_what_the_sensor_will_measure():
         env.close()
 
 
+@pytest.mark.slow  # two reproduction cells (a job's run, ~9 s): `make test` only
 def test_reproduce_cells_on_a_scenario():
     """C1 and the non-causal C3 run on a scenario's people (drawn per seed index) with no
     contact while moving."""

@@ -12,7 +12,7 @@ from policies.jobs.rl import sweep as rl_sweep
 from policies.jobs.rl import train as rl_train
 from policies.jobs.rl.sweep import SweepCell, sweep, sweep_cells
 from safeshield_env.errors import SafeShieldError
-from tests.test_rl import InterruptAt, write_config
+from tests.jobs.test_train_evaluate import InterruptAt, write_config
 
 #: minutes, not seconds: left out of `make test-fast` (pytest -m 'not slow')
 pytestmark = pytest.mark.slow

@@ -34,11 +34,11 @@ from policies.jobs.rl.evaluate import SUMMARY_KEYS, evaluate
 from policies.learners import buffers, envs
 from safeshield_env import ENV_ID, SHIELDED_ENV_ID
 from safeshield_env.errors import ConfigError, SafeShieldError
+from tests.conftest import REPO
 
 #: minutes, not seconds: left out of `make test-fast` (pytest -m 'not slow')
 pytestmark = pytest.mark.slow
 
-REPO = Path(__file__).resolve().parents[1]
 TINY_NET = "dict(net_arch=[16, 16])"
 
 
@@ -237,7 +237,7 @@ def test_hsmm_mpc_policy_is_imported_lazily(monkeypatch):
     class Fake:
         @classmethod
         def from_env(cls, env):
-            built.append(env.unwrapped.cfg.letter)
+            built.append(env.unwrapped.cfg.task.letter)
             return zero_policy
 
     monkeypatch.setitem(sys.modules, "policies.hsmm_mpc", types.SimpleNamespace(HSMMMPCPolicy=Fake))
@@ -480,10 +480,9 @@ def test_best_model_rule_and_resumed_history(tmp_path, best_by):
     "name", sorted(p.stem for p in (REPO / "configs" / "train").glob("*.yaml")), ids=str
 )
 def test_every_train_config_loads_with_a_valid_env(name):
-    from safeshield_env.envs.config import make_config
-
     cfg = rl_config.load_train_config(name.split("_")[0], name)
-    make_config(**cfg.env)  # an env field misspelt in a variant is named here, not in a run
+    # an env field misspelt in a variant is named here, not in a run (env_id: the id's version)
+    rl_config.env_config(cfg.env, name)
 
 
 def test_best_by_is_checked(tmp_path):

@@ -13,7 +13,7 @@ from policies.jobs.benchmark.ship import ship
 from policies.jobs.benchmark.suite import load_suite
 from policies.jobs.benchmark.verdict import beats, choose_shipped, goal_check
 from safeshield_env.errors import SafeShieldError
-from tests.test_benchmark import TINY
+from tests.jobs_fast.test_benchmark_suite import TINY
 
 
 def row(task, setting, baseline, success, interventions, lo, hi, ret=-10.0, shield=True):

@@ -5,12 +5,12 @@ from __future__ import annotations
 
 import argparse
 import json
-from pathlib import Path
 
 import pytest
 
 from policies.jobs.cli import build_parser, main, parse_seeds, shipped
 from safeshield_env import __version__
+from tests.conftest import REPO
 
 
 def _subparsers() -> dict[str, argparse.ArgumentParser]:
@@ -146,7 +146,7 @@ def test_python_m_policies_runs_the_cli():
         capture_output=True,
         text=True,
         timeout=120,
-        cwd=Path(__file__).resolve().parents[1],
+        cwd=REPO,
     )
     assert out.returncode == 0, out.stderr
     assert out.stdout.startswith("usage: safeshield") and "evaluate" in out.stdout

@@ -15,9 +15,11 @@ from pathlib import Path
 import pytest
 
 from policies.jobs.rl.config import read_train_yaml
+from safeshield_env import ENV_ID, SHIELDED_ENV_ID, SHIELDED_IDS
 from safeshield_env.config import load_yaml
+from tests.conftest import REPO
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = REPO
 TRAIN = ROOT / "configs" / "train"
 #: Last commit whose variants were full copies.
 BEFORE_DEDUP = "7aa2406"
@@ -60,6 +62,8 @@ def test_config_resolves_as_before(name: str, before_dir: Path) -> None:
     if not (before_dir / name).is_file():  # added after the dedup: it must still resolve
         assert resolved
         return
+    # env.env_id came later, on purpose (the move of the shipped configs to v1): not compared
+    resolved.get("env", {}).pop("env_id", None)
     assert resolved == read_train_yaml(before_dir / name)
 
 
@@ -79,7 +83,13 @@ def test_zoo_conf_writes_the_resolved_config(name: str, tmp_path: Path) -> None:
     out = write_zoo_conf(name.removesuffix(".yaml"), tmp_path / "zoo.yaml")
     written = load_yaml(out)
     assert "base" not in written
-    assert written == read_train_yaml(TRAIN / name)
+    resolved = read_train_yaml(TRAIN / name)
+    # the zoo reads the block of its --env: for a v1 config it is also under env.env_id
+    env_id = resolved["env"].get("env_id", ENV_ID)
+    if env_id != ENV_ID:
+        assert written.pop(env_id) == resolved[ENV_ID]
+        assert written.pop(SHIELDED_IDS[env_id]) == resolved.get(SHIELDED_ENV_ID, resolved[ENV_ID])
+    assert written == resolved
 
 
 def test_zoo_conf_names_a_missing_config(tmp_path: Path) -> None:

@@ -13,7 +13,8 @@ from pathlib import Path
 
 import pytest
 
-REPO = Path(__file__).resolve().parents[1]
+from tests.conftest import REPO
+
 DOCS = REPO / "docs"
 PAGES = sorted(DOCS.rglob("*.md"))
 BLOCKS = [
@@ -64,9 +65,20 @@ def _hooks():
     return module
 
 
+#: Examples that run an agent for seconds: `make test` only.
+SLOW_EXAMPLES = {"rl.md[0]"}
+
+
 @pytest.mark.parametrize(
-    ("page", "i", "code"), BLOCKS, ids=[f"{p.relative_to(DOCS)}[{i}]" for p, i, _ in BLOCKS]
-)
+    ("page", "i", "code"),
+    [
+        pytest.param(
+            p, i, c, id=f"{p.relative_to(DOCS)}[{i}]",
+            marks=pytest.mark.slow if f"{p.relative_to(DOCS)}[{i}]" in SLOW_EXAMPLES else (),
+        )
+        for p, i, c in BLOCKS
+    ],
+)  # fmt: skip
 def test_docs_example_runs(page, i, code, monkeypatch):
     monkeypatch.chdir(REPO)  # examples name files relative to the checkout's root
     exec(
@@ -87,11 +99,10 @@ def test_docs_examples_import_from_the_top_level(name, code):
     assert not deep_imports(code), f"{name}: {deep_imports(code)}"
 
 
-@pytest.mark.xfail(strict=False, reason="conversion pending on refactored modules")
 def test_no_raw_sphinx_roles_in_docstrings():
     """mkdocstrings-python renders Markdown, not reST: a ``:class:`x``` role shows raw on the API
-    pages. Cross-references are autorefs links, ``[`Name`][dotted.path]`` (``/tmp/roles.py``
-    converts), or plain code for what the API pages do not render."""
+    pages. Cross-references are autorefs links, ``[`Name`][dotted.path]``, or plain code for
+    what the API pages do not render."""
     left = [
         f"{path.relative_to(REPO)}:{n}"
         for package in OUR_PACKAGES

@@ -8,7 +8,8 @@ from pathlib import Path
 
 import pytest
 
-REPO = Path(__file__).resolve().parents[1]
+from tests.conftest import REPO
+
 PACKAGES = ("safeshield_env", "policies")
 
 
@@ -294,13 +295,18 @@ _SIM_ATTRS = ("sim", "arm", "human")
 
 
 def _sim_accesses(source: str) -> list[int]:
-    """Lines reading ``<x>.sim`` at all, or through ``<x>.arm.<y>`` / ``<x>.human.<y>``."""
+    """Lines reading ``<x>.sim`` at all, or through ``<x>.arm.<y>`` / ``<x>.human.<y>`` (not
+    the env config's ``human`` section, ``<x>.cfg.human.<y>``)."""
     lines = []
     for node in ast.walk(ast.parse(source)):
         if not isinstance(node, ast.Attribute):
             continue
+        inner = node.value
+        config = isinstance(inner, ast.Attribute) and (
+            isinstance(inner.value, ast.Attribute) and inner.value.attr == "cfg"
+        )
         if node.attr == "sim" or (
-            isinstance(node.value, ast.Attribute) and node.value.attr in _SIM_ATTRS
+            isinstance(inner, ast.Attribute) and inner.attr in _SIM_ATTRS and not config
         ):
             lines.append(node.lineno)
     return sorted(set(lines))
@@ -309,6 +315,7 @@ def _sim_accesses(source: str) -> list[int]:
 def test_the_sim_access_scan_finds_chains():
     src = "a = env.unwrapped.sim\nb = base.arm.workspace\nc = base.human.segments[0]\n"
     assert _sim_accesses(src) == [1, 2, 3]
+    assert _sim_accesses("m = base.cfg.human.motion\n") == []  # the config's section
     assert _sim_accesses("from safeshield_env.sim.camera import Camera\nx = env.dt\n") == []
 
 

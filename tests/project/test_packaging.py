@@ -14,7 +14,7 @@ from pathlib import Path
 
 import pytest
 
-REPO = Path(__file__).resolve().parents[1]
+from tests.conftest import REPO
 
 #: minutes, not seconds: left out of `make test-fast` (pytest -m 'not slow')
 pytestmark = pytest.mark.slow

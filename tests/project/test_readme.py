@@ -6,11 +6,11 @@ from __future__ import annotations
 import re
 import shlex
 import warnings
-from pathlib import Path
 
 import pytest
 
-REPO = Path(__file__).resolve().parents[1]
+from tests.conftest import REPO
+
 README = REPO / "README.md"
 BLOCKS = re.findall(r"```python\n(.*?)```", README.read_text(), flags=re.S)
 PAGES = [README, *sorted((REPO / "docs").rglob("*.md"))]
@@ -51,7 +51,7 @@ def test_readme_example_runs(i, tmp_path, monkeypatch):
 
 
 def test_readme_examples_use_v1_ids_and_the_import_surface():
-    from tests.test_docs import deep_imports
+    from tests.project.test_docs import deep_imports
 
     for i, code in enumerate(BLOCKS):
         assert not re.search(r"-v0\b", code), f"README python block {i} uses a v0 id"

@@ -195,6 +195,7 @@ def test_flag_fires_on_motion_after_the_settle_time():
     env.close()
 
 
+@pytest.mark.slow  # shielded episodes against a chaser, ~5 s per robot: `make test` only
 @pytest.mark.parametrize("robot", ["panda", "iiwa"])
 def test_montecarlo_dynamic_control(robot):
     """A small version of ``benchmarks/shield_montecarlo.py --control dynamic``: chasing

@@ -1,8 +1,8 @@
 """The compiled swept-volume enclosure is the proven one: ``robot/reach/swept.py``'s formula (its
 module docstring), recomputed here in plain numpy from the kinematics and the capsules' motion
-bounds, term by term. The dense-time check (``test_robot_swept.py``) shows the enclosure holds;
-this one pins it to the construction the proof is about, so a weakened term (a halved bulge
-``K``, which the loose bound might survive on the sampled steps) is seen."""
+bounds, term by term. The dense-time check (``tests/robot/test_swept_dense_time.py``) shows
+the enclosure holds; this one pins it to the construction the proof is about, so a weakened term
+(a halved bulge ``K``, which the loose bound might survive on the sampled steps) is seen."""
 
 from __future__ import annotations
 

@@ -21,7 +21,8 @@ from safeshield_env.testing import joint_path, model_bounds, still_human, walkin
 from safeshield_env.testing.bones import BoneLengthHuman, bone_length_attack, overhang
 
 A_MAX = 10.0
-#: (robot, link, letter, approach, level): link 4 of both robots (tests/test_whole_robot.py).
+#: (robot, link, letter, approach, level): link 4 of both robots
+#: (tests/shield/test_soundness_whole_robot.py).
 CASES = [
     ("panda", "panda_link4", "S", "behind", "low"),
     ("iiwa", "lbr_iiwa_link_4", "S", "right", "low"),
@@ -63,6 +64,7 @@ def _run(motion: Any, robot: str, letter: str, shield: bool) -> dict[str, Any]:
     return out
 
 
+@pytest.mark.slow  # a shielded episode per robot (~4 s each): `make test` only
 @pytest.mark.parametrize("case", CASES, ids=lambda c: c[0])
 def test_bone_length_attack(case):
     robot, link, letter, approach, level = case

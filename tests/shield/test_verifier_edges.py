@@ -13,7 +13,7 @@ from safeshield_env.shield import Verifier
 from safeshield_env.shield.config import ShieldConfig
 from safeshield_env.shield.coverage import UnprotectedWarning
 from safeshield_env.testing import ChasingHuman, model_bounds
-from tests.test_verifier_default import A_MAX, DT, ROBOT, Scene, verifier
+from tests.shield.test_verifier_links import A_MAX, DT, ROBOT, Scene, verifier
 
 
 def _exact_touch(verify, scene: Scene) -> float | None:

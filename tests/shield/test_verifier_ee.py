@@ -1,6 +1,6 @@
 """Verifier with the paper's robot model (the EE ball, ``robot_reach: ee``): soundness against
 adversarial humans, agreement with the numpy reference, and robustness to bad input. The whole
-robot (``links``) is tested in ``test_verifier_links.py``."""
+robot (``links``) is tested in ``tests/shield/test_verifier_links.py``."""
 
 from __future__ import annotations
 
@@ -298,7 +298,7 @@ NO_JIT = """
 import json, sys
 import numpy as np
 sys.path.insert(0, sys.argv[1])
-import test_verifier as tv
+import test_verifier_ee as tv
 out = []
 for key in (("arm", 10.0), ("body", 10.0)):
     ver = tv.VERIFIERS[key]

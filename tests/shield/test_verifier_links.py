@@ -229,7 +229,13 @@ def _boundary(ver: Verifier, sc: Scene) -> float | None:
 CASES = [(r, m) for r in ("panda", "iiwa") for m in MODELS]
 
 
-@pytest.mark.parametrize("robot, models", CASES)
+def _params(fast: tuple[str, str]) -> list:
+    """``CASES``, all but ``fast`` marked slow: ``make test-fast`` checks one case of each test
+    (2-8 s each), ``make test`` every robot and model."""
+    return [pytest.param(*c, marks=() if c == fast else pytest.mark.slow) for c in CASES]
+
+
+@pytest.mark.parametrize("robot, models", _params(("iiwa", "mixed")))
 def test_compiled_default_shield_agrees_with_explain(robot, models):
     ver = verifier(robot, models)
     rng = np.random.default_rng(CASES.index((robot, models)))
@@ -254,7 +260,7 @@ def test_compiled_default_shield_agrees_with_explain(robot, models):
     assert checked[True] >= 20 and checked[False] >= 20, checked
 
 
-@pytest.mark.parametrize("robot, models", CASES)
+@pytest.mark.parametrize("robot, models", _params(("panda", "default")))
 def test_default_shield_sound_against_a_brute_force_reference(robot, models):
     ver = verifier(robot, models)
     rng = np.random.default_rng(100 + CASES.index((robot, models)))

@@ -7,10 +7,17 @@ import numpy as np
 import pytest
 
 import safeshield_env
-from safeshield_env.envs.layout import SHIELD_ACTIVE
+from safeshield_env import (
+    DRAW_LETTER_SHIELDED_V1_ID,
+    DRAW_LETTER_V1_ID,
+    REACH_SHIELDED_V1_ID,
+)
+from safeshield_env.envs.layout import SHIELD_ACTIVE, V1
+from safeshield_env.envs.make import make_env
 from safeshield_env.errors import ConfigError, SafeShieldError
 from safeshield_env.rollout import as_policy, run_episodes, summarize
 from safeshield_env.shield import ShieldWrapper, shield_of
+from tests.episodes import DT, episode, into_person, pd, still_human
 
 
 def _static_human(tmp_path, offset) -> str:
@@ -142,7 +149,7 @@ def test_arm_model_and_robot_ball(tmp_path):
 def test_shielded_id_is_the_wrapper():
     env = gym.make(safeshield_env.SHIELDED_ENV_ID, letter="C", shield={"intervention_penalty": 0.1})
     assert isinstance(env, ShieldWrapper)  # outermost: around gym.make's TimeLimit etc.
-    assert env.intervention_penalty == 0.1 and env.unwrapped.cfg.letter == "C"
+    assert env.intervention_penalty == 0.1 and env.unwrapped.cfg.task.letter == "C"
 
 
 class _PredictOnly:
@@ -196,3 +203,85 @@ def test_would_verify_is_the_steps_verdict_and_is_not_computed_twice():
         assert len(calls) == n + 2
     finally:
         env.close()
+
+
+# -- v1: the shield's observation slots, cost_intervention, penalties, proposals -----------------
+
+
+def test_failsafe_steps_count_down_during_a_stop(tmp_path):
+    """Moving toward a person who then blocks the way: while the shield substitutes, the slot
+    counts the stop's inputs down, and it is 0 without a shield."""
+    env = make_env(
+        True, env_id=DRAW_LETTER_V1_ID, human_motion=still_human(tmp_path, [0.9, 0, 0.35])
+    )
+    obs, _ = env.reset(seed=0)
+    base = env.unwrapped
+    start = base.plan_state()[0]
+    target = start + np.array([0.3, 0.0, 0.0])  # toward the person
+    left = []
+    for _ in range(240):
+        obs, _, _, _, info = env.step(pd(obs, target))
+        if info["shield"]["intervened"]:
+            left.append(V1.field(obs, "failsafe_steps")[0])
+            assert V1.field(obs, "shield_active")[0] == 1.0
+    env.close()
+    assert len(left) > 2 and left[0] > 0
+    assert np.all(np.diff(left) <= 0) and left[-1] == 0  # counts down to rest, then holds
+    plain = gym.make(DRAW_LETTER_V1_ID, human_motion=None)
+    obs, _ = plain.reset(seed=0)
+    for _ in range(5):
+        obs, *_ = plain.step(pd(obs, target))
+        assert V1.field(obs, "failsafe_steps")[0] == 0 and V1.field(obs, "shield_active")[0] == 0
+    plain.close()
+
+
+def test_cost_intervention_marks_substituted_steps_and_the_penalty_is_per_second(tmp_path):
+    human, _ = into_person(tmp_path)
+    runs = {}
+    for rate, penalty in ((60.0, 0.0), (60.0, 3.0)):
+        env = make_env(
+            {"intervention_penalty": penalty},
+            env_id=DRAW_LETTER_SHIELDED_V1_ID,
+            human_motion=human,
+            control_rate_hz=rate,
+            sensor={"rate_hz": rate},
+        )
+        _, infos, rewards, _, _ = episode(env, pd)
+        env.close()
+        ci = np.array([i["cost_intervention"] for i in infos[1:]])
+        intervened = np.array([i["shield"]["intervened"] for i in infos[1:]])
+        np.testing.assert_array_equal(ci, intervened.astype(float))
+        assert all(i["cost"] == 0.0 for i in infos)
+        runs[rate, penalty] = (ci, rewards)
+    ci, r0 = runs[60.0, 0.0]
+    assert ci.sum() > 0
+    np.testing.assert_allclose(r0 - runs[60.0, 3.0][1], ci * 3.0 / 60.0, atol=1e-12)
+
+
+def test_shielded_compute_reward_subtracts_the_intervention_penalty_per_second():
+    env = gym.make(
+        REACH_SHIELDED_V1_ID,
+        human_motion=None,
+        goal_observation=True,
+        shield={"intervention_penalty": 2.0},
+    )
+    env.reset(seed=0)
+    ach = np.zeros((2, 6))
+    des = np.tile(env.unwrapped.task.goal(), (2, 1))
+    infos = [{"cost_intervention": 0.0}, {"cost_intervention": 1.0}]
+    plain = env.unwrapped.compute_reward(ach, des, infos)
+    np.testing.assert_allclose(env.compute_reward(ach, des, infos), plain - [0.0, 2.0 * DT])
+    env.close()
+
+
+def test_proposed_action_is_a_copy_of_the_callers_buffer():
+    """Regression: info["shield"]["proposed_action"] shared memory with the action passed in."""
+    env = make_env(True, human_motion=None)
+    env.reset(seed=0)
+    buf = np.array([0.5, -0.2, 0.1], np.float32)
+    _, _, _, _, info = env.step(buf)
+    buf[:] = 0.9  # a caller reusing its buffer
+    np.testing.assert_array_equal(
+        info["shield"]["proposed_action"], np.array([0.5, -0.2, 0.1], np.float32)
+    )
+    env.close()

@@ -119,7 +119,7 @@ def _record(env: gym.Env, defer: bool, steps: int) -> list:
     return out
 
 
-@pytest.mark.parametrize("control", ["kinematic", "dynamic"])
+@pytest.mark.parametrize("control", ["kinematic", pytest.param("dynamic", marks=pytest.mark.slow)])
 def test_deferred_scene_is_the_eager_scene(control):
     """Everything one can read of the scene (distances, segments, the pieces PyBullet holds, the
     arm's boxes, frames) is the same, bit for bit, when the env poses the scene at the end of
@@ -154,6 +154,7 @@ def test_dynamic_physics_runs_in_its_own_client():
     assert DrawLetterEnv(robot={"control": "kinematic"}).arm.physics is None
 
 
+@pytest.mark.slow  # unshielded episodes, ~3 s per control mode: `make test` only
 @pytest.mark.parametrize("control", ["kinematic", "dynamic"])
 def test_monitor_counts_the_same_contacts_without_the_reach_test(control, monkeypatch):
     """Unshielded people reaching into the arm's path: the env's costs, step by step, are the

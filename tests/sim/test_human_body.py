@@ -203,7 +203,10 @@ def _inflations(preset: str) -> dict[str, float]:
     return {p.name: getattr(cfg.inflation, p.inflation) for p in cfg.parts}
 
 
-@pytest.mark.parametrize("rate", [30.0, 120.0, 480.0])
+# 120 and 480 Hz (finer substeps, 1-2 s per motion) are `make test` only
+@pytest.mark.parametrize(
+    "rate", [30.0] + [pytest.param(r, marks=pytest.mark.slow) for r in (120.0, 480.0)]
+)
 @pytest.mark.parametrize("motion", _motions())
 def test_every_motion_inside_the_model_at_every_substep(motion, rate):
     if not motion.startswith(("embedded:", "deepmimic:")) and not SHARED_DATA.is_dir():

@@ -157,6 +157,6 @@ def test_shared_handwriting_file_as_env_demos(shared_data: Path):
     try:
         demos = env.unwrapped.demos
         assert len(demos) == 14 and demos.source.endswith(":C_x")
-        assert np.allclose(np.concatenate(demos)[:, 0], env.unwrapped.cfg.drawing.center[0])
+        assert np.allclose(np.concatenate(demos)[:, 0], env.unwrapped.cfg.task.drawing.center[0])
     finally:
         env.close()

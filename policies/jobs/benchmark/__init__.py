@@ -2,9 +2,9 @@
 seeds, trained with one budget per learner, evaluated on held-out people, aggregated across
 seeds with IQM and 95% stratified-bootstrap intervals.
 
-Modules: :mod:`~policies.jobs.benchmark.suite` (the suite YAML and its cells),
-:mod:`~policies.jobs.benchmark.cells` (one cell: train if a learner, then evaluate),
-:mod:`~policies.jobs.benchmark.stats` (IQM, bootstrap, performance profiles),
-:mod:`~policies.jobs.benchmark.report` (tables, JSON, plots, the results page),
-:mod:`~policies.jobs.benchmark.run` (the whole suite: resume, progress, Ray).
+Modules: ``policies.jobs.benchmark.suite`` (the suite YAML and its cells),
+``policies.jobs.benchmark.cells`` (one cell: train if a learner, then evaluate),
+``policies.jobs.benchmark.stats`` (IQM, bootstrap, performance profiles),
+``policies.jobs.benchmark.report`` (tables, JSON, plots, the results page),
+``policies.jobs.benchmark.run`` (the whole suite: resume, progress, Ray).
 """

@@ -71,7 +71,7 @@ def episode_record(e: EpisodeStats, dt: float) -> dict[str, Any]:
 
 
 def run_summary(episodes: list[dict[str, Any]]) -> dict[str, Any]:
-    """Means of a run's episodes (:data:`METRICS`); completion time over successful ones only
+    """Means of a run's episodes (``METRICS``); completion time over successful ones only
     (None without any)."""
 
     def mean(vals: list[float]) -> float | None:

@@ -195,7 +195,7 @@ def markdown(suite: Suite, rows: list[dict], cells: list[dict], st: dict[str, An
 
 
 def _goal_lines(suite: Suite, rows: list[dict]) -> list[str]:
-    """The goal check of :mod:`policies.jobs.benchmark.verdict` on the first evaluation setting."""
+    """The goal check of ``policies.jobs.benchmark.verdict`` on the first evaluation setting."""
     scenario, pool = suite.eval_settings[0]
     setting = f"{scenario}/{pool}"
     learners = [n for n, b in suite.baselines.items() if b.learns]

@@ -1,7 +1,7 @@
 """The whole suite: every cell not yet done (its ``<out>/cells/<cell>.json`` missing) is run,
 sequentially with a progress bar or as Ray tasks (``ray_address``), each written as it finishes,
-then the report (:func:`~policies.jobs.benchmark.report.write_report`). An interrupted learner
-continues from its latest checkpoint (:func:`policies.jobs.rl.sweep.train_or_continue`)."""
+then the report (``policies.jobs.benchmark.report.write_report``). An interrupted learner
+continues from its latest checkpoint (``policies.jobs.rl.sweep.train_or_continue``)."""
 
 from __future__ import annotations
 

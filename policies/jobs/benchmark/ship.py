@@ -1,5 +1,5 @@
 """Ship the benchmark's chosen agent per task
-(:func:`~policies.jobs.benchmark.verdict.choose_shipped`) as ``pretrained:<baseline>_<task>_v1``:
+(``policies.jobs.benchmark.verdict.choose_shipped``) as ``pretrained:<baseline>_<task>_v1``:
 its final model, VecNormalize statistics and run config copied into the package's shipped
 agents, the config headed by where the agent comes from and its benchmark figures, and
 ``<name>_benchmark.json`` beside it (that run's summaries)."""

@@ -1,4 +1,4 @@
-"""Benchmark suites: ``configs/benchmark/<name>.yaml`` validated into a :class:`Suite`, and its
+"""Benchmark suites: ``configs/benchmark/<name>.yaml`` validated into a ``Suite``, and its
 cells (task x baseline x shield setting x seed).
 
 A suite file holds::
@@ -22,12 +22,12 @@ A suite file holds::
       hsmm_c1: {kind: hsmm_mpc, replanning: none}
       ppo: {kind: sb3, algo: ppo, config: ppo, hyperparams: {n_envs: 1}}
 
-Kinds: ``zero``; ``pd`` (:class:`~policies.scripted.TrackingController` on the observation's
-reference: the letter's demonstration mean, or Reach's goal at rest); ``hsmm_mpc`` (``replanning``
-``none`` is the paper's C1, ``shield`` C3; only on DrawLetter tasks, which have demonstrations);
-``sb3`` (``algo`` one of ppo, sac, td3, ppolag, trained from the train config ``config`` with
-``hyperparams`` and ``train`` overrides, for ``budget.timesteps`` steps, the final model
-evaluated). A baseline's ``shield`` (default ``[true]``) is used in training and evaluation.
+Kinds: ``zero``; ``pd`` ([`TrackingController`][policies.scripted.TrackingController] on the
+observation's reference: the letter's demonstration mean, or Reach's goal at rest); ``hsmm_mpc``
+(``replanning`` ``none`` is the paper's C1, ``shield`` C3; only on DrawLetter tasks, which have
+demonstrations); ``sb3`` (``algo`` one of ppo, sac, td3, ppolag, trained from the train config
+``config`` with ``hyperparams`` and ``train`` overrides, for ``budget.timesteps`` steps, the final
+model evaluated). A baseline's ``shield`` (default ``[true]``) is used in training and evaluation.
 """
 
 from __future__ import annotations
@@ -163,7 +163,7 @@ def _need(cond: bool, source: str, where: str, msg: str) -> None:
 
 
 def parse_suite(data: Mapping[str, Any], name: str, source: str) -> Suite:
-    """Validate a suite mapping; :class:`ConfigError` names the file and the field."""
+    """Validate a suite mapping; ``ConfigError`` names the file and the field."""
     _need(isinstance(data, Mapping), source, "suite", "expected a mapping")
     unknown = [k for k in data if k not in _TOP]
     _need(not unknown, source, str(unknown[:1]), f"unknown key; expected {list(_TOP)}")
@@ -252,7 +252,7 @@ def parse_suite(data: Mapping[str, Any], name: str, source: str) -> Suite:
 
 
 def load_suite(name: str | Path) -> Suite:
-    """``configs/benchmark/<name>.yaml`` (or a YAML path) as a :class:`Suite`."""
+    """``configs/benchmark/<name>.yaml`` (or a YAML path) as a ``Suite``."""
     path = config_path("benchmark", name)
     return parse_suite(load_yaml(path), path.stem, str(path))
 

@@ -1,3 +1,3 @@
-"""The experiments: the paper's reproduction (:mod:`~policies.jobs.experiments.reproduce`), the
-one-episode demo (:mod:`~policies.jobs.experiments.demo`) and their figures
-(:mod:`~policies.jobs.experiments.plots`)."""
+"""The experiments: the paper's reproduction ([`reproduce`][policies.jobs.experiments.reproduce]),
+the one-episode demo (``policies.jobs.experiments.demo``) and their figures
+(``policies.jobs.experiments.plots``)."""

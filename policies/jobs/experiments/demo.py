@@ -25,7 +25,7 @@ ARM_EVERY = 20
 
 
 def shield_preset(shield: Any) -> str | None:
-    """The shield preset ``shield`` (as :func:`~safeshield_env.envs.make.make_env` takes it)
+    """The shield preset ``shield`` (as [`make_env`][safeshield_env.envs.make.make_env] takes it)
     asks for: its name or YAML path, ``"default"`` for the wrapper's default, ``"custom"`` for a
     config object or mapping of overrides, None for no shield."""
     options = shield_options(shield)
@@ -43,8 +43,8 @@ def run_demo(
     **env_kwargs: Any,
 ) -> dict:
     """Run the demo episode and write ``frame.png``, ``paths.png``, ``summary.json`` to ``out``
-    (with ``video`` also ``episode.mp4``: :mod:`policies.jobs.experiments.video`); ``shield`` as
-    :func:`~safeshield_env.envs.make.make_env` takes it (a preset name, True, or None/False:
+    (with ``video`` also ``episode.mp4``: ``policies.jobs.experiments.video``); ``shield`` as
+    [`make_env`][safeshield_env.envs.make.make_env] takes it (a preset name, True, or None/False:
     none).
 
     The frame is rendered when half the reference time has passed (at the end if the episode
@@ -64,7 +64,7 @@ def run_demo(
     def snapshot(step: Step) -> np.ndarray:
         """The rendered scene with the letter, time and the shield's counter written on it."""
         text = [
-            f"demo: letter {base.cfg.letter}, scripted tracking controller",
+            f"demo: letter {base.cfg.task.letter}, scripted tracking controller",
             f"t = {base.time:.2f} s",
         ]
         return np.asarray(caption(env.render(), text, right=shield_counter(step.info)))
@@ -84,7 +84,7 @@ def run_demo(
     try:
         policy = TrackingController(base.cfg.robot.a_max)
         clip = out / VIDEO_NAME if video else None
-        with episode_video(clip, env, policy, record, title=f"demo {base.cfg.letter}") as hook:
+        with episode_video(clip, env, policy, record, title=f"demo {base.cfg.task.letter}") as hook:
             (stats,) = run_episodes(env, policy, seed=seed, on_step=hook)
         if frame is None and last is not None:
             frame = snapshot(last)
@@ -94,12 +94,12 @@ def run_demo(
     fig = plots.path_figure(
         {"reference": base.ref[:, :3], "EE": np.asarray(ee)},
         arms[::3],
-        title=f"letter {base.cfg.letter}, human {base.cfg.human_motion}",
+        title=f"letter {base.cfg.task.letter}, human {base.cfg.human.motion}",
     )
     plots.save(fig, out / "paths.png")
     summary = {
-        "letter": base.cfg.letter,
-        "human_motion": base.cfg.human_motion,
+        "letter": base.cfg.task.letter,
+        "human_motion": base.cfg.human.motion,
         "steps": stats.steps,
         "return": stats.return_,
         "success": stats.success,

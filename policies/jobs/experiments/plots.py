@@ -233,7 +233,7 @@ def _distance_figure(mine: dict[str, dict], letter: str):
 
 
 def reproduction_figures(cells: list[dict], out: str | Path) -> list[Path]:
-    """Per letter, from the cells of :func:`policies.jobs.experiments.reproduce.run_cell` (its
+    """Per letter, from the cells of [`policies.jobs.experiments.reproduce.run_cell`][] (its
     lowest seed):
     ``fig5_<L>.png`` (the paths of C0-C3 in the letter plane, from the side and in 3-D, with
     the shield's interventions, the human arm and the via-points) and ``distance_<L>.png``

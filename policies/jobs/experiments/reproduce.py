@@ -3,7 +3,7 @@
 Letters S, M, C x conditions C0 (no human, no shield), C1 (shield; nominal HSMM-MPC without
 via-points), C2 (shield + the paper's via-point replanning around the expected occupancy), C3
 (shield + ours: via-points and speed scaling outside what the shield would reject,
-:mod:`policies.replanning`). A reproduction
+[`policies.replanning`][]). A reproduction
 ends as in the paper when the HSMM is in its final state and the observed EE speed is about zero
 (``completed``, ``final_state_at_rest``), when the env ends it at the letter's end point at rest
 (``completed``, ``end_point_at_rest``), or at the time limit. Every cell is written to
@@ -46,7 +46,7 @@ from safeshield_env.shield import shield_of
 CONDITIONS = ("C0", "C1", "C2", "C3")
 #: Conditions an experiment may name: also ``C3nc``, the non-causal reference (C3 whose detours
 #: plan around the region the shield will reject given the recorded person's true future,
-#: :func:`policies.replanning.true_future`; the same shield, which still reads the sensor).
+#: ``policies.replanning.true_future``; the same shield, which still reads the sensor).
 KNOWN_CONDITIONS = CONDITIONS + ("C3nc",)
 #: Replanning of each condition with a human (policies.replanning): C1 none, C2 the paper's
 #: via-points around the expected occupancy, C3 ours (outside what the shield would reject).
@@ -143,7 +143,8 @@ def load_experiment(path: str | None = None, **overrides: Any) -> ExperimentConf
 
 
 def _placement(cfg: ExperimentConfig, seed_index: int) -> dict[str, Any]:
-    base = make_config().human_placement
+    human = make_config().human  # the env config's section
+    base = human.placement
     env_pl = dict(cfg.env.get("human_placement") or {})
     pl = {**(dataclasses.asdict(base) if base is not None else {}), **env_pl}
     if seed_index > 0:
@@ -245,7 +246,7 @@ def run_cell(
 ) -> dict:
     """Run one reproduction; returns metrics and trajectories (JSON-serialisable lists).
     With ``video`` (a path) it also writes the reproduction's MP4 there
-    (:mod:`policies.jobs.experiments.video`)."""
+    (``policies.jobs.experiments.video``)."""
     kwargs: dict[str, Any] = {**cfg.env, "letter": letter, "terminate_on_collision": False}
     # the experiment ends reproductions itself; the env's own truncation comes later
     kwargs["max_episode_steps"] = int(math.ceil((cfg.time_limit + 1.0) * 60.0))
@@ -357,6 +358,19 @@ TABLE2_COLUMNS = (
 )
 
 
+#: Table II's spread over placements (population std), shown only where a row has several
+#: (with one run per cell a std of 0 says nothing: the markdown tables leave these out).
+STD_COLUMNS: tuple[str, ...] = tuple(c for c in TABLE2_COLUMNS if c.endswith("_std"))
+
+
+def table2_columns(rows: Sequence[dict]) -> tuple[str, ...]:
+    """Table II's markdown columns: all of ``TABLE2_COLUMNS``, without
+    ``STD_COLUMNS`` when every row is one run (``n`` 1). The CSV keeps them all."""
+    if any(int(r.get("n", 1)) > 1 for r in rows):
+        return TABLE2_COLUMNS
+    return tuple(c for c in TABLE2_COLUMNS if c not in STD_COLUMNS)
+
+
 def table2(cells: list[dict]) -> list[dict]:
     """Rows of Table II: one per letter and condition, means (and std) over seeds."""
     rows = _rows(cells)
@@ -375,8 +389,14 @@ def table2(cells: list[dict]) -> list[dict]:
         ):
             vals = np.array([np.nan if r[col] is None else r[col] for r in grp], dtype=float)
             row[col] = float(np.nanmean(vals)) if np.any(np.isfinite(vals)) else float("nan")
+            finite = vals[np.isfinite(vals)]
+            # equal values have no spread (nanstd leaves rounding residue, e.g. 4e-16)
             row[col + "_std"] = (
-                float(np.nanstd(vals)) if np.any(np.isfinite(vals)) else float("nan")
+                float("nan")
+                if finite.size == 0
+                else 0.0
+                if np.ptp(finite) == 0
+                else float(np.std(finite))
             )
         row["contacts_while_moving"] = int(sum(r["contacts_while_moving"] for r in grp))
         row["completed"] = float(np.mean([r["completed"] for r in grp]))
@@ -413,7 +433,11 @@ def table3(cells: list[dict]) -> list[dict]:
     return out
 
 
-def _fmt(v: Any) -> str:
+def format_value(v: Any) -> str:
+    """A table value as the pages print it: 3 significant figures, ``n/a`` for a missing or
+    non-finite figure (None: how ``summary.json``, strict JSON, stores NaN)."""
+    if v is None:
+        return "n/a"
     if isinstance(v, bool):
         return "yes" if v else "no"
     if isinstance(v, float):
@@ -421,10 +445,25 @@ def _fmt(v: Any) -> str:
     return str(v)
 
 
+def markdown_table(rows: Sequence[dict], columns: Sequence[str], title: str) -> list[str]:
+    """The lines of a markdown table headed ``# title``, values as
+    [`format_value`][policies.jobs.experiments.reproduce.format_value] prints them."""
+    lines = [f"# {title}", "", "| " + " | ".join(columns) + " |", "|" + "---|" * len(columns)]
+    for r in rows:
+        lines.append("| " + " | ".join(format_value(r.get(c, "")) for c in columns) + " |")
+    return lines
+
+
 def write_table(
-    rows: list[dict], columns: tuple[str, ...], out: Path, stem: str, title: str
+    rows: list[dict],
+    columns: tuple[str, ...],
+    out: Path,
+    stem: str,
+    title: str,
+    md_columns: Sequence[str] | None = None,
 ) -> None:
-    """``<stem>.csv`` and ``<stem>.md`` (atomic)."""
+    """``<stem>.csv`` (``columns``) and ``<stem>.md`` (``md_columns``, default the same),
+    atomically."""
     buf = io.StringIO()
     w = csv.DictWriter(buf, fieldnames=list(columns), extrasaction="ignore")
     w.writeheader()
@@ -432,9 +471,7 @@ def write_table(
         w.writerow(r)
     with atomic_open(out / f"{stem}.csv") as f:
         f.write(buf.getvalue())
-    lines = [f"# {title}", "", "| " + " | ".join(columns) + " |", "|" + "---|" * len(columns)]
-    for r in rows:
-        lines.append("| " + " | ".join(_fmt(r.get(c, "")) for c in columns) + " |")
+    lines = markdown_table(rows, columns if md_columns is None else md_columns, title)
     with atomic_open(out / f"{stem}.md") as f:
         f.write("\n".join(lines) + "\n")
 
@@ -444,38 +481,147 @@ def write_table(
 
 
 #: The results page ``reproduce`` writes into its output folder (the docs' results pages are
-#: copies of it, never typed by hand).
+#: copies of it, never typed by hand), and the result file it is rendered from
+#: (``render_report``): a page shipped with its ``summary.json`` can be checked against it.
 REPORT_NAME = "report.md"
+SUMMARY_NAME = "summary.json"
+TABLE2_TITLE = "Table II: safety stops and interventions"
+TABLE3_TITLE = "Table III: computation times"
+TABLE3_COLUMNS = ("step", "unit", "median", "mean", "std", "max", "min", "n")
+
+#: What each condition is, for the page (the project's words: docs/policy.md, REPLANNING).
+CONDITION_LEGEND = {
+    "C0": "no human and no shield: the letter as the nominal HSMM-MPC draws it alone",
+    "C1": 'the shield alone: nominal HSMM-MPC without replanning (`replanning="none"`)',
+    "C2": "shield + the paper's via-points: the plan is moved out of the person's *expected* "
+    'occupancy (`replanning="paper"`)',
+    "C3": "shield + ours: each proposal is offered to the shield first; one it would reject is "
+    "tried along the letter plane's normal, then scaled down (speed scaling), else C3 brakes or "
+    "waits; while the way is blocked it detours around the shield's own sets, outside the region "
+    'the shield would reject (`replanning="shield"`)',
+    "C3nc": "C3 planning around the region the shield will reject given the recorded person's "
+    "true future: a non-causal reference",
+}
+#: What Table II's columns count, for the page.
+COLUMN_LEGEND = (
+    "`stops`: safety stops (the shield brought the robot to rest); `interventions`: steps on "
+    "which the shield replaced the proposed action; `time_s`: seconds to the end of the "
+    "reproduction; `shape_dev_*`: distance (m) of the path from C0's; `n`: runs per row. "
+    "Table III's times are those of the machine that wrote the page"
+)
 
 
-def write_report(
-    cfg: ExperimentConfig, out: Path, figures: list[Path], n_cells: int, seeds: Sequence[int]
-) -> Path:
-    """``<out>/report.md``: the experiment's settings, Table II, Table III and the figures, as
-    a markdown page (figures linked relative to it)."""
+def experiment_summary(cfg: ExperimentConfig, seeds: Sequence[int], n_cells: int) -> dict:
+    """The ``experiment`` section of ``summary.json``: what the page's header says."""
     from datetime import date
 
     from safeshield_env import __version__
 
+    return {
+        "letters": list(cfg.letters),
+        "conditions": list(cfg.conditions),
+        "human_motion": cfg.human_motion,
+        "scenario": cfg.env.get("scenario"),
+        "shield": cfg.shield,
+        "seeds": sorted(int(s) for s in seeds),
+        "time_limit": cfg.time_limit,
+        "cells": n_cells,
+        "written": date.today().isoformat(),
+        "version": __version__,
+    }
+
+
+#: Per-run figures of ``summary.json``'s ``runs`` that ``spread_table`` shows.
+SPREAD_COLUMNS = ("stops", "interventions", "time_s")
+
+
+def spread_table(runs: Sequence[dict], letters: Sequence[str] | None = None) -> list[str]:
+    """Markdown lines of a table over placements: per letter and condition the median
+    ``[min, max]`` of ``SPREAD_COLUMNS`` and the runs completed, from ``summary.json``'s
+    ``runs`` (one row per cell). A median moves little when one run flips."""
+    header = ["letter", "condition", *SPREAD_COLUMNS, "completed"]
+    lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
+    keys = dict.fromkeys((r["letter"], r["condition"]) for r in runs)
+    for letter, cond in keys:
+        if letters is not None and letter not in letters:
+            continue
+        grp = [r for r in runs if (r["letter"], r["condition"]) == (letter, cond)]
+        cells = [letter, cond]
+        for col in SPREAD_COLUMNS:
+            v = np.array([r[col] for r in grp], dtype=float)
+            cells.append(
+                f"{format_value(float(np.median(v)))} [{format_value(float(v.min()))}, "
+                f"{format_value(float(v.max()))}]"
+            )
+        cells.append(f"{sum(bool(r['completed']) for r in grp)}/{len(grp)}")
+        lines.append("| " + " | ".join(cells) + " |")
+    return lines
+
+
+def render_report(summary: dict) -> str:
+    """The results page (markdown) of a ``summary.json`` (``SUMMARY_NAME``): the
+    experiment's settings, a legend of the conditions and columns, Table II (without the std
+    columns when every row is one run), Table III and the figures (linked relative to it).
+    A pure function of the file, so that a shipped page can be checked against its file."""
+    exp, t2 = summary["experiment"], summary["table2"]
+    seeds = exp["seeds"]
+    scenario = exp.get("scenario")
+    people = f"scenario `{scenario}`" if scenario else f"human `{exp['human_motion']}`"
     lines = [
-        f"<!-- written by `safeshield reproduce` (safeshield {__version__}); do not edit -->",
+        f"<!-- written by `safeshield reproduce` (safeshield {exp['version']}) from "
+        f"{SUMMARY_NAME}; do not edit -->",
         "",
         "# Paper experiment: Table II, Table III, Fig. 5",
         "",
-        f"Letters {', '.join(cfg.letters)}; conditions {', '.join(cfg.conditions)}; human "
-        f"`{cfg.human_motion}`; shield preset `{cfg.shield}`; placements (seeds) "
-        f"{', '.join(map(str, sorted(seeds)))}; time limit {cfg.time_limit:g} s; {n_cells} cells; "
-        f"written {date.today().isoformat()} by safeshield {__version__}.",
+        f"Letters {', '.join(exp['letters'])}; conditions {', '.join(exp['conditions'])}; "
+        f"{people}; shield preset `{exp['shield']}`; placements (seeds) "
+        f"{', '.join(map(str, seeds))}; time limit {exp['time_limit']:g} s; {exp['cells']} "
+        f"cells; written {exp['written']} by safeshield {exp['version']}.",
         "",
     ]
-    for stem in ("table2", "table3"):
-        text = (out / f"{stem}.md").read_text().splitlines()
+    lines += [f"- **{c}**: {CONDITION_LEGEND[c]}" for c in exp["conditions"]]
+    lines += ["", COLUMN_LEGEND + ".", ""]
+    if len(seeds) == 1:
+        lines += [
+            "One placement: each row is a single run (n = 1), so there is no spread to show. A "
+            "run whose shield decisions sit on a threshold can come out differently after "
+            "floating-point rounding differences between machines; quote statistics over "
+            "placements (`safeshield reproduce --seeds 0-9`), not one run.",
+            "",
+        ]
+    else:
+        lines += [
+            f"Each row: the mean over {len(seeds)} placements (seed 0: as configured; others "
+            "jittered), `*_std` their standard deviation; `completed`: the fraction completed.",
+            "",
+        ]
+    if len(seeds) > 1 and summary.get("runs"):
+        lines += [
+            f"## Over the {len(seeds)} placements: median [min, max]",
+            "",
+            *spread_table(summary["runs"]),
+            "",
+        ]
+    tables = (
+        (t2, table2_columns(t2), TABLE2_TITLE),
+        (summary["table3"], TABLE3_COLUMNS, TABLE3_TITLE),
+    )
+    for rows, columns, title in tables:
+        text = markdown_table(rows, columns, title)
         lines += ["#" + text[0], *text[1:], ""]  # one level down: the page has its own title
-    for fig in figures:
-        lines += [f"![{fig.stem}]({fig.name})", ""]
+    for name in summary.get("figures", []):
+        lines += [f"![{Path(name).stem}]({name})", ""]
+    return "\n".join(lines)
+
+
+def write_report(out: str | Path) -> Path:
+    """``<out>/report.md``: [`render_report`][policies.jobs.experiments.reproduce.render_report] of
+    ``<out>/summary.json``."""
+    out = Path(out)
+    summary = json.loads((out / SUMMARY_NAME).read_text())
     path = out / REPORT_NAME
     with atomic_open(path) as f:
-        f.write("\n".join(lines))
+        f.write(render_report(summary))
     return path
 
 
@@ -494,7 +640,7 @@ def reproduce(
 ) -> dict[str, Any]:
     """Run every cell (skipping finished ones with ``resume``), then write the tables and
     figures; with ``video`` each cell run also writes ``<out>/videos/<L>_<C>_s<seed>.mp4``.
-    With ``ray_address`` the cells run as Ray tasks (:mod:`policies.jobs.parallel`):
+    With ``ray_address`` the cells run as Ray tasks (``policies.jobs.parallel``):
     ``"local"`` starts a local Ray, anything else (``"auto"``, ``"HOST:PORT"``) connects to a
     running cluster; each cell is saved as it arrives, the tables are the same. ``seeds``: the
     placement indices to run (0: as configured, others jittered; default ``range(cfg.seeds)``).
@@ -552,15 +698,16 @@ def reproduce(
     cells = [done[i] for i in range(len(todo))]
     ran = len(cells) - skipped
     t2, t3 = table2(cells), table3(cells)
-    write_table(t2, TABLE2_COLUMNS, out, "table2", "Table II: safety stops and interventions")
-    write_table(
-        t3,
-        ("step", "unit", "median", "mean", "std", "max", "min", "n"),
-        out,
-        "table3",
-        "Table III: computation times",
-    )
+    write_table(t2, TABLE2_COLUMNS, out, "table2", TABLE2_TITLE, table2_columns(t2))
+    write_table(t3, TABLE3_COLUMNS, out, "table3", TABLE3_TITLE)
     figures = reproduction_figures(cells, out)
-    write_json(out / "summary.json", {"table2": t2, "table3": t3}, indent=2)
-    write_report(cfg, out, figures, len(cells), sorted({key[2] for key in todo}))
+    summary = {
+        "experiment": experiment_summary(cfg, sorted({key[2] for key in todo}), len(cells)),
+        "table2": t2,
+        "table3": t3,
+        "runs": _rows(cells),  # one row per cell, without the trajectories
+        "figures": [f.name for f in figures],
+    }
+    write_json(out / SUMMARY_NAME, summary, indent=2)
+    write_report(out)
     return {"table2": t2, "table3": t3, "cells_run": ran, "cells_skipped": skipped}

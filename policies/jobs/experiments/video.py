@@ -1,11 +1,11 @@
 """Videos of episodes (``safeshield reproduce --video``, ``safeshield demo --video``).
 
-:func:`episode_video` gives the per-step hook of :func:`safeshield_env.rollout.run_episodes`
+``episode_video`` gives the per-step hook of [`safeshield_env.rollout.run_episodes`][]
 that writes one H.264 MP4 (imageio's ffmpeg plugin, the binary shipped in the
 ``imageio-ffmpeg`` wheel) of the episode, headless. Every ``every``-th control step (and the
 last) the env's PyBullet scene (robot, the human's capsules) is rendered through
-:meth:`safeshield_env.sim.Simulation.render` and the sets are painted onto the frame, with the
-same :class:`~safeshield_env.sim.camera.Camera`, as translucent shaded silhouettes with an
+``safeshield_env.sim.Simulation.render`` and the sets are painted onto the frame, with the
+same ``safeshield_env.sim.camera.Camera``, as translucent shaded silhouettes with an
 outline (PyBullet's CPU renderer ignores alpha, so they are not bodies in the scene; they are
 drawn over it, not occluded by it):
 
@@ -13,17 +13,17 @@ drawn over it, not occluded by it):
   (``[now - stamp, now - stamp + dt]`` after the latest measurement), per body part the
   smallest capsule among the part's human models, which contains what the verifier rejects
   (the robot must miss at least one model's capsule). Taken from the env's
-  :class:`~safeshield_env.shield.ShieldWrapper` (``verifier.reachable``); without a shield
+  [`ShieldWrapper`][safeshield_env.shield.ShieldWrapper] (``verifier.reachable``); without a shield
   from the ``default`` shield preset, i.e. what that shield would check;
-* blue, **expected**: with a via-point planner (:class:`~policies.hsmm_mpc.HSMMMPCPolicy`
+* blue, **expected**: with a via-point planner ([`HSMMMPCPolicy`][policies.hsmm_mpc.HSMMMPCPolicy]
   with ``via_points``) the expected arm occupancy it plans around, at its via-point steps;
   otherwise the shield config's expected occupancy of the next interval.
 
 Also drawn: the tracking reference (grey), the EE's path so far (green), a caption, the
 shield's intervention and stop counter and, on steps whose proposal the shield replaced, an
 orange frame. The scene shows floor, pedestal and the letter when the env was made with a
-``render_mode`` (:mod:`safeshield_env.sim.scenery`). With no video asked for nothing here runs
-(:func:`episode_video` returns the given hook unchanged).
+``render_mode`` (``safeshield_env.sim.scenery``). With no video asked for nothing here runs
+(``episode_video`` returns the given hook unchanged).
 
 Cost: every rendered frame is a CPU rendering of the scene plus the painted sets, far more
 than a control step, so a cell with ``--video`` takes many times longer than without.
@@ -112,7 +112,7 @@ Hook = Callable[[Step], Any]
 
 def smallest_part_capsules(occupancy: HumanOccupancy, m: Measurement, ta: float, tb: float):
     """Per body part, the smallest capsule over ``[ta, tb]`` among the part's human models:
-    a :class:`Capsule` of batch ``(P,)`` (it contains every point the robot must avoid)."""
+    a ``Capsule`` of batch ``(P,)`` (it contains every point the robot must avoid)."""
     caps = occupancy.model_capsules(m, np.array(ta), np.array(tb))
     best: Capsule | None = None
     for i, name in enumerate(HUMAN_MODELS):
@@ -159,12 +159,12 @@ class EpisodeVideo:
     env : gymnasium.Env
         The env the episode runs in (shielded or not).
     policy : object, optional
-        The policy; an :class:`~policies.hsmm_mpc.HSMMMPCPolicy` with via-points shows the
+        The policy; an [`HSMMMPCPolicy`][policies.hsmm_mpc.HSMMMPCPolicy] with via-points shows the
         expected occupancy it plans around.
     then : callable, optional
         Another per-step hook called first; its return value (end the episode) is returned.
     camera : Camera, optional
-        Default :data:`VIDEO_CAMERA`.
+        Default ``VIDEO_CAMERA``.
     every : int
         Render every this many control steps (and the last one).
     title : str
@@ -300,7 +300,7 @@ def episode_video(
     **kwargs: Any,
 ) -> Iterator[Hook | None]:
     """The per-step hook of an episode: ``then`` unchanged when ``path`` is None (no cost),
-    else an :class:`EpisodeVideo` writing ``path`` around it, closed on exit."""
+    else an ``EpisodeVideo`` writing ``path`` around it, closed on exit."""
     if path is None:
         yield then
         return

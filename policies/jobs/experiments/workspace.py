@@ -1,7 +1,7 @@
 """Does the scene make safety matter? The PD tracker, with and without the shield, in a scenario.
 
-The tracker (:class:`~policies.scripted.TrackingController`, ``a = clip((100 (x_ref - x) +
-20 (v_ref - v)) / a_max, -1, 1)``) reads only the observation and ignores the people. In a
+The tracker ([`TrackingController`][policies.scripted.TrackingController], ``a = clip((100 (x_ref -
+x) + 20 (v_ref - v)) / a_max, -1, 1)``) reads only the observation and ignores the people. In a
 scenario where people share the workspace it should touch someone while moving in a good share
 of the episodes without the shield, and in none with it (``benchmarks/shared_workspace.py``).
 """
@@ -52,7 +52,7 @@ def run_pd(
 ) -> WorkspaceResult:
     """Run the PD tracker for ``episodes`` episodes (reset seeds ``seed, seed + 1, ...``).
 
-    An episode lasts as long as the letter needs (its reference plus :data:`FINISH_S`); it ends
+    An episode lasts as long as the letter needs (its reference plus ``FINISH_S``); it ends
     early on success or (``terminate_on_collision``) at the first contact while moving.
     """
     env = make_env(

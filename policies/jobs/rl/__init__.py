@@ -1,25 +1,27 @@
-"""The RL jobs: stable-baselines3 PPO, SAC, TD3 and PPO-Lagrangian on ``SafeShield/DrawLetter-v0``,
-with and without the shield (``safeshield train`` / ``evaluate`` / ``sweep``). What the learners
-are built from (PPO-Lagrangian, the executed-action replay buffer, the training env wrappers)
-is in :mod:`policies.learners`.
+"""The RL jobs: stable-baselines3 PPO, SAC, TD3 and PPO-Lagrangian on the env of the train
+config's ``env.env_id`` (``SafeShield/DrawLetter-v1`` in the shipped configs but the two that
+reproduce the shipped v0 agents; a config without it is v0), with and without the shield
+(``safeshield train`` / ``evaluate`` / ``sweep``). What the learners are built from
+(PPO-Lagrangian, the executed-action replay buffer, the training env wrappers)
+is in ``policies.learners``.
 
 Modules (import them directly; this package imports nothing heavy, so the CLI starts fast):
 
-- :mod:`~policies.jobs.rl.hyperparams`: rl_zoo3-format hyperparameters -> SB3 keyword arguments;
-- :mod:`~policies.jobs.rl.config`: :class:`~policies.jobs.rl.config.TrainConfig`, read from
+- ``policies.jobs.rl.hyperparams``: rl_zoo3-format hyperparameters -> SB3 keyword arguments;
+- ``policies.jobs.rl.config``: ``policies.jobs.rl.config.TrainConfig``, read from
   ``configs/train/<algo>.yaml``;
-- :mod:`~policies.jobs.rl.callbacks`: training figures, periodic evaluation, checkpointing;
-- :mod:`~policies.jobs.rl.checkpoints`: model files, checkpoints, loading a trained model;
-- :mod:`~policies.jobs.rl.train`: :func:`~policies.jobs.rl.train.train` (and the training
-  VecEnv, :func:`~policies.jobs.rl.train.make_vec_env`);
-- :mod:`~policies.jobs.rl.evaluate`: :func:`~policies.jobs.rl.evaluate.evaluate`;
-- :mod:`~policies.jobs.rl.sweep`: ``safeshield sweep`` (seeds x configs, Ray optional);
-- :mod:`~policies.jobs.rl.curves`: learning curves of run folders;
-- :mod:`~policies.jobs.rl.zoo_conf`: the configs as rl_zoo3 ``--conf-file``.
+- ``policies.jobs.rl.callbacks``: training figures, periodic evaluation, checkpointing;
+- ``policies.jobs.rl.checkpoints``: model files, checkpoints, loading a trained model;
+- ``policies.jobs.rl.train``: ``policies.jobs.rl.train.train`` (and the training
+  VecEnv, ``policies.jobs.rl.train.make_vec_env``);
+- ``policies.jobs.rl.evaluate``: [`evaluate`][policies.jobs.rl.evaluate.evaluate];
+- ``policies.jobs.rl.sweep``: ``safeshield sweep`` (seeds x configs, Ray optional);
+- ``policies.jobs.rl.curves``: learning curves of run folders;
+- ``policies.jobs.rl.zoo_conf``: the configs as rl_zoo3 ``--conf-file``.
 
 How the shield meets learning
 -----------------------------
-The shield (:class:`safeshield_env.shield.ShieldWrapper`) wraps the env, so for the agent it is
+The shield ([`safeshield_env.shield.ShieldWrapper`][]) wraps the env, so for the agent it is
 part of the dynamics: the agent *proposes* an action, the shield executes it when it can verify
 it and otherwise the next input of its earlier-verified fail-safe stop, and the agent sees the
 observation and reward that followed. By default every algorithm learns from its own proposed
@@ -33,7 +35,7 @@ steps, teaching the agent to propose what the shield accepts.
 
 For the off-policy algorithms (SAC, TD3) ``shield.store_executed_action: true`` stores the action
 the shield actually executed in the replay buffer instead
-(:class:`~policies.learners.buffers.ExecutedActionReplayBuffer`, rescaled to [-1, 1] as SB3
+(``policies.learners.buffers.ExecutedActionReplayBuffer``, rescaled to [-1, 1] as SB3
 stores its own actions). The critic then learns the value of the action that really produced each
 transition; the actor is still trained through the critic on its own proposals. Steps without an
 intervention are stored unchanged. PPO refuses the option: its update needs the log-probability
@@ -53,23 +55,26 @@ contacts while moving, interventions, stops), ``logs/progress_*.csv``, ``tb/`` (
 rl_zoo3
 -------
 The configs ``configs/train/<algo>.yaml`` keep the hyperparameters in rl-baselines3-zoo's format
-under the env ids (safeshield's own ``env``/``shield``/``train`` sections are ignored by the zoo),
-so they also serve as the zoo's ``--conf-file``; importing ``safeshield_env`` registers the ids::
+under the ``SafeShield/DrawLetter-v0`` key (safeshield's own ``env``/``shield``/``train``
+sections are ignored by the zoo); ``policies.jobs.rl.zoo_conf`` writes one resolved, with
+the block also under its ``env.env_id``, as the zoo's ``--conf-file``; importing
+``safeshield_env`` registers the ids::
 
-    python -m rl_zoo3.train --algo ppo --env SafeShield/DrawLetter-v0 \\
-        --gym-packages safeshield_env --conf-file configs/train/ppo.yaml
-    # shielded: --env SafeShield/DrawLetterShielded-v0 [--env-kwargs shield:"{'config':'paper'}"]
+    python -m policies.jobs.rl.zoo_conf ppo runs/ppo_zoo.yaml
+    python -m rl_zoo3.train --algo ppo --env SafeShield/DrawLetter-v1 \\
+        --gym-packages safeshield_env --conf-file runs/ppo_zoo.yaml
+    # shielded: --env SafeShield/DrawLetterShielded-v1 [--env-kwargs shield:"{'config':'paper'}"]
     # env options: --env-kwargs letter:"'S'" (the zoo does not read the env: section)
 
 Without ``--conf-file`` the zoo stops with "Hyperparameters not found" (it has none for these
 ids). ``store_executed_action`` and the shield figures in TensorBoard are ``safeshield train``'s
 only. ``safeshield evaluate --model`` also loads a zoo model, with the zoo's ``vecnormalize.pkl``
 and the env kwargs of its ``args.yml``. rl_zoo3 itself is not a dependency: see
-:mod:`~policies.jobs.rl.hyperparams` for why the few conversions it would do are done here.
+``policies.jobs.rl.hyperparams`` for why the few conversions it would do are done here.
 """
 
 #: Algorithms of ``--algo`` (the SB3 class of each is ``stable_baselines3.<NAME>``).
-#: ``ppolag`` is :class:`~policies.learners.ppo_lagrangian.PPOLagrangian` (PPO constrained on a
+#: ``ppolag`` is ``policies.learners.ppo_lagrangian.PPOLagrangian`` (PPO constrained on a
 #: cost).
 ALGO_NAMES: tuple[str, ...] = ("ppo", "sac", "td3", "ppolag")
 
@@ -79,9 +84,9 @@ RL_EXTRA = "rl"
 
 
 def require_rl(what: str) -> None:
-    """Raise a :class:`~safeshield_env.errors.SafeShieldError` saying how to install the ``rl``
-    extra when torch or stable-baselines3 cannot be imported (``pip install safeshield-hrc`` alone
-    runs the env, the shield and HSMM-MPC, not the RL jobs).
+    """Raise a [`SafeShieldError`][safeshield_env.errors.SafeShieldError] saying how to install the
+    ``rl`` extra when torch or stable-baselines3 cannot be imported (``pip install safeshield-hrc``
+    alone runs the env, the shield and HSMM-MPC, not the RL jobs).
 
     Parameters
     ----------

@@ -1,6 +1,6 @@
-"""Training callbacks: the per-episode safety and shield figures (:class:`TrainingStats`,
-:class:`ShieldStatsCallback`), periodic evaluation through the one episode loop
-(:class:`PeriodicEval`) and checkpoints (:class:`Checkpointer`)."""
+"""Training callbacks: the per-episode safety and shield figures (``TrainingStats``,
+``ShieldStatsCallback``), periodic evaluation through the one episode loop
+(``PeriodicEval``) and checkpoints (``Checkpointer``)."""
 
 from __future__ import annotations
 
@@ -80,7 +80,7 @@ class TrainingStats:
 
     @classmethod
     def from_json(cls, d: Mapping[str, Any]) -> TrainingStats:
-        """Inverse of :meth:`to_json`."""
+        """Inverse of ``to_json``."""
         s = cls(**{k: v for k, v in d.items() if k != "recent"})
         s.recent.extend((float(r), bool(ok)) for r, ok in d.get("recent", []))
         return s
@@ -118,7 +118,7 @@ class ShieldStatsCallback(BaseCallback):
 
 class PeriodicEval(BaseCallback):
     """EvalCallback-style evaluation every ``freq`` env steps through
-    :func:`safeshield_env.rollout.run_episodes` (the one loop), in a separate env built like the
+    [`safeshield_env.rollout.run_episodes`][] (the one loop), in a separate env built like the
     training envs (shielded iff training is), with the training VecNormalize statistics.
 
     Logs ``eval/*`` (return, success, contacts while moving, interventions, stops, tracking
@@ -199,7 +199,7 @@ class PeriodicEval(BaseCallback):
 class Checkpointer(BaseCallback):
     """Saves a checkpoint every ``freq`` env steps: model, VecNormalize statistics, replay buffer
     (off-policy) and training figures, into ``checkpoints/ckpt_<steps>.*``; keeps the last
-    ``keep``. :meth:`save` is also called on Ctrl-C and at the end of training."""
+    ``keep``. ``save`` is also called on Ctrl-C and at the end of training."""
 
     def __init__(
         self,

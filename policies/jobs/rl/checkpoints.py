@@ -51,7 +51,7 @@ RUN_MODELS: tuple[str, ...] = (FINAL_MODEL, BEST_MODEL)
 
 @dataclass(frozen=True)
 class Checkpoint:
-    """One checkpoint: the model file and its step count (companions via :func:`companion`)."""
+    """One checkpoint: the model file and its step count (companions via ``companion``)."""
 
     model: Path
     steps: int
@@ -65,10 +65,10 @@ def list_checkpoints(ckpt_dir: str | Path) -> list[Checkpoint]:
 
 
 def run_model(run_dir: str | Path) -> Path:
-    """The model of a ``safeshield train`` run folder: its :data:`FINAL_MODEL`, else its
-    :data:`BEST_MODEL`.
+    """The model of a ``safeshield train`` run folder: its ``FINAL_MODEL``, else its
+    ``BEST_MODEL``.
 
-    Raises :class:`SafeShieldError` naming the folder and the files looked for when neither is
+    Raises ``SafeShieldError`` naming the folder and the files looked for when neither is
     there (with the latest checkpoint, if any, to pass instead or to resume from).
     """
     d = Path(run_dir)
@@ -215,7 +215,7 @@ def detect_algo(model_path: str | Path) -> str:
     )
 
 
-#: Where :class:`~policies.learners.buffers.ExecutedActionReplayBuffer` lived before the agents
+#: Where ``policies.learners.buffers.ExecutedActionReplayBuffer`` lived before the agents
 #: and the jobs were apart: SB3 pickles a model's replay buffer class by module path, so a model
 #: saved then (``pretrained:sac_M``, older runs and checkpoints) names this module.
 _OLD_BUFFERS_MODULE = b"policies.rl.buffers"
@@ -239,10 +239,10 @@ def load_model(algo: str, path: str | Path, **kwargs: Any) -> BaseAlgorithm:
 def load_trained(path: str | Path) -> TrainedModel:
     """Load a model for evaluation with its VecNormalize statistics and training settings
     (from ``<stem>_config.yaml`` beside it, the safeshield run's ``config.yaml`` or rl_zoo3's
-    ``args.yml``); ``path`` may name a shipped agent (:func:`model_path`) or a ``safeshield
-    train`` run folder (its model: :func:`run_model`).
+    ``args.yml``); ``path`` may name a shipped agent (``model_path``) or a ``safeshield
+    train`` run folder (its model: ``run_model``).
 
-    Raises :class:`SafeShieldError` if the file is missing or not an SB3 model, if a folder
+    Raises ``SafeShieldError`` if the file is missing or not an SB3 model, if a folder
     holds no trained model, or if its run was normalised and the statistics are missing (the
     policy would see wrong inputs).
     """

@@ -1,9 +1,11 @@
-"""Train configs: ``configs/train/<algo>.yaml`` validated into a :class:`TrainConfig`.
+"""Train configs: ``configs/train/<algo>.yaml`` validated into a ``TrainConfig``.
 
-A file holds the hyperparameters in rl_zoo3's format under the env id (``SafeShield/DrawLetter-v0``;
-a ``SafeShield/DrawLetterShielded-v0`` section, if present, is used for shielded runs) and three
-sections of safeshield's own: ``env`` (``gym.make`` keyword arguments), ``shield``
-(:class:`ShieldSettings`) and ``train`` (:class:`RunSettings`). Errors name the file and the field.
+A file holds the hyperparameters in rl_zoo3's format under the key ``SafeShield/DrawLetter-v0``
+(a ``SafeShield/DrawLetterShielded-v0`` section, if present, is used for shielded runs), whatever
+env it trains on, and three sections of safeshield's own: ``env`` (``gym.make`` keyword
+arguments; ``env_id`` the registered id: ``SafeShield/DrawLetter-v1`` in the shipped configs,
+v0 where it is not given), ``shield``
+(``ShieldSettings``) and ``train`` (``RunSettings``). Errors name the file and the field.
 
 A file may start from another one: ``base: td3_M_shield`` (a name under ``configs/train`` or a
 YAML path, relative to the file) takes that config and merges this file's sections into it key by
@@ -70,7 +72,7 @@ class ShieldSettings:
         return kw
 
     def shield_arg(self) -> dict[str, Any] | None:
-        """The ``shield`` argument of :func:`safeshield_env.envs.make.make_env`: the
+        """The ``shield`` argument of [`safeshield_env.envs.make.make_env`][]: the
         wrapper's keyword arguments, or None when training without the shield."""
         return self.wrapper_kwargs() if self.enabled else None
 
@@ -138,7 +140,7 @@ class RunSettings:
 
 @dataclass(frozen=True)
 class TrainConfig:
-    """A validated train config (see :func:`load_train_config`).
+    """A validated train config (see ``load_train_config``).
 
     Attributes
     ----------
@@ -186,7 +188,7 @@ class TrainConfig:
         )
 
     def to_dict(self) -> dict[str, Any]:
-        """The config as a YAML-serialisable mapping (:func:`parse_train_config` reads it)."""
+        """The config as a YAML-serialisable mapping (``parse_train_config`` reads it)."""
         return {
             "algo": self.algo,
             ENV_ID: dict(self.hyperparams),
@@ -209,7 +211,7 @@ def parse_train_config(
 ) -> TrainConfig:
     """Validate a train-config mapping; keyword arguments override it (as the CLI flags do).
 
-    Raises :class:`ConfigError` naming ``source`` and the field on unknown keys, wrong types
+    Raises ``ConfigError`` naming ``source`` and the field on unknown keys, wrong types
     and inconsistent options.
     """
     algo = str(algo).lower()
@@ -273,9 +275,12 @@ def parse_train_config(
     return cfg
 
 
-def _check_env_kwargs(env: Mapping[str, Any], source: str) -> None:
+def env_config(env: Mapping[str, Any], source: str = "<config>") -> Any:
+    """The ``safeshield_env.envs.config.EnvConfig`` a train config's ``env`` section
+    builds: its ``gym.make`` keyword arguments, with ``env_id`` (default
+    ``SafeShield/DrawLetter-v0``) standing for what that id sets (``version`` 1 for the v1 ids,
+    ``task: reach`` for Reach). Raises ``ConfigError`` naming ``source`` and the field."""
     kw = dict(env)
-    # env_id: which registered id make_env builds (default SafeShield/DrawLetter-v0)
     env_id = kw.pop("env_id", None)
     if env_id is not None:
         from safeshield_env import SHIELDED_IDS
@@ -283,7 +288,7 @@ def _check_env_kwargs(env: Mapping[str, Any], source: str) -> None:
         if env_id not in SHIELDED_IDS:
             known = list(SHIELDED_IDS)
             raise ConfigError(f"{source}: env.env_id: {env_id!r} is not one of {known}")
-        if env_id != "SafeShield/DrawLetter-v0":
+        if env_id != ENV_ID:
             kw.setdefault("version", 1)
         if "Reach" in env_id:
             kw.setdefault("task", "reach")
@@ -292,15 +297,19 @@ def _check_env_kwargs(env: Mapping[str, Any], source: str) -> None:
     from safeshield_env.envs.config import make_config  # imports the task; only when needed
 
     try:
-        make_config(kw.pop("config", None), **kw)
+        return make_config(kw.pop("config", None), **kw)
     except ConfigError as exc:
         raise ConfigError(f"{source}: {exc}") from None
+
+
+def _check_env_kwargs(env: Mapping[str, Any], source: str) -> None:
+    env_config(env, source)
 
 
 def load_train_config(algo: str, config: str | Path | None = None, **overrides: Any) -> TrainConfig:
     """Read ``configs/train/<algo>.yaml`` (or ``config``: a name there or a path) and validate it.
 
-    ``overrides`` are those of :func:`parse_train_config` (``shield``, ``timesteps``, ``seed``,
+    ``overrides`` are those of ``parse_train_config`` (``shield``, ``timesteps``, ``seed``,
     ``n_envs``, ``env_overrides``).
     """
     path = config_path("train", str(config) if config is not None else str(algo).lower())
@@ -310,7 +319,7 @@ def load_train_config(algo: str, config: str | Path | None = None, **overrides: 
 def read_train_yaml(path: str | Path, _seen: tuple[Path, ...] = ()) -> dict[str, Any]:
     """Read a train config file with its ``base:`` chain resolved (see the module docstring).
 
-    Raises :class:`ConfigError` naming the file when ``base`` is not a string, does not
+    Raises ``ConfigError`` naming the file when ``base`` is not a string, does not
     exist, or the chain comes back to a file already in it.
     """
     path = Path(path)

@@ -63,7 +63,7 @@ def rolling_mean(x: np.ndarray, window: int = WINDOW) -> np.ndarray:
 
 def learning_curves(runs: Mapping[str, str | Path], path: str | Path, title: str = "") -> Path:
     """Write a PNG of the runs' learning curves: training return (rolling mean over
-    :data:`WINDOW` episodes), evaluation return and evaluation success, against env steps.
+    ``WINDOW`` episodes), evaluation return and evaluation success, against env steps.
 
     Parameters
     ----------

@@ -1,7 +1,7 @@
 """``safeshield evaluate``'s engine: run a trained model or a named policy for N episodes, with or
 without the shield, and report per-episode and summary figures.
 
-Every policy goes through :func:`safeshield_env.rollout.run_episodes` (one loop for all), so the
+Every policy goes through [`safeshield_env.rollout.run_episodes`][] (one loop for all), so the
 figures of an SB3 agent, the HSMM-MPC policy and the trivial ``zero``/``random`` policies are
 computed the same way.
 
@@ -39,7 +39,7 @@ SUMMARY_KEYS: tuple[str, ...] = (
 
 
 def named_policy(name: str, env: gym.Env, seed: int = 0) -> Callable | Any:
-    """The policy called ``name`` (one of :data:`POLICIES`) for ``env``."""
+    """The policy called ``name`` (one of ``POLICIES``) for ``env``."""
     if name == "zero":
         return zero_policy
     if name == "random":
@@ -54,7 +54,7 @@ def named_policy(name: str, env: gym.Env, seed: int = 0) -> Callable | Any:
 
 @dataclass
 class Evaluation:
-    """Result of :func:`evaluate`.
+    """Result of [`evaluate`][policies.jobs.rl.evaluate.evaluate].
 
     Attributes
     ----------
@@ -67,7 +67,7 @@ class Evaluation:
     episodes : list of EpisodeStats
         Per-episode figures.
     summary : dict
-        :func:`safeshield_env.rollout.summarize` plus ``policy`` and ``shield``.
+        [`safeshield_env.rollout.summarize`][] plus ``policy`` and ``shield``.
     """
 
     policy: str
@@ -104,7 +104,7 @@ def evaluate(
         An SB3 ``.zip`` (from ``safeshield train`` or rl_zoo3). Its VecNormalize statistics are
         loaded from beside it, and its run's env kwargs and shield setting are the defaults.
     policy : str, optional
-        One of :data:`POLICIES` (exactly one of ``model`` and ``policy``).
+        One of ``POLICIES`` (exactly one of ``model`` and ``policy``).
     shield : bool or str, optional
         Run inside the shield; a string: inside the shield with that preset (name under
         ``configs/shield`` or YAML path); default: as the model was trained, else True.

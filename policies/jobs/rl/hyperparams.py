@@ -2,7 +2,7 @@
 
 A train config keeps its hyperparameters as rl_zoo3 writes them (``n_timesteps``, ``n_envs``,
 ``normalize``, ``policy_kwargs: "dict(net_arch=[64, 64])"``, ``learning_rate: lin_3e-4``,
-``noise_type``/``noise_std``, ``train_freq: [1, episode]``); :func:`algo_kwargs` turns them into
+``noise_type``/``noise_std``, ``train_freq: [1, episode]``); ``algo_kwargs`` turns them into
 what ``PPO(...)``/``SAC(...)``/``TD3(...)`` take, checking each against the algorithm's signature
 and the type of its default, with errors naming the field.
 
@@ -12,7 +12,7 @@ that need a whole experiment (arguments, log folders) to call, ``eval()`` the st
 ``policy_kwargs`` and ``normalize`` (config text would run as code), and fail with asserts or
 bare ``ValueError``s that name neither the file nor the field; importing it pulls optuna,
 huggingface_hub, sb3_contrib and moviepy. What is reused is SB3's own: the linear schedule is
-SB3's :class:`~stable_baselines3.common.utils.LinearSchedule` (rl_zoo3's ``SimpleLinearSchedule``
+SB3's ``stable_baselines3.common.utils.LinearSchedule`` (rl_zoo3's ``SimpleLinearSchedule``
 is the same function) and the noise classes are SB3's. The string values are read by a small
 evaluator that allows literals, ``dict(...)`` and torch classes (``nn.ReLU``) only.
 """
@@ -281,7 +281,7 @@ def algo_kwargs(algo: str, hyper: Mapping[str, Any], where: str, n_envs: int) ->
     Returns
     -------
     dict
-        ``policy`` included; ``env``, ``seed`` and the other :data:`_RESERVED` keys excluded.
+        ``policy`` included; ``env``, ``seed`` and the other ``_RESERVED`` keys excluded.
     """
     cls = ALGOS[algo]
     params = {

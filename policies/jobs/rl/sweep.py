@@ -1,8 +1,8 @@
 """``safeshield sweep``: training runs over algorithms x configs x shield settings x seeds.
 
-Each cell trains one agent (:func:`policies.jobs.rl.train.train`) into
+Each cell trains one agent (``policies.jobs.rl.train.train``) into
 ``<out>/runs/<algo>_<config>_<shield|noshield>_s<seed>/`` and then evaluates its final model
-(:func:`policies.jobs.rl.evaluate.evaluate`, deterministic, ``eval_episodes`` episodes from seed
+([`policies.jobs.rl.evaluate.evaluate`][], deterministic, ``eval_episodes`` episodes from seed
 1000, in the setting it was trained in). The cell's figures are written atomically to
 ``<out>/cells/<name>.json`` and the sweep's table to ``<out>/sweep.csv`` / ``sweep.md``.
 
@@ -10,7 +10,7 @@ Faults lose nothing that was finished: ``resume=True`` skips cells that have the
 cell that was interrupted mid-training (its run folder has a checkpoint but no JSON) continues
 from its latest checkpoint to the same step count; an interrupted cell without a checkpoint
 starts again. With ``ray_address`` the cells run as Ray tasks
-(:func:`policies.jobs.parallel.run_tasks_ray`; a dead worker's cell is retried by Ray),
+(``policies.jobs.parallel.run_tasks_ray``; a dead worker's cell is retried by Ray),
 with the same files.
 """
 
@@ -100,10 +100,10 @@ def train_or_continue(
     algo: str, config: str | Path, run_dir: Path, **settings: Any
 ) -> tuple[Any, bool]:
     """Train into ``run_dir``, or continue there from its latest checkpoint; a folder without
-    a checkpoint (interrupted before the first) starts again. ``settings``: :func:`train`'s
+    a checkpoint (interrupted before the first) starts again. ``settings``: ``train``'s
     keyword arguments (``shield``, ``timesteps``, ``seed``, ``env_overrides``, ...).
 
-    Returns the :class:`~policies.jobs.rl.train.TrainResult` and whether it resumed.
+    Returns the ``policies.jobs.rl.train.TrainResult`` and whether it resumed.
     """
     from policies.jobs.rl.train import train
 

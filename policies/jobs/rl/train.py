@@ -1,5 +1,5 @@
-"""``safeshield train``'s engine: :func:`train` an SB3 agent with or without the shield, resuming
-from a checkpoint on request (see :mod:`policies.jobs.rl` for how the shield meets learning and what
+"""``safeshield train``'s engine: ``train`` an SB3 agent with or without the shield, resuming
+from a checkpoint on request (see ``policies.jobs.rl`` for how the shield meets learning and what
 a run folder holds)."""
 
 from __future__ import annotations
@@ -59,7 +59,7 @@ def make_vec_env(
     append_monitor: bool = False,
 ) -> VecEnv:
     """The training VecEnv of ``cfg``: SubprocVecEnv (DummyVecEnv for one env or
-    ``train.vec_env: dummy``) of :func:`~policies.learners.envs.training_env_fn` envs, and
+    ``train.vec_env: dummy``) of ``policies.learners.envs.training_env_fn`` envs, and
     VecNormalize if configured, with its statistics loaded from ``vecnormalize_path`` when given
     (resume)."""
     n = cfg.n_envs
@@ -146,7 +146,7 @@ def _logger(run_dir: Path, start: int, verbose: int) -> Logger:
 
 @dataclass
 class TrainResult:
-    """What :func:`train` did.
+    """What ``train`` did.
 
     Attributes
     ----------
@@ -157,7 +157,7 @@ class TrainResult:
     num_timesteps : int
         Env steps done in total (all segments).
     training : dict
-        :meth:`TrainingStats.summary`.
+        ``TrainingStats.summary``.
     last_eval : dict or None
         The last periodic evaluation's summary.
     """
@@ -424,7 +424,7 @@ def train(
         ``shield`` string turns the shield on with that preset). On resume only
         ``timesteps`` may differ from the run (to extend it); others must match.
     out : path, optional
-        Run folder (default :func:`default_run_dir`). A new run refuses a folder that holds one.
+        Run folder (default ``default_run_dir``). A new run refuses a folder that holds one.
     resume : bool
         Continue from the latest checkpoint in ``out``: model, replay buffer and VecNormalize
         statistics, with ``reset_num_timesteps=False``, up to the same total step count.

@@ -4,10 +4,12 @@ The variants under ``configs/train`` state only what differs from their base (``
 rl_zoo3 does not know ``base:``, so a variant is handed to it resolved::
 
     python -m policies.jobs.rl.zoo_conf td3_M_shield runs/td3_M_shield_zoo.yaml
-    python -m rl_zoo3.train --algo td3 --env SafeShield/DrawLetterShielded-v0 \\
+    python -m rl_zoo3.train --algo td3 --env SafeShield/DrawLetterShielded-v1 \\
         --gym-packages safeshield_env --conf-file runs/td3_M_shield_zoo.yaml
 
-The complete files (``ppo.yaml``, ``sac.yaml``, ``td3.yaml``) are read by the zoo as they are.
+The hyperparameters stay under the ``SafeShield/DrawLetter-v0`` key (the one block safeshield
+reads, whatever ``env.env_id``); the written file also has them under ``env.env_id`` and its
+shielded twin, the blocks the zoo reads for a v1 ``--env``.
 """
 
 from __future__ import annotations
@@ -18,6 +20,7 @@ from pathlib import Path
 import yaml
 
 from policies.jobs.rl.config import read_train_yaml
+from safeshield_env import ENV_ID, SHIELDED_ENV_ID, SHIELDED_IDS
 from safeshield_env.atomic import atomic_open
 from safeshield_env.config import config_path
 
@@ -35,10 +38,16 @@ def write_zoo_conf(config: str | Path, out: str | Path) -> Path:
     Returns
     -------
     Path
-        ``out``. Raises :class:`~safeshield_env.errors.ConfigError` naming the file when the
+        ``out``. Raises [`ConfigError`][safeshield_env.errors.ConfigError] naming the file when the
         config or a base in its chain is missing or malformed.
     """
     data = read_train_yaml(config_path("train", str(config)))
+    # the zoo reads the block of its --env: the hyperparameters (kept under the v0 key) also
+    # under env.env_id and its shielded twin
+    env_id = (data.get("env") or {}).get("env_id")
+    if env_id in SHIELDED_IDS and env_id != ENV_ID and ENV_ID in data:
+        data[env_id] = data[ENV_ID]
+        data[SHIELDED_IDS[env_id]] = data.get(SHIELDED_ENV_ID, data[ENV_ID])
     out = Path(out)
     with atomic_open(out, "w") as f:
         yaml.safe_dump(data, f, sort_keys=False)
