@@ -34,9 +34,10 @@ demo: $(STAMP)
 test: $(STAMP)
 	$(BIN)/python -m pytest
 
-# the fast subset (tests not marked slow) while iterating; the full suite before a review
+# the fast subset (tests not marked slow) while iterating, on every core (pytest-xdist); the
+# full suite (serial, as CI runs it) before a review
 test-fast: $(STAMP)
-	$(BIN)/python -m pytest -m "not slow"
+	$(BIN)/python -m pytest -m "not slow" -n auto
 
 # The docs' results pages, each reproduce's report.md (as index.md) with the result file it is
 # rendered from (summary.json) and its figures, copied, never typed: docs/results/default (make
