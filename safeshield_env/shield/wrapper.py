@@ -147,18 +147,19 @@ class ShieldWrapper(gym.Wrapper, gym.utils.RecordConstructorArgs):
         x, v = base.plan_state()
         return PlanState(x, v, base.joint_positions(), base.time)
 
-    def _check(self, action: Any) -> Check:
+    def _check(self, action: Any, state: PlanState | None = None) -> Check:
         # a wrong shape raises here, as in the env (NaN or out of range is a verdict)
         key = (self._epoch, self.shield.proposal(action).tobytes())
         if self._memo is None or self._memo[0] != key:
-            check = self.shield.check(self._state(), self.env.unwrapped.measurement, action)
+            state = self._state() if state is None else state
+            check = self.shield.check(state, self.env.unwrapped.measurement, action)
             self._memo = (key, check)
         return self._memo[1]
 
     def step(self, action):
         base = self.env.unwrapped
-        check = self._check(action)
-        state = self._state()
+        state = self._state()  # read once: the check and the decision start here
+        check = self._check(action, state)
         decision = self.shield.step(state, base.measurement, action, check)
         if check.input is not None and self.shield.people_present:
             self.verify_times_ns.append(check.time_ns)
