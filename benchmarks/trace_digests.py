@@ -11,7 +11,9 @@ default person beside the letter and the ``reaching`` scenario; Reach-v1 (flat, 
 Use: ``python benchmarks/trace_digests.py > before.json`` on the old code, then
 ``python benchmarks/trace_digests.py --compare before.json`` on the new: it prints the new
 digests and exits 1 naming every configuration whose trace changed. Digests are for one
-machine (floating-point results may differ between CPUs and library builds).
+machine (floating-point results may differ between CPUs and library builds). ``--ignore KEY``
+(repeatable; ``shield.reason`` for a nested key) leaves an ``info`` key out of the hash: to
+compare a change that adds keys with a baseline made before they existed.
 """
 
 from __future__ import annotations
@@ -93,7 +95,18 @@ def make(ver, robot, control, shield, scen, task="letter"):
         return gym.make(f"{base}-v{ver}", **kw)
 
 
-def trace(name, steps):
+def _drop(info: dict, ignore: tuple[str, ...]) -> dict:
+    out = dict(info)
+    for key in ignore:
+        head, _, rest = key.partition(".")
+        if rest and isinstance(out.get(head), dict):
+            out[head] = _drop(out[head], (rest,))
+        elif not rest:
+            out.pop(head, None)
+    return out
+
+
+def trace(name, steps, ignore: tuple[str, ...] = ()):
     from policies.scripted import TrackingController
 
     env = make(*CONFIGS[name])
@@ -108,13 +121,13 @@ def trace(name, steps):
         warnings.simplefilter("ignore")
         for ep in range(2):
             obs, info = env.reset(seed=100 + ep)
-            _feed(h, [obs, info])
+            _feed(h, [obs, _drop(info, ignore)])
             for _ in range(steps):
                 a = pd(obs)
                 if rng.random() < 0.2:
                     a = rng.uniform(-1, 1, 3).astype(np.float32)
                 obs, r, term, trunc, info = env.step(a)
-                _feed(h, [obs, r, term, trunc, info])
+                _feed(h, [obs, r, term, trunc, _drop(info, ignore)])
                 if term or trunc:
                     break
     env.close()
@@ -126,8 +139,11 @@ def main():
     ap.add_argument("--steps", type=int, default=300, help="steps per episode (default 300)")
     ap.add_argument("--only", default="", help="only configurations whose name contains this")
     ap.add_argument("--compare", help="a JSON file of digests to compare with")
+    ap.add_argument(
+        "--ignore", action="append", default=[], help="an info key left out (repeatable)"
+    )
     a = ap.parse_args()
-    out = {n: trace(n, a.steps) for n in CONFIGS if a.only in n}
+    out = {n: trace(n, a.steps, tuple(a.ignore)) for n in CONFIGS if a.only in n}
     print(json.dumps(out, indent=1))
     if a.compare:
         with open(a.compare) as f:

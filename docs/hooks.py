@@ -256,10 +256,16 @@ def robot_tracking() -> str:
     from safeshield_env.robot.config import DYNAMIC_TRACKING
 
     rows = [
-        [f"`{robot}`", f"{bound:g}", f"{settle:g}"]
-        for robot, (bound, settle) in DYNAMIC_TRACKING.items()
-    ]
-    return _table(["robot", "`tracking_bound` (m)", "`settle_time` (s)"], rows)
+        [
+            f"`{robot}`", f"{e.bound:g}", f"{e.settle_time:g}",
+            f"{e.substeps} substeps at {e.control_rate_hz:g} Hz, pole {e.pole:g}; a_max <= "
+            f"{e.a_max:g}, v_max <= {e.v_max:g}, a_brake <= {e.a_brake:g}, joint_force >= "
+            f"{e.joint_force:g}, no payload",
+        ]
+        for robot, e in DYNAMIC_TRACKING.items()
+    ]  # fmt: skip
+    head = ["robot", "`tracking_bound` (m)", "`settle_time` (s)", "measured for (the envelope)"]
+    return _table(head, rows)
 
 
 def train_configs() -> str:

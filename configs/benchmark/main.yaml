@@ -1,7 +1,8 @@
 # The main suite: DrawLetter-M and Reach, trained beside the `reaching` co-worker (train pool),
 # every baseline under the shield, the PD tracker and PPO also without it (the contact cost
-# shows), 5 seeds, one budget for every learner, evaluated on the test pool (people and
-# placements never seen in training), the train pool and `beside`.
+# shows), 5 seeds, one budget for every learner, evaluated on the test pool (the
+# recording's other arm at other places, and DeepMimic bodies no policy trained beside), the train
+# pool and `beside`.
 #
 # Budget: 16,000 env steps per learner (SAC and TD3: the first 1,000 of them random, before
 # learning starts). Sized so that the whole suite runs within one working session (~3 h) on

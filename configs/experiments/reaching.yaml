@@ -5,7 +5,7 @@ letters: [S, M, C]
 conditions: [C0, C1, C2, C3, C3nc]   # C3nc: C3 given the true future of the people (non-causal reference)
 env:
   scenario: reaching
-  scenario_pool: test          # evaluate beside people no policy was tuned beside
+  scenario_pool: test          # the held-out arm, placements and bodies (docs: Scenarios)
 shield: default
 policy: {}
 time_limit: 12.0

@@ -3,8 +3,8 @@
 # (benchmarks/scenario_placements.py), facing the robot, played in place and looped. Shipped
 # bodies only (the embedded CMU 62_07 clip, DeepMimic clips slowed to stay within the default
 # shield's 2.0 m/s); configs/experiments/coworker_*.yaml place the shared Vicon/BVH recordings
-# the same way. Pools: train and test share no DeepMimic body (dance_b vs punch) and track
-# different arms of the CMU body.
+# the same way. Pools: train and test share no DeepMimic body (dance_b vs punch; punch is in no
+# train pool) and track different arms of the CMU body, at other places (not other people).
 description: recorded co-workers with the working hand in the robot's workspace
 people:
   - pools:

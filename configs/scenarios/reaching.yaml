@@ -7,7 +7,9 @@
 # stays on the body, the elbow follows by two-bone IK with the recording's bone lengths), holds,
 # and goes back. Every arm keypoint stays within 1.9 m/s and 100 m/s^2 (inside the default
 # shield's 2.0 m/s and 163/189 m/s^2; reaches that would not are slowed down).
-# Pools: train and test share no body (walk vs dance_b) and track different arms of the CMU body.
+# Pools: train and test share no DeepMimic clip (walk vs dance_b; dance_b is in placed's train
+# pool) and play the same CMU body with different arms tracked, at other places: the test pool
+# holds out arm, placement and clip, not people (docs/scenarios.md).
 description: a co-worker reaching into the robot's workspace at random times
 people:
   - pools:

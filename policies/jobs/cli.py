@@ -168,7 +168,8 @@ def _scenario_flags(p: argparse.ArgumentParser, not_given: str) -> None:
     p.add_argument(
         "--pool",
         choices=POOLS,
-        help="the scenario's pool to draw people from (test: people held out of training); "
+        help="the scenario's pool to draw people from (test: bodies held out of training: other "
+        "arm, placement or clip, not other people); "
         f"not given: {not_given}",
     )
 

@@ -288,6 +288,7 @@ class SafeShieldEnv(gym.Env):
             # the arm vs its verified joint path (control: dynamic; 0 for kinematic)
             "link_tracking_error": float(tracking.step_error),
             "joint_tracking_error": float(tracking.step_joint_error),
+            "rest_motion_time": float(tracking.step_rest_motion),
             "tracking_bound_exceeded": bool(tracking.step_exceeded),
         }
         info.update(self.task.info())

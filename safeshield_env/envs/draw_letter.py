@@ -106,7 +106,11 @@ class DrawLetterEnv(SafeShieldEnv):
     ==========================  ===========================================================
     ``cost``                    1.0 on a step with a ground-truth contact (PyBullet closest
                                 points, any robot link vs any human capsule, at every physics
-                                substep) while the EE moves faster than 1 mm/s, else 0.0
+                                substep) while the arm moves, else 0.0. Moving: under
+                                ``control: kinematic`` the step changes the joints at
+                                all; under ``control: dynamic`` a joint's speed at that
+                                physics step is above ``MOVING_JOINT_SPEED`` (1e-3 rad/s,
+                                ``safeshield_env.sim.robot``; no EE speed is involved)
     ``cost_intervention``       1.0 on a step a shield substituted (its fail-safe ran
                                 instead of the action), else 0.0 (always 0 without a shield)
     ``contacts_while_moving``   steps with such a contact so far this episode
@@ -121,6 +125,9 @@ class DrawLetterEnv(SafeShieldEnv):
                                 joint path over the step's physics steps (0 under ``control:
                                 kinematic``); ``joint_tracking_error`` the same in joint
                                 space (rad, the largest joint's)
+    ``rest_motion_time``        how long (s) the arm's commanded path had been at rest when
+                                the arm was last seen moving in the step (0: it was not;
+                                ``control: dynamic``), what ``robot.settle_time`` bounds
     ``tracking_bound_exceeded`` whether, on one of them, the former exceeded
                                 ``robot.tracking_bound``
                                 or the arm moved after ``robot.settle_time`` at rest: the

@@ -164,6 +164,15 @@ class Scenario:
         motion = place(self._load(body.motion), placement)
         return motion if slot.reach is None else ReachingMotion(motion, slot.reach)
 
+    def candidates(self) -> list[tuple[int, Body, MotionSource]]:
+        """Every body the pool can draw, per person: ``(person index, body, motion placed as
+        given)``, for checking them all ahead (jitter and reaches are not applied)."""
+        return [
+            (i, body, place(self._load(body.motion), body.placement))
+            for i in self._slots()
+            for body in self.bodies(i)
+        ]
+
     def first(self) -> MotionSource:
         """The scene of every person's first body, unjittered (no randomness): what the env
         builds its body and shield from before the first reset."""

@@ -4,24 +4,62 @@ how the simulation drives it."""
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Literal
+from typing import Literal, NamedTuple
 
 from safeshield_env.config import require
 from safeshield_env.robot.model import ROBOT_SPECS
 
-#: ``control: dynamic``'s tracking figures per robot at the default substeps (4: 240 Hz physics,
-#: computed torque with both discrete poles at ``safeshield_env.sim.arm.TRACKING_POLE``):
-#: ``(tracking_bound m, settle_time s)``, each 1.5 times the largest seen in
+
+class TrackingEnvelope(NamedTuple):
+    """A tracking bound and settle time of ``control: dynamic`` with the parameters they were
+    measured at (``benchmarks/tracking_bound.py``): they hold for those, not for a faster, weaker
+    or differently sampled arm.
+
+    A configuration is inside the envelope when it has the same physics (``substeps``, control
+    rate, the computed-torque pole ``safeshield_env.sim.arm.TRACKING_POLE``) and asks no more of
+    the arm (``a_max``, ``v_max``, ``a_brake`` at most, ``joint_force`` at least, no payload):
+    the measurement drove the arm at those limits, full-acceleration bang-bang and full-speed
+    stops, so every command of such a configuration is one the measurement could issue.
+    """
+
+    bound: float
+    settle_time: float
+    substeps: int
+    control_rate_hz: float
+    pole: float
+    a_max: float
+    v_max: float
+    a_brake: float
+    joint_force: float
+    payload: float = 0.0
+
+    def outside(self, config: RobotConfig, control_rate_hz: float) -> list[str]:
+        """What puts ``config`` (at ``control_rate_hz``) outside this envelope; empty if
+        inside."""
+        out = []
+        if config.substeps != self.substeps:
+            out.append(f"substeps {config.substeps} != {self.substeps}")
+        if abs(control_rate_hz - self.control_rate_hz) > 1e-9:
+            out.append(f"control_rate_hz {control_rate_hz:g} != {self.control_rate_hz:g}")
+        for name in ("a_max", "v_max", "a_brake"):
+            if getattr(config, name) > getattr(self, name) + 1e-12:
+                out.append(f"{name} {getattr(config, name):g} > {getattr(self, name):g}")
+        if config.joint_force < self.joint_force - 1e-12:
+            out.append(f"joint_force {config.joint_force:g} < {self.joint_force:g}")
+        return out
+
+
+#: ``control: dynamic``'s tracking figures per robot, each 1.5 times the largest seen in
 #: ``benchmarks/tracking_bound.py --episodes 100 --steps 600 --seed 1`` (60,600 control steps
 #: per robot of full-acceleration bang-bang actions and fail-safe stops from full speed, rounded
-#: up). Panda: link error max 0.0437 m (p99 0.0022 m; the max is torque saturation: the path
-#: the controller commands at full acceleration needs more than the URDF's 87 N m at the
-#: shoulder on 17% of the physics steps of the first 12 episodes), joint error max 0.225 rad,
-#: settle 0.0375 s. iiwa: link error max 0.0015 m (p99 0.0012 m), joint error max 0.008 rad,
-#: settle 0.033 s.
-DYNAMIC_TRACKING: dict[str, tuple[float, float]] = {
-    "panda": (0.066, 0.057),
-    "iiwa": (0.0024, 0.05),
+#: up), with the envelope they were measured in. Panda: link error max 0.0437 m (p99 0.0022 m;
+#: the max is torque saturation: the path the controller commands at full acceleration needs
+#: more than the URDF's 87 N m at the shoulder on 17% of the physics steps of the first 12
+#: episodes), joint error max 0.225 rad, settle 0.0375 s. iiwa: link error max 0.0015 m (p99
+#: 0.0012 m), joint error max 0.008 rad, settle 0.033 s.
+DYNAMIC_TRACKING: dict[str, TrackingEnvelope] = {
+    "panda": TrackingEnvelope(0.066, 0.057, 4, 60.0, 0.3, 10.0, 1.0, 10.0, 1.0),
+    "iiwa": TrackingEnvelope(0.0024, 0.05, 4, 60.0, 0.3, 10.0, 1.0, 10.0, 1.0),
 }
 
 
@@ -105,7 +143,18 @@ class RobotConfig:
         ``None`` the control mode's (0 for ``kinematic``, ``DYNAMIC_TRACKING``'s for
         ``dynamic``). Resolved here, not at construction, so that a copy with another
         ``control`` never keeps the other mode's bound."""
-        measured = DYNAMIC_TRACKING[self.name] if self.control == "dynamic" else (0.0, 0.0)
+        measured = DYNAMIC_TRACKING[self.name][:2] if self.control == "dynamic" else (0.0, 0.0)
         bound = measured[0] if self.tracking_bound is None else float(self.tracking_bound)
         settle = measured[1] if self.settle_time is None else float(self.settle_time)
         return bound, settle
+
+    def envelope_gaps(self, control_rate_hz: float) -> list[str]:
+        """Why the measured tracking figures in force do not cover this configuration at
+        ``control_rate_hz`` ([`TrackingEnvelope.outside`][safeshield_env.robot.config.
+        TrackingEnvelope.outside]); empty when they do, under ``kinematic`` (nothing to track)
+        and when both figures are given (the user measured them)."""
+        if self.control != "dynamic" or (
+            self.tracking_bound is not None and self.settle_time is not None
+        ):
+            return []
+        return DYNAMIC_TRACKING[self.name].outside(self, control_rate_hz)

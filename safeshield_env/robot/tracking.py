@@ -40,6 +40,11 @@ from safeshield_env.robot.kinematics import fk_frames
 from safeshield_env.robot.model import RobotModel
 
 
+class TrackingOutsideEnvelope(UserWarning):
+    """The arm is configured, or was seen, outside what its tracking bound was measured for
+    (``safeshield_env.robot.config.TrackingEnvelope``): the shield's figures may not hold."""
+
+
 class TrackingBoundExceeded(UserWarning):
     """The simulated arm left its tracking bound (or moved after the settle time): the shield's
     guarantee does not hold for that step."""
@@ -118,6 +123,9 @@ class TrackingMonitor:
         self.step_error = 0.0
         #: Largest joint error ``max_i |q_i - q_ref,i|`` (rad) in the current control step.
         self.step_joint_error = 0.0
+        #: Longest time (s) the commanded path had been at rest at a physics step of the current
+        #: control step where the arm still moved (faster than ``still_speed``); 0 if none.
+        self.step_rest_motion = 0.0
         #: Physics steps on which a check failed since ``reset``.
         self.violations = 0
         #: Whether a check failed in the current control step.
@@ -130,13 +138,14 @@ class TrackingMonitor:
     def reset(self) -> None:
         """A new episode (the arm placed at rest on its path)."""
         self.max_error = self.step_error = self.step_joint_error = 0.0
+        self.step_rest_motion = 0.0
         self.violations = 0
         self.step_exceeded = False
         self._rest_for = np.inf
 
     def begin_step(self) -> None:
         """A new control step: ``step_error`` and ``step_exceeded`` restart."""
-        self.step_error = self.step_joint_error = 0.0
+        self.step_error = self.step_joint_error = self.step_rest_motion = 0.0
         self.step_exceeded = False
 
     def check(self, q_ref: np.ndarray, q: np.ndarray, qdot: np.ndarray, rest: bool, h: float):
@@ -152,6 +161,8 @@ class TrackingMonitor:
         self.max_error = max(self.max_error, err)
         self._rest_for = self._rest_for + h if rest else 0.0
         ok = err <= self.bound
+        if self.speed > self.still_speed and self._rest_for > self.step_rest_motion:
+            self.step_rest_motion = self._rest_for  # inf: at rest since the episode began
         if self._rest_for > self.settle_time + 1e-12:
             ok = ok and self.speed <= self.still_speed
         if not ok:

@@ -32,6 +32,8 @@ HUMAN_MODELS: tuple[str, ...] = ("acceleration", "velocity", "combined")
 NEEDS_SPEED: tuple[str, ...] = ("velocity", "combined")
 #: Robot occupancy models: every link of the arm, or the paper's ball around the EE only.
 ROBOT_MODELS: tuple[str, ...] = ("links", "ee")
+#: What the shield does when the human leaves the model (``ShieldConfig.on_outside_model``).
+OUTSIDE_MODEL_ACTIONS: tuple[str, ...] = ("stop", "warn")
 #: Keypoint classes, each with its own bounds.
 CLASSES: tuple[str, ...] = ("hand", "elbow", "shoulder", "trunk", "head")
 
@@ -145,7 +147,17 @@ class ShieldConfig:
     ee_radius : float
         Radius of the robot's end-effector sphere (``robot_reach: ee``), m.
     strict : bool
-        Refuse (instead of warning about) a recorded human that exceeds the bounds.
+        Refuse (instead of warning about) a recorded human that exceeds the bounds, and a
+        ``control: dynamic`` robot outside the envelope its tracking bound was measured in.
+    on_outside_model : {"stop", "warn"}
+        What the shield does when a measurement shows a person outside the model (faster or
+        harder-accelerating than the bounds allow, beyond the sensor's error ``dy``:
+        [`AssumptionMonitor`][safeshield_env.shield.human_check.AssumptionMonitor]): ``stop``
+        (default) refuses every proposal, so the fail-safe stop runs and the robot then holds
+        still (a monitored stop), until the person has been back inside the model for
+        ``resume_after``; ``warn`` only flags and warns.
+    resume_after : float
+        Seconds of measurements consistent with the model before a monitored stop ends.
     people : tuple of str
         Keypoint-name prefixes of the people in the scene (``""``: person 0, ``"p1/"``: the
         next, ``safeshield_env.human.motion.person_prefix``); every person's parts are
@@ -164,6 +176,8 @@ class ShieldConfig:
     inflation: Inflations = field(default_factory=Inflations)
     ee_radius: float = 0.12
     strict: bool = False
+    on_outside_model: Literal["stop", "warn"] = "stop"
+    resume_after: float = 0.5
     people: tuple[str, ...] = ("",)
 
     def __post_init__(self) -> None:
@@ -176,6 +190,12 @@ class ShieldConfig:
         if self.dv != "auto":
             _nonneg(self.dv, "dv")
         _nonneg(self.ee_radius, "ee_radius")
+        _nonneg(self.resume_after, "resume_after")
+        require(
+            self.on_outside_model in OUTSIDE_MODEL_ACTIONS,
+            "on_outside_model",
+            f"must be one of {list(OUTSIDE_MODEL_ACTIONS)}, got {self.on_outside_model!r}",
+        )
         names = [p.name for p in MODEL_PARTS[self.model]]
         hm = self.human_models
         if isinstance(hm, Mapping):

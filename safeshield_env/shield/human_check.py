@@ -1,25 +1,41 @@
 """Is the human inside the shield's model? The guarantee holds only while every keypoint the
 shield protects stays within the bounds its human models assume (docs: Concepts, "The assumptions").
 
-A recorded motion is measured as the env plays it back (``safeshield_env.human.stats``) and
-compared with [`ShieldConfig.bounds`][safeshield_env.shield.ShieldConfig.bounds]; a reactive human
-(an adversary) cannot be measured ahead and is not checked here (the adversaries of
-[`safeshield_env.testing`][] and the reaching co-worker of ``safeshield_env.human.reaching`` keep
-their bounds by construction).
+Checked twice:
+
+- **ahead**, once, when the shield is built (``check_human``): a recorded motion, and every body
+  a scenario's pool can draw, is measured as the env plays it back
+  (``safeshield_env.human.stats``) and compared with
+  [`ShieldConfig.bounds`][safeshield_env.shield.ShieldConfig.bounds];
+- **while it runs**, at every measurement, for every person and every motion source (recorded,
+  procedural, reactive, a user's): [`AssumptionMonitor`][safeshield_env.shield.human_check.
+  AssumptionMonitor] compares what the sensor sees with the bounds, allowing for the sensor's
+  error ``dy``, and the shield stops the robot while a person is outside the model
+  (``ShieldConfig.on_outside_model``).
+
+Bone lengths are not assumed by the model: every keypoint has its own reachable set and a part is
+the hull of its two keypoints' sets, so a bone that stretches stays inside it; the inflation
+covers the simulated body's radius and the hand beyond the wrist, which the simulation attaches
+rigidly (``check_coverage``).
 """
 
 from __future__ import annotations
 
 import dataclasses
 import warnings
+from dataclasses import dataclass
+
+import numpy as np
 
 from safeshield_env.contracts import MotionSource
 from safeshield_env.errors import ConfigError
-from safeshield_env.human.motion import HumanMotion, person_prefix, split_person
+from safeshield_env.human.motion import HumanMotion, keypoint_class, person_prefix, split_person
 from safeshield_env.human.reaching import ReachingMotion
+from safeshield_env.human.scenario import Scenario
 from safeshield_env.human.scene import Scene
+from safeshield_env.human.sensor import Measurement
 from safeshield_env.human.stats import Exceedance, check_bounds, motion_stats
-from safeshield_env.shield.config import ShieldConfig
+from safeshield_env.shield.config import NEEDS_SPEED, ShieldConfig
 from safeshield_env.shield.coverage import check_coverage
 
 
@@ -60,7 +76,20 @@ def describe(found: list[Exceedance], source: str) -> str:
     )
 
 
-def check_human(config: ShieldConfig, motion: MotionSource | None) -> list[Exceedance]:
+def pool_exceedances(config: ShieldConfig, scenario: Scenario) -> list[Exceedance]:
+    """The bounds exceeded by any body ``scenario``'s pool can draw (each person's bodies as
+    placed, unjittered), each named ``<person prefix><keypoint> [<motion spec>]``."""
+    found = []
+    for i, body, motion in scenario.candidates():
+        prefix = person_prefix(i)
+        for e in exceedances(config, motion):
+            found.append(dataclasses.replace(e, keypoint=f"{prefix}{e.keypoint} [{body.motion}]"))
+    return found
+
+
+def check_human(
+    config: ShieldConfig, motion: MotionSource | None, scenario: Scenario | None = None
+) -> list[Exceedance]:
     """Warn (``HumanOutsideModelWarning``) or, with ``config.strict``, raise
     [`ConfigError`][safeshield_env.errors.ConfigError] when ``motion`` exceeds ``config``'s bounds;
     and the same ([`UnprotectedWarning`][safeshield_env.shield.coverage.UnprotectedWarning]) when
@@ -68,14 +97,191 @@ def check_human(config: ShieldConfig, motion: MotionSource | None) -> list[Excee
     the simulated body's radius (+ hand)
     ([`check_coverage`][safeshield_env.shield.coverage.check_coverage]).
 
+    With a ``scenario``, every body its pool can draw is checked, not only ``motion`` (the
+    scene built before the first draw).
+
     Bone lengths are not checked: the simulated body is posed from the current keypoints, so
     a bone that changes length stays inside the model (``safeshield motion-stats`` reports
     the variation as information)."""
     check_coverage(config, motion)
-    found = exceedances(config, motion)
+    if scenario is not None:
+        found, source = pool_exceedances(config, scenario), f"scenario pool {scenario.pool}"
+    else:
+        found, source = exceedances(config, motion), getattr(motion, "source", "?")
     if found:
-        msg = describe(found, getattr(motion, "source", "?"))
+        msg = describe(found, source)
         if config.strict:
             raise ConfigError(f"shield.strict: {msg}")
         warnings.warn(msg, HumanOutsideModelWarning, stacklevel=3)
     return found
+
+
+@dataclass(frozen=True)
+class ModelViolation:
+    """One keypoint seen outside the shield's model at one measurement.
+
+    Attributes
+    ----------
+    keypoint : str
+        The keypoint, with its person's prefix (``p1/wrist``).
+    quantity : {"speed", "acceleration"}
+        ``speed``: the mean speed between the last two measurements; ``acceleration``: twice the
+        second divided difference of the last three (both are at most the bound for any motion
+        inside it, whatever happens between the samples).
+    value, bound, tolerance : float
+        What was seen, the model's bound, and the most the sensor's error ``dy`` can add to it
+        (m/s or m/s^2): a violation is ``value > bound + tolerance``.
+    stamp : float
+        The measurement's time (s).
+    """
+
+    keypoint: str
+    quantity: str
+    value: float
+    bound: float
+    tolerance: float
+    stamp: float
+
+    def __str__(self) -> str:
+        unit = "m/s" if self.quantity == "speed" else "m/s^2"
+        return (
+            f"{self.keypoint} {self.quantity} {self.value:.3g} {unit} > bound {self.bound:.3g} "
+            f"+ sensor tolerance {self.tolerance:.3g} at t = {self.stamp:.4f} s"
+        )
+
+
+class AssumptionMonitor:
+    """The human model's assumptions checked at every measurement, for every protected keypoint
+    of every person (any motion source: only the measurements are read).
+
+    What the sensor sees is compared with what the model allows, with the sensor's error ``dy``
+    (``ShieldConfig.dy``, at least the sensor's noise radius) as the tolerance, so a person inside
+    the model is never flagged:
+
+    - speed (models ``velocity``, ``combined``): the mean velocity between the last two samples
+      ``(p_k - p_j) / dt`` has a norm of at most ``v_max`` for a true motion inside the bound, and
+      the position errors add at most ``2 dy / dt``;
+    - acceleration (models ``acceleration``, ``combined``): twice the second divided difference of
+      the last three samples is a weighted mean of the true acceleration (a B-spline kernel), so
+      its norm is at most ``a_max``; the errors add at most ``4 dy (1/dt_1 + 1/dt_2) / (dt_1 +
+      dt_2)``.
+
+    A measurement is read once (by its stamp; an older or repeated one changes nothing).
+
+    Parameters
+    ----------
+    config : ShieldConfig
+        The bounds, the protected parts of every person, ``dy``, ``resume_after``.
+    """
+
+    def __init__(self, config: ShieldConfig):
+        self.config = config
+        self.dy = float(config.dy)
+        self.resume_after = float(config.resume_after)
+        self.stops = config.on_outside_model == "stop"
+        used = config.used_models()
+        self._speed = any(m in NEEDS_SPEED for m in used)
+        self._accel = any(m in ("acceleration", "combined") for m in used)
+        names: list[str] = []
+        for part in config.parts:
+            names += [j for j in part.joints if j not in names]
+        #: The keypoints checked (every protected part's ends, person by person).
+        self.keypoints: tuple[str, ...] = tuple(names)
+        self.people: tuple[str, ...] = tuple(config.people)
+        self._person = np.array([self.people.index(split_person(n)[0]) for n in names])
+        classes = [keypoint_class(n) or "elbow" for n in names]
+        speed = config.max_speed
+        self._v_max = np.array([speed.of(c) if speed else np.inf for c in classes])
+        self._a_max = np.array([config.reachable.of(c) for c in classes])
+        self._rows: tuple[tuple[str, ...], np.ndarray] | None = None
+        self.reset()
+
+    def reset(self) -> None:
+        """A new episode: no history, nobody outside, no stop."""
+        self._history: list[tuple[float, np.ndarray]] = []  # the last <= 3 (stamp, positions)
+        #: The violations of the latest measurement read.
+        self.violations: tuple[ModelViolation, ...] = ()
+        #: Per person (``people`` order): outside the model at the latest measurement.
+        self.outside = np.zeros(len(self.people), dtype=bool)
+        #: Measurements read this episode with a violation.
+        self.violating = 0
+        self._last_violation = -np.inf
+        self._stamp = -np.inf
+        self._warned = False
+
+    @property
+    def holding(self) -> bool:
+        """Whether the shield must stop the robot now (``on_outside_model: stop``): a person was
+        outside the model less than ``resume_after`` ago (measurement time)."""
+        return self.stops and self._stamp < self._last_violation + self.resume_after
+
+    def _indices(self, m: Measurement) -> np.ndarray:
+        if self._rows is None or self._rows[0] is not m.names:
+            index = {n: i for i, n in enumerate(m.names)}
+            missing = [n for n in self.keypoints if n not in index]
+            if missing:
+                raise ConfigError(
+                    f"shield: keypoints {missing} are protected but not measured "
+                    f"(measured: {list(m.names)})"
+                )
+            self._rows = (m.names, np.array([index[n] for n in self.keypoints]))
+        return self._rows[1]
+
+    def observe(self, m: Measurement | None) -> tuple[ModelViolation, ...]:
+        """Read measurement ``m`` (once: an old or repeated stamp is ignored) and return its
+        violations; the first of an episode warns with
+        [`HumanOutsideModelWarning`][safeshield_env.shield.human_check.HumanOutsideModelWarning]."""
+        if m is None or not m.stamp > self._stamp:
+            return self.violations
+        self._stamp = float(m.stamp)
+        pos = np.asarray(m.pos, dtype=float)[self._indices(m)]
+        self._history = [*self._history[-2:], (self._stamp, pos)]
+        found = self._check()
+        self.violations = tuple(found)
+        self.outside[:] = False
+        for v in found:
+            self.outside[self.people.index(split_person(v.keypoint)[0])] = True
+        if found:
+            self.violating += 1
+            self._last_violation = self._stamp
+            if not self._warned:
+                self._warned = True
+                action = (
+                    f"the robot stops until it has been back inside for {self.resume_after} s"
+                    if self.stops
+                    else "on_outside_model: warn, the robot goes on"
+                )
+                warnings.warn(
+                    f"a person is outside the shield's model ({'; '.join(map(str, found))}): "
+                    f"the guarantee does not hold while they are; {action}",
+                    HumanOutsideModelWarning,
+                    stacklevel=4,
+                )
+        return self.violations
+
+    def _check(self) -> list[ModelViolation]:
+        h = self._history
+        found: list[ModelViolation] = []
+        if len(h) < 2:
+            return found
+        (t1, p1), (t2, p2) = h[-2], h[-1]
+        d2 = t2 - t1
+        with np.errstate(invalid="ignore"):  # NaN (unknown) keypoints compare False
+            if self._speed:
+                speed = np.linalg.norm(p2 - p1, axis=1) / d2
+                tol = 2.0 * self.dy / d2 + 1e-9
+                found += self._flag("speed", speed, self._v_max, tol, t2)
+            if self._accel and len(h) == 3:
+                t0, p0 = h[0]
+                d1 = t1 - t0
+                a = 2.0 * ((p2 - p1) / d2 - (p1 - p0) / d1) / (d1 + d2)
+                tol = 4.0 * self.dy * (1.0 / d1 + 1.0 / d2) / (d1 + d2) + 1e-9
+                found += self._flag("acceleration", np.linalg.norm(a, axis=1), self._a_max, tol, t2)
+        return found
+
+    def _flag(self, quantity, value, bound, tol, stamp) -> list[ModelViolation]:
+        names = self.keypoints
+        return [
+            ModelViolation(names[k], quantity, float(value[k]), float(bound[k]), tol, stamp)
+            for k in np.flatnonzero(value > bound + tol)
+        ]

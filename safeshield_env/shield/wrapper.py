@@ -57,9 +57,17 @@ class ShieldWrapper(gym.Wrapper, gym.utils.RecordConstructorArgs):
     ``step``) and ``executed_action``, and ``tracking_error`` (m, the largest distance of
     a link from its place on the verified joint path in the step, 0 under kinematic control)
     with ``tracking_bound_exceeded`` (the guarantee is void: the env also warns
-    [`TrackingBoundExceeded`][safeshield_env.robot.tracking.TrackingBoundExceeded]). The last step
+    [`TrackingBoundExceeded`][safeshield_env.robot.tracking.TrackingBoundExceeded]; the shield
+    refuses that step's proposal and grows its bound), ``tracking`` (the ``(tracking_bound,
+    settle_time)`` the shield verifies with now). The run-time check of the human model
+    ([`AssumptionMonitor`][safeshield_env.shield.human_check.AssumptionMonitor]):
+    ``human_outside_model`` (per person of the scene, whether the latest measurement shows them
+    outside the model), ``model_violations`` (what was seen, as text) and ``monitored_stop``
+    (the shield refuses every proposal until the people have been inside the model for
+    ``resume_after``; reason ``human_outside_model``). The last step
     of an episode (terminated or truncated, the env's own time limit and a ``TimeLimit`` inside the
-    shield alike) adds ``episode`` with the totals. ``info["cost_intervention"]`` is 1.0 on a
+    shield alike) adds ``episode`` with the totals (``outside_model_measurements``: the
+    measurements that showed somebody outside the model). ``info["cost_intervention"]`` is 1.0 on a
     substituted step. The env's observation carries ``shield_active`` and, in v1,
     ``failsafe_steps`` (the fail-safe inputs left after this step), written by this wrapper
     on the way up (the env writes 0 there).
@@ -108,6 +116,7 @@ class ShieldWrapper(gym.Wrapper, gym.utils.RecordConstructorArgs):
         # step that follows it with the same action share one verification.
         self._epoch = 0
         self._memo: tuple[tuple[int, bytes], Check] | None = None
+        self._tracking = (0.0, 0.0)  # the last step's link error and motion after rest
 
     def _find_slots(self, env: gym.Env) -> None:
         """The observation's slots of the shield's status (an env without a layout has none)."""
@@ -129,6 +138,7 @@ class ShieldWrapper(gym.Wrapper, gym.utils.RecordConstructorArgs):
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         obs, info = self.env.reset(seed=seed, options=options)
         self.shield.reset()
+        self._tracking = (0.0, 0.0)
         self.stops = self.steps = 0
         self._epoch += 1  # a new state: no earlier verdict applies
         info["shield"] = self._shield_info(info, None, np.zeros(3))
@@ -145,7 +155,7 @@ class ShieldWrapper(gym.Wrapper, gym.utils.RecordConstructorArgs):
     def _state(self) -> PlanState:
         base = self.env.unwrapped
         x, v = base.plan_state()
-        return PlanState(x, v, base.joint_positions(), base.time)
+        return PlanState(x, v, base.joint_positions(), base.time, *self._tracking)
 
     def _check(self, action: Any, state: PlanState | None = None) -> Check:
         # a wrong shape raises here, as in the env (NaN or out of range is a verdict)
@@ -164,6 +174,10 @@ class ShieldWrapper(gym.Wrapper, gym.utils.RecordConstructorArgs):
         if check.input is not None and self.shield.people_present:
             self.verify_times_ns.append(check.time_ns)
         obs, reward, terminated, truncated, info = self.env.step(decision.action)
+        self._tracking = (
+            float(info.get("link_tracking_error", 0.0)),
+            float(info.get("rest_motion_time", 0.0)),
+        )
         self._mark(obs, decision)
         self._epoch += 1  # the state moved on: the last verdict no longer applies
         self.steps += 1
@@ -179,6 +193,7 @@ class ShieldWrapper(gym.Wrapper, gym.utils.RecordConstructorArgs):
                 "steps": self.steps,
                 "interventions": self.interventions,
                 "stops": self.stops,
+                "outside_model_measurements": self.shield.monitor.violating,
             }
         return obs, float(reward), terminated, truncated, info
 
@@ -217,7 +232,13 @@ class ShieldWrapper(gym.Wrapper, gym.utils.RecordConstructorArgs):
             # A copy: the caller may reuse its action buffer, which must not rewrite the log.
             valid = decision.check.input is not None
             proposed = np.array(action, np.float32).reshape(-1) if valid else np.full(3, np.nan)
+        monitor = self.shield.monitor
         return {
+            # the run-time check of the human model (per person, scene order)
+            "human_outside_model": [bool(o) for o in monitor.outside],
+            "model_violations": [str(v) for v in monitor.violations],
+            "monitored_stop": bool(self.shield.people_present and monitor.holding),
+            "tracking": self.shield.tracking,
             # the arm vs the verified joint path (m, this step; control: dynamic), from the
             # env's info (an env that reports none executes its path exactly)
             "tracking_error": float(info.get("link_tracking_error", 0.0)),

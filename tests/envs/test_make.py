@@ -45,7 +45,8 @@ def test_truncation_reports_the_shield_episode(how):
     for _ in range(5):
         _, _, term, trunc, info = env.step(np.zeros(3, np.float32))
     assert trunc and not term
-    assert info["shield"]["episode"] == {"steps": 5, "interventions": 0, "stops": 0}
+    episode = {"steps": 5, "interventions": 0, "stops": 0, "outside_model_measurements": 0}
+    assert info["shield"]["episode"] == episode
     env.close()
 
 

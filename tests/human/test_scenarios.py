@@ -4,6 +4,8 @@ an unshielded and a shielded PD tracker is ``benchmarks/shared_workspace.py``.""
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 from hypothesis import given, settings
@@ -13,7 +15,7 @@ from policies.jobs.experiments.reproduce import load_experiment, run_cell
 from policies.jobs.experiments.workspace import run_pd
 from policies.replanning import true_future
 from policies.scripted import TrackingController
-from safeshield_env.config import config_names
+from safeshield_env.config import config_names, config_path, from_mapping, load_yaml
 from safeshield_env.envs.config import make_config
 from safeshield_env.envs.make import make_env
 from safeshield_env.errors import ConfigError
@@ -27,7 +29,7 @@ from safeshield_env.human.motion import (
     place,
 )
 from safeshield_env.human.reaching import ReachingMotion
-from safeshield_env.human.scenario import Scenario, load_scenario_config
+from safeshield_env.human.scenario import Body, Scenario, ScenarioConfig, load_scenario_config
 from safeshield_env.human.scene import Scene
 from safeshield_env.shield.config import ShieldConfig
 from safeshield_env.shield.human_check import exceedances
@@ -45,25 +47,138 @@ def test_scenarios_are_shipped():
     assert set(SCENARIOS) <= set(config_names("scenarios"))
 
 
+#: The one recording in both pools of a scenario (docs/scenarios.md): the test pool plays it with
+#: the other arm tracked, at another place.
+SHARED_RECORDINGS = {"embedded:cmu_62_07"}
+
+
+def _yaml_pools(name: str) -> list[dict[str, tuple[Body, ...]]]:
+    """Each person's pools as the scenario file states them (read here, not by ``Scenario``)."""
+    people = load_yaml(config_path("scenarios", name))["people"]
+    return [
+        {
+            pool: tuple(
+                Body(b["motion"], from_mapping(HumanPlacement, b.get("placement", {})))
+                for b in bodies
+            )
+            for pool, bodies in person["pools"].items()
+        }
+        for person in people
+    ]
+
+
+def _recordings(name: str, pool: str) -> set[str]:
+    """The motion specs of every person's ``pool`` bodies in scenario ``name``."""
+    return {b.motion for p in load_scenario_config(name).people for b in p.pools[pool]}
+
+
 @pytest.mark.parametrize("name", SCENARIOS)
-def test_pools_are_disjoint(name):
+def test_test_pool_holds_out_arm_and_placement_or_recording(name):
+    """What the test pool holds out, exactly as docs/scenarios.md states it: the only recording
+    in both pools of a scenario is the embedded CMU clip, and a test body playing it tracks the
+    other arm, at another place, than every train body of that person playing it (in `beside`
+    also from another part of the clip); every other test recording is in none of the
+    scenario's train pools. (Not other people: the CMU subject is in every pool.)"""
     cfg = load_scenario_config(name)
     assert set(cfg.pools) >= {"train", "test"}
+    assert _recordings(name, "train") & _recordings(name, "test") == SHARED_RECORDINGS
     for person in cfg.people:
-        train, test = set(person.pools["train"]), set(person.pools["test"])
-        assert train and test and not train & test
+        train, test = person.pools["train"], person.pools["test"]
+        assert train and test and not set(train) & set(test)
+        for t in test:
+            for r in train:
+                if t.motion != r.motion:
+                    continue
+                assert t.placement.arm != r.placement.arm, (name, t, r)
+                gap = np.subtract(t.placement.offset, r.placement.offset)[:2]
+                assert np.linalg.norm(gap) > 0.1, (name, t, r)
+                if person.jitter is None:  # `beside`: a fixed, other window of the clip
+                    assert abs(t.placement.time_offset - r.placement.time_offset) > 2.0
+
+
+def test_held_out_deepmimic_clips():
+    """The DeepMimic test clips docs/scenarios.md names: `punch` is in no train pool of any
+    scenario; `dance_b` (the reaching co-workers' test clip) is in `placed`'s train pool."""
+    train = {n: _recordings(n, "train") for n in SCENARIOS}
+    test = {n: _recordings(n, "test") for n in SCENARIOS}
+    assert {n: t - SHARED_RECORDINGS for n, t in test.items()} == {
+        "beside": set(),
+        "placed": {"deepmimic:punch"},
+        "reaching": {"deepmimic:dance_b"},
+        "two_people": {"deepmimic:dance_b"},
+    }
+    assert {n for n, t in train.items() if "deepmimic:punch" in t} == set()
+    assert {n for n, t in train.items() if "deepmimic:dance_b" in t} == {"placed"}
+
+
+@pytest.mark.parametrize("name", SCENARIOS)
+@pytest.mark.parametrize("pool", ["train", "test", "all"])
+def test_pool_bodies_are_the_files(name, pool):
+    """``Scenario(name, pool)`` draws from exactly the bodies the file lists under ``pool``
+    (``all``: every pool's, in order), not another pool's."""
+    stated = _yaml_pools(name)
+    scen = Scenario(name, pool)
+    for i, pools in enumerate(stated):
+        want = sum(pools.values(), ()) if pool == "all" else pools[pool]
+        assert scen.bodies(i) == want, (name, pool, i)
+    if pool != "all":
+        other = "test" if pool == "train" else "train"
+        assert scen.bodies(0) != Scenario(name, other).bodies(0)
+
+
+def _unjittered(name: str) -> ScenarioConfig:
+    """The scenario with no placement jitter and no reaches: a draw is then exactly a body of
+    the pool, placed as the file says."""
+    cfg = load_scenario_config(name)
+    people = tuple(dataclasses.replace(p, jitter=None, reach=None) for p in cfg.people)
+    return dataclasses.replace(cfg, people=people)
+
+
+@pytest.mark.parametrize("name", SCENARIOS)
+@pytest.mark.parametrize("pool", ["train", "test"])
+def test_draws_are_the_pools_bodies_placed(name, pool):
+    """Every draw is, person by person, one of the file's ``pool`` bodies played where the file
+    places it (compared by the keypoints' paths, which tell the CMU bodies of the two pools
+    apart), every body of the pool is drawn, and none of the other pool's."""
+    other = "test" if pool == "train" else "train"
+    stated = _yaml_pools(name)
+    scen = Scenario(_unjittered(name), pool, cleaning=CLEANING)
+    t = np.linspace(0.0, 6.0, 25)
+
+    def path(body: Body) -> np.ndarray:
+        return place(load_motion(body.motion, cleaning=CLEANING), body.placement).positions_many(t)
+
+    rng = np.random.default_rng(0)
+    seen: list[set[int]] = [set() for _ in stated]
+    for _ in range(12):
+        scene = scen.draw(rng)
+        people = scene.people if isinstance(scene, Scene) else (scene,)
+        for i, person in enumerate(people):
+            got = person.positions_many(t)
+            mine = [
+                k for k, b in enumerate(stated[i][pool]) if np.allclose(got, path(b), atol=1e-9)
+            ]
+            assert len(mine) == 1, (name, pool, i)
+            assert not any(np.allclose(got, path(b), atol=1e-9) for b in stated[i][other])
+            seen[i].add(mine[0])
+    assert all(s == set(range(len(p[pool]))) for s, p in zip(seen, stated))
 
 
 @pytest.mark.parametrize("pool", ["train", "test"])
-def test_draws_come_from_the_pool(pool):
-    scen = Scenario("placed", pool)
-    allowed = {b.motion for b in scen.bodies(0)}
-    other = {b.motion for b in Scenario("placed", "test" if pool == "train" else "train").bodies(0)}
-    rng = np.random.default_rng(0)
-    seen = {scen.draw(rng).source for _ in range(30)}
-    sources = {load_motion(m).source for m in allowed}
-    assert seen == sources  # every body of the pool is drawn, no other one
-    assert not seen & ({load_motion(m).source for m in other} - sources)
+def test_env_scenario_pool_plays_the_pools_body(pool):
+    """End to end: ``scenario="beside"`` (no jitter, one body per pool) with ``scenario_pool``
+    plays exactly that pool's body from the file."""
+    (body,) = _yaml_pools("beside")[0][pool]
+    want = place(load_motion(body.motion, cleaning=CLEANING), body.placement)
+    env = make_env(letter="M", scenario="beside", scenario_pool=pool)
+    try:
+        env.reset(seed=5)
+        t = np.linspace(0.0, 8.0, 49)
+        np.testing.assert_allclose(
+            env.unwrapped.motion.positions_many(t), want.positions_many(t), rtol=0, atol=1e-12
+        )
+    finally:
+        env.close()
 
 
 def test_unknown_pool_is_named():
