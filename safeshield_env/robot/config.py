@@ -52,14 +52,16 @@ class TrackingEnvelope(NamedTuple):
 #: ``control: dynamic``'s tracking figures per robot, each 1.5 times the largest seen in
 #: ``benchmarks/tracking_bound.py --episodes 100 --steps 600 --seed 1`` (60,600 control steps
 #: per robot of full-acceleration bang-bang actions and fail-safe stops from full speed, rounded
-#: up), with the envelope they were measured in. Panda: link error max 0.0437 m (p99 0.0022 m;
-#: the max is torque saturation: the path the controller commands at full acceleration needs
-#: more than the URDF's 87 N m at the shoulder on 17% of the physics steps of the first 12
-#: episodes), joint error max 0.225 rad, settle 0.0375 s. iiwa: link error max 0.0015 m (p99
-#: 0.0012 m), joint error max 0.008 rad, settle 0.033 s.
+#: up), with the envelope they were measured in. Panda: link error max 0.0221 m (p99
+#: 0.0015 m), joint error max 0.097 rad, settle 0.0125 s (3 of 1,240 rests moved after the
+#: path came to rest), torque saturated on 1.05% of the physics steps (raised, folding poses
+#: near the workspace corner, where the path's own mean acceleration over a control step needs
+#: up to 1.2 times the URDF's effort limits: no reference near the path can be tracked there).
+#: iiwa: link error max 0.0015 m (p99 0.0013 m), joint error max 0.0068 rad, never moving
+#: after rest (settle: one physics step, 1/240 s, as a floor), never saturated.
 DYNAMIC_TRACKING: dict[str, TrackingEnvelope] = {
-    "panda": TrackingEnvelope(0.066, 0.057, 4, 60.0, 0.3, 10.0, 1.0, 10.0, 1.0),
-    "iiwa": TrackingEnvelope(0.0024, 0.05, 4, 60.0, 0.3, 10.0, 1.0, 10.0, 1.0),
+    "panda": TrackingEnvelope(0.034, 0.019, 4, 60.0, 0.3, 10.0, 1.0, 10.0, 1.0),
+    "iiwa": TrackingEnvelope(0.0023, 0.0042, 4, 60.0, 0.3, 10.0, 1.0, 10.0, 1.0),
 }
 
 

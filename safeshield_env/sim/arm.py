@@ -7,9 +7,17 @@ shield predicts the arm with; PyBullet's own inverse kinematics is not used), ei
 PyBullet's physics (``control: dynamic``): joint torques at every physics step from computed
 torque control, ``tau = ID(q, qdot, qdd_ref + Kp (q_ref - q) + Kd (qdot_ref - qdot)) + b qdot``
 with ``ID`` PyBullet's inverse dynamics of the same URDF (``Simulation.inverse_dynamics``)
-and ``b`` the URDF's joint damping, clipped to the URDF's effort limits. The arm then lags its
-path by a bounded tracking error ([`safeshield_env.robot.tracking`][]), which the shield
-inflates every link by.
+and ``b`` the URDF's joint damping, within the URDF's effort limits (where the law asks more,
+its acceleration is scaled down as a whole, ``Arm.track``). The reference is the verified path
+with each control step's velocity change spread over two control steps
+(``safeshield_env.sim.robot.reference_ramp``; made in one physics step, as before, the change
+needed up to 23 times the Panda's shoulder limit and saturated 17% of the physics steps of
+``benchmarks/tracking_bound.py``, 1% now); where the path comes to rest the reference brings
+the arm from its measured state to the path's end at rest when the path gets there
+(``SimRobot._stop_at_end``, ``SimRobot._stop``: zero velocity and zero error, so it is still
+when its path rests, not a settle of the law's). The arm then lags its path by a bounded tracking
+error ([`safeshield_env.robot.tracking`][]), measured against the verified path itself, which
+the shield inflates every link by.
 
 Under ``control: dynamic`` the arm's physics runs in a PyBullet client of its own
 (``Arm.physics``) that holds the arm alone, and the scene's arm (what contact queries,
@@ -38,10 +46,15 @@ from safeshield_env.sim.simulation import Simulation
 #: 240 Hz) put one root at 0.75: the arm settled after a stop in 0.07-0.1 s, and that settle
 #: time, checked against the human's growing occupancy, made the shield refuse nearly every
 #: move of the Panda beside a person. At p = 0.3 it settles in 0.03-0.04 s, p = 0 (deadbeat)
-#: in ~0.01 s (measured with ``benchmarks.tracking_bound``). By the polynomial, the roots
-#: stay inside the unit circle while the true acceleration per unit torque is up to 1.73 times
-#: the model's at p = 0.3 (w = 120: 1.78, deadbeat: 1.33), so p = 0.3 keeps the old law's
-#: tolerance of model error.
+#: in ~0.01 s (measured with ``benchmarks.tracking_bound``, with each control step's velocity
+#: change made in one physics step; on the ramped reference, ``safeshield_env.sim.robot.
+#: reference_ramp``, which stops on the path by itself, the settle time is the reference's at
+#: every pole: Panda 0.025 s, iiwa 0.008 s; with the stop planned from the arm's measured state
+#: to the path's end at rest, ``SimRobot._stop_at_end``, the feedback has no error left when the
+#: path rests: Panda 0.0125 s, only where the torque falls short, iiwa 0). By the polynomial,
+#: the roots stay inside the unit circle while the true acceleration per unit torque is up to
+#: 1.73 times the model's at p = 0.3 (w = 120: 1.78, deadbeat: 1.33), so p = 0.3 keeps the old
+#: law's tolerance of model error.
 TRACKING_POLE = 0.3
 
 
@@ -132,6 +145,9 @@ class Arm:
         self._fingers = [0.0] * (len(self.dofs) - self._n)  # no acceleration asked of them
         self._damping = self.damping.tolist()
         self._tau_max = self.max_torque.tolist()
+        #: Physics steps since the arm was built on which the law's torque exceeded an effort
+        #: limit (``track``; ``benchmarks/tracking_bound.py`` reports their share).
+        self.saturations = 0
 
     def _hold_frozen(self, sim: Simulation, body: int) -> None:
         """Hold the frozen joints at their values (the Panda's fingers, closed: a pen, not a
@@ -163,7 +179,13 @@ class Arm:
     def track(self, q_ref: list[float], qdot_ref: list[float], qddot_ref: list[float]) -> None:
         """Joint torques of the computed-torque law (module docstring) toward the reference
         ``q_ref``, ``qdot_ref``, ``qddot_ref`` (the arm joints' values, as lists) at the arm's
-        measured state, applied during the next physics step (``control: dynamic``)."""
+        measured state, applied during the next physics step (``control: dynamic``).
+
+        Where the law's torque exceeds an effort limit, its acceleration is scaled down as a
+        whole (``tau = h + alpha (tau_law - h)``, ``h`` the torque at zero acceleration,
+        ``alpha`` the largest in [0, 1] within every limit) rather than clipped per joint:
+        the arm then falls behind along the acceleration's direction instead of turning off
+        it (halves the worst link error of ``benchmarks/tracking_bound.py`` on the Panda)."""
         phys, body = self.physics, self.physics_body
         q_all, qd_all = self._current()
         kp, kd = self.kp, self.kd
@@ -172,15 +194,54 @@ class Arm:
             a + kp * (r - q) + kd * (v - qd)
             for a, r, q, v, qd in zip(qddot_ref, q_ref, q_all, qdot_ref, qd_all)
         ]
-        tau = phys.inverse_dynamics(body, q_all, qd_all, qdd + self._fingers)
-        phys.torque_control(
-            body,
-            self.joints,
-            [
-                min(max(t + b * qd, -m), m)
-                for t, b, qd, m in zip(tau, self._damping, qd_all, self._tau_max)
-            ],
-        )
+        damping, tau_max = self._damping, self._tau_max
+        tau = [
+            t + b * qd
+            for t, b, qd in zip(
+                phys.inverse_dynamics(body, q_all, qd_all, qdd + self._fingers), damping, qd_all
+            )
+        ]
+        for t, m in zip(tau, tau_max):
+            if t > m or t < -m:
+                self.saturations += 1
+                tau = self._scaled(tau, q_all, qd_all)
+                break
+        phys.torque_control(body, self.joints, [min(max(t, -m), m) for t, m in zip(tau, tau_max)])
+
+    def _scaled(self, tau: list[float], q_all: list[float], qd_all: list[float]) -> list[float]:
+        """``track``'s torque ``tau`` with its acceleration part scaled into the effort limits
+        (the clip after it only acts where the zero-acceleration torque alone exceeds one)."""
+        zero = [0.0] * len(q_all)
+        tau0 = [
+            t + b * qd
+            for t, b, qd in zip(
+                self.physics.inverse_dynamics(self.physics_body, q_all, qd_all, zero),
+                self._damping,
+                qd_all,
+            )
+        ]
+        alpha = 1.0
+        for t, t0, m in zip(tau, tau0, self._tau_max):
+            d = t - t0
+            if (t > m or t < -m) and d != 0.0:
+                alpha = min(alpha, max(((m if d > 0.0 else -m) - t0) / d, 0.0))
+        return [t0 + alpha * (t - t0) for t, t0 in zip(tau, tau0)]
+
+    def within_limits(self, q, qdot, qddot, share: float = 1.0) -> bool:
+        """Whether the torque of the arm joints' motion ``q``, ``qdot``, ``qddot`` (rows: states)
+        under inverse dynamics (plus the cancelled damping) is within ``share`` of the effort
+        limits at every row (the fingers at rest where they are)."""
+        phys, body = self.physics, self.physics_body
+        q_all = self._current()[0]
+        fingers_q = q_all[self._n :]
+        for qq, vv, aa in zip(q, qdot, qddot):
+            tau = phys.inverse_dynamics(
+                body, list(qq) + fingers_q, list(vv) + self._fingers, list(aa) + self._fingers
+            )
+            for t, b, v, m in zip(tau, self._damping, vv, self._tau_max):
+                if abs(t + b * v) > share * m:
+                    return False
+        return True
 
     def step_physics(self) -> None:
         """One physics step of the arm under the torques of the last ``track``

@@ -30,6 +30,7 @@ import numpy as np
 
 from safeshield_env.contracts import MotionSource
 from safeshield_env.human.body import PARTS, PartSpec, simulated_parts
+from safeshield_env.human.motion import HumanMotion
 from safeshield_env.jit import jit
 from safeshield_env.sim.simulation import ContactPoint, Simulation
 
@@ -167,6 +168,154 @@ def _near_parts(frames, centres, radii, base, segments, reach):
     return out
 
 
+@jit
+def _near_swept(frames, centres, radii, base, segments, grow, q, q_prev, levers, scale):
+    """``HumanBody.near_within``: ``_near_parts`` with part ``p``'s reach ``grow[p]`` plus
+    the robot's sweep ``scale sum_k |q_k - q_prev_k| levers_k``; returns the mask and that
+    sweep."""
+    sweep = 0.0
+    for k in range(q.shape[0]):
+        sweep += abs(q[k] - q_prev[k]) * levers[k]
+    sweep *= scale
+    reach = np.empty(grow.shape[0])
+    for p in range(grow.shape[0]):
+        reach[p] = grow[p] + sweep
+    return _near_parts(frames, centres, radii, base, segments, reach), sweep
+
+
+#: Acceleration bound (m/s^2) assumed for a keypoint whose motion source states none
+#: (``motion_deviation_bounds``): about 100 g, several times a boxer's punch.
+HUMAN_ACCEL_BOUND = 1000.0
+
+
+@jit
+def _part_sweeps(kp0, kp, ia, ib, ext, acc, jump, tau, reach):
+    """``HumanBody.sweep_bounds``: per interval between consecutive rows of the keypoints
+    ``kp0`` (K, 3) then ``kp`` (N, K, 3), ``tau`` s long, and per part, ``lin`` and ``dev``
+    (N, P) such that every point of the part's capsule at ``s`` s into the interval lies within
+    ``lin s / tau + dev`` of where it is at the interval's start (and within
+    ``lin (tau - s) / tau + dev`` of where it is at its end).
+
+    A keypoint of acceleration ``<= acc`` with velocity jumps ``<= jump`` (``(N, K)``: per
+    interval) stays within
+    ``acc tau^2 / 8 + jump tau / 4`` of the chord between its two samples (the linear
+    interpolation error, Green's function of ``x''``), so within ``chord s / tau`` of that plus
+    that of either sample. The segment's inner points follow its ends. The extended end
+    ``b + e u`` (``u = (b - a) / |b - a|``) moves by at most ``|db| + e |du|``, and
+    ``|du| <= |dw| / (|w| - delta)`` (Dunkl-Williams, ``w = b - a``, ``|dw| <= 2 delta``) while
+    the keypoints' bound ``delta`` is below the shorter end ``|w|``: a factor
+    ``1 + 2 e / (|w| - delta)`` on the keypoints' bound; else ``|du| <= 2`` (``+ 2 e``).
+    Also ``reach + lin + dev`` (``HumanBody.near_within``'s ``grow``) and ``reach`` plus
+    the sum of ``lin + dev`` over the intervals (``(P,)``: how far from its place at any
+    sample a part can get over them all)."""
+    n_i, n_p = kp.shape[0], ia.shape[0]
+    lin = np.empty((n_i, n_p))
+    dev = np.empty((n_i, n_p))
+    grow = np.empty((n_i, n_p))
+    whole = reach.copy()
+    for t in range(n_i):
+        for p in range(n_p):
+            a, b = ia[p], ib[p]
+            ca = cb = wa = wb = 0.0
+            s0 = kp0 if t == 0 else kp[t - 1]
+            s1 = kp[t]
+            for c in range(3):
+                x = s1[a, c] - s0[a, c]
+                y = s1[b, c] - s0[b, c]
+                u = s0[b, c] - s0[a, c]
+                v = s1[b, c] - s1[a, c]
+                ca += x * x
+                cb += y * y
+                wa += u * u
+                wb += v * v
+            chord = np.sqrt(max(ca, cb))
+            off = max(
+                acc[a] * tau * tau / 8.0 + jump[t, a] * tau / 4.0,
+                acc[b] * tau * tau / 8.0 + jump[t, b] * tau / 4.0,
+            )
+            e = ext[p]
+            f, plus = 1.0, 0.0
+            if e != 0.0:
+                slack = np.sqrt(min(wa, wb)) - (chord + off)
+                if slack > 1e-3:
+                    f = 1.0 + 2.0 * e / slack
+                else:
+                    plus = 2.0 * e
+            # (a little slack against rounding: the bounds meet PyBullet's distances)
+            lin[t, p] = f * chord * (1.0 + 1e-9) + 1e-9
+            dev[t, p] = (f * off + plus) * (1.0 + 1e-9) + 1e-9
+            grow[t, p] = reach[p] + lin[t, p] + dev[t, p]
+            whole[p] += lin[t, p] + dev[t, p]
+    return lin, dev, grow, whole
+
+
+def _spline_bounds(motion: HumanMotion) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Exact acceleration bound per keypoint of a recording's playback, its velocity jumps
+    and where they are: the cubic spline's acceleration is linear on every piece, so its
+    largest norm is at a knot; a clamped (non-looping) clip holds its end frames, a velocity
+    jump of the spline's end speed at its first and last time (a looping one closes on a
+    periodic C2 spline: none)."""
+    motion._spline()
+    c = motion._coefficients  # (4, m, K * 3), highest power first
+    dx = np.diff(motion._knots)[:, None]
+    k = len(motion.names)
+    a0 = 2.0 * c[1]
+    a1 = 6.0 * c[0] * dx + a0
+    acc = np.maximum(
+        np.linalg.norm(a0.reshape(len(dx), k, 3), axis=-1).max(axis=0),
+        np.linalg.norm(a1.reshape(len(dx), k, 3), axis=-1).max(axis=0),
+    )
+    jump = np.zeros(k)
+    kinks = np.full((k, 2), np.nan)
+    if not motion.loop:
+        kinks[:] = motion._span
+        v0 = c[2, 0]
+        d = dx[-1, 0]
+        v1 = 3.0 * c[0, -1] * d * d + 2.0 * c[1, -1] * d + c[2, -1]
+        jump = np.maximum(
+            np.linalg.norm(v0.reshape(k, 3), axis=-1), np.linalg.norm(v1.reshape(k, 3), axis=-1)
+        )
+    return acc, jump, kinks
+
+
+def motion_deviation_bounds(motion: MotionSource) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Per keypoint (``motion.names`` order): a bound on its acceleration norm (m/s^2), on
+    its velocity jumps (m/s) and the two env times ``(K, 2)`` where they can be (NaN: none),
+    whatever the time: what ``HumanBody.sweep_bounds`` needs.
+
+    - a recording (``HumanMotion``): exact, from its spline (``_spline_bounds``);
+    - a ``Scene``: its people's, concatenated;
+    - ``ReachingMotion``: its recording's for the keypoints it plays as recorded, and
+      ``HUMAN_ACCEL_BOUND`` for the reaching arm's elbow and wrist (inverse kinematics of a
+      blended target, no closed form; its reaches keep 100 m/s^2 on a 1/240 s grid);
+    - a source with an ``a_max`` array (per keypoint, e.g. the adversary
+      ``safeshield_env.testing.adversary.ChasingHuman``, piecewise constant accelerations
+      within it): that;
+    - anything else: ``HUMAN_ACCEL_BOUND`` for every keypoint (stated, not proven).
+    """
+    from safeshield_env.human.reaching import ReachingMotion
+    from safeshield_env.human.scene import Scene
+
+    k = len(motion.names)
+    if isinstance(motion, HumanMotion):
+        return _spline_bounds(motion)
+    if isinstance(motion, Scene):
+        parts = [motion_deviation_bounds(p) for p in motion.people]
+        return tuple(np.concatenate([b[i] for b in parts]) for i in range(3))  # type: ignore
+    if isinstance(motion, ReachingMotion) and motion.body.names == motion.names:
+        acc, jump, kinks = _spline_bounds(motion.body)
+        acc = acc.copy()
+        for name in ("elbow", "wrist"):
+            i = motion.names.index(name)
+            acc[i] = max(acc[i], HUMAN_ACCEL_BOUND)
+        return acc, jump, kinks
+    none = np.zeros(k), np.full((k, 2), np.nan)
+    a_max = getattr(motion, "a_max", None)
+    if a_max is not None and np.shape(a_max) == (k,):
+        return (np.asarray(a_max, dtype=float).copy(), *none)
+    return (np.full(k, HUMAN_ACCEL_BOUND), *none)
+
+
 @dataclass(frozen=True)
 class BodyPoses:
     """Where every part's pieces go at ``N`` instants (``HumanBody.poses``).
@@ -184,6 +333,8 @@ class BodyPoses:
         Distance (m) from it to the centre of the piece anchored at the far end.
     quats : ndarray, shape (N, P, 4)
         Orientation of both pieces (+z along the segment).
+    keypoints : ndarray, shape (N, K, 3), or None
+        The motion's keypoints they were posed from (``HumanBody.sweep_bounds`` reads them).
     """
 
     segments: np.ndarray
@@ -191,6 +342,7 @@ class BodyPoses:
     starts: np.ndarray
     slides: np.ndarray
     quats: np.ndarray
+    keypoints: np.ndarray | None = None
 
     def __post_init__(self) -> None:
         # plain lists once for all rows: the per-substep loop passes them to PyBullet as they are
@@ -268,12 +420,19 @@ class HumanBody:
         self._active = [-1] * len(self.parts)
         self._bodies = [rungs[0] for rungs in self._ladder]
         self.segments = np.zeros((len(self.parts), 2, 3))
+        self._no_jumps: dict[int, np.ndarray] = {}
 
     def poses(self, times: np.ndarray) -> BodyPoses:
         """The parts' segments and pieces at the env ``times`` (one spline evaluation)."""
+        return self.poses_between(times)
+
+    def poses_between(self, times: np.ndarray) -> BodyPoses:
+        """``poses`` at instants other than the physics substeps' (the contact monitor's
+        checks between them)."""
         pos = self.motion.positions_many(np.asarray(times, dtype=float))  # (N, K, 3)
         return BodyPoses(
-            *_pose_pieces(pos, self._ia, self._ib, self._ext, self._single_mask, self._piece)
+            *_pose_pieces(pos, self._ia, self._ib, self._ext, self._single_mask, self._piece),
+            keypoints=pos,
         )
 
     def set_pose(self, poses: BodyPoses, i: int = 0, defer: bool = False) -> None:
@@ -354,6 +513,104 @@ class HumanBody:
             poses.segments[i],
             self._reach,
         )
+
+    def near_within(
+        self,
+        link_frames: np.ndarray,
+        poses: BodyPoses,
+        i: int,
+        grow: np.ndarray,
+        q: np.ndarray,
+        q_prev: np.ndarray,
+        levers: np.ndarray,
+        scale: float = 1.0,
+    ) -> tuple[np.ndarray, float]:
+        """``near`` with part ``p``'s reach ``grow[p]`` (m, its own radius and slack
+        included: ``reach`` plus the part's motion) plus the robot's sweep
+        ``scale sum_k |q_k - q_prev_k| levers_k`` (m): the parts some link could touch
+        anywhere between two samples (the contact monitor's test), and that sweep."""
+        return _near_swept(
+            link_frames,
+            self._link_centres,
+            self._link_radii,
+            self._base_sphere,
+            poses.segments[i],
+            grow,
+            q,
+            q_prev,
+            levers,
+            float(scale),
+        )
+
+    @property
+    def reach(self) -> np.ndarray:
+        """Per part, how far beyond a link's bounding sphere ``near`` looks (m): its radius
+        plus ``NEAR_MARGIN``."""
+        return self._reach
+
+    @property
+    def link_spheres(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The robot's bounding spheres ``near`` tests: per link the centre in its URDF
+        frame ``(L, 3)`` and the radius ``(L,)``, and the base's in the world ``(4,)``."""
+        return self._link_centres, self._link_radii, self._base_sphere
+
+    def deviation_bounds(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """``motion_deviation_bounds`` of the current motion (cached while it is the same)."""
+        motion = self.motion
+        key = getattr(motion, "_coefficients", None)
+        body = getattr(motion, "body", None)
+        key2 = getattr(body, "_coefficients", None)
+        cached = getattr(self, "_dev_cache", None)
+        stale = cached is None or cached[0] is not motion
+        if stale or cached[1] is not key or cached[2] is not key2:
+            bounds = motion_deviation_bounds(motion)
+            # (re-read: computing the bounds may build the spline)
+            key = getattr(motion, "_coefficients", None)
+            key2 = getattr(body, "_coefficients", None)
+            self._dev_cache = (motion, key, key2, bounds)
+            cached = self._dev_cache
+        return cached[3]
+
+    def sweep_bounds(
+        self, first: np.ndarray, keypoints: np.ndarray, tau: float, start: float
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """How far every part can move between consecutive rows of ``first`` ``(K, 3)`` then
+        ``keypoints`` ``(N, K, 3)`` (the motion's, ``tau`` s apart from env time ``start``):
+        ``(lin, dev)``
+        ``(N, P)``, every point of part
+        ``p`` at ``s`` s into interval ``n`` within ``lin[n, p] s / tau + dev[n, p]`` of its
+        place at the interval's start, and within ``lin (tau - s) / tau + dev`` of its place
+        at the end (``_part_sweeps``, with ``deviation_bounds``); ``grow``, ``reach``
+        plus both (what ``near_within`` takes); and ``whole`` ``(P,)``, ``reach`` plus the
+        sum of both over the intervals."""
+        acc, jump, kinks = self.deviation_bounds()
+        n = len(keypoints)
+        if not np.count_nonzero(jump):
+            jumps = self._no_jumps.get(n)
+            if jumps is None:
+                jumps = self._no_jumps[n] = np.zeros((n, len(acc)))
+        else:
+            # a jump counts in the intervals holding its time (a little wider: rounding)
+            ta = start + tau * np.arange(n)[:, None] - 1e-9
+            tb = ta + tau + 2e-9
+            inside = np.zeros((n, len(acc)), dtype=bool)
+            for c in range(2):
+                inside |= (kinks[None, :, c] >= ta) & (kinks[None, :, c] <= tb)
+            jumps = np.where(inside, jump[None, :], 0.0)
+        return _part_sweeps(
+            first, keypoints, self._ia, self._ib, self._ext, acc, jumps, float(tau), self._reach
+        )
+
+    def distances(self, parts: np.ndarray, caps: np.ndarray) -> np.ndarray:
+        """Per part (``(P,)``): the smallest robot distance (m) for the ``parts`` (bool mask),
+        capped at ``caps[p]`` (a capped value only says "at least this"); NaN for the
+        others."""
+        out = np.full(len(self.parts), np.nan)
+        sim, robot, bodies = self.sim, self.robot_body, self._bodies
+        sim.flush(self)
+        for p in np.flatnonzero(parts).tolist():
+            out[p] = sim.min_distance(robot, [bodies[p]], float(caps[p]))
+        return out
 
     def in_contact(self, parts: np.ndarray | None = None) -> bool:
         """Whether any robot link touches any human part now (PyBullet closest points); only

@@ -22,14 +22,16 @@ from safeshield_env.shield import ShieldWrapper
 from safeshield_env.shield.config import ShieldConfig
 from safeshield_env.shield.verifier import Verifier
 from safeshield_env.sim.arm import TRACKING_POLE, tracking_gains
-from safeshield_env.sim.robot import MOVING_JOINT_SPEED
+from safeshield_env.sim.robot import MOVING_JOINT_SPEED, reference_ramp, stop_profile
 from safeshield_env.testing import model_bounds
 from safeshield_env.testing.adversary import STRATEGIES, ChasingHuman
 
 
 def test_tracking_figures_resolve_per_control_mode():
     assert RobotConfig().tracking() == (0.0, 0.0)
-    assert RobotConfig(name="iiwa", control="dynamic").tracking() == DYNAMIC_TRACKING["iiwa"]
+    assert RobotConfig(name="iiwa", control="dynamic").tracking() == tuple(
+        DYNAMIC_TRACKING["iiwa"][:2]
+    )
     assert RobotConfig(control="dynamic", tracking_bound=0.02).tracking() == (
         0.02,
         DYNAMIC_TRACKING["panda"][1],
@@ -76,29 +78,175 @@ def test_tracking_gains_place_both_poles(substeps):
         tracking_gains(h, 1.0)
 
 
-def test_arm_settles_within_the_settle_time():
-    """After a full-speed stop the arm's joints fall below the contact monitor's speed well
-    inside the robot's settle_time (the settle interval the shield checks)."""
+def _ramp_run(substeps: int, velocities: np.ndarray) -> tuple[np.ndarray, ...]:
+    """The torque loop's reference (``reference_ramp``) and the verified path at every physics
+    step for a path of one velocity per control step (rows of ``velocities``, from rest):
+    ``(path, ref, vel, acc)`` at each physics step's start."""
+    h = (1.0 / 60.0) / substeps
+    r = reference_ramp(substeps, h)
+    q, v_prev, dv_prev = np.zeros(velocities.shape[1]), np.zeros(velocities.shape[1]), 0.0
+    out = ([], [], [], [])
+    for v in velocities:
+        dv = v - v_prev
+        for s in range(substeps):
+            p = q + v * h * s
+            out[0].append(p)
+            out[1].append(p + r.offset_now[s] * dv + r.offset_prev[s] * dv_prev)
+            out[2].append(v + r.vel_now[s] * dv + r.vel_prev[s] * dv_prev)
+            out[3].append(r.acc_now[s] * dv + r.acc_prev[s] * dv_prev)
+        q, v_prev, dv_prev = q + v * h * substeps, v, dv
+    return tuple(np.array(x) for x in out)
+
+
+@pytest.mark.parametrize("substeps", [1, 2, 4, 8])
+def test_reference_is_velocity_continuous_and_rejoins_the_path(substeps):
+    """The smoothed reference integrates consistently (semi-implicitly, as the arm does), is
+    the path at rest and two control steps after a velocity change, gives a constant-
+    acceleration path exactly its acceleration, and needs at most (3n - 1) / (2n) of the
+    path's average acceleration for one velocity change (n times it, unsmoothed)."""
+    h = (1.0 / 60.0) / substeps
+    rng = np.random.default_rng(0)
+    v = np.vstack([rng.normal(size=(6, 3)), np.repeat(rng.normal(size=(1, 3)), 3, axis=0)])
+    v = np.vstack([v, np.zeros((3, 3))])  # then rest
+    path, ref, vel, acc = _ramp_run(substeps, v)
+    np.testing.assert_allclose(vel[1:], vel[:-1] + h * acc[:-1], atol=1e-12)
+    np.testing.assert_allclose(ref[1:], ref[:-1] + h * vel[1:], atol=1e-12)
+    n = substeps
+    # two control steps after the last change of velocity (and at rest) it is the path
+    for k in (8, 11):
+        np.testing.assert_allclose(ref[k * n : (k + 1) * n], path[k * n : (k + 1) * n], atol=1e-12)
+    assert np.all(acc[-n:] == 0.0) and np.all(vel[-n:] == 0.0)
+    # a path of constant acceleration a: the reference accelerates at a (after the first step)
+    a = np.array([0.3, -0.2, 0.1])
+    _, _, _, acc_c = _ramp_run(substeps, a * (1.0 / 60.0) * np.arange(1, 7)[:, None])
+    np.testing.assert_allclose(acc_c[n:], np.tile(a, (5 * n, 1)), rtol=1e-9)
+    # one velocity change: peak acceleration (3n - 1) / (2n) times the average's
+    _, _, _, acc_1 = _ramp_run(substeps, np.array([[1.0], [1.0], [1.0]]))
+    assert np.max(np.abs(acc_1)) * (1.0 / 60.0) == pytest.approx((3 * n - 1) / (2 * n))
+
+
+@pytest.mark.parametrize("action", [(1.0, 1.0, 0.0), (1.0, -1.0, 1.0), (-1.0, 1.0, 1.0)])
+def test_full_acceleration_stays_within_the_effort_limits(action):
+    """Full acceleration, then full reversal from reset seed 0: the Panda's torque law never
+    asks more than the URDF's effort limits (with the velocity change of each control step
+    made at once, 13-23 of these 96 physics steps saturated), and the arm stays within 2 mm
+    of its verified path."""
     env = DrawLetterEnv(
-        human_motion=None, robot={"control": "dynamic"}, terminate_on_collision=False
+        human_motion=None,
+        robot={"control": "dynamic", "tracking_bound": 1e3, "settle_time": 1e3},
+        terminate_on_collision=False,
+    )
+    env.reset(seed=0)
+    before, worst = env.arm.saturations, 0.0
+    for a in (np.array(action),) * 12 + (-np.array(action),) * 12:
+        env.step(a)
+        worst = max(worst, env.tracking.step_error)
+    assert env.arm.saturations == before
+    assert 0.0 < worst < 0.002
+    env.close()
+
+
+def test_saturated_torque_keeps_the_acceleration_direction():
+    """Where the law's torque exceeds a limit, its acceleration part is scaled as a whole into
+    the limits (not clipped per joint)."""
+    env = DrawLetterEnv(human_motion=None, robot={"control": "dynamic"})
+    env.reset(seed=0)
+    arm = env.arm
+    q, qd = arm._current()
+    rng = np.random.default_rng(3)
+    qdd = list(rng.normal(size=arm._n) * 500.0) + arm._fingers  # far beyond the limits
+    zero = [0.0] * len(q)
+    tau = np.array(arm.physics.inverse_dynamics(arm.physics_body, q, qd, qdd)[: arm._n])
+    tau0 = np.array(arm.physics.inverse_dynamics(arm.physics_body, q, qd, zero)[: arm._n])
+    tau, tau0 = tau + arm.damping * qd[: arm._n], tau0 + arm.damping * qd[: arm._n]
+    assert np.max(np.abs(tau) / arm.max_torque) > 1.0
+    scaled = np.array(arm._scaled(tau.tolist(), q, qd))
+    ratio = np.abs(scaled) / arm.max_torque
+    assert np.max(ratio) == pytest.approx(1.0)  # as much of the acceleration as the limits allow
+    alpha = (scaled - tau0) / (tau - tau0)
+    np.testing.assert_allclose(alpha, alpha[0], rtol=1e-9)  # one factor for every joint
+    assert 0.0 < alpha[0] < 1.0
+    env.close()
+
+
+def _full_speed_stop(robot: str = "panda") -> tuple[DrawLetterEnv, float]:
+    """A dynamic env after full acceleration and the fail-safe stop to rest; and the arm's
+    largest joint speed over the stop's last control step (it moves while its path does)."""
+    env = DrawLetterEnv(
+        human_motion=None, robot={"name": robot, "control": "dynamic"}, terminate_on_collision=False
     )
     env.reset(seed=0)
     for _ in range(8):
         env.step(np.array([1.0, 1.0, 0.0]))
     _, v = env.plan_state()
     r = env.cfg.robot
+    speeds = []
+    check = env.tracking.check
+
+    def spy(*args):
+        ok = check(*args)
+        speeds.append(env.tracking.speed)
+        return ok
+
+    env.tracking.check = spy
     for u in fail_safe_stop(v, r.a_brake, env.dt):
+        speeds.clear()
         env.step(ExactInput.of(u, r.a_max))
-    settle = r.tracking()[1]
+    env.tracking.check = check
+    return env, max(speeds)
+
+
+def test_arm_settles_within_the_settle_time():
+    """After a full-speed stop the arm's joints fall below the contact monitor's speed well
+    inside the robot's settle_time (the settle interval the shield checks)."""
+    env, speed = _full_speed_stop()
+    assert speed > MOVING_JOINT_SPEED  # it was moving over the path's last moving step
+    settle = env.cfg.robot.tracking()[1]
     speeds, flagged = [], False
     for _ in range(int(settle / env.dt) + 3):
         _, _, _, _, info = env.step(np.zeros(3))
         speeds.append(env.tracking.speed)
         flagged |= info["tracking_bound_exceeded"]
-    assert speeds[0] > MOVING_JOINT_SPEED  # it was still moving when the path came to rest
     after = [s for k, s in enumerate(speeds, 1) if k * env.dt > settle]
     assert after and max(after) <= MOVING_JOINT_SPEED and not flagged
     env.close()
+
+
+@pytest.mark.parametrize("robot", ["panda", "iiwa"])
+def test_arm_is_still_when_its_path_comes_to_rest(robot):
+    """The last step of a stop brings the arm from its measured state to the path's end at rest
+    (``SimRobot._stop_at_end``), and the first resting step stops whatever is left
+    (``SimRobot._stop``): after a full-speed stop the arm moves faster than the contact
+    monitor's speed on at most the first physics step of the resting path (the settle time;
+    along the ramp, Panda and iiwa moved for up to 2 control steps after every stop, then
+    stopping on the path from the ramp's reference, 2-6 physics steps)."""
+    env, speed = _full_speed_stop(robot)
+    assert speed > MOVING_JOINT_SPEED
+    h = env.dt / env.cfg.robot.substeps
+    rest_motion = []
+    for _ in range(3):
+        env.step(np.zeros(3))
+        rest_motion.append(env.tracking.step_rest_motion)
+        assert env.tracking.speed <= MOVING_JOINT_SPEED
+    assert rest_motion[0] <= h + 1e-12 and rest_motion[1:] == [0.0, 0.0]
+    env.close()
+
+
+def test_reference_stops_on_the_resting_path():
+    """Where the path comes to rest the reference stops on it after m physics steps (2 to
+    substeps, not along the ramp's two control steps), integrating as the arm does."""
+    h = (1.0 / 60.0) / 4
+    rng = np.random.default_rng(1)
+    r0, w0 = rng.normal(size=7), rng.normal(size=7)
+    rest = r0 + 0.001 * rng.normal(size=7)
+    for m in (2, 3, 4):
+        ref, vel, acc = stop_profile(r0, w0, rest, h, m, 4)
+        np.testing.assert_allclose(vel[1:], vel[:-1] + h * acc[:-1], atol=1e-9)
+        np.testing.assert_allclose(ref[1:], ref[:-1] + h * vel[1:], atol=1e-12)
+        # on the rest point from step m - 1 (semi-implicit: the last velocity brings it there)
+        np.testing.assert_allclose(ref[m - 1], rest, atol=1e-12)
+        assert np.all(ref[m:] == rest) and np.all(vel[m:] == 0.0) and np.all(acc[m:] == 0.0)
+        np.testing.assert_allclose(vel[m - 1] + h * acc[m - 1], 0.0, atol=1e-9)
 
 
 def _still(pos: np.ndarray) -> Measurement:
@@ -177,7 +325,8 @@ def test_flag_and_warning_fire_when_the_bound_fails():
 
 
 def test_flag_fires_on_motion_after_the_settle_time():
-    # settle time 0: any motion of the arm once its path rests breaks the promise
+    # settle time 0: any motion of the arm once its path rests breaks the promise (the arm
+    # stops with its path now, so it is pushed once at rest: its joints given a velocity)
     env = DrawLetterEnv(human_motion=None, robot={"control": "dynamic", "settle_time": 0.0})
     env.reset(seed=0)
     for _ in range(10):
@@ -189,6 +338,12 @@ def test_flag_fires_on_motion_after_the_settle_time():
             v = env.plan_state()[1]
             u = -v / max(np.linalg.norm(v) / (r.a_brake * env.dt), 1.0) / env.dt
             env.step(ExactInput.of(u, r.a_max))
+        flags = [env.step(np.zeros(3))[4]["tracking_bound_exceeded"] for _ in range(2)]
+        assert not any(flags)  # still when its path rests
+        arm = env.arm
+        q, _ = arm.joint_state()
+        arm.physics.reset_joints(arm.physics_body, arm.joints, q.tolist(), [0.05] * len(q))
+        arm._state = None
         flags = [env.step(np.zeros(3))[4]["tracking_bound_exceeded"] for _ in range(3)]
     assert any(flags)
     assert any(issubclass(w.category, TrackingBoundExceeded) for w in caught)
