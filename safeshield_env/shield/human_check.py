@@ -22,6 +22,7 @@ rigidly (``check_coverage``).
 from __future__ import annotations
 
 import dataclasses
+import math
 import warnings
 from dataclasses import dataclass
 
@@ -35,6 +36,7 @@ from safeshield_env.human.scenario import Scenario
 from safeshield_env.human.scene import Scene
 from safeshield_env.human.sensor import Measurement
 from safeshield_env.human.stats import Exceedance, check_bounds, motion_stats
+from safeshield_env.jit import jit
 from safeshield_env.shield.config import NEEDS_SPEED, ShieldConfig
 from safeshield_env.shield.coverage import check_coverage
 
@@ -261,27 +263,48 @@ class AssumptionMonitor:
 
     def _check(self) -> list[ModelViolation]:
         h = self._history
-        found: list[ModelViolation] = []
         if len(h) < 2:
-            return found
+            return []
         (t1, p1), (t2, p2) = h[-2], h[-1]
-        d2 = t2 - t1
-        with np.errstate(invalid="ignore"):  # NaN (unknown) keypoints compare False
-            if self._speed:
-                speed = np.linalg.norm(p2 - p1, axis=1) / d2
-                tol = 2.0 * self.dy / d2 + 1e-9
-                found += self._flag("speed", speed, self._v_max, tol, t2)
-            if self._accel and len(h) == 3:
-                t0, p0 = h[0]
-                d1 = t1 - t0
-                a = 2.0 * ((p2 - p1) / d2 - (p1 - p0) / d1) / (d1 + d2)
-                tol = 4.0 * self.dy * (1.0 / d1 + 1.0 / d2) / (d1 + d2) + 1e-9
-                found += self._flag("acceleration", np.linalg.norm(a, axis=1), self._a_max, tol, t2)
+        t0, p0 = h[0] if len(h) == 3 else (t1, p1)
+        speed, accel = self._speed, self._accel and len(h) == 3
+        tol_v, tol_a, value = _model_figures(p0, p1, p2, t1 - t0, t2 - t1, self.dy, speed, accel)
+        found = []
+        for q, (quantity, bound, tol) in enumerate(
+            (("speed", self._v_max, tol_v), ("acceleration", self._a_max, tol_a))
+        ):
+            # NaN (an unknown keypoint) compares False
+            for k in np.flatnonzero(value[q] > bound + tol):
+                found.append(
+                    ModelViolation(
+                        self.keypoints[k], quantity, float(value[q, k]), float(bound[k]), tol, t2
+                    )
+                )
         return found
 
-    def _flag(self, quantity, value, bound, tol, stamp) -> list[ModelViolation]:
-        names = self.keypoints
-        return [
-            ModelViolation(names[k], quantity, float(value[k]), float(bound[k]), tol, stamp)
-            for k in np.flatnonzero(value > bound + tol)
-        ]
+
+@jit
+def _model_figures(p0, p1, p2, d1, d2, dy, speed, accel):
+    """``AssumptionMonitor``'s figures per keypoint in one compiled call: the tolerances of the
+    speed and acceleration checks, and ``(2, n)`` values (mean speed over ``d2``, twice the second
+    divided difference over ``d1``, ``d2``; 0 where a check is off)."""
+    n = p2.shape[0]
+    value = np.zeros((2, n))
+    tol_v = 2.0 * dy / d2 + 1e-9
+    tol_a = 0.0
+    if accel:
+        tol_a = 4.0 * dy * (1.0 / d1 + 1.0 / d2) / (d1 + d2) + 1e-9
+    for k in range(n):
+        sv = 0.0
+        sa = 0.0
+        for c in range(3):
+            v2 = (p2[k, c] - p1[k, c]) / d2
+            sv += v2 * v2
+            if accel:
+                a = 2.0 * (v2 - (p1[k, c] - p0[k, c]) / d1) / (d1 + d2)
+                sa += a * a
+        if speed:
+            value[0, k] = math.sqrt(sv)
+        if accel:
+            value[1, k] = math.sqrt(sa)
+    return tol_v, tol_a, value
