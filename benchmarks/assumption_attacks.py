@@ -37,8 +37,6 @@ import warnings
 from pathlib import Path
 from typing import Any
 
-import numpy as np
-
 from policies.scripted import RandomPolicy, TrackingController
 from safeshield_env.envs.draw_letter import DrawLetterEnv
 from safeshield_env.shield import ShieldWrapper
@@ -182,5 +180,4 @@ def main() -> None:
 
 
 if __name__ == "__main__":
-    np.seterr(all="ignore")
     main()

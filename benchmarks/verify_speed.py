@@ -13,9 +13,12 @@ Three set-ups:
     the default shield: the whole body, acceleration and combined models, against every link
     of the Panda, including the prediction of the plan's joint path by the controller.
 
+``monitor`` times what the shield adds per new measurement besides verification: the run-time
+check of the human model (``AssumptionMonitor.observe``, default preset, every body keypoint).
+
 Prints a summary line per set-up, then ONE JSON object as the last line:
 ``{"arm": {"median_us", "mean_us", "p99_us", "max_us", "n", "verified"}, "body": ...,
-"links": ...}``.
+"links": ..., "monitor": {"median_us", ...}}``.
 """
 
 from __future__ import annotations
@@ -31,6 +34,7 @@ from safeshield_env.human.sensor import Measurement
 from safeshield_env.robot import RobotModel
 from safeshield_env.shield import Verifier
 from safeshield_env.shield.config import ShieldConfig
+from safeshield_env.shield.human_check import AssumptionMonitor
 
 #: Set-up name -> (shield preset, overrides, human keypoints).
 SETUPS: dict[str, tuple[str, dict, str]] = {
@@ -112,6 +116,37 @@ def time_model(setup: str, n: int, seed: int) -> tuple[dict[str, float], float]:
     return stats, ok / n
 
 
+def time_monitor(n: int, seed: int) -> dict[str, float]:
+    """Per-call timings (us) of ``AssumptionMonitor.observe`` on ``n`` measurements at 60 Hz of
+    a still body with millimetre noise (nothing flagged: the common case)."""
+    mon = AssumptionMonitor(ShieldConfig.load("default"))
+    names = mon.keypoints
+    rng = np.random.default_rng(seed)
+    base = rng.uniform(0.5, 1.5, (len(names), 3))
+    zeros = np.zeros((len(names), 3))
+    data = [
+        Measurement(k * DT, names, base + rng.normal(scale=1e-3, size=base.shape), zeros, DT)
+        for k in range(n + 200)
+    ]
+    for m in data[:200]:
+        mon.observe(m)
+    clock = time.perf_counter_ns
+    ns = np.empty(n)
+    for i, m in enumerate(data[200:]):
+        t0 = clock()
+        mon.observe(m)
+        ns[i] = clock() - t0
+    us = ns / 1000.0
+    return {
+        "median_us": round(float(np.median(us)), 3),
+        "mean_us": round(float(np.mean(us)), 3),
+        "p99_us": round(float(np.percentile(us, 99)), 3),
+        "max_us": round(float(np.max(us)), 3),
+        "n": n,
+        "flagged": mon.violating,
+    }
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("-n", type=int, default=20_000, help="verify calls per model (>= 10000)")
@@ -126,6 +161,8 @@ def main() -> None:
             f"p99 {stats['p99_us']} us, max {stats['max_us']} us over {stats['n']} calls; "
             f"{100 * frac:.1f}% verified"
         )
+    result["monitor"] = mon = time_monitor(args.n, args.seed)
+    print(f"monitor: median {mon['median_us']} us, p99 {mon['p99_us']} us over {mon['n']} calls")
     print(json.dumps(result))
 
 

@@ -190,11 +190,15 @@ class AssumptionMonitor:
         #: The keypoints checked (every protected part's ends, person by person).
         self.keypoints: tuple[str, ...] = tuple(names)
         self.people: tuple[str, ...] = tuple(config.people)
-        self._person = np.array([self.people.index(split_person(n)[0]) for n in names])
         classes = [keypoint_class(n) or "elbow" for n in names]
         speed = config.max_speed
-        self._v_max = np.array([speed.of(c) if speed else np.inf for c in classes])
-        self._a_max = np.array([config.reachable.of(c) for c in classes])
+        #: Per keypoint: the speed and the acceleration bound (rows).
+        self._bounds = np.array(
+            [
+                [speed.of(c) if speed else np.inf for c in classes],
+                [config.reachable.of(c) for c in classes],
+            ]
+        )
         self._rows: tuple[tuple[str, ...], np.ndarray] | None = None
         self.reset()
 
@@ -218,7 +222,7 @@ class AssumptionMonitor:
         return self.stops and self._stamp < self._last_violation + self.resume_after
 
     def _indices(self, m: Measurement) -> np.ndarray:
-        if self._rows is None or self._rows[0] is not m.names:
+        if self._rows is None or self._rows[0] != m.names:
             index = {n: i for i, n in enumerate(m.names)}
             missing = [n for n in self.keypoints if n not in index]
             if missing:
@@ -268,32 +272,34 @@ class AssumptionMonitor:
         (t1, p1), (t2, p2) = h[-2], h[-1]
         t0, p0 = h[0] if len(h) == 3 else (t1, p1)
         speed, accel = self._speed, self._accel and len(h) == 3
-        tol_v, tol_a, value = _model_figures(p0, p1, p2, t1 - t0, t2 - t1, self.dy, speed, accel)
+        bounds = self._bounds
+        tol, value, over = _model_figures(
+            p0, p1, p2, t1 - t0, t2 - t1, self.dy, speed, accel, bounds
+        )
+        if not over:  # the common case: nothing to name
+            return []
         found = []
-        for q, (quantity, bound, tol) in enumerate(
-            (("speed", self._v_max, tol_v), ("acceleration", self._a_max, tol_a))
-        ):
+        for q, quantity in enumerate(("speed", "acceleration")):
             # NaN (an unknown keypoint) compares False
-            for k in np.flatnonzero(value[q] > bound + tol):
-                found.append(
-                    ModelViolation(
-                        self.keypoints[k], quantity, float(value[q, k]), float(bound[k]), tol, t2
-                    )
-                )
+            for k in np.flatnonzero(value[q] > bounds[q] + tol[q]):
+                v, b = float(value[q, k]), float(bounds[q, k])
+                found.append(ModelViolation(self.keypoints[k], quantity, v, b, float(tol[q]), t2))
         return found
 
 
 @jit
-def _model_figures(p0, p1, p2, d1, d2, dy, speed, accel):
-    """``AssumptionMonitor``'s figures per keypoint in one compiled call: the tolerances of the
-    speed and acceleration checks, and ``(2, n)`` values (mean speed over ``d2``, twice the second
-    divided difference over ``d1``, ``d2``; 0 where a check is off)."""
+def _model_figures(p0, p1, p2, d1, d2, dy, speed, accel, bounds):
+    """``AssumptionMonitor``'s figures per keypoint in one compiled call: the tolerances
+    ``(speed, acceleration)``, the ``(2, n)`` values (mean speed over ``d2``, twice the second
+    divided difference over ``d1``, ``d2``; 0 where a check is off) and how many exceed
+    ``bounds`` (``(2, n)``: speed, acceleration) by more than their tolerance."""
     n = p2.shape[0]
     value = np.zeros((2, n))
-    tol_v = 2.0 * dy / d2 + 1e-9
-    tol_a = 0.0
+    tol = np.zeros(2)
+    tol[0] = 2.0 * dy / d2 + 1e-9
     if accel:
-        tol_a = 4.0 * dy * (1.0 / d1 + 1.0 / d2) / (d1 + d2) + 1e-9
+        tol[1] = 4.0 * dy * (1.0 / d1 + 1.0 / d2) / (d1 + d2) + 1e-9
+    over = 0
     for k in range(n):
         sv = 0.0
         sa = 0.0
@@ -305,6 +311,8 @@ def _model_figures(p0, p1, p2, d1, d2, dy, speed, accel):
                 sa += a * a
         if speed:
             value[0, k] = math.sqrt(sv)
+            over += value[0, k] > bounds[0, k] + tol[0]
         if accel:
             value[1, k] = math.sqrt(sa)
-    return tol_v, tol_a, value
+            over += value[1, k] > bounds[1, k] + tol[1]
+    return tol, value, over

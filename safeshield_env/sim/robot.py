@@ -301,12 +301,12 @@ class SimRobot:
             r0, w0 = rest, z
         if n == 1 or not (np.count_nonzero(w0) or np.count_nonzero(r0 - rest)):
             ref, vel, acc = [r0] + [rest] * (n - 1), [w0] + [z] * (n - 1), [-w0 / h] + [z] * (n - 1)
-            return ([x.tolist() for x in v] for v in (ref, vel, acc))
+            return tuple([x.tolist() for x in v] for v in (ref, vel, acc))
         for m in range(2, n + 1):
             ref, vel, acc = stop_profile(r0, w0, rest, h, m, n)
             if m == n or self.arm.within_limits(ref[:m], vel[:m], acc[:m], STOP_TORQUE_SHARE):
                 break
-        return (v.tolist() for v in (ref, vel, acc))
+        return tuple(v.tolist() for v in (ref, vel, acc))
 
     def _warn_bound(self, time: float) -> None:
         if self._bound_warned:
