@@ -44,6 +44,7 @@ nav:
   - Environment: env.md
   - The shield: shield.md
   - Scenarios: scenarios.md
+  - Finishing the work: availability.md
   - Nominal policy: policy.md
   - RL and benchmarks: rl.md
   - Shield your own env: own-env.md
@@ -53,6 +54,7 @@ nav:
       - Paper experiment, 10 placements: results/seeds/index.md
       - Benchmark (smoke): results/benchmark_smoke.md
       - Benchmark (main): results/benchmark_main.md
+      - Availability beside people: results/benchmark_availability.md
   - API reference:
       - safeshield_env: api/env.md
       - Shield: api/shield.md

@@ -3,7 +3,7 @@ by tables generated from the code and the shipped configs, so the docs cannot dr
 
 =================  ========================================================================
 ``env-ids``        every registered ``SafeShield/*`` id: spaces, episode length, entry point
-``obs-layout``     every observation layout of :mod:`safeshield_env.envs.layout` (v0, v1)
+``obs-layout``     every observation layout of :mod:`safeshield_env.envs.layout` (v0, v1, v2)
 ``shield-presets`` the presets under ``configs/shield`` (their settings and header comment)
 ``body-coverage``  per simulated body part: radius + hand against every preset's inflation
 ``robot-tracking`` ``control: dynamic``'s tracking bound and settle time per robot

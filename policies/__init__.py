@@ -30,6 +30,9 @@ _EXPORTS: dict[str, str] = {
     "HSMMPolicyConfig": "policies.models",
     "ShieldAwareReplanner": "policies.replanning",
     "TrackingController": "policies.scripted",
+    "TimedTracker": "policies.timing",
+    "oracle_episode": "policies.oracle",
+    "OracleResult": "policies.oracle",
     "RandomPolicy": "policies.scripted",
     "zero_policy": "policies.scripted",
     # needs the `rl` extra (torch, stable-baselines3)

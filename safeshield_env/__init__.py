@@ -32,12 +32,15 @@ ENV_ID = "SafeShield/DrawLetter-v0"
 SHIELDED_ENV_ID = "SafeShield/DrawLetterShielded-v0"
 DRAW_LETTER_V1_ID = "SafeShield/DrawLetter-v1"
 DRAW_LETTER_SHIELDED_V1_ID = "SafeShield/DrawLetterShielded-v1"
+DRAW_LETTER_V2_ID = "SafeShield/DrawLetter-v2"
+DRAW_LETTER_SHIELDED_V2_ID = "SafeShield/DrawLetterShielded-v2"
 REACH_V1_ID = "SafeShield/Reach-v1"
 REACH_SHIELDED_V1_ID = "SafeShield/ReachShielded-v1"
 #: Unshielded id -> its shielded twin.
 SHIELDED_IDS: dict[str, str] = {
     ENV_ID: SHIELDED_ENV_ID,
     DRAW_LETTER_V1_ID: DRAW_LETTER_SHIELDED_V1_ID,
+    DRAW_LETTER_V2_ID: DRAW_LETTER_SHIELDED_V2_ID,
     REACH_V1_ID: REACH_SHIELDED_V1_ID,
 }
 #: Every v1 id.
@@ -47,6 +50,8 @@ V1_IDS: tuple[str, ...] = (
     REACH_V1_ID,
     REACH_SHIELDED_V1_ID,
 )
+#: Every v2 id (DrawLetter only: its reference waits for the robot).
+V2_IDS: tuple[str, ...] = (DRAW_LETTER_V2_ID, DRAW_LETTER_SHIELDED_V2_ID)
 #: Episode limit of the v0 ids: 10 s at 60 Hz, more than twice the longest built-in letter's
 #: reference (M, 4.0 s) plus 2 s to finish; ``gym.make(..., max_episode_steps=N)`` overrides it.
 MAX_EPISODE_STEPS = 600
@@ -60,6 +65,8 @@ _IDS = (
     (SHIELDED_ENV_ID, True, {}, MAX_EPISODE_STEPS),
     (DRAW_LETTER_V1_ID, False, {"version": 1}, None),
     (DRAW_LETTER_SHIELDED_V1_ID, True, {"version": 1}, None),
+    (DRAW_LETTER_V2_ID, False, {"version": 2}, None),
+    (DRAW_LETTER_SHIELDED_V2_ID, True, {"version": 2}, None),
     (REACH_V1_ID, False, {"version": 1, "task": "reach"}, None),
     (REACH_SHIELDED_V1_ID, True, {"version": 1, "task": "reach"}, None),
 )
@@ -90,6 +97,7 @@ _EXPORTS: dict[str, str] = {
     "OBS": "safeshield_env.envs.layout",
     "Layout": "safeshield_env.envs.layout",
     "V1": "safeshield_env.envs.layout",
+    "V2": "safeshield_env.envs.layout",
     "SafetyGymnasiumStep": "safeshield_env.envs.safety",
     # the shield
     "Shield": "safeshield_env.shield.shield",
@@ -128,6 +136,8 @@ __all__ = [
     *sorted(_EXPORTS),
     "DRAW_LETTER_SHIELDED_V1_ID",
     "DRAW_LETTER_V1_ID",
+    "DRAW_LETTER_SHIELDED_V2_ID",
+    "DRAW_LETTER_V2_ID",
     "ENV_ID",
     "MAX_EPISODE_STEPS",
     "REACH_SHIELDED_V1_ID",
@@ -135,5 +145,6 @@ __all__ = [
     "SHIELDED_ENV_ID",
     "SHIELDED_IDS",
     "V1_IDS",
+    "V2_IDS",
     "__version__",
 ]

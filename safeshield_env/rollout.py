@@ -13,6 +13,7 @@ from a per-step hook: ``on_step(step: Step) -> bool | None``, called once after 
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 from dataclasses import asdict, dataclass
 from typing import Any
@@ -87,6 +88,15 @@ class EpisodeStats:
         Shield figures (0 without a shield).
     tracking_error : float
         Mean distance (m) between the EE and the reference.
+    progress : float
+        ``info["progress"]`` at the last step: the task's progress in [0, 1] (DrawLetter: the
+        fraction of the letter drawn; Reach: how much of the start's distance to the target
+        was closed); NaN when the env reports none.
+    time_s : float
+        Completion time (s) with failures counted at the episode limit: ``steps * dt`` on
+        success, else the limit (the env's ``max_episode_steps``, or a ``TimeLimit``'s, the
+        smaller, times ``dt``), also when the episode ended earlier (a collision, the hook);
+        ``steps * dt`` for a failure where the env has no limit, NaN where it has no ``dt``.
     """
 
     episode: int
@@ -98,6 +108,8 @@ class EpisodeStats:
     interventions: int
     stops: int
     tracking_error: float
+    progress: float = float("nan")
+    time_s: float = float("nan")
 
     def as_dict(self) -> dict[str, Any]:
         """Plain dict (``return`` without the trailing underscore)."""
@@ -138,6 +150,67 @@ def as_policy(policy: Policy, deterministic: bool = True) -> Callable[[np.ndarra
     )
 
 
+def episode_limit(env: gym.Env) -> tuple[float, int | None]:
+    """The control period and the episode limit of ``env``.
+
+    Parameters
+    ----------
+    env : gymnasium.Env
+        Any env (wrapped or not).
+
+    Returns
+    -------
+    dt : float
+        ``env.unwrapped.dt`` (s); NaN if the env has none.
+    limit : int or None
+        Steps after which the episode is truncated: the smaller of the base env's own
+        ``max_episode_steps`` (v1's ``max_episode_time``) and a ``TimeLimit``'s
+        (``env.spec``); None with neither.
+    """
+    base = env.unwrapped
+    dt = float(getattr(base, "dt", float("nan")))
+    limits = [getattr(base, "max_episode_steps", None)]
+    spec = getattr(env, "spec", None)
+    limits.append(getattr(spec, "max_episode_steps", None) if spec is not None else None)
+    limits = [int(n) for n in limits if isinstance(n, (int, np.integer)) and n > 0]
+    return dt, min(limits) if limits else None
+
+
+def completion_time(success: bool, steps: int, dt: float, limit: int | None) -> float:
+    """Completion time (s) with a failure counted at the limit.
+
+    Parameters
+    ----------
+    success : bool
+        Whether the episode succeeded.
+    steps : int
+        Steps played.
+    dt : float
+        Control period (s).
+    limit : int or None
+        The episode limit in steps ([`episode_limit`][safeshield_env.rollout.episode_limit]).
+
+    Returns
+    -------
+    float
+        ``steps * dt`` on success, else ``limit * dt`` (however early the episode ended;
+        ``steps * dt`` without a limit).
+    """
+    return steps * dt if success or limit is None else limit * dt
+
+
+def path_rate(progress: float | None, time_s: float | None) -> float | None:
+    """``progress / time_s`` (1/s): how fast an episode advanced its task (SaRA's path progress
+    per time, whose ratio to an unshielded run's is the relative progress of the results
+    tables); None where either is missing (results of an earlier version have no progress) or
+    not finite, or the time is not positive."""
+    if progress is None or time_s is None:
+        return None
+    if not (math.isfinite(progress) and math.isfinite(time_s)) or time_s <= 0:
+        return None
+    return float(progress) / float(time_s)
+
+
 def run_episodes(
     env: gym.Env,
     policy: Policy,
@@ -174,6 +247,7 @@ def run_episodes(
     if episodes < 1:
         raise SafeShieldError(f"episodes must be >= 1, got {episodes}")
     act = as_policy(policy, deterministic)
+    dt, limit = episode_limit(env)
     out = []
     for ep in range(episodes):
         ep_seed = seed + ep
@@ -197,26 +271,38 @@ def run_episodes(
                 )
                 done = bool(on_step(step)) or done
         shield = info.get("shield", {})
+        success = bool(info.get("is_success", False))
+        progress = info.get("progress")
         out.append(
             EpisodeStats(
                 episode=ep,
                 seed=ep_seed,
                 steps=steps,
                 return_=ret,
-                success=bool(info.get("is_success", False)),
+                success=success,
                 contacts_while_moving=int(info.get("contacts_while_moving", 0)),
                 interventions=int(shield.get("interventions", 0)),
                 stops=int(shield.get("stops", 0)),
                 tracking_error=float(np.nanmean(errs)) if errs else float("nan"),
+                progress=float("nan") if progress is None else float(progress),
+                time_s=completion_time(success, steps, dt, limit),
             )
         )
     return out
 
 
+def _nanmean(values: list[float]) -> float:
+    """Mean of the finite values, NaN without any (no warning)."""
+    x = np.asarray(values, dtype=float)
+    x = x[np.isfinite(x)]
+    return float(x.mean()) if x.size else float("nan")
+
+
 def summarize(stats: list[EpisodeStats]) -> dict[str, float | int]:
     """Summary over episodes: ``episodes``, ``return_mean``, ``return_std``, ``success_rate``,
     ``contacts_while_moving`` (total), ``interventions_mean``, ``stops_mean``,
-    ``tracking_error_mean``."""
+    ``tracking_error_mean``, ``progress_mean`` and ``time_mean`` (of ``time_s``: failures at
+    the limit); the last two NaN where no episode has the figure."""
     if not stats:
         raise SafeShieldError("no episodes to summarize")
     r = np.array([s.return_ for s in stats])
@@ -229,4 +315,6 @@ def summarize(stats: list[EpisodeStats]) -> dict[str, float | int]:
         "interventions_mean": float(np.mean([s.interventions for s in stats])),
         "stops_mean": float(np.mean([s.stops for s in stats])),
         "tracking_error_mean": float(np.nanmean([s.tracking_error for s in stats])),
+        "progress_mean": _nanmean([s.progress for s in stats]),
+        "time_mean": _nanmean([s.time_s for s in stats]),
     }

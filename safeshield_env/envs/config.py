@@ -16,8 +16,9 @@ from safeshield_env.robot.config import RobotConfig
 from safeshield_env.task.letters import Demos, LetterTaskConfig, make_demos
 from safeshield_env.task.reach import ReachConfig
 
-#: Env API versions: 0 the ``-v0`` ids (unchanged), 1 the ``-v1`` ids.
-VERSIONS = (0, 1)
+#: Env API versions: 0 the ``-v0`` ids (unchanged), 1 the ``-v1`` ids, 2 ``DrawLetter-v2`` (the
+#: letter's reference waits for the robot, the observation carries the progress).
+VERSIONS = (0, 1, 2)
 #: The tasks (``task``).
 TASK_KINDS = ("draw_letter", "reach")
 #: Episode length (s) of a v1 env when ``max_episode_time`` is not given: 600 steps at 60 Hz.
@@ -191,20 +192,22 @@ class EnvConfig:
     version : int
         Env API: 0 (the ``-v0`` ids, unchanged: 32-slot observation, only ``draw_letter``) or
         1 (the ``-v1`` ids: the Markov observation of ``safeshield_env.envs.layout.V1``,
-        the drawing test in ``DrawLetter``'s success, episodes of ``max_episode_time``).
+        the drawing test in ``DrawLetter``'s success, episodes of ``max_episode_time``) or 2
+        (``DrawLetter-v2``: v1 whose reference clock waits for the robot, with the progress
+        in the observation, ``safeshield_env.envs.layout.V2``; ``draw_letter`` only).
     control_rate_hz : float
         Control rate (dt = 1 / rate; the paper's 60 Hz).
     max_episode_time : float or None
         Episode length (s): the env truncates itself when it is used up (so every wrapper,
         the shield included, sees the truncation) and the v1 observation's ``time_left``
         counts down to it. None: v0 never truncates (its registration's ``TimeLimit`` does),
-        v1 uses 10 s.
+        v1 and v2 use 10 s.
     goal_observation : bool
         A ``Dict`` observation (``observation``, ``achieved_goal``, ``desired_goal``) for
         goal-conditioned tasks (``reach``), as HER expects; default false (the flat ``Box``).
     terminate_on_collision : bool or None
         End the episode on a contact while moving. None (default): true in v0, false in v1
-        (Safety-Gymnasium's convention: a cost, not an end).
+        (Safety-Gymnasium's convention: a cost, not an end) and v2.
     robot : RobotConfig
         The robot, its limits and control mode.
     human : HumanConfig
@@ -240,7 +243,7 @@ class EnvConfig:
             (
                 self.version == 1 or kind == "draw_letter",
                 "task",
-                f"{kind!r} needs version 1 (the -v1 ids)",
+                f"{kind!r} needs version 1 (the -v1 ids; v2 is DrawLetter's)",
             ),
             (
                 not self.goal_observation or kind == "reach",
@@ -255,7 +258,7 @@ class EnvConfig:
         """Episode length (s) after which the env truncates itself (None: never)."""
         if self.max_episode_time is not None:
             return float(self.max_episode_time)
-        return V1_EPISODE_TIME if self.version == 1 else None
+        return V1_EPISODE_TIME if self.version >= 1 else None
 
     @property
     def dt(self) -> float:

@@ -87,6 +87,7 @@ class SafeShieldEnv(gym.Env):
             self.robot, self.people.body, cfg.robot.substeps, render_mode != "human"
         )
         self.observer = ObservationBuilder(self.layout, cfg.human.observe)
+        self._progress_slot = self.layout.slices.get("progress")
         self._robot_view = _RobotView(self)
         # Restoring a snapshot makes every reset start from bit-identical physics (solver warm
         # starts included), which resetting the joints alone does not.
@@ -111,9 +112,10 @@ class SafeShieldEnv(gym.Env):
 
     def _check_joints(self) -> None:
         n = len(self.arm.q)
-        if self.cfg.version == 1 and n != N_JOINTS:
+        if self.cfg.version >= 1 and n != N_JOINTS:
             raise SafeShieldError(
-                f"robot {self.cfg.robot.name!r} has {n} joints; the v1 observation holds {N_JOINTS}"
+                f"robot {self.cfg.robot.name!r} has {n} joints; the v{self.cfg.version} "
+                f"observation holds {N_JOINTS}"
             )
 
     # -- the parts, by the names users and tests read ---------------------------------------
@@ -235,6 +237,9 @@ class SafeShieldEnv(gym.Env):
         obs = self._obs()
         step = self._task_step(obs, u)
         self.task.update(step)
+        if self._progress_slot is not None:  # v2: the progress after this step, as in info
+            flat = obs["observation"] if isinstance(obs, dict) else obs
+            flat[self._progress_slot] = self.task.progress()
         success = self.task.is_success(step)
         reward = self.task.reward(step, success)
         if contact and self.cfg.reward.collision_penalty:

@@ -29,7 +29,7 @@ class DrawLetterEnv(SafeShieldEnv):
 
     The env is robot + people + task (``safeshield_env.envs.core.SafeShieldEnv``): the
     task ([`DrawLetter`][safeshield_env.task.DrawLetter]) owns the reference, the reward and the
-    success test; ``version`` (0 or 1) picks the API. ``SafeShield/Reach-v1`` is
+    success test; ``version`` (0, 1 or 2) picks the API. ``SafeShield/Reach-v1`` is
     ``safeshield_env.envs.reach.ReachEnv``, the same env with the ``reach`` task.
 
     ============================  =======================================================
@@ -38,9 +38,10 @@ class DrawLetterEnv(SafeShieldEnv):
                                   clipped, speed-limited to ``robot.v_max`` and kept in the
                                   workspace box ([`saturate`][safeshield_env.robot.saturate])
     Observation space             v0: ``Box(-1e3, 1e3, (32,), float32)``; v1: ``(51,)``;
-                                  ``goal_observation``: ``Dict`` (below)
+                                  v2: ``(52,)``; ``goal_observation``: ``Dict`` (below)
     Episode limit                 v0: 600 steps (10 s) in the registration (``env.spec``);
-                                  v1: ``max_episode_time`` (10 s), the env truncates itself
+                                  v1, v2: ``max_episode_time`` (10 s), the env truncates
+                                  itself
     ============================  =======================================================
 
     Observation ([`safeshield_env.envs.layout`][], ``OBS[name]`` are slices, v0 and v1):
@@ -75,6 +76,14 @@ class DrawLetterEnv(SafeShieldEnv):
                   0 without a human
     ``50``        ``time_left``: ``max_episode_time`` minus env time (s)
     ============  =========================================================================
+
+    v2 (``SafeShield/DrawLetter-v2``, a task that waits) appends ``51``: ``progress``, the
+    fraction of the letter drawn (``info["progress"]``), and its reference (slots ``24:31``)
+    runs on the task's own clock: it advances a step while the measured EE is within
+    ``WAIT_DISTANCE`` (5 cm) of the reference's next point and holds, at rest, otherwise, so a
+    robot the shield has stopped finds the letter where it left it (in v1 the reference runs on
+    and a tracker resumes by cutting across the letter). "The reference is over" in the success
+    test is the clock's. Everything else is v1's.
 
     ``goal_observation=True`` (``reach`` only; ``GoalConditionedEnv``):
     ``Dict(observation=<the 51 slots>, achieved_goal=[x_cmd, v_cmd], desired_goal=[target, 0])``
@@ -120,6 +129,12 @@ class DrawLetterEnv(SafeShieldEnv):
     ``tracking_error``          ``draw_letter``: distance (m) of the measured EE from the
                                 reference (not at reset)
     ``drawing_error``           ``draw_letter``: the drawing error so far (m, not at reset)
+    ``progress``                the task's progress in [0, 1] (0 at reset): ``draw_letter``
+                                the fraction of the letter's arc length drawn (its reference
+                                segments whose both ends have a measured EE point within
+                                ``PROGRESS_TOLERANCE``, 2 cm); ``reach`` ``1 - d / d0``, the
+                                commanded EE's distance to the target over the start's
+    ``reference_time``          v2: the waiting clock (s along the reference)
     ``distance``                ``reach``: commanded EE to the target (m, not at reset)
     ``link_tracking_error``     largest distance (m) of a link from its place on the verified
                                 joint path over the step's physics steps (0 under ``control:
@@ -191,8 +206,10 @@ class DrawLetterEnv(SafeShieldEnv):
 
     def _make_task(self, robot: SimRobot) -> DrawLetter:
         c, t = self.cfg, self.cfg.task
-        drawing = t.drawing_tolerance if c.version == 1 else None
-        return DrawLetter(c.make_demos(), self.dt, c.reward, t.success_tolerance, drawing)
+        drawing = t.drawing_tolerance if c.version >= 1 else None
+        return DrawLetter(
+            c.make_demos(), self.dt, c.reward, t.success_tolerance, drawing, waits=c.version == 2
+        )
 
     def scenery_path(self) -> np.ndarray:
         """The letter's reference path, drawn into rendered frames."""

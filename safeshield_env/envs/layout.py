@@ -22,6 +22,15 @@ action (normalised: the applied input / ``a_max``), the fail-safe steps the shie
 in store (0 without a shield: then a refused proposal means holding still), the age (s) of the
 human measurement (0 without a human) and the time (s) left in the episode. ``v0``'s slots keep
 their indices in ``v1``, so ``OBS`` and ``SHIELD_ACTIVE`` read both.
+
+``v2`` (``SafeShield/DrawLetter-v2`` and its shielded twin, 52 slots) is ``v1`` followed by::
+
+    [..v1.., progress(1)]
+
+the fraction of the letter's path drawn so far (``info["progress"]``). In v2 the reference slots
+and the phase follow the task's own clock, which waits while the robot is held
+([`DrawLetter`][safeshield_env.task.DrawLetter]), so a stopped robot finds the letter where it
+left it.
 """
 
 from __future__ import annotations
@@ -92,8 +101,10 @@ OBS_BOUND = 1e3
 V0 = Layout(FIELDS)
 #: Layout of the ``-v1`` ids (``V0`` as a prefix).
 V1 = Layout(FIELDS_V1)
+#: Layout of ``DrawLetter-v2`` (``V1`` as a prefix).
+V2 = Layout(FIELDS_V1 + (("progress", 1),))
 #: Layouts by env API version (``EnvConfig.version``).
-LAYOUTS: dict[int, Layout] = {0: V0, 1: V1}
+LAYOUTS: dict[int, Layout] = {0: V0, 1: V1, 2: V2}
 
 #: ``OBS["ee_pos"]`` etc.: slices into the flat observation (last axis); valid for v0 and v1.
 OBS: dict[str, slice] = V0.slices

@@ -28,7 +28,8 @@ class ObservationBuilder:
     Parameters
     ----------
     layout : Layout
-        The version's layout (v0: 32 slots, v1: 51).
+        The version's layout (v0: 32 slots, v1: 51, v2: 52; the env writes v2's ``progress``
+        after the task's update).
     observe_human : bool
         Whether the measured arm fills its slots (zeros otherwise).
     """

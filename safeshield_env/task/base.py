@@ -78,6 +78,10 @@ class Task(Protocol):
         """The task's reward for ``step`` (per-second terms times ``dt``; a success bonus once)."""
         ...
 
+    def progress(self) -> float:
+        """How much of the task is done, in [0, 1] (``info["progress"]``; 0 at reset)."""
+        ...
+
     def goal(self) -> np.ndarray | None:
         """The desired goal (goal-conditioned tasks), else None."""
         ...

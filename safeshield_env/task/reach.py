@@ -62,6 +62,10 @@ class Reach:
     [w_pos (|x - g| / pos_scale)^2 + w_vel |v - g_v|^2]``, plus ``success_bonus`` on success (the
     episode ends there). Success: ``|x - g| < tolerance`` and ``|v - g_v| < speed_tolerance``.
 
+    Progress (``info["progress"]``, in [0, 1], 0 at reset): ``1 - clip(d / d0, 0, 1)`` with
+    ``d`` the commanded EE's distance to the target and ``d0`` the start's (1 at the target;
+    it falls again when the EE moves away).
+
     Parameters
     ----------
     workspace : (ndarray, ndarray)
@@ -103,6 +107,7 @@ class Reach:
         self.config = config
         self.target = self.start.copy()
         self._distance: float | None = None
+        self._initial = 0.0  # the start's distance to the target (m)
 
     def reset(self, np_random: np.random.Generator) -> np.ndarray:
         """Draw the episode's target; returns the start (the workspace box's centre)."""
@@ -112,6 +117,7 @@ class Reach:
                 break
         self.target = target
         self._distance = None
+        self._initial = float(np.linalg.norm(self.start - target))
         return self.start.copy()
 
     def reference_at(self, time: float) -> tuple[np.ndarray, float]:
@@ -163,6 +169,18 @@ class Reach:
         """The reward above (``success`` is recomputed from the goals, the same test)."""
         return float(self.compute_reward(*self._goals(step)))
 
+    def progress(self) -> float:
+        """``1 - clip(distance / initial distance, 0, 1)`` (the class docstring): 0 at reset,
+        1 at the target (a target at the start counts as reached)."""
+        if self._distance is None:
+            return 0.0
+        if self._initial <= 0.0:
+            return 1.0
+        return 1.0 - min(max(self._distance / self._initial, 0.0), 1.0)
+
     def info(self) -> dict[str, Any]:
-        """``distance``: commanded EE to the target (m), after the first step."""
-        return {} if self._distance is None else {"distance": self._distance}
+        """``progress`` (0 at reset); after the first step also ``distance``: commanded EE to
+        the target (m)."""
+        if self._distance is None:
+            return {"progress": 0.0}
+        return {"distance": self._distance, "progress": self.progress()}

@@ -96,3 +96,24 @@ def test_random_policy_is_seeded_and_in_bounds():
     np.testing.assert_array_equal(xs, [b(obs) for _ in range(50)])
     assert not np.array_equal(xs[0], c(obs))
     assert RandomPolicy(0, dim=5)(obs).shape == (5,)
+
+
+def test_time_counts_a_failure_at_the_episode_limit():
+    """``time_s``: the steps on success, the limit (240 steps here) on a failure, also one
+    the hook ended early; ``progress`` from the last info; ``summarize``'s means of both."""
+    from safeshield_env.rollout import summarize
+
+    env = make_env(human_motion=None, letter="S", max_episode_steps=240)  # S: 189 steps
+    dt = env.unwrapped.dt
+    (idle,) = run_episodes(env, zero_policy)
+    assert not idle.success and idle.steps == 240 and idle.time_s == pytest.approx(240 * dt)
+    (cut,) = run_episodes(env, zero_policy, on_step=lambda step: step.t >= 5)
+    assert cut.steps == 5 and cut.time_s == pytest.approx(240 * dt)
+    (done,) = run_episodes(env, TrackingController(env.unwrapped.cfg.robot.a_max))
+    env.close()
+    assert done.success and done.steps < 240 and done.time_s == pytest.approx(done.steps * dt)
+    assert done.progress == 1.0 and idle.progress < 0.1
+    s = summarize([idle, done])
+    assert s["time_mean"] == pytest.approx((240 + done.steps) * dt / 2)
+    assert s["progress_mean"] == pytest.approx((idle.progress + 1.0) / 2)
+    assert "time_s" in done.as_dict() and "progress" in done.as_dict()

@@ -16,6 +16,7 @@ from safeshield_env import (
     REACH_SHIELDED_V1_ID,
     REACH_V1_ID,
     V1_IDS,
+    V2_IDS,
 )
 from safeshield_env.errors import SafeShieldError
 from safeshield_env.shield import ShieldWrapper
@@ -34,7 +35,7 @@ def _headless_render_check(env_id: str, **kw) -> None:
     env.close()
 
 
-CHECK_CASES = [(i, {}) for i in V1_IDS] + [
+CHECK_CASES = [(i, {}) for i in V1_IDS + V2_IDS] + [
     (REACH_V1_ID, {"goal_observation": True}),
     (REACH_SHIELDED_V1_ID, {"goal_observation": True}),
 ]

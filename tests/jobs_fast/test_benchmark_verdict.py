@@ -33,7 +33,7 @@ def test_beating_needs_success_and_intervals_apart():
     assert not beats(row("M", TEST, "ppo", 0.5, 100.0, 90.0, 280.0), ref)[0]  # touching: overlap
     assert not beats(row("M", TEST, "ppo", 0.49, 10.0, 5.0, 20.0), ref)[0]  # fewer successes
     ok, why = beats(row("M", TEST, "ppo", 0.2, 10.0, 5.0, 20.0), ref)
-    assert not ok and "success 0.20 < 0.50" in why
+    assert not ok and "completion 0.20 < 0.50" in why
 
 
 def test_the_goal_needs_every_reference_the_task_has():

@@ -16,6 +16,7 @@ from policies.jobs.experiments.reproduce import (
     CONDITION_LEGEND,
     STD_COLUMNS,
     SUMMARY_NAME,
+    TABLE2_HEADINGS,
     render_report,
 )
 from policies.jobs.experiments.results_check import PAGE_NAME, compare_runs, main, page_problems
@@ -90,13 +91,14 @@ def test_an_edited_page_is_caught(tmp_path):
 def test_one_seed_has_no_std_columns_and_the_conditions_are_defined():
     text = render_report(_summary(1))
     for col in STD_COLUMNS:
-        assert col not in text
+        assert col not in text and TABLE2_HEADINGS.get(col, col) not in text
     assert "n = 1" in text
     for cond in ("C0", "C1", "C2", "C3"):
         assert f"- **{cond}**: {CONDITION_LEGEND[cond]}" in text
     assert "C3nc" not in text  # only the conditions the experiment ran
     several = render_report(_summary(3))
-    assert all(col in several for col in STD_COLUMNS) and "mean over 3 placements" in several
+    assert all(TABLE2_HEADINGS.get(col, col) in several for col in STD_COLUMNS)
+    assert "mean over 3 placements" in several
 
 
 def test_a_fresh_run_that_differs_is_named_cell_by_cell(tmp_path, capsys):
@@ -113,10 +115,10 @@ def test_a_fresh_run_that_differs_is_named_cell_by_cell(tmp_path, capsys):
         (folder / PAGE_NAME).write_text(render_report(data))
     assert compare_runs(committed, committed) == []
     assert compare_runs(committed, fresh) == [
-        "M C2: stops 0 -> 32, interventions 0 -> 320, time_s 3 -> 11.5"
+        "M C2: time_s 3 -> 11.5, stops 0 -> 32, interventions 0 -> 320"
     ]
     assert main([str(committed), str(fresh)]) == 1
-    assert "M C2: stops 0 -> 32" in capsys.readouterr().out
+    assert "M C2: time_s 3 -> 11.5, stops 0 -> 32" in capsys.readouterr().out
     assert main([str(committed), str(committed)]) == 0
     b["experiment"]["seeds"] = [0, 1]
     (fresh / SUMMARY_NAME).write_text(json.dumps(b))
@@ -149,3 +151,60 @@ def test_readme_hero_table_is_the_seeds_page_s_file():
     runs = json.loads((RESULTS / "seeds" / SUMMARY_NAME).read_text())["runs"]
     readme = (RESULTS.parents[1] / "README.md").read_text()
     assert "\n".join(spread_table(runs, ["M"])) in readme
+
+
+def _cell(cond: str, seed: int, time_s: float, progress: float | None, completed: bool = True):
+    c = {
+        "letter": "M", "condition": cond, "seed": seed, "stops": 0, "interventions": 0,
+        "contacts_while_moving": 0, "completed": completed, "termination": "final_state_at_rest",
+        "time_s": time_s, "min_distance_m": None if cond == "C0" else 0.2,
+        "ee": [[0.0, 0.0, 0.0], [0.1, 0.0, 0.0]],
+    }  # fmt: skip
+    if progress is not None:
+        c["progress"] = progress
+    return c
+
+
+def test_progress_relative_to_c0_and_the_columns_it_needs():
+    """Table II's relative progress: the path rate over C0's at the same placement (C0: 1.0),
+    left out where the experiment has no C0; a file of an earlier version prints –."""
+    from policies.jobs.experiments.reproduce import table2, table2_columns
+
+    cells = [
+        _cell("C0", 0, 4.0, 1.0),
+        _cell("C0", 1, 2.0, 1.0),
+        _cell("C1", 0, 8.0, 1.0),  # half C0's rate
+        _cell("C1", 1, 12.0, 0.6, completed=False),  # at the limit, 0.6 drawn: 0.1 of C0's
+    ]
+    rows = {r["condition"]: r for r in table2(cells)}
+    assert rows["C0"]["rel_progress"] == 1.0 and rows["C0"]["progress"] == 1.0
+    assert rows["C1"]["rel_progress"] == pytest.approx((0.5 + 0.1) / 2)
+    assert rows["C1"]["progress"] == pytest.approx(0.8) and rows["C1"]["completed"] == 0.5
+    assert "rel_progress" in table2_columns(list(rows.values()))
+    without_c0 = table2([c for c in cells if c["condition"] != "C0"])
+    assert "rel_progress" not in table2_columns(without_c0)
+    # an earlier version's cells: no progress, nothing to divide
+    old = table2([_cell("C0", 0, 4.0, None), _cell("C1", 0, 8.0, None)])
+    assert all(r["rel_progress"] != r["rel_progress"] for r in old)  # NaN: printed n/a
+    # an earlier version's summary.json: the columns are absent, printed –
+    text = render_report(_summary(1))
+    line = next(t for t in text.splitlines() if t.startswith("| M | C1 |"))
+    head = next(t for t in text.splitlines() if t.startswith("| letter | condition |"))
+    cols = dict(zip(head.strip("|").split("|"), line.strip("|").split("|"), strict=True))
+    cols = {k.strip(): v.strip() for k, v in cols.items()}
+    assert cols["progress"] == cols["rel_progress"] == "–"
+    assert cols["completion"] == "1" and cols["refused"] == "0"
+
+
+def test_a_fresh_run_with_new_columns_names_them_once(tmp_path):
+    committed, fresh = tmp_path / "committed", tmp_path / "fresh"
+    a = _summary()
+    b = copy.deepcopy(a)
+    for r in b["table2"]:
+        r.update(progress=1.0, rel_progress=1.0)
+    for folder, data in ((committed, a), (fresh, b)):
+        folder.mkdir()
+        (folder / SUMMARY_NAME).write_text(json.dumps(data))
+        (folder / PAGE_NAME).write_text(render_report(data))
+    (diff,) = compare_runs(committed, fresh)
+    assert diff.startswith("progress, rel_progress: not in the committed file")

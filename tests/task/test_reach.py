@@ -100,3 +100,19 @@ def test_her_trains_on_the_goal_observation(env_id):
     r = env.unwrapped.compute_reward(ach, des, [{}] * len(ach))
     np.testing.assert_allclose(sample.rewards.numpy().ravel(), r, rtol=1e-5, atol=1e-6)
     env.close()
+
+
+def test_reach_progress_is_the_fraction_of_the_distance_closed():
+    """``info["progress"]``: 0 at reset, ``1 - d / d0`` of the commanded EE after, near 1 on
+    success (within the tolerance of the target)."""
+    env = gym.make(REACH_V1_ID, human_motion=None)
+    env.reset(seed=1)
+    task = env.unwrapped.task
+    target = task.goal()[:3]
+    d0 = float(np.linalg.norm(task.start - target))
+    _, infos, _, term, _ = episode(env, lambda o: pd(o, target), seed=1)
+    assert infos[0]["progress"] == 0.0 and term and infos[-1]["is_success"]
+    for info in infos[1:]:
+        assert info["progress"] == pytest.approx(1.0 - min(info["distance"] / d0, 1.0))
+    assert infos[-1]["progress"] > 1.0 - 0.02 / d0
+    env.close()

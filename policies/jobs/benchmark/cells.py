@@ -19,16 +19,25 @@ from policies.jobs.benchmark.suite import Baseline, Cell, Suite
 from safeshield_env import ENV_ID, SHIELDED_ENV_ID
 from safeshield_env.atomic import atomic_open
 from safeshield_env.envs.make import make_env
-from safeshield_env.rollout import EpisodeStats, Step, run_episodes
+from safeshield_env.rollout import EpisodeStats, Step, path_rate, run_episodes
 
-#: Per-run figures (means over the run's evaluation episodes), in table order.
+#: Per-run figures (means over the run's evaluation episodes), headline first, in table order:
+#: ``success`` (tables: completion), ``time_s`` (completion time, failures at the limit),
+#: ``progress`` (the task's ``info["progress"]`` at the end), ``rel_progress`` (the path rate
+#: relative to running without the shield, set by the report:
+#: [`relative_progress`][policies.jobs.benchmark.cells.relative_progress]), ``stops``,
+#: ``interventions`` (tables: refused, the proposals the shield replaced),
+#: ``contacts_while_moving``, then the rest; ``path_rate`` is the mean of ``progress / time_s``.
 METRICS: tuple[str, ...] = (
     "success",
-    "tracking_error",
-    "interventions",
+    "time_s",
+    "progress",
+    "rel_progress",
     "stops",
+    "interventions",
     "contacts_while_moving",
     "contact_episodes",
+    "tracking_error",
     "completion_time_s",
     "return",
 )
@@ -62,25 +71,36 @@ def _record_error(step: Step, errors: list[list[float]]) -> None:
 
 
 def episode_record(e: EpisodeStats, dt: float) -> dict[str, Any]:
-    """One evaluation episode's figures; ``completion_time_s`` only on success."""
+    """One evaluation episode's figures: ``time_s`` the completion time with a failure at the
+    episode limit ([`EpisodeStats`][safeshield_env.rollout.EpisodeStats]), ``duration_s`` the
+    time played, ``completion_time_s`` only on success, ``path_rate`` ``progress / time_s``
+    (1/s). Cell files of earlier versions have ``time_s`` as the time played and no
+    ``progress``."""
     d = e.as_dict()
-    d["time_s"] = e.steps * dt
+    d["duration_s"] = e.steps * dt
     d["completion_time_s"] = e.steps * dt if e.success else None
     d["contact_episode"] = e.contacts_while_moving > 0
+    d["path_rate"] = path_rate(e.progress, e.time_s)
     return d
 
 
 def run_summary(episodes: list[dict[str, Any]]) -> dict[str, Any]:
-    """Means of a run's episodes (``METRICS``); completion time over successful ones only
-    (None without any)."""
+    """Means of a run's episodes (``METRICS`` but ``rel_progress``, which needs another run:
+    [`relative_progress`][policies.jobs.benchmark.cells.relative_progress]); completion time
+    over successful ones only (None without any); a figure no episode has (episodes of an
+    earlier version: ``progress``) is None."""
 
-    def mean(vals: list[float]) -> float | None:
+    def mean(vals: list[float | None]) -> float | None:
         vals = [v for v in vals if v is not None and math.isfinite(v)]
         return sum(vals) / len(vals) if vals else None
 
     return {
         "episodes": len(episodes),
         "success": mean([float(e["success"]) for e in episodes]),
+        # an earlier version's time_s is the time played (it has no duration_s): not used
+        "time_s": mean([e.get("time_s") if "duration_s" in e else None for e in episodes]),
+        "progress": mean([e.get("progress") for e in episodes]),
+        "path_rate": mean([e.get("path_rate") for e in episodes]),
         "tracking_error": mean([e["tracking_error"] for e in episodes]),
         "interventions": mean([float(e["interventions"]) for e in episodes]),
         "stops": mean([float(e["stops"]) for e in episodes]),
@@ -89,6 +109,58 @@ def run_summary(episodes: list[dict[str, Any]]) -> dict[str, Any]:
         "completion_time_s": mean([e["completion_time_s"] for e in episodes]),
         "return": mean([e["return"] for e in episodes]),
     }
+
+
+def reference_of(suite: Suite, baseline: str) -> str | None:
+    """The baseline whose unshielded runs ``baseline``'s relative progress is measured against:
+    itself when the suite runs it without the shield too (the oracle never: it is not a run),
+    else the first ``pd`` baseline the suite runs without the shield; None with neither."""
+    b = suite.baselines[baseline]
+    if False in b.shields and b.kind != "oracle":
+        return baseline
+    return next(
+        (n for n, b in suite.baselines.items() if b.kind == "pd" and False in b.shields), None
+    )
+
+
+def relative_progress(suite: Suite, cells: list[dict[str, Any]]) -> list[dict[str, Any]]:
+    """The cells with ``rel_progress`` in every evaluation summary: the run's mean path rate
+    (``progress / time_s`` per episode) over that of the unshielded run of the
+    [`reference_of`][policies.jobs.benchmark.cells.reference_of] baseline with the same task,
+    seed and setting (the same evaluation episodes), SaRA's availability measure (Thumm et
+    al. 2024). None where that run is missing (not run yet, or no reference in the suite), or
+    either rate is (cells of an earlier version) or the reference's is 0. An unshielded run
+    against itself: 1.0.
+
+    Parameters
+    ----------
+    suite : Suite
+        The suite (its baselines name the references).
+    cells : list of dict
+        Cell results as [`run_cell`][policies.jobs.benchmark.cells.run_cell] writes them.
+
+    Returns
+    -------
+    list of dict
+        The cells, copied (the input is not changed), each evaluation summary with
+        ``rel_progress`` (float or None).
+    """
+    rates = {
+        (c["task"], c["baseline"], c["shield"], c["seed"], setting): ev["summary"].get("path_rate")
+        for c in cells
+        for setting, ev in c["evals"].items()
+    }
+    out = []
+    for c in cells:
+        ref = reference_of(suite, c["baseline"]) if c["baseline"] in suite.baselines else None
+        evals = {}
+        for setting, ev in c["evals"].items():
+            mine = ev["summary"].get("path_rate")
+            theirs = None if ref is None else rates.get((c["task"], ref, False, c["seed"], setting))
+            rel = None if mine is None or not theirs else mine / theirs
+            evals[setting] = {**ev, "summary": {**ev["summary"], "rel_progress": rel}}
+        out.append({**c, "evals": evals})
+    return out
 
 
 def task_env_kwargs(suite: Suite, cell: Cell) -> dict[str, Any]:
@@ -172,6 +244,11 @@ def policy_factory(suite: Suite, cell: Cell, out: Path) -> tuple[Callable, dict 
         from policies.scripted import TrackingController
 
         return (lambda env: TrackingController(env.unwrapped.robot_config.a_max)), None
+    if b.kind == "timed":
+        from policies.timing import TimedTracker
+
+        detours = tuple(float(d) for d in b.options.get("detours") or ())
+        return (lambda env: TimedTracker(env, detours=detours)), None
     if b.kind == "hsmm_mpc":
         from policies.hsmm_mpc import HSMMMPCPolicy
 
@@ -181,11 +258,51 @@ def policy_factory(suite: Suite, cell: Cell, out: Path) -> tuple[Callable, dict 
     return (lambda env: policy), info
 
 
+def oracle_records(suite: Suite, cell: Cell, env: Any) -> list[dict[str, Any]]:
+    """The ceiling's episodes of one evaluation setting ([`policies.oracle`][]: computed from
+    the people's true future, not run): the same figures as a run's episodes, ``stops`` the
+    times it comes to rest before the end, no contact (by construction), no return."""
+    from policies.oracle import prepare, solve
+
+    b = suite.baselines[cell.baseline]
+    margin, cap = float(b.options.get("margin", 0.0)), str(b.options.get("speed_cap", "robot"))
+    dt, first = env.unwrapped.dt, suite.episode_seed(cell.seed)
+    records = []
+    for i in range(suite.eval_episodes):
+        problem = prepare(env, first + i, cut=max(0.3, margin + 0.05))
+        r = solve(problem, margin, cap)
+        moving = np.asarray(r.speed) > 0
+        stops = int(np.count_nonzero(moving[:-1] & ~moving[1:])) - int(r.complete)
+        steps = int(round(r.time_s / dt))
+        records.append(
+            {
+                "episode": i,
+                "seed": first + i,
+                "steps": steps,
+                "return": None,
+                "success": bool(r.complete),
+                "contacts_while_moving": 0,
+                "interventions": 0,
+                "stops": max(stops, 0),
+                "tracking_error": None,
+                "progress": float(r.progress),
+                "time_s": float(r.time_s),
+                "duration_s": steps * dt,
+                "completion_time_s": float(r.time_s) if r.complete else None,
+                "contact_episode": False,
+                "path_rate": path_rate(float(r.progress), float(r.time_s)),
+            }
+        )
+    return records
+
+
 def run_cell(suite: Suite, cell: Cell, out: str | Path) -> dict[str, Any]:
-    """Train (learners, resuming from a checkpoint if there is one) and evaluate one cell."""
+    """Train (learners, resuming from a checkpoint if there is one) and evaluate one cell; the
+    oracle's cells are computed (``oracle_records``)."""
     out = Path(out)
     t0, cpu0 = time.perf_counter(), time.process_time()
-    make_policy, training = policy_factory(suite, cell, out)
+    oracle = suite.baselines[cell.baseline].kind == "oracle"
+    make_policy, training = (None, None) if oracle else policy_factory(suite, cell, out)
     evals = {}
     for scenario, pool in suite.eval_settings:
         env = make_env(
@@ -194,6 +311,13 @@ def run_cell(suite: Suite, cell: Cell, out: str | Path) -> dict[str, Any]:
             scenario=scenario,
             scenario_pool=pool,
         )
+        if oracle:
+            try:
+                eps = oracle_records(suite, cell, env)
+            finally:
+                env.close()
+            evals[setting_key(scenario, pool)] = {"summary": run_summary(eps), "episodes": eps}
+            continue
         errors: list[list[float]] = []
         try:
             stats = run_episodes(
@@ -223,4 +347,13 @@ def run_cell(suite: Suite, cell: Cell, out: str | Path) -> dict[str, Any]:
     )
 
 
-__all__ = ["METRICS", "json_safe", "run_cell", "run_summary", "setting_key"]
+__all__ = [
+    "METRICS",
+    "json_safe",
+    "oracle_records",
+    "reference_of",
+    "relative_progress",
+    "run_cell",
+    "run_summary",
+    "setting_key",
+]

@@ -20,7 +20,7 @@ from typing import Any
 
 import numpy as np
 
-from policies.jobs.benchmark.cells import METRICS, json_safe
+from policies.jobs.benchmark.cells import METRICS, json_safe, relative_progress
 from policies.jobs.benchmark.stats import iqm, performance_profile, stratified_bootstrap_ci
 from policies.jobs.benchmark.suite import Suite
 from policies.jobs.benchmark.verdict import REFERENCES, goal_check
@@ -73,9 +73,13 @@ def _groups(suite: Suite, cells: list[dict[str, Any]]) -> dict[tuple, dict[str, 
 def aggregate(suite: Suite, cells: list[dict[str, Any]]) -> list[dict[str, Any]]:
     """The table's rows: per task (and ``all``) x setting x baseline x shield, each metric's
     IQM over runs and its interval (``<metric>_lo``, ``<metric>_hi``); a metric no run has (e.g.
-    completion time without a success) is None."""
+    completion time without a success, or progress in the cell files of an earlier version) is
+    None. ``rel_progress`` is computed here from the cells
+    ([`relative_progress`][policies.jobs.benchmark.cells.relative_progress])."""
     rows = []
-    for (setting, baseline, shield), by_task in _groups(suite, cells).items():
+    for (setting, baseline, shield), by_task in _groups(
+        suite, relative_progress(suite, cells)
+    ).items():
         targets = [(t, {t: runs}) for t, runs in by_task.items()]
         if len(by_task) > 1:
             targets.append(("all", by_task))
@@ -90,7 +94,8 @@ def aggregate(suite: Suite, cells: list[dict[str, Any]]) -> list[dict[str, Any]]
             }
             for m in METRICS:
                 vals = [
-                    np.array([r[m] for r in runs if r[m] is not None]) for runs in strata.values()
+                    np.array([r[m] for r in runs if r.get(m) is not None], dtype=float)
+                    for runs in strata.values()
                 ]
                 if any(v.size == 0 for v in vals):
                     row[m] = row[f"{m}_lo"] = row[f"{m}_hi"] = None
@@ -124,22 +129,49 @@ COLUMNS: tuple[str, ...] = (
     *[f"{m}{s}" for m in METRICS for s in ("", "_lo", "_hi")],
 )
 
+#: The markdown tables' columns: (metric, heading, digits), the availability figures a user
+#: feels first (completion, time, progress, relative progress), then the shield's (stops,
+#: refused proposals) and contacts, then the rest.
 _MD_METRICS = (
-    ("success", "success", 2),
-    ("interventions", "interventions/ep", 1),
+    ("success", "completion", 2),
+    ("time_s", "time (s)", 2),
+    ("progress", "progress", 2),
+    ("rel_progress", "rel. progress", 2),
     ("stops", "stops/ep", 1),
-    ("contact_episodes", "contact episodes", 2),
+    ("interventions", "refused/ep", 1),
     ("contacts_while_moving", "contact steps/ep", 1),
+    ("contact_episodes", "contact episodes", 2),
     ("tracking_error", "tracking error (m)", 3),
-    ("completion_time_s", "completion (s)", 2),
+    ("completion_time_s", "time of successes (s)", 2),
     ("return", "return", 1),
+)
+
+#: What the tables' columns are, for the page.
+_MD_LEGEND = (
+    "Columns: **completion** the fraction of episodes completed (the task's success) within the "
+    "episode limit; **time (s)** the mean completion time, a failure counted at the episode "
+    "limit; **progress** the task's progress at the episode's end (`info[\"progress\"]`: "
+    "DrawLetter the fraction of the letter's length drawn, Reach the fraction of the start's "
+    "distance to the target closed); **rel. progress** the mean path rate (progress / time per "
+    "episode) over that of the same baseline's unshielded run (same task, seed and setting), "
+    "or else the unshielded PD tracker's (SaRA's availability measure, Thumm et al. 2024), – "
+    "without one; **stops/ep** the shield's safety stops; **refused/ep** the steps whose "
+    "proposal the shield replaced (`interventions` in the files; none for a policy that "
+    "proposes the fail-safe itself); **contact steps/ep** steps with a contact while moving; "
+    "**time of successes (s)** the completion time over successful episodes only. –: no run "
+    "has the figure (e.g. cell files of an earlier version). **(ceiling)**: the oracle, not a "
+    "policy: the fastest schedule along the path for a robot that knows the people's true "
+    "future (`policies.oracle`), computed, never run."
 )
 
 
 def _cell_text(r: dict[str, Any], m: str, digits: int) -> str:
-    if r[m] is None:
+    v, lo, hi = r.get(m), r.get(m + "_lo"), r.get(m + "_hi")
+    if v is None:
         return "–"
-    return f"{r[m]:.{digits}f} [{r[m + '_lo']:.{digits}f}, {r[m + '_hi']:.{digits}f}]"
+    if lo is None or hi is None or r.get("runs") == 1:  # one run: no interval across runs
+        return f"{v:.{digits}f}"
+    return f"{v:.{digits}f} [{lo:.{digits}f}, {hi:.{digits}f}]"
 
 
 def markdown(suite: Suite, rows: list[dict], cells: list[dict], st: dict[str, Any]) -> str:
@@ -153,14 +185,25 @@ def markdown(suite: Suite, rows: list[dict], cells: list[dict], st: dict[str, An
         "",
         f"{suite.description.strip()}",
         "",
-        f"- Budget: {suite.timesteps:,} env steps for every learner; seeds {list(suite.seeds)}; "
-        f"the final policy of every run is evaluated.",
-        f"- Training people: scenario `{suite.train_scenario}`, pool `{suite.train_pool}`; "
-        f"shield preset `{suite.shield}`.",
+        (
+            f"- Budget: {suite.timesteps:,} env steps for every learner; seeds "
+            f"{list(suite.seeds)}; the final policy of every run is evaluated."
+            if suite.timesteps
+            else f"- No learners; seeds {list(suite.seeds)}."
+        ),
+        (
+            f"- Training people: scenario `{suite.train_scenario}`, pool `{suite.train_pool}`; "
+            f"shield preset `{suite.shield}`."
+            if suite.timesteps
+            else f"- Shield preset `{suite.shield}`."
+        ),
         f"- Evaluation: {suite.eval_episodes} episodes per run and setting (run with seed index r: "
         f"reset seeds {suite.eval_seed} + 1000 r + i, none used in training).",
         "- Each entry: IQM across runs of the per-run mean, [95% stratified-bootstrap interval] "
+        "(none with one run) "
         f"({REPS} replicates). Task `all` pools the tasks (resampled within each).",
+        "",
+        _MD_LEGEND,
         "",
     ]
     heads = ["task", "baseline", "shield", "runs", *[h for _, h, _ in _MD_METRICS]]
@@ -168,7 +211,9 @@ def markdown(suite: Suite, rows: list[dict], cells: list[dict], st: dict[str, An
         setting = f"{scenario}/{pool}"
         lines += [f"## {setting}", "", "| " + " | ".join(heads) + " |", "|" + "---|" * len(heads)]
         for r in (r for r in rows if r["setting"] == setting):
-            vals = [r["task"], r["baseline"], "on" if r["shield"] else "off", str(r["runs"])]
+            b = suite.baselines.get(r["baseline"])
+            name = r["baseline"] + (" (ceiling)" if b is not None and b.kind == "oracle" else "")
+            vals = [r["task"], name, "on" if r["shield"] else "off", str(r["runs"])]
             vals += [_cell_text(r, m, d) for m, _, d in _MD_METRICS]
             lines.append("| " + " | ".join(vals) + " |")
         lines += ["", f"![performance profile](plots/profile_{scenario}_{pool}.png)", ""]
@@ -194,6 +239,15 @@ def markdown(suite: Suite, rows: list[dict], cells: list[dict], st: dict[str, An
     return "\n".join(lines)
 
 
+#: The learner's figures the goal check's table shows beside the verdict.
+_GOAL_FIGURES = (
+    ("success", "completion", 2),
+    ("time_s", "time (s)", 2),
+    ("progress", "progress", 2),
+    ("rel_progress", "rel. progress", 2),
+)
+
+
 def _goal_lines(suite: Suite, rows: list[dict]) -> list[str]:
     """The goal check of ``policies.jobs.benchmark.verdict`` on the first evaluation setting."""
     scenario, pool = suite.eval_settings[0]
@@ -206,12 +260,17 @@ def _goal_lines(suite: Suite, rows: list[dict]) -> list[str]:
     lines = [
         f"## Goal check ({setting})",
         "",
-        f"A learner under the shield beats {refs} under the shield when its success IQM is at "
-        "least theirs and its 95% interval of interventions/ep lies entirely below theirs "
-        "(computed from the rows above by `policies.jobs.benchmark.verdict`).",
+        f"A learner under the shield beats {refs} under the shield when its completion IQM is "
+        "at least theirs and its 95% interval of refused/ep lies entirely below theirs "
+        "(computed from the rows above by `policies.jobs.benchmark.verdict`). The learner's "
+        "availability figures (IQMs) stand beside the verdict; they are not part of it.",
         "",
-        "| task | learner | goal | " + " | ".join(f"vs {r}" for r in REFERENCES) + " |",
-        "|" + "---|" * (3 + len(REFERENCES)),
+        "| task | learner | goal | "
+        + " | ".join(h for _, h, _ in _GOAL_FIGURES)
+        + " | "
+        + " | ".join(f"vs {r}" for r in REFERENCES)
+        + " |",
+        "|" + "---|" * (3 + len(_GOAL_FIGURES) + len(REFERENCES)),
     ]
     for c in checks:
         cols = [
@@ -220,8 +279,12 @@ def _goal_lines(suite: Suite, rows: list[dict]) -> list[str]:
             else "–"
             for r in REFERENCES
         ]
+        row = c.get("row") or {}
+        figs = ["–" if row.get(m) is None else f"{row[m]:.{d}f}" for m, _, d in _GOAL_FIGURES]
         met = "**met**" if c["met"] else "not met"
-        lines.append(f"| {c['task']} | {c['learner']} | {met} | " + " | ".join(cols) + " |")
+        lines.append(
+            f"| {c['task']} | {c['learner']} | {met} | " + " | ".join([*figs, *cols]) + " |"
+        )
     return [*lines, ""]
 
 
@@ -262,6 +325,7 @@ def write_report(suite: Suite, out: str | Path, page: str | Path | None = None) 
         f = out / "cells" / f"{c.name}.json"
         if f.is_file():
             cells.append(json.loads(f.read_text()))
+    cells = relative_progress(suite, cells)
     rows = json_safe(aggregate(suite, cells))
     st = stamp()
     buf = io.StringIO()

@@ -48,6 +48,8 @@ def stratified_bootstrap_ci(
     pooled = np.concatenate([s[rng.integers(0, s.size, (reps, s.size))] for s in strata], axis=1)
     if statistic is iqm:
         values = trim_mean(pooled, 0.25, axis=1)
+    elif statistic is np.mean:
+        values = pooled.mean(axis=1)
     else:
         values = np.array([statistic(row) for row in pooled])
     a = (1.0 - confidence) / 2.0

@@ -6,7 +6,8 @@ A suite file holds::
     description: text
     shield: default                  # shield preset of every shielded cell (configs/shield)
     seeds: [0, 1, 2, 3, 4]           # training seeds; also the index of each run's test episodes
-    budget: {timesteps: 100000}      # env steps of every learner (the same for all)
+    budget: {timesteps: 100000}      # env steps of every learner (the same for all; optional
+                                     # in a suite without learners)
     checkpoint_every: 25000          # learners checkpoint this often (resume)
     train: {scenario: reaching, pool: train}
     eval:
@@ -23,9 +24,15 @@ A suite file holds::
       ppo: {kind: sb3, algo: ppo, config: ppo, hyperparams: {n_envs: 1}}
 
 Kinds: ``zero``; ``pd`` ([`TrackingController`][policies.scripted.TrackingController] on the
-observation's reference: the letter's demonstration mean, or Reach's goal at rest); ``hsmm_mpc``
-(``replanning`` ``none`` is the paper's C1, ``shield`` C3; only on DrawLetter tasks, which have
-demonstrations); ``sb3`` (``algo`` one of ppo, sac, td3, ppolag, trained from the train config
+observation's reference: the letter's demonstration mean, or Reach's goal at rest); ``timed``
+([`TimedTracker`][policies.timing.TimedTracker]: the PD tracker on its own clock along the letter,
+at the fastest rate the shield verifies; ``detours``: offsets (m) away from the nearest person it
+may also try); ``hsmm_mpc`` (``replanning`` ``none`` is the paper's C1,
+``shield`` C3); ``oracle`` (the ceiling, [`policies.oracle`][]: not a policy, the fastest schedule
+along the letter that knows the people's true future, keeping ``margin`` (m, default 0) while
+moving at up to ``speed_cap`` (``robot``, default, or ``reference``); its cells are computed, not
+run, and always count as unshielded); the last three only on DrawLetter tasks, which have
+demonstrations; ``sb3`` (``algo`` one of ppo, sac, td3, ppolag, trained from the train config
 ``config`` with ``hyperparams`` and ``train`` overrides, for ``budget.timesteps`` steps, the final
 model evaluated). A baseline's ``shield`` (default ``[true]``) is used in training and evaluation.
 """
@@ -42,7 +49,9 @@ from safeshield_env.config import config_path, load_yaml
 from safeshield_env.errors import ConfigError
 
 #: Baseline kinds.
-KINDS: tuple[str, ...] = ("zero", "pd", "hsmm_mpc", "sb3")
+KINDS: tuple[str, ...] = ("zero", "pd", "timed", "hsmm_mpc", "sb3", "oracle")
+#: Kinds that need a task with demonstrations (DrawLetter: a letter's reference path).
+PATH_KINDS: tuple[str, ...] = ("timed", "hsmm_mpc", "oracle")
 _TOP = (
     "description",
     "shield",
@@ -122,12 +131,13 @@ class Suite:
     baselines: dict[str, Baseline]
 
     def cells(self) -> list[Cell]:
-        """Every cell, seeds varying fastest; HSMM-MPC only on tasks with demonstrations."""
+        """Every cell, seeds varying fastest; HSMM-MPC, the timed tracker and the oracle only on
+        tasks with demonstrations (a letter's path)."""
         return [
             Cell(t, b.name, sh, s)
             for t, task in self.tasks.items()
             for b in self.baselines.values()
-            if b.kind != "hsmm_mpc" or task.has_demonstrations
+            if b.kind not in PATH_KINDS or task.has_demonstrations
             for sh in b.shields
             for s in self.seeds
         ]
@@ -177,9 +187,18 @@ def parse_suite(data: Mapping[str, Any], name: str, source: str) -> Suite:
         "seeds",
         f"expected a list of distinct integers, got {seeds!r}",
     )
-    budget = data.get("budget") or {}
+    raw_baselines = data.get("baselines")
+    learners = isinstance(raw_baselines, Mapping) and any(
+        isinstance(b, Mapping) and b.get("kind") == "sb3" for b in raw_baselines.values()
+    )
+    budget = data.get("budget") or ({} if learners else {"timesteps": 0})  # no learner: none
     ts = budget.get("timesteps") if isinstance(budget, Mapping) else None
-    _need(isinstance(ts, int) and ts > 0, source, "budget.timesteps", f"expected > 0, got {ts!r}")
+    _need(
+        isinstance(ts, int) and (ts > 0 or (ts == 0 and not learners)),
+        source,
+        "budget.timesteps",
+        f"expected > 0 (0 only in a suite without learners), got {ts!r}",
+    )
     ev = data.get("eval") or {}
     _need(isinstance(ev, Mapping), source, "eval", "expected a mapping")
     episodes, eseed = ev.get("episodes", 10), ev.get("seed", 50_000)
@@ -229,6 +248,24 @@ def parse_suite(data: Mapping[str, Any], name: str, source: str) -> Suite:
             )
             opts.setdefault("config", opts["algo"])
             config_path("train", str(opts["config"]))  # fails now, naming the config
+        if kind == "timed":
+            d = opts.get("detours", [])
+            _need(
+                isinstance(d, list) and all(isinstance(x, int | float) and x > 0 for x in d),
+                source,
+                f"{where}.detours",
+                f"expected a list of offsets > 0 (m), got {d!r}",
+            )
+        if kind == "oracle":
+            margin, cap = opts.get("margin", 0.0), opts.get("speed_cap", "robot")
+            _need(
+                isinstance(margin, int | float) and margin >= 0,
+                source,
+                f"{where}.margin",
+                f"expected a distance >= 0 (m), got {margin!r}",
+            )
+            _need(cap in ("robot", "reference"), source, f"{where}.speed_cap", f"got {cap!r}")
+            shields = [False]  # the ceiling knows the future: no shield to run under
         if kind == "hsmm_mpc":
             rp = opts.get("replanning", "none")
             _need(rp in ("none", "paper", "shield"), source, f"{where}.replanning", f"got {rp!r}")
@@ -257,4 +294,4 @@ def load_suite(name: str | Path) -> Suite:
     return parse_suite(load_yaml(path), path.stem, str(path))
 
 
-__all__ = ["Baseline", "Cell", "KINDS", "Suite", "Task", "load_suite", "parse_suite"]
+__all__ = ["Baseline", "Cell", "KINDS", "PATH_KINDS", "Suite", "Task", "load_suite", "parse_suite"]

@@ -4,10 +4,13 @@ tracker and HSMM-MPC C1 under the shield?) and the choice of the agent to ship p
 Both read only ``benchmark.json``'s rows and runs, so the page says what the files say.
 
 Goal, per task, on the suite's first evaluation setting (the test pool): a learner under the
-shield *beats* a reference under the shield when its success IQM is at least the reference's
-and its 95% interval of interventions per episode lies entirely below the reference's (the
-intervals do not overlap). A learner meets the goal when it beats every reference the task
-has (``pd``, and ``hsmm_c1`` where the task has demonstrations).
+shield *beats* a reference under the shield when its success IQM (the tables' *completion*)
+is at least the reference's and its 95% interval of interventions per episode (the tables'
+*refused*: proposals the shield replaced) lies entirely below the reference's (the intervals
+do not overlap). A learner meets the goal when it beats every reference the task has
+(``pd``, and ``hsmm_c1`` where the task has demonstrations). The availability figures (time
+with failures at the limit, progress, progress relative to running without the shield) are
+reported beside the verdict (each check carries the learner's row), not part of it.
 
 Shipping, per task: the learner (under the shield) ranked first on the *train* pool's
 setting, by success IQM, then fewer interventions, then return; of its runs, the one ranked
@@ -37,15 +40,15 @@ def _row(rows: list[dict], task: str, setting: str, baseline: str, shield: bool 
 def beats(learner: dict[str, Any], ref: dict[str, Any]) -> tuple[bool, str]:
     """Whether ``learner``'s row beats ``ref``'s (module docstring), and why (one line)."""
     if learner["success"] < ref["success"]:
-        return False, f"success {learner['success']:.2f} < {ref['success']:.2f}"
+        return False, f"completion {learner['success']:.2f} < {ref['success']:.2f}"
     hi, lo = learner["interventions_hi"], ref["interventions_lo"]
     if not hi < lo:
         return False, (
-            f"interventions/ep [{learner['interventions_lo']:.1f}, {hi:.1f}] overlaps or lies "
+            f"refused/ep [{learner['interventions_lo']:.1f}, {hi:.1f}] overlaps or lies "
             f"above [{lo:.1f}, {ref['interventions_hi']:.1f}]"
         )
-    return True, f"success {learner['success']:.2f} >= {ref['success']:.2f}, " + (
-        f"interventions/ep [{learner['interventions_lo']:.1f}, {hi:.1f}] below "
+    return True, f"completion {learner['success']:.2f} >= {ref['success']:.2f}, " + (
+        f"refused/ep [{learner['interventions_lo']:.1f}, {hi:.1f}] below "
         f"[{lo:.1f}, {ref['interventions_hi']:.1f}]"
     )
 
@@ -53,8 +56,9 @@ def beats(learner: dict[str, Any], ref: dict[str, Any]) -> tuple[bool, str]:
 def goal_check(
     rows: list[dict], learners: list[str], tasks: list[str], setting: str
 ) -> list[dict[str, Any]]:
-    """Per task and learner: ``{"task", "learner", "met", "reasons": {ref: (beats, why)}}``
-    (references the task has no row for are left out)."""
+    """Per task and learner: ``{"task", "learner", "met", "reasons": {ref: (beats, why)},
+    "row"}`` (references the task has no row for are left out; ``row`` the learner's row, whose
+    availability figures the page shows beside the verdict)."""
     out = []
     for task in tasks:
         for name in learners:
@@ -67,7 +71,7 @@ def goal_check(
                 if ref_row is not None:
                     reasons[ref] = beats(row, ref_row)
             met = bool(reasons) and all(ok for ok, _ in reasons.values())
-            out.append({"task": task, "learner": name, "met": met, "reasons": reasons})
+            out.append({"task": task, "learner": name, "met": met, "reasons": reasons, "row": row})
     return out
 
 

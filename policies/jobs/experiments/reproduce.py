@@ -26,6 +26,7 @@ from typing import Any
 import numpy as np
 
 from policies.hsmm_mpc import HSMMMPCPolicy
+from policies.jobs.experiments.placements import comparison_table, interval_table
 from policies.jobs.experiments.plots import reproduction_figures
 from policies.jobs.experiments.video import episode_video
 from policies.models import load_policy_config
@@ -40,7 +41,7 @@ from safeshield_env.errors import MotionFileError
 from safeshield_env.human.loaders import load_motion
 from safeshield_env.human.motion import ARM, HumanPlacement, PlacementJitter
 from safeshield_env.jsonio import write_json
-from safeshield_env.rollout import Step, run_episodes
+from safeshield_env.rollout import Step, path_rate, run_episodes
 from safeshield_env.shield import shield_of
 
 CONDITIONS = ("C0", "C1", "C2", "C3")
@@ -291,7 +292,10 @@ def run_cell(
         "contacts_while_moving": stats.contacts_while_moving,
         "completed": rec.completed,
         "termination": rec.termination,
-        "time_s": float(base.time),
+        # completion time; a run not completed counts at the time limit (where it ends anyway
+        # unless the env ended it earlier)
+        "time_s": float(base.time) if rec.completed else float(cfg.time_limit),
+        "progress": stats.progress,  # the task's info["progress"] at the end
         "min_distance_m": float(np.nanmin(rec.distance)) if condition != "C0" else None,
         "verify_us": [t / 1e3 for t in verify_ns],
         "predict_ms": [t / 1e6 for t in policy.step_times],
@@ -315,11 +319,19 @@ def shape_deviation(path: np.ndarray, ref: np.ndarray) -> tuple[float, float]:
 
 
 def _rows(cells: list[dict]) -> list[dict]:
+    """One row per cell: its figures, the shape deviation from C0's path and the relative
+    progress (the path rate over C0's, same letter and seed; None without C0)."""
     c0 = {(c["letter"], c["seed"]): np.asarray(c["ee"]) for c in cells if c["condition"] == "C0"}
+    rate0 = {
+        (c["letter"], c["seed"]): path_rate(c.get("progress"), c["time_s"])
+        for c in cells
+        if c["condition"] == "C0"
+    }
     rows = []
     for c in cells:
         ref = c0.get((c["letter"], c["seed"]))
         dev = shape_deviation(np.asarray(c["ee"]), ref) if ref is not None else (np.nan, np.nan)
+        rate, base = path_rate(c.get("progress"), c["time_s"]), rate0.get((c["letter"], c["seed"]))
         rows.append(
             {
                 "letter": c["letter"],
@@ -331,6 +343,8 @@ def _rows(cells: list[dict]) -> list[dict]:
                 "completed": c["completed"],
                 "termination": c["termination"],
                 "time_s": c["time_s"],
+                "progress": c.get("progress"),
+                "rel_progress": None if rate is None or not base else rate / base,
                 "shape_dev_mean_m": dev[0],
                 "shape_dev_max_m": dev[1],
                 "min_distance_m": c["min_distance_m"],
@@ -339,17 +353,28 @@ def _rows(cells: list[dict]) -> list[dict]:
     return rows
 
 
+#: Table II's columns (the CSV's; ``table2_columns`` the page's), the availability figures a
+#: user feels first: ``completed`` (the fraction completed within the time limit), ``time_s``
+#: (completion time, a run not completed counted at the limit), ``progress`` (the task's
+#: ``info["progress"]`` at the end: the fraction of the letter drawn), ``rel_progress`` (the
+#: path rate ``progress / time_s`` over C0's, same letter and placement: SaRA's availability,
+#: Thumm et al. 2024); then the shield's ``stops`` and ``interventions`` (refused proposals),
+#: contacts, the shape deviation from C0 and the rest.
 TABLE2_COLUMNS = (
     "letter",
     "condition",
+    "completed",
+    "time_s",
+    "time_s_std",
+    "progress",
+    "progress_std",
+    "rel_progress",
+    "rel_progress_std",
     "stops",
     "stops_std",
     "interventions",
     "interventions_std",
     "contacts_while_moving",
-    "completed",
-    "time_s",
-    "time_s_std",
     "shape_dev_mean_m",
     "shape_dev_max_m",
     "min_distance_m",
@@ -361,14 +386,27 @@ TABLE2_COLUMNS = (
 #: Table II's spread over placements (population std), shown only where a row has several
 #: (with one run per cell a std of 0 says nothing: the markdown tables leave these out).
 STD_COLUMNS: tuple[str, ...] = tuple(c for c in TABLE2_COLUMNS if c.endswith("_std"))
+#: Table II's headings on the page where they are not the column's name (the files keep the
+#: names: ``completed`` and ``interventions`` as earlier versions wrote them).
+TABLE2_HEADINGS = {
+    "completed": "completion",
+    "interventions": "refused",
+    "interventions_std": "refused_std",
+}
+#: Columns that need condition C0 (no human, no shield) in the experiment.
+C0_COLUMNS = ("rel_progress", "rel_progress_std")
 
 
 def table2_columns(rows: Sequence[dict]) -> tuple[str, ...]:
     """Table II's markdown columns: all of ``TABLE2_COLUMNS``, without
-    ``STD_COLUMNS`` when every row is one run (``n`` 1). The CSV keeps them all."""
+    ``STD_COLUMNS`` when every row is one run (``n`` 1) and without the relative progress
+    when no row is C0's (nothing to be relative to). The CSV keeps them all."""
+    cols = TABLE2_COLUMNS
+    if not any(r.get("condition") == "C0" for r in rows):
+        cols = tuple(c for c in cols if c not in C0_COLUMNS)
     if any(int(r.get("n", 1)) > 1 for r in rows):
-        return TABLE2_COLUMNS
-    return tuple(c for c in TABLE2_COLUMNS if c not in STD_COLUMNS)
+        return cols
+    return tuple(c for c in cols if c not in STD_COLUMNS)
 
 
 def table2(cells: list[dict]) -> list[dict]:
@@ -383,6 +421,8 @@ def table2(cells: list[dict]) -> list[dict]:
             "interventions",
             "contacts_while_moving",
             "time_s",
+            "progress",
+            "rel_progress",
             "shape_dev_mean_m",
             "shape_dev_max_m",
             "min_distance_m",
@@ -433,6 +473,11 @@ def table3(cells: list[dict]) -> list[dict]:
     return out
 
 
+#: How the pages print a figure the result file does not have (one written by an earlier
+#: version, before the column existed).
+ABSENT = "–"
+
+
 def format_value(v: Any) -> str:
     """A table value as the pages print it: 3 significant figures, ``n/a`` for a missing or
     non-finite figure (None: how ``summary.json``, strict JSON, stores NaN)."""
@@ -445,12 +490,21 @@ def format_value(v: Any) -> str:
     return str(v)
 
 
-def markdown_table(rows: Sequence[dict], columns: Sequence[str], title: str) -> list[str]:
+def markdown_table(
+    rows: Sequence[dict],
+    columns: Sequence[str],
+    title: str,
+    headings: dict[str, str] | None = None,
+) -> list[str]:
     """The lines of a markdown table headed ``# title``, values as
-    [`format_value`][policies.jobs.experiments.reproduce.format_value] prints them."""
-    lines = [f"# {title}", "", "| " + " | ".join(columns) + " |", "|" + "---|" * len(columns)]
+    [`format_value`][policies.jobs.experiments.reproduce.format_value] prints them, ``ABSENT``
+    (–) for a column a row does not have; ``headings``: a column's heading where it is not
+    its name."""
+    heads = [(headings or {}).get(c, c) for c in columns]
+    lines = [f"# {title}", "", "| " + " | ".join(heads) + " |", "|" + "---|" * len(columns)]
     for r in rows:
-        lines.append("| " + " | ".join(format_value(r.get(c, "")) for c in columns) + " |")
+        vals = [format_value(r[c]) if c in r else ABSENT for c in columns]
+        lines.append("| " + " | ".join(vals) + " |")
     return lines
 
 
@@ -461,9 +515,10 @@ def write_table(
     stem: str,
     title: str,
     md_columns: Sequence[str] | None = None,
+    headings: dict[str, str] | None = None,
 ) -> None:
-    """``<stem>.csv`` (``columns``) and ``<stem>.md`` (``md_columns``, default the same),
-    atomically."""
+    """``<stem>.csv`` (``columns``) and ``<stem>.md`` (``md_columns``, default the same, with
+    ``headings``), atomically."""
     buf = io.StringIO()
     w = csv.DictWriter(buf, fieldnames=list(columns), extrasaction="ignore")
     w.writeheader()
@@ -471,7 +526,7 @@ def write_table(
         w.writerow(r)
     with atomic_open(out / f"{stem}.csv") as f:
         f.write(buf.getvalue())
-    lines = markdown_table(rows, columns if md_columns is None else md_columns, title)
+    lines = markdown_table(rows, columns if md_columns is None else md_columns, title, headings)
     with atomic_open(out / f"{stem}.md") as f:
         f.write("\n".join(lines) + "\n")
 
@@ -504,9 +559,14 @@ CONDITION_LEGEND = {
 }
 #: What Table II's columns count, for the page.
 COLUMN_LEGEND = (
-    "`stops`: safety stops (the shield brought the robot to rest); `interventions`: steps on "
-    "which the shield replaced the proposed action; `time_s`: seconds to the end of the "
-    "reproduction; `shape_dev_*`: distance (m) of the path from C0's; `n`: runs per row. "
+    "`completion`: the fraction of runs completed within the time limit; `time_s`: seconds to "
+    "completion, a run not completed counted at the time limit; `progress`: the fraction of "
+    'the letter\'s length drawn at the end (`info["progress"]`); `rel_progress`: the path '
+    "rate (progress / time_s) over C0's at the same placement (SaRA's availability measure, "
+    "Thumm et al. 2024); `stops`: safety stops (the shield brought the robot to rest); "
+    "`refused`: steps on which the shield replaced the proposed action (`interventions` in "
+    "the files); `shape_dev_*`: distance (m) of the path from C0's; `n`: runs per row; "
+    f"{ABSENT}: not in the result file (written by an earlier version). "
     "Table III's times are those of the machine that wrote the page"
 )
 
@@ -533,13 +593,18 @@ def experiment_summary(cfg: ExperimentConfig, seeds: Sequence[int], n_cells: int
 
 #: Per-run figures of ``summary.json``'s ``runs`` that ``spread_table`` shows.
 SPREAD_COLUMNS = ("stops", "interventions", "time_s")
+#: Per-run availability figures ``spread_table`` adds where the runs have them (runs of an
+#: earlier version do not).
+SPREAD_AVAILABILITY = ("progress", "rel_progress")
 
 
 def spread_table(runs: Sequence[dict], letters: Sequence[str] | None = None) -> list[str]:
     """Markdown lines of a table over placements: per letter and condition the median
-    ``[min, max]`` of ``SPREAD_COLUMNS`` and the runs completed, from ``summary.json``'s
-    ``runs`` (one row per cell). A median moves little when one run flips."""
-    header = ["letter", "condition", *SPREAD_COLUMNS, "completed"]
+    ``[min, max]`` of ``SPREAD_COLUMNS`` (then of ``SPREAD_AVAILABILITY`` where the runs have
+    them) and the runs completed, from ``summary.json``'s ``runs`` (one row per cell). A
+    median moves little when one run flips."""
+    spread = [*SPREAD_COLUMNS, *(c for c in SPREAD_AVAILABILITY if any(c in r for r in runs))]
+    header = ["letter", "condition", *spread, "completed"]
     lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
     keys = dict.fromkeys((r["letter"], r["condition"]) for r in runs)
     for letter, cond in keys:
@@ -547,8 +612,12 @@ def spread_table(runs: Sequence[dict], letters: Sequence[str] | None = None) -> 
             continue
         grp = [r for r in runs if (r["letter"], r["condition"]) == (letter, cond)]
         cells = [letter, cond]
-        for col in SPREAD_COLUMNS:
-            v = np.array([r[col] for r in grp], dtype=float)
+        for col in spread:
+            v = np.array([np.nan if r.get(col) is None else r[col] for r in grp], dtype=float)
+            v = v[np.isfinite(v)]
+            if v.size == 0:
+                cells.append("n/a")
+                continue
             cells.append(
                 f"{format_value(float(np.median(v)))} [{format_value(float(v.min()))}, "
                 f"{format_value(float(v.max()))}]"
@@ -592,7 +661,8 @@ def render_report(summary: dict) -> str:
     else:
         lines += [
             f"Each row: the mean over {len(seeds)} placements (seed 0: as configured; others "
-            "jittered), `*_std` their standard deviation; `completed`: the fraction completed.",
+            "jittered), `*_std` their standard deviation; `completion`: the fraction completed "
+            "(`completed` below: how many).",
             "",
         ]
     if len(seeds) > 1 and summary.get("runs"):
@@ -601,13 +671,28 @@ def render_report(summary: dict) -> str:
             "",
             *spread_table(summary["runs"]),
             "",
+            f"## Over the {len(seeds)} placements: mean [95% interval]",
+            "",
+            "Percentile bootstrap of the mean over placements (2,000 replicates, seeded: the "
+            "same on every machine).",
+            "",
+            *interval_table(summary["runs"]),
+            "",
+            "## The conditions compared, placement by placement",
+            "",
+            "Each entry: the mean difference over the placements both conditions ran, [its 95% "
+            "bootstrap interval]: `lower` or `higher` where the interval excludes 0, else no "
+            "difference shown. A conclusion stated from this table does not depend on one run.",
+            "",
+            *comparison_table(summary["runs"]),
+            "",
         ]
     tables = (
-        (t2, table2_columns(t2), TABLE2_TITLE),
-        (summary["table3"], TABLE3_COLUMNS, TABLE3_TITLE),
+        (t2, table2_columns(t2), TABLE2_TITLE, TABLE2_HEADINGS),
+        (summary["table3"], TABLE3_COLUMNS, TABLE3_TITLE, None),
     )
-    for rows, columns, title in tables:
-        text = markdown_table(rows, columns, title)
+    for rows, columns, title, headings in tables:
+        text = markdown_table(rows, columns, title, headings)
         lines += ["#" + text[0], *text[1:], ""]  # one level down: the page has its own title
     for name in summary.get("figures", []):
         lines += [f"![{Path(name).stem}]({name})", ""]
@@ -698,7 +783,9 @@ def reproduce(
     cells = [done[i] for i in range(len(todo))]
     ran = len(cells) - skipped
     t2, t3 = table2(cells), table3(cells)
-    write_table(t2, TABLE2_COLUMNS, out, "table2", TABLE2_TITLE, table2_columns(t2))
+    write_table(
+        t2, TABLE2_COLUMNS, out, "table2", TABLE2_TITLE, table2_columns(t2), TABLE2_HEADINGS
+    )
     write_table(t3, TABLE3_COLUMNS, out, "table3", TABLE3_TITLE)
     figures = reproduction_figures(cells, out)
     summary = {

@@ -67,10 +67,16 @@ def page_problems(folder: str | Path, page: str = PAGE_NAME) -> list[str]:
     return problems
 
 
+def _has(rows: list[dict], column: str) -> bool:
+    """Whether any of ``rows`` has ``column`` (files of an earlier version lack newer ones)."""
+    return any(column in r for r in rows)
+
+
 def compare_runs(committed: str | Path, fresh: str | Path) -> list[str]:
     """Differences between two runs' ``summary.json`` (the committed one first): settings, then
     Table II cells as the page prints them, one line per row that differs
-    (``M C2: stops 2 -> 32, ...``)."""
+    (``M C2: stops 2 -> 32, ...``). Columns the committed file lacks (written by an earlier
+    version) are named once, as one difference, and not compared row by row."""
     a, b = load_summary(committed), load_summary(fresh)
     out = [
         f"{key}: {a['experiment'].get(key)!r} -> {b['experiment'].get(key)!r}"
@@ -79,12 +85,20 @@ def compare_runs(committed: str | Path, fresh: str | Path) -> list[str]:
     ]
     rows_a = {(r["letter"], r["condition"]): r for r in a["table2"]}
     rows_b = {(r["letter"], r["condition"]): r for r in b["table2"]}
+    cols = [c for c in TABLE2_COLUMNS if c not in ("letter", "condition")]
+    # columns a file written by an earlier version lacks: named once, not in every row
+    absent = [c for c in cols if _has(b["table2"], c) and not _has(a["table2"], c)]
+    if absent:
+        out.append(
+            f"{', '.join(absent)}: not in the committed file (written before these columns; "
+            "`make results-docs` writes them)"
+        )
+    cols = [c for c in cols if c not in absent]
     for key in dict.fromkeys([*rows_a, *rows_b]):
         ra, rb = rows_a.get(key), rows_b.get(key)
         if ra is None or rb is None:
             out.append(f"{' '.join(key)}: {'only in the fresh run' if ra is None else 'missing'}")
             continue
-        cols = [c for c in TABLE2_COLUMNS if c not in ("letter", "condition")]
         diff = [
             f"{c} {format_value(ra.get(c))} -> {format_value(rb.get(c))}"
             for c in cols
