@@ -3,7 +3,7 @@
 #   replanning (around the expected occupancy); C3: shield + ours (via-points and speed scaling
 #   outside the region the shield would reject: policies/replanning.py).
 letters: [S, M, C]
-conditions: [C0, C1, C2, C3]
+conditions: [C0, C1, C2, C3, CE]   # CE: the ceiling (policies.oracle), computed, not a policy
 # CMU subject 62 trial 07 (construction work), shipped in the package (licence:
 # safeshield_env/human/data/LICENSE-CMU.md). Its left arm works slowly in front of the body
 # (wrist 0.11 m/s mean, 0.94 m/s max in the working window, 15 m/s^2 max looped: inside the

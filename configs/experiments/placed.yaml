@@ -3,7 +3,7 @@
 # of the letter plane (configs/experiments/coworker_*.yaml place the shared recordings the same
 # way). Every seed index draws its own body and placement jitter (reset seed `seed + i`).
 letters: [S, M, C]
-conditions: [C0, C1, C2, C3, C3nc]   # C3nc: C3 given the true future of the people (non-causal reference)
+conditions: [C0, C1, C2, C3, C3nc, CE]   # C3nc: C3 given the true future (non-causal reference); CE: the ceiling
 env:
   scenario: placed
   scenario_pool: test

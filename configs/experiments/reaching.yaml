@@ -2,7 +2,7 @@
 # every seed index draws its own person (a body of the pool, placement jitter, reach times,
 # targets and speeds) with the reset seed `seed + i`. Shipped bodies only.
 letters: [S, M, C]
-conditions: [C0, C1, C2, C3, C3nc]   # C3nc: C3 given the true future of the people (non-causal reference)
+conditions: [C0, C1, C2, C3, C3nc, CE]   # C3nc: C3 given the true future (non-causal reference); CE: the ceiling
 env:
   scenario: reaching
   scenario_pool: test          # the held-out arm, placements and bodies (docs: Scenarios)

@@ -1,7 +1,7 @@
 # Two co-workers reaching into the workspace, one across the letter, one at the robot's side
 # (configs/scenarios/two_people.yaml); both are shielded, the policies observe person 0.
 letters: [S, M, C]
-conditions: [C0, C1, C2, C3, C3nc]   # C3nc: C3 given the true future of the people (non-causal reference)
+conditions: [C0, C1, C2, C3, C3nc, CE]   # C3nc: C3 given the true future (non-causal reference); CE: the ceiling
 env:
   scenario: two_people
   scenario_pool: test

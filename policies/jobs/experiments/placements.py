@@ -20,7 +20,7 @@ INTERVAL_COLUMNS: tuple[str, ...] = ("completed", "time_s", "progress", "stops",
 #: Page headings where they are not the figure's name (as Table II's).
 HEADINGS = {"completed": "completion", "interventions": "refused"}
 #: Condition pairs compared placement by placement: (condition, against).
-COMPARISONS: tuple[tuple[str, str], ...] = (("C3", "C1"), ("C2", "C1"), ("C3", "C2"))
+COMPARISONS: tuple[tuple[str, str], ...] = (("C3", "C1"), ("C2", "C1"), ("C3", "C2"), ("C3", "CE"))
 #: Figures the comparisons are made on.
 COMPARED: tuple[str, ...] = ("time_s", "stops", "interventions")
 #: Bootstrap replicates and interval level.

@@ -48,7 +48,12 @@ CONDITIONS = ("C0", "C1", "C2", "C3")
 #: Conditions an experiment may name: also ``C3nc``, the non-causal reference (C3 whose detours
 #: plan around the region the shield will reject given the recorded person's true future,
 #: ``policies.replanning.true_future``; the same shield, which still reads the sensor).
-KNOWN_CONDITIONS = CONDITIONS + ("C3nc",)
+KNOWN_CONDITIONS = CONDITIONS + ("C3nc", "CE")
+#: The ceiling (``policies.oracle``, not a policy): the fastest schedule along the letter for a
+#: robot that knows the people's true future, at this margin (m), never faster than the
+#: reference (as C0 draws it: the table's times compare), done when it rests at the end (the
+#: experiment's rule for the other conditions too, not the env's "reference over").
+CEILING_MARGIN, CEILING_CAP = 0.0, "reference"
 #: Replanning of each condition with a human (policies.replanning): C1 none, C2 the paper's
 #: via-points around the expected occupancy, C3 ours (outside what the shield would reject).
 REPLANNING = {"C0": "none", "C1": "none", "C2": "paper", "C3": "shield", "C3nc": "shield"}
@@ -238,21 +243,11 @@ def warm_up(policy: HSMMMPCPolicy, env: Any, seed: int = 0, steps: int = 40) -> 
         shield.verify_times_ns.clear()
 
 
-def run_cell(
-    cfg: ExperimentConfig,
-    letter: str,
-    condition: str,
-    seed_index: int = 0,
-    video: str | Path | None = None,
-) -> dict:
-    """Run one reproduction; returns metrics and trajectories (JSON-serialisable lists).
-    With ``video`` (a path) it also writes the reproduction's MP4 there
-    (``policies.jobs.experiments.video``)."""
+def _env_kwargs(cfg: ExperimentConfig, letter: str, condition: str, seed_index: int) -> dict:
+    """``make_env`` keyword arguments of one reproduction (the people of its placement)."""
     kwargs: dict[str, Any] = {**cfg.env, "letter": letter, "terminate_on_collision": False}
     # the experiment ends reproductions itself; the env's own truncation comes later
     kwargs["max_episode_steps"] = int(math.ceil((cfg.time_limit + 1.0) * 60.0))
-    if video is not None:
-        kwargs["render_mode"] = "rgb_array"  # the scene gets its floor, pedestal and letter
     if condition == "C0":
         kwargs["human_motion"] = None
         kwargs.pop("human_placement", None)
@@ -262,6 +257,76 @@ def run_cell(
     else:
         kwargs["human_motion"] = cfg.human_motion
         kwargs["human_placement"] = _placement(cfg, seed_index)
+    return kwargs
+
+
+def ceiling_cell(cfg: ExperimentConfig, letter: str, seed_index: int = 0) -> dict:
+    """Condition ``CE``, the ceiling: [`policies.oracle`][]'s fastest schedule along the letter
+    for the people of this placement, knowing their true future (margin ``CEILING_MARGIN``, at
+    most the reference's speed: ``CEILING_CAP``), done when it rests at the letter's end,
+    computed, not run; the same figures as a run's cell (no stops by the
+    shield: ``stops`` counts its waits; no refusals, no contact; ``distance`` its clearance)."""
+    from policies.oracle import prepare, solve
+
+    env = make_env(None, **_env_kwargs(cfg, letter, "CE", seed_index))
+    try:
+        problem = prepare(env, cfg.seed + seed_index, limit_s=cfg.time_limit)
+        r = solve(problem, CEILING_MARGIN, CEILING_CAP)
+    finally:
+        env.close()
+    dt = problem.dt
+    arc = np.arange(len(problem.path)) * problem.ds
+    s, speed = np.asarray(r.schedule) * problem.length, np.asarray(r.speed)
+    if r.complete:  # done at rest at the end (the oracle's schedule waits on for the reference)
+        end = int(round(r.arrival_s / dt)) + 1
+        s, speed = s[:end], speed[:end]
+    ee = np.stack([np.interp(s, arc, problem.path[:, k]) for k in range(3)], axis=1)
+    n = len(s) - 1  # steps; as a run's cell: ``ee`` from the reset on, the rest per step
+    j = np.minimum((s[1:] / problem.ds).astype(int), problem.clearance.shape[1] - 1)
+    distance = problem.clearance[np.minimum(np.arange(n), problem.clearance.shape[0] - 1), j]
+    moving = speed > 0
+    came_to_rest = moving[:-1] & ~moving[1:]  # per step
+    waits = int(np.count_nonzero(came_to_rest)) - int(r.complete)  # the last one is the end
+    return {
+        "letter": letter,
+        "condition": "CE",
+        "seed": seed_index,
+        "steps": n,
+        "stops": max(waits, 0),
+        "interventions": 0,
+        "contacts_while_moving": 0,
+        "completed": bool(r.complete),
+        "termination": "ceiling" if r.complete else "time_limit",
+        "time_s": float(r.arrival_s) if r.complete else float(cfg.time_limit),
+        "progress": float(r.progress),
+        "min_distance_m": float(distance[moving[1:]].min()) if moving[1:].any() else None,
+        "verify_us": [],
+        "predict_ms": [],
+        "ee": ee.tolist(),
+        "t": (np.arange(1, n + 1) * dt).tolist(),
+        "distance": distance.tolist(),
+        "intervened": [False] * n,
+        "stopped": came_to_rest.tolist(),
+        "via_points": [],
+    }
+
+
+def run_cell(
+    cfg: ExperimentConfig,
+    letter: str,
+    condition: str,
+    seed_index: int = 0,
+    video: str | Path | None = None,
+) -> dict:
+    """Run one reproduction; returns metrics and trajectories (JSON-serialisable lists).
+    With ``video`` (a path) it also writes the reproduction's MP4 there
+    (``policies.jobs.experiments.video``). Condition ``CE`` is computed
+    ([`ceiling_cell`][policies.jobs.experiments.reproduce.ceiling_cell])."""
+    if condition == "CE":
+        return ceiling_cell(cfg, letter, seed_index)
+    kwargs = _env_kwargs(cfg, letter, condition, seed_index)
+    if video is not None:
+        kwargs["render_mode"] = "rgb_array"  # the scene gets its floor, pedestal and letter
     env = make_env(None if condition == "C0" else {"config": cfg.shield}, **kwargs)
     try:
         base = env.unwrapped
@@ -556,6 +621,10 @@ CONDITION_LEGEND = {
     'the shield would reject (`replanning="shield"`)',
     "C3nc": "C3 planning around the region the shield will reject given the recorded person's "
     "true future: a non-causal reference",
+    "CE": "the ceiling, not a policy: the fastest schedule along the letter for a robot that "
+    "knows the people's true future and keeps clear of them while it moves, never faster than "
+    "the reference, done at rest at the letter's end (`policies.oracle`; computed, not run; "
+    "`stops` counts its waits)",
 }
 #: What Table II's columns count, for the page.
 COLUMN_LEGEND = (
