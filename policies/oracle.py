@@ -134,6 +134,13 @@ class OracleResult:
     body_step: float = float("nan")
     arrival_s: float = float("nan")
 
+    @property
+    def waits(self) -> int:
+        """How often the schedule comes to rest before the end (its stops; coming to rest at
+        the end is not one)."""
+        moving = np.asarray(self.speed) > 0
+        return max(int(np.count_nonzero(moving[:-1] & ~moving[1:])) - int(self.complete), 0)
+
 
 @dataclass(frozen=True, eq=False)
 class OracleProblem:
@@ -217,6 +224,20 @@ def _check_margin(margin: float, cut: float = math.inf) -> float:
 
 
 @jit
+def _gap(la, lb, lr, j, m, a, b, r):
+    """Clearance (m) of link enclosure ``(la, lb, lr)[j, m]`` from the capsule ``[a, b]`` of
+    radius ``r``."""
+    return (
+        segment_distance(
+            la[j, m, 0], la[j, m, 1], la[j, m, 2], lb[j, m, 0], lb[j, m, 1], lb[j, m, 2],
+            a[0], a[1], a[2], b[0], b[1], b[2],
+        )
+        - lr[j, m]
+        - r
+    )  # fmt: skip
+
+
+@jit
 def _clearance_table(la, lb, lr, seg, pr, cut):
     """``C[l, j]``: the smallest clearance of the link enclosures ``(la, lb, lr)[j]`` (J, M)
     from the part capsules ``seg[l]`` (P, 2, 3) with radii ``pr`` (P,).
@@ -267,17 +288,7 @@ def _clearance_table(la, lb, lr, seg, pr, cut):
         for j in range(n_j):
             best = np.inf
             if bp >= 0:
-                a = seg[i, bp, 0]
-                b = seg[i, bp, 1]
-                best = (
-                    segment_distance(
-                        la[j, bm, 0], la[j, bm, 1], la[j, bm, 2],
-                        lb[j, bm, 0], lb[j, bm, 1], lb[j, bm, 2],
-                        a[0], a[1], a[2], b[0], b[1], b[2],
-                    )
-                    - lr[j, bm]
-                    - pr[bp]
-                )  # fmt: skip
+                best = _gap(la, lb, lr, j, bm, seg[i, bp, 0], seg[i, bp, 1], pr[bp])
             for p in range(n_p):
                 d = 0.0
                 for c in range(3):
@@ -289,23 +300,13 @@ def _clearance_table(la, lb, lr, seg, pr, cut):
                     best = bound
                     bp = -1
                     continue
-                a = seg[i, p, 0]
-                b = seg[i, p, 1]
                 for m in range(n_m):
                     d = 0.0
                     for c in range(3):
                         d += (pc[p, c] - lc[j, m, c]) ** 2
                     if math.sqrt(d) - lrad[j, m] - prad[p] >= best:
                         continue
-                    g = (
-                        segment_distance(
-                            la[j, m, 0], la[j, m, 1], la[j, m, 2],
-                            lb[j, m, 0], lb[j, m, 1], lb[j, m, 2],
-                            a[0], a[1], a[2], b[0], b[1], b[2],
-                        )
-                        - lr[j, m]
-                        - pr[p]
-                    )  # fmt: skip
+                    g = _gap(la, lb, lr, j, m, seg[i, p, 0], seg[i, p, 1], pr[p])
                     if g < best:
                         best, bp, bm = g, p, m
             out[i, j] = best

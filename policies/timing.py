@@ -100,7 +100,7 @@ class TimedTracker:
         if any(not d > 0 for d in detours) or list(detours) != sorted(set(detours)):
             raise SafeShieldError(f"detours must be increasing offsets > 0 (m), got {detours}")
         ctx = base.planning_context()
-        self.env, self.base, self.shield = env, base, shield_of(env)
+        self.base, self.shield = base, shield_of(env)
         self.rates, self.kp, self.kd = rates, float(kp), float(kd)
         self.offsets = (0.0, *detours)
         self.dt, self.a_max = float(ctx.dt), float(ctx.robot.a_max)
@@ -156,7 +156,8 @@ class TimedTracker:
             r = self.reference(tau)
             if rate > 1.0 and rate * np.linalg.norm(r[3:]) > self.v_cap:
                 continue
-            if rate == 0.0 and resting:  # at rest and waiting: hold still (always verified)
+            if rate == 0.0 and resting:  # at rest and waiting: hold still (what the shield
+                # executes at rest whatever its verdict, so it is not asked)
                 self.tau, action = tau, np.zeros(3, dtype=np.float32)
                 break
             away = self._away(r[:3]) if len(self.offsets) > 1 else zero

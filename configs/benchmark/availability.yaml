@@ -5,7 +5,8 @@
 # The ceiling is the oracle: not a policy, it knows the people's true future and finds the
 # fastest schedule along the letter keeping a margin from every body part while it moves
 # (policies/oracle.py); "oracle_ref" never goes faster than the reference.
-# Cost: no learners; ~10 CPU minutes on this 2-core machine (HSMM-MPC C3 most of it).
+# Cost: no learners; 11 min wall on this 2-core machine beside other work (2026-12-25, the run
+# behind docs/results/benchmark_availability.md; HSMM-MPC C3 most of it).
 description: >-
   Finishing the work beside people on DrawLetter-M (v1 and v2): the PD tracker and the timed
   tracker with and without the shield, the timed tracker with detours of up to 12 cm away from

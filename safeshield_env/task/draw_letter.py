@@ -141,10 +141,11 @@ class DrawLetter:
         self._nearest = np.full(len(self.ref), np.inf)
         self._err: float | None = None
         pos = np.ascontiguousarray(self.ref[:, :3], dtype=float)
-        #: Length (m) of each reference segment (consecutive samples) and their sum.
+        #: Length (m) of each reference segment (consecutive samples), the arc length at each
+        #: sample (a sequential sum, as ``_drawn_length``'s: all drawn is exactly 1) and the total.
         self._seg = np.sqrt(((pos[1:] - pos[:-1]) ** 2).sum(axis=1))
-        self._length = float(_drawn_length(np.zeros(len(pos)), self._seg, 0.0))
-        self._arc = np.concatenate([[0.0], np.cumsum(self._seg)])  # arc length at each sample
+        self._arc = np.concatenate([[0.0], np.cumsum(self._seg)])
+        self._length = float(self._arc[-1])
         self._rest = np.concatenate([self.ref[-1, :3], np.zeros(3)])  # the end point, at rest
         self._rest.flags.writeable = False  # handed out by reference_at
         self.waits = bool(waits)
@@ -222,8 +223,8 @@ class DrawLetter:
         ref, _ = self.reference_at(step.time)
         d = step.ee_pos - ref[:3]
         self._err = math.sqrt(d.dot(d))  # np.linalg.norm's operations
-        _nearer(self.ref, np.asarray(step.ee_pos, dtype=float), self._nearest)
         self._last_ee = np.asarray(step.ee_pos, dtype=float).copy()
+        _nearer(self.ref, self._last_ee, self._nearest)
 
     def drawing_error(self) -> float:
         """Mean distance (m) from the reference's samples to the nearest drawn point so far

@@ -262,17 +262,14 @@ def oracle_records(suite: Suite, cell: Cell, env: Any) -> list[dict[str, Any]]:
     """The ceiling's episodes of one evaluation setting ([`policies.oracle`][]: computed from
     the people's true future, not run): the same figures as a run's episodes, ``stops`` the
     times it comes to rest before the end, no contact (by construction), no return."""
-    from policies.oracle import prepare, solve
+    from policies.oracle import oracle_episode
 
     b = suite.baselines[cell.baseline]
     margin, cap = float(b.options.get("margin", 0.0)), str(b.options.get("speed_cap", "robot"))
     dt, first = env.unwrapped.dt, suite.episode_seed(cell.seed)
     records = []
     for i in range(suite.eval_episodes):
-        problem = prepare(env, first + i, cut=max(0.3, margin + 0.05))
-        r = solve(problem, margin, cap)
-        moving = np.asarray(r.speed) > 0
-        stops = int(np.count_nonzero(moving[:-1] & ~moving[1:])) - int(r.complete)
+        r = oracle_episode(env, first + i, margin, cap)
         steps = int(round(r.time_s / dt))
         records.append(
             {
@@ -283,7 +280,7 @@ def oracle_records(suite: Suite, cell: Cell, env: Any) -> list[dict[str, Any]]:
                 "success": bool(r.complete),
                 "contacts_while_moving": 0,
                 "interventions": 0,
-                "stops": max(stops, 0),
+                "stops": r.waits,
                 "tracking_error": None,
                 "progress": float(r.progress),
                 "time_s": float(r.time_s),

@@ -264,7 +264,9 @@ def parse_suite(data: Mapping[str, Any], name: str, source: str) -> Suite:
                 f"{where}.margin",
                 f"expected a distance >= 0 (m), got {margin!r}",
             )
-            _need(cap in ("robot", "reference"), source, f"{where}.speed_cap", f"got {cap!r}")
+            from policies.oracle import SPEED_CAPS
+
+            _need(cap in SPEED_CAPS, source, f"{where}.speed_cap", f"{cap!r} not in {SPEED_CAPS}")
             shields = [False]  # the ceiling knows the future: no shield to run under
         if kind == "hsmm_mpc":
             rp = opts.get("replanning", "none")

@@ -286,13 +286,12 @@ def ceiling_cell(cfg: ExperimentConfig, letter: str, seed_index: int = 0) -> dic
     distance = problem.clearance[np.minimum(np.arange(n), problem.clearance.shape[0] - 1), j]
     moving = speed > 0
     came_to_rest = moving[:-1] & ~moving[1:]  # per step
-    waits = int(np.count_nonzero(came_to_rest)) - int(r.complete)  # the last one is the end
     return {
         "letter": letter,
         "condition": "CE",
         "seed": seed_index,
         "steps": n,
-        "stops": max(waits, 0),
+        "stops": r.waits,
         "interventions": 0,
         "contacts_while_moving": 0,
         "completed": bool(r.complete),
